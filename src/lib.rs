@@ -1,0 +1,20 @@
+//! csd: non-rigid 3D shape retrieval with the Combined Spectral Descriptor and LMNN
+//! (Chiotellis et al., ECCV 2016), built as an incremental, content-addressed dataflow.
+//!
+//! Layers, each depending only on those above it in this list:
+//! - [`linalg`]: the small dense matrix type shared by the numeric layers.
+//! - [`mesh`]: mesh I/O, checks and repairs, class labels, the procedural demo dataset.
+//! - [`spectral`]: cotangent Laplace–Beltrami operator and its smallest eigenpairs.
+//! - [`descriptors`]: HKS, WKS, siHKS point descriptors and area-weighted pooling.
+//! - [`learn`]: LMNN metric learning and kNN classification.
+//! - [`eval`]: stratified splits and SHREC'14 retrieval metrics.
+//! - [`engine`]: pipeline config, content-addressed store, salsa queries, builds.
+//! - [`cli`]: argument parsing and printing only.
+pub mod cli;
+pub mod descriptors;
+pub mod engine;
+pub mod eval;
+pub mod learn;
+pub mod linalg;
+pub mod mesh;
+pub mod spectral;
