@@ -1,1 +1,6 @@
-fn main() {}
+use clap::Parser;
+
+fn main() {
+    let cli = csd::cli::Cli::parse();
+    std::process::exit(csd::cli::run(cli));
+}

@@ -1,1 +1,17 @@
-//! engine layer.
+//! The engine: pipeline configuration, the content-addressed store, the salsa queries that
+//! make up the dataflow, and the build driver. The engine does no numerics itself: it calls
+//! the numeric layers and stores what they return.
+pub mod build;
+pub mod config;
+pub mod dataset;
+pub mod key;
+pub mod log;
+pub mod queries;
+pub mod spectrum;
+pub mod store;
+pub mod summary;
+
+pub use build::{BuildError, BuildOptions, Engine};
+pub use config::{load, LoadedPipeline, Pipeline};
+pub use key::Key;
+pub use summary::Summary;

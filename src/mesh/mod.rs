@@ -2,6 +2,20 @@
 //! and the procedural demo dataset. No numerics beyond what checks need.
 use serde::{Deserialize, Serialize};
 
+pub mod format;
+pub mod labels;
+mod obj;
+mod off;
+mod ply;
+pub mod primitives;
+pub mod repair;
+pub mod write;
+
+pub use format::{parse_mesh, read_mesh, Location, MeshError, MeshFormat};
+pub use labels::{labels_from_regex, parse_cla, ClassLabels, LabelError};
+pub use repair::{connected_components, non_manifold_edges, repair, scale, RepairReport};
+pub use write::{write_obj, write_off, write_ply_ascii, write_ply_binary};
+
 /// A triangle mesh. Indices are 0-based into `vertices`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Mesh {

@@ -1,1 +1,58 @@
-//! spectral layer.
+//! Spectral layer: the cotangent Laplace–Beltrami operator with lumped mass
+//! ([`laplacian`], PAPER.md §1) and the smallest eigenpairs of A φ = λ B φ ([`eigen`]:
+//! block shift-invert Lanczos on a sparse Cholesky factor; [`dense`] for small meshes).
+//! Pure numerics: no I/O. All faer calls run with `Par::Seq`, so results do not depend on
+//! the thread count.
+pub mod dense;
+pub mod eigen;
+pub mod laplacian;
+
+pub use eigen::{smallest_eigenpairs, EigenParams, EigenStats, Eigenpairs};
+pub use laplacian::{cotangent_laplacian, Laplacian};
+
+/// Errors of the spectral layer. Vertex and triangle indices are 0-based.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SpectralError {
+    #[error("mesh has no vertices")]
+    EmptyMesh,
+    #[error("vertex {vertex} has a non-finite coordinate")]
+    NonFiniteVertex { vertex: usize },
+    #[error("triangle {face} refers to vertex {index}, but the mesh has only {n} vertices (0-based)")]
+    FaceIndexOutOfRange { face: usize, index: usize, n: usize },
+    #[error("triangle {face} (vertices {vertices:?}) has zero area, so its cotangents are infinite")]
+    DegenerateTriangle { face: usize, vertices: [usize; 3] },
+    #[error("vertex {vertex} belongs to no triangle: its lumped mass is zero")]
+    IsolatedVertex { vertex: usize },
+    #[error("the cotangent laplacian has a non-finite entry at row {row}, column {col}")]
+    NonFiniteEntry { row: usize, col: usize },
+    #[error("the lumped mass of vertex {vertex} is not finite")]
+    NonFiniteMass { vertex: usize },
+    #[error("malformed laplacian: {0}")]
+    MalformedLaplacian(String),
+    #[error("invalid eigensolver parameter: {0}")]
+    InvalidParams(String),
+    #[error("{k} eigenpairs requested but the operator has only {n} rows (k must be below n)")]
+    TooManyEigenpairs { k: usize, n: usize },
+    #[error(
+        "cholesky factorisation of A - σB failed for σ = {shift:e}: the matrix is not positive \
+         definite; the shift may be too large (it must lie below the smallest eigenvalue, e.g. -1e-5)"
+    )]
+    NotPositiveDefinite { shift: f64 },
+    #[error("sparse cholesky factorisation failed: {0}")]
+    Factorization(String),
+    #[error(
+        "no convergence after {restarts} restarts: eigenpair {pair} (0-based, ascending) has \
+         relative residual {residual:.3e} above the tolerance {tol:.1e}"
+    )]
+    NoConvergence {
+        restarts: usize,
+        pair: usize,
+        residual: f64,
+        tol: f64,
+    },
+    #[error("the dense symmetric eigensolver did not converge")]
+    DenseNoConvergence,
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,40 @@
+//! Human-readable tables for build summaries and spectra.
+use crate::engine::summary::{MeanStd, Summary};
+use std::fmt::Write;
+
+fn pm(m: &MeanStd) -> String {
+    format!("{:.4} ± {:.4}", m.mean, m.std)
+}
+
+/// The build table: per-stage work, then baseline vs learned metrics (like Table 1).
+pub fn summary_table(s: &Summary) -> String {
+    let mut o = String::new();
+    let _ = writeln!(o, "{}: {} shapes, {} classes, {:.2} s", s.pipeline, s.shapes, s.classes, s.seconds);
+    let _ = writeln!(o, "\n{:<10} {:>9} {:>7} {:>9}", "stage", "computed", "reused", "seconds");
+    for (name, c) in s.stages.ordered() {
+        let _ = writeln!(o, "{:<10} {:>9} {:>7} {:>9.2}", name, c.computed, c.reused, c.seconds);
+    }
+    let l = &s.learned;
+    let learned_head = format!("{} (test, {} splits)", if l.method == "none" { "no learning" } else { "learned" }, l.splits);
+    let _ = writeln!(o, "\n{:<9} {:>16} {:>24}", "metric", "baseline (all)", learned_head);
+    let _ = writeln!(o, "{:<9} {:>16} {:>24}", "accuracy", pm(&l.euclidean_accuracy), pm(&l.accuracy));
+    let b = &s.baseline;
+    for (name, base, learned) in [
+        ("nn", b.nn, &l.nn),
+        ("ft", b.ft, &l.ft),
+        ("st", b.st, &l.st),
+        ("em", b.em, &l.em),
+        ("dcg", b.dcg, &l.dcg),
+        ("map", b.map, &l.map),
+    ] {
+        let _ = writeln!(o, "{:<9} {:>16.4} {:>24}", name, base, pm(learned));
+    }
+    let _ = writeln!(o, "(baseline accuracy: kNN in the descriptor space on the same splits)");
+    if !s.skipped.is_empty() {
+        let _ = writeln!(o, "\nskipped {} shapes:", s.skipped.len());
+        for k in &s.skipped {
+            let _ = writeln!(o, "  {}: {}", k.shape, k.error);
+        }
+    }
+    o
+}

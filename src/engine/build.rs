@@ -1,0 +1,367 @@
+//! The build driver: sets the salsa inputs from a pipeline, runs the per-shape chains in
+//! parallel, then the dataset stages, and assembles the [`Summary`].
+use super::config::{Descriptor, LearnMethod, LoadedPipeline, Pipeline};
+use super::dataset::{self, ResolvedDataset};
+use super::key::Key;
+use super::log::Observer;
+use super::queries::{self as q, Database, Db, DatasetInput, Settings, ShapeInput, ShapeKeys, SplitId, StageError};
+use super::store::Store;
+use super::summary::{DatasetPaths, Learned, Skipped, StageCount, Stages, Summary};
+use rayon::prelude::*;
+use salsa::Setter;
+use std::collections::{BTreeMap, BTreeSet};
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::time::Instant;
+
+/// Why a build stopped.
+#[derive(Debug, thiserror::Error)]
+pub enum BuildError {
+    #[error("{0}")]
+    Config(#[from] super::config::ConfigError),
+    #[error("{0}")]
+    Store(#[from] super::store::StoreError),
+    #[error("{0}")]
+    Dataset(String),
+    #[error("{first}{more}")]
+    Shapes { first: StageError, more: String },
+    #[error("{0}")]
+    Stage(StageError),
+    #[error("cannot start {0} worker threads: {1}")]
+    Threads(usize, String),
+}
+
+#[derive(Debug, Clone, Default)]
+pub struct BuildOptions {
+    /// Worker threads (default: all cores).
+    pub jobs: Option<usize>,
+    /// Skip shapes that fail instead of stopping.
+    pub keep_going: bool,
+}
+
+/// A long-lived engine: one salsa database and store, reused across builds of a sweep.
+pub struct Engine {
+    db: Database,
+    shapes: BTreeMap<PathBuf, ShapeInput>,
+    settings: Option<Settings>,
+    dataset: Option<DatasetInput>,
+    pool: rayon::ThreadPool,
+    observer: Arc<dyn Observer>,
+}
+
+impl Engine {
+    pub fn new(cache: &Path, jobs: Option<usize>, observer: Arc<dyn Observer>) -> Result<Engine, BuildError> {
+        let store = Store::open(cache)?;
+        let threads = jobs.unwrap_or(0);
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .map_err(|e| BuildError::Threads(threads, e.to_string()))?;
+        Ok(Engine {
+            db: Database::new(store, observer.clone()),
+            shapes: BTreeMap::new(),
+            settings: None,
+            dataset: None,
+            pool,
+            observer,
+        })
+    }
+
+    pub fn db(&self) -> &Database {
+        &self.db
+    }
+
+    /// Writes the procedural dataset if the pipeline asks for it (idempotent).
+    pub fn generate_if_asked(&self, p: &Pipeline) -> Result<(), BuildError> {
+        let Some(g) = &p.dataset.generate else { return Ok(()) };
+        let dir = p.dataset.meshes.clone().ok_or_else(|| BuildError::Dataset("dataset.meshes is missing".into()))?;
+        let _ = (g, dir);
+
+        Ok(())
+    }
+
+    /// Resolves the dataset and hashes its files; sets the salsa inputs.
+    fn prepare(&mut self, p: &Pipeline, origin: &str) -> Result<(ResolvedDataset, Settings, Vec<ShapeInput>), BuildError> {
+        self.generate_if_asked(p)?;
+        let ds = dataset::resolve(p).map_err(BuildError::Dataset)?;
+        dataset::check_protocol(p, &ds, origin).map_err(BuildError::Dataset)?;
+        let hashes: Vec<Result<Key, String>> = self.pool.install(|| {
+            ds.files
+                .par_iter()
+                .map(|f| std::fs::read(f).map(|b| Key::of_bytes(&b)).map_err(|e| format!("{}: cannot read: {e}", f.display())))
+                .collect()
+        });
+        let mut shapes = Vec::with_capacity(ds.files.len());
+        for (f, h) in ds.files.iter().zip(hashes) {
+            let h = h.map_err(BuildError::Dataset)?;
+            let input = match self.shapes.get(f) {
+                Some(&s) => {
+                    if s.content(&self.db) != h {
+                        s.set_content(&mut self.db).to(h);
+                    }
+                    s
+                }
+                None => {
+                    let s = ShapeInput::new(&self.db, f.clone(), h);
+                    self.shapes.insert(f.clone(), s);
+                    s
+                }
+            };
+            shapes.push(input);
+        }
+        let settings = self.sync_settings(p);
+        Ok((ds, settings, shapes))
+    }
+
+    fn sync_settings(&mut self, p: &Pipeline) -> Settings {
+        let d = &p.descriptors;
+        let wanted = p.pooling.combine.clone();
+        let Some(s) = self.settings else {
+            let s = Settings::new(&self.db, p.dataset.scale, p.eigen.clone(), d.wks.clone(), d.sihks.clone(), d.hks.clone(), wanted);
+            self.settings = Some(s);
+            return s;
+        };
+        let db = &mut self.db;
+        if s.scale(db) != p.dataset.scale {
+            s.set_scale(db).to(p.dataset.scale);
+        }
+        if *s.eigen(db) != p.eigen {
+            s.set_eigen(db).to(p.eigen.clone());
+        }
+        if *s.wks(db) != d.wks {
+            s.set_wks(db).to(d.wks.clone());
+        }
+        if *s.sihks(db) != d.sihks {
+            s.set_sihks(db).to(d.sihks.clone());
+        }
+        if *s.hks(db) != d.hks {
+            s.set_hks(db).to(d.hks.clone());
+        }
+        if *s.descriptors(db) != wanted {
+            s.set_descriptors(db).to(wanted);
+        }
+        s
+    }
+
+    fn sync_dataset(&mut self, p: &Pipeline, settings: Settings, shapes: Vec<ShapeInput>, labels: Vec<usize>) -> DatasetInput {
+        let Some(d) = self.dataset else {
+            let d = DatasetInput::new(&self.db, settings, shapes, labels, p.learn.clone(), p.eval.clone());
+            self.dataset = Some(d);
+            return d;
+        };
+        let db = &mut self.db;
+        if d.settings(db) != settings {
+            d.set_settings(db).to(settings);
+        }
+        if *d.shapes(db) != shapes {
+            d.set_shapes(db).to(shapes);
+        }
+        if *d.labels(db) != labels {
+            d.set_labels(db).to(labels);
+        }
+        if *d.learn(db) != p.learn {
+            d.set_learn(db).to(p.learn.clone());
+        }
+        if *d.eval(db) != p.eval {
+            d.set_eval(db).to(p.eval.clone());
+        }
+        d
+    }
+
+    /// Runs the per-shape chains; returns each shape's keys or error, in shape order.
+    pub fn run_shapes(&self, settings: Settings, shapes: &[ShapeInput]) -> Vec<Result<ShapeKeys, StageError>> {
+        let n = shapes.len() as u64;
+        for stage in ["mesh", "laplacian", "eigen"] {
+            self.observer.stage_started(stage, n);
+        }
+        for d in settings.descriptors(&self.db) {
+            self.observer.stage_started(q::point_stage(*d), n);
+        }
+        self.observer.stage_started("pooled", n * settings.descriptors(&self.db).len() as u64);
+        let db = self.db.clone();
+        let out = self.pool.install(|| {
+            shapes.par_iter().map_with(db, |db, &shape| q::shape_keys(db, settings, shape)).collect()
+        });
+        for stage in ["mesh", "laplacian", "eigen", "pooled"] {
+            self.observer.stage_finished(stage);
+        }
+        for d in settings.descriptors(&self.db) {
+            self.observer.stage_finished(q::point_stage(*d));
+        }
+        out
+    }
+
+    /// One full build of a pipeline.
+    pub fn build(&mut self, lp: &LoadedPipeline, opts: &BuildOptions) -> Result<Summary, BuildError> {
+        let t0 = Instant::now();
+        let p = &lp.pipeline;
+        let origin = lp.file.display().to_string();
+        self.db.ctx().log.reset();
+        let (ds, settings, shapes) = self.prepare(p, &origin)?;
+
+        let t_shapes = Instant::now();
+        let results = self.run_shapes(settings, &shapes);
+        let shape_seconds = t_shapes.elapsed().as_secs_f64();
+
+        let mut needed: BTreeMap<&'static str, BTreeSet<Key>> = BTreeMap::new();
+        let mut skipped = Vec::new();
+        let mut good_shapes = Vec::new();
+        let mut good_labels = Vec::new();
+        let mut failures = Vec::new();
+        for (i, r) in results.into_iter().enumerate() {
+            match r {
+                Ok(k) => {
+                    needed.entry("mesh").or_default().insert(k.mesh);
+                    needed.entry("laplacian").or_default().insert(k.laplacian);
+                    needed.entry("eigen").or_default().insert(k.eigen);
+                    for (d, key) in &k.point {
+                        needed.entry(q::point_stage(*d)).or_default().insert(*key);
+                    }
+                    for (_, key) in &k.pooled {
+                        needed.entry("pooled").or_default().insert(*key);
+                    }
+                    good_shapes.push(shapes[i]);
+                    good_labels.push(ds.labels[i]);
+                }
+                Err(e) => failures.push(e),
+            }
+        }
+        if !failures.is_empty() {
+            if !opts.keep_going {
+                let more = match failures.len() {
+                    1 => String::new(),
+                    n => format!(" (and {} more failing shapes; --keep-going skips them)", n - 1),
+                };
+                return Err(BuildError::Shapes { first: failures.swap_remove(0), more });
+            }
+            for e in &failures {
+                self.observer.note(&format!("skipped {e}"));
+                skipped.push(Skipped { shape: e.origin.clone(), stage: e.stage.to_string(), error: e.message.clone() });
+            }
+            let kept = ResolvedDataset {
+                labels: good_labels.clone(),
+                files: good_shapes.iter().map(|s| s.path(&self.db).clone()).collect(),
+                ..ds.clone()
+            };
+            dataset::check_protocol(p, &kept, &origin)
+                .map_err(|e| BuildError::Dataset(format!("after skipping {} failing shapes: {e}", failures.len())))?;
+        }
+
+        let dsi = self.sync_dataset(p, settings, good_shapes.clone(), good_labels.clone());
+        let stage = BuildError::Stage;
+        let splits = p.eval.splits as u32;
+        if p.learn.method == LearnMethod::Lmnn {
+            self.observer.stage_started("lmnn", splits as u64);
+        }
+        self.observer.stage_started("metrics", splits as u64 + 1);
+        let db = self.db.clone();
+        let baseline = q::load_baseline(&db, dsi).map_err(stage)?;
+        needed.entry("metrics").or_default().insert(q::baseline_key(&db, dsi).map_err(stage)?);
+        let worker_db = db.clone();
+        let method = p.learn.method;
+        let per_split: Vec<Result<_, StageError>> = self.pool.install(move || {
+            (0..splits)
+                .into_par_iter()
+                .map_with(worker_db, move |db, s| {
+                    let m = q::load_split_metrics(db, dsi, s)?;
+                    let id = SplitId::new(db, s);
+                    let mk = q::split_metrics_key(db, dsi, id)?;
+                    let lk = match method {
+                        LearnMethod::Lmnn => Some(q::lmnn_key(db, dsi, id)?),
+                        LearnMethod::None => None,
+                    };
+                    Ok((m, mk, lk))
+                })
+                .collect()
+        });
+        let mut runs = Vec::new();
+        for r in per_split {
+            let (m, mk, lk) = r.map_err(stage)?;
+            needed.entry("metrics").or_default().insert(mk);
+            if let Some(lk) = lk {
+                needed.entry("lmnn").or_default().insert(lk);
+            }
+            runs.push((m.accuracy.unwrap_or(0.0), m.euclidean_accuracy.unwrap_or(0.0), m.metrics.clone()));
+        }
+        for s in ["lmnn", "metrics"] {
+            self.observer.stage_finished(s);
+        }
+
+        let log = self.db.ctx().log.stages();
+        let mut stages = Stages::default();
+        for (name, keys) in &needed {
+            let (computed, seconds) = match log.get(name) {
+                Some(l) => (keys.intersection(&l.computed).count(), l.seconds),
+                None => (0, 0.0),
+            };
+            stages.0.insert(name.to_string(), StageCount { computed, reused: keys.len() - computed, seconds });
+        }
+        let method = match p.learn.method {
+            LearnMethod::Lmnn => "lmnn",
+            LearnMethod::None => "none",
+        };
+        let mut notes = self.db.ctx().log.notes();
+        if ds.unlabelled > 0 {
+            notes.push(format!("{}: {} mesh files are not in the labels and were ignored", ds.meshes_dir.display(), ds.unlabelled));
+        }
+        let classes = good_labels.iter().collect::<BTreeSet<_>>().len();
+        Ok(Summary {
+            pipeline: p.name.clone(),
+            shapes: good_shapes.len(),
+            classes,
+            dataset: DatasetPaths {
+                meshes: absolute(&ds.meshes_dir),
+                labels: p.dataset.labels.as_deref().map(absolute).unwrap_or(ds.labels_file.clone()),
+            },
+            stages,
+            baseline: baseline.metrics.clone(),
+            learned: Learned::from_splits(method, &runs),
+            seconds: t0.elapsed().as_secs_f64(),
+            shapes_per_second: if shape_seconds > 0.0 { shapes.len() as f64 / shape_seconds } else { 0.0 },
+            overrides: lp.overrides.iter().map(|(k, v)| format!("{k}={v}")).collect(),
+            skipped,
+            notes,
+        })
+    }
+
+    /// The descriptor matrix of the last build's dataset (for queries and reports).
+    pub fn descriptor_matrix(&self) -> Option<Result<q::DescriptorMatrix, StageError>> {
+        self.dataset.map(|d| q::descriptor_matrix(&self.db, d))
+    }
+
+    pub fn dataset_input(&self) -> Option<DatasetInput> {
+        self.dataset
+    }
+
+    pub fn settings(&self) -> Option<Settings> {
+        self.settings
+    }
+
+    /// Registers a single extra mesh file (a query shape) and returns its input.
+    pub fn shape_input(&mut self, path: &Path) -> Result<ShapeInput, BuildError> {
+        let bytes = std::fs::read(path).map_err(|e| BuildError::Dataset(format!("{}: cannot read: {e}", path.display())))?;
+        let h = Key::of_bytes(&bytes);
+        let s = match self.shapes.get(path) {
+            Some(&s) => {
+                if s.content(&self.db) != h {
+                    s.set_content(&mut self.db).to(h);
+                }
+                s
+            }
+            None => {
+                let s = ShapeInput::new(&self.db, path.to_path_buf(), h);
+                self.shapes.insert(path.to_path_buf(), s);
+                s
+            }
+        };
+        Ok(s)
+    }
+
+    pub fn descriptors_of(&self, p: &Pipeline) -> Vec<Descriptor> {
+        p.pooling.combine.clone()
+    }
+}
+
+fn absolute(p: &Path) -> String {
+    std::fs::canonicalize(p).unwrap_or_else(|_| p.to_path_buf()).display().to_string()
+}

@@ -1,0 +1,560 @@
+//! The pipeline file: TOML schema (DESIGN.md), loading, `--set` overrides and validation.
+//!
+//! Validation happens once, here, at the edge: everything downstream receives parameters
+//! that are known to be in range. Errors name the file, the line (when the TOML parser knows
+//! it) and the key.
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::fmt;
+use std::path::{Path, PathBuf};
+
+/// A pipeline error: where (file or `--set`) and what.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{origin}: {message}")]
+pub struct ConfigError {
+    pub origin: String,
+    pub message: String,
+}
+
+fn err(origin: &str, message: impl Into<String>) -> ConfigError {
+    ConfigError { origin: origin.to_string(), message: message.into() }
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Pipeline {
+    pub name: String,
+    pub dataset: DatasetCfg,
+    #[serde(default)]
+    pub eigen: EigenCfg,
+    #[serde(default)]
+    pub descriptors: DescriptorsCfg,
+    #[serde(default)]
+    pub pooling: PoolingCfg,
+    #[serde(default)]
+    pub learn: LearnCfg,
+    #[serde(default)]
+    pub eval: EvalCfg,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DatasetCfg {
+    /// Folder of .obj/.off/.ply files (relative to the pipeline file).
+    pub meshes: Option<PathBuf>,
+    /// PSB .cla file; model id = file stem as an integer.
+    pub labels: Option<PathBuf>,
+    /// Alternative to `labels`: the first capture group of the file stem is the class.
+    pub label_regex: Option<String>,
+    /// One global factor applied to all vertex coordinates.
+    #[serde(default = "one")]
+    pub scale: f64,
+    /// Write the built-in procedural dataset into `meshes` (and `labels`) before building.
+    pub generate: Option<GenerateCfg>,
+}
+
+/// Parameters of the built-in procedural dataset (see `mesh::demo`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GenerateCfg {
+    pub classes: usize,
+    pub per_class: usize,
+    #[serde(default = "default_resolution")]
+    pub resolution: usize,
+    #[serde(default)]
+    pub seed: u64,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct EigenCfg {
+    pub k: usize,
+    pub shift: f64,
+    /// Relative residual tolerance of the eigensolver (see `spectral::eigen`).
+    pub tol: f64,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields, default)]
+pub struct DescriptorsCfg {
+    pub wks: WksCfg,
+    pub sihks: SihksCfg,
+    pub hks: HksCfg,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct WksCfg {
+    pub dim: usize,
+    pub variance: f64,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SihksCfg {
+    pub alpha: f64,
+    /// start, end, step of the log_alpha time grid.
+    pub t: [f64; 3],
+    /// Number of |FFT| bins kept (2..=freqs+1, 1-based).
+    pub freqs: usize,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct HksCfg {
+    /// start, end, step of the log2 time grid.
+    pub t: [f64; 3],
+}
+
+/// A point descriptor that can be pooled.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Descriptor {
+    Wks,
+    Sihks,
+    Hks,
+}
+
+impl Descriptor {
+    pub fn name(self) -> &'static str {
+        match self {
+            Descriptor::Wks => "wks",
+            Descriptor::Sihks => "sihks",
+            Descriptor::Hks => "hks",
+        }
+    }
+}
+
+impl fmt::Display for Descriptor {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PoolingCfg {
+    /// Pooled descriptors concatenated (and L2-normalised) into the shape descriptor.
+    pub combine: Vec<Descriptor>,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum LearnMethod {
+    Lmnn,
+    None,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct LearnCfg {
+    pub method: LearnMethod,
+    /// Target neighbours per training shape.
+    pub k: usize,
+    pub outdim: usize,
+    pub max_iter: usize,
+    pub mu: f64,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct EvalCfg {
+    pub train_ratio: f64,
+    pub splits: usize,
+    pub seed: u64,
+    /// k of the kNN classifier at test time.
+    pub knn: usize,
+}
+
+fn one() -> f64 {
+    1.0
+}
+fn default_resolution() -> usize {
+    48
+}
+
+impl Default for EigenCfg {
+    fn default() -> Self {
+        EigenCfg { k: 100, shift: -1e-5, tol: 1e-8 }
+    }
+}
+impl Default for WksCfg {
+    fn default() -> Self {
+        WksCfg { dim: 100, variance: 6.0 }
+    }
+}
+impl Default for SihksCfg {
+    fn default() -> Self {
+        SihksCfg { alpha: 2.0, t: [1.0, 20.0, 0.2], freqs: 50 }
+    }
+}
+impl Default for HksCfg {
+    fn default() -> Self {
+        HksCfg { t: [5.0, 16.0, 0.2] }
+    }
+}
+impl Default for PoolingCfg {
+    fn default() -> Self {
+        PoolingCfg { combine: vec![Descriptor::Wks, Descriptor::Sihks] }
+    }
+}
+impl Default for LearnCfg {
+    fn default() -> Self {
+        LearnCfg { method: LearnMethod::Lmnn, k: 2, outdim: 44, max_iter: 100, mu: 0.5 }
+    }
+}
+impl Default for EvalCfg {
+    fn default() -> Self {
+        EvalCfg { train_ratio: 0.4, splits: 5, seed: 0, knn: 1 }
+    }
+}
+
+/// Number of samples of a `start, end, step` grid: round((end − start)/step) + 1.
+pub fn grid_len(t: [f64; 3]) -> usize {
+    (((t[1] - t[0]) / t[2]).round() as usize) + 1
+}
+
+impl Pipeline {
+    /// Dimension of one pooled descriptor.
+    pub fn descriptor_dim(&self, d: Descriptor) -> usize {
+        match d {
+            Descriptor::Wks => self.descriptors.wks.dim,
+            Descriptor::Sihks => self.descriptors.sihks.freqs,
+            Descriptor::Hks => grid_len(self.descriptors.hks.t),
+        }
+    }
+
+    /// Dimension of the combined shape descriptor.
+    pub fn combined_dim(&self) -> usize {
+        self.pooling.combine.iter().map(|&d| self.descriptor_dim(d)).sum()
+    }
+
+    /// Range checks of every key; `origin` names the file (or `--set`) in errors.
+    pub fn validate(&self, origin: &str) -> Result<(), ConfigError> {
+        let bad = |key: &str, what: String| Err(err(origin, format!("{key} {what}")));
+        let ds = &self.dataset;
+        if ds.meshes.is_none() {
+            return bad("dataset.meshes", "is missing: name the folder of mesh files".into());
+        }
+        match (&ds.labels, &ds.label_regex) {
+            (None, None) => {
+                return bad("dataset.labels", "is missing: give a .cla file or label_regex".into())
+            }
+            (Some(_), Some(_)) => {
+                return bad("dataset.label_regex", "conflicts with dataset.labels: give one".into())
+            }
+            (None, Some(re)) => {
+                if let Err(e) = regex::Regex::new(re) {
+                    let first = e.to_string().lines().last().unwrap_or("").trim().to_string();
+                    return bad("dataset.label_regex", format!("is not a valid regex: {first}"));
+                }
+            }
+            _ => {}
+        }
+        if ds.generate.is_some() && ds.labels.is_none() {
+            return bad("dataset.generate", "needs dataset.labels (where the .cla is written)".into());
+        }
+        if let Some(g) = &ds.generate {
+            if g.classes < 2 {
+                return bad("dataset.generate.classes", format!("must be >= 2, got {}", g.classes));
+            }
+            if g.per_class < 2 {
+                return bad("dataset.generate.per_class", format!("must be >= 2, got {}", g.per_class));
+            }
+            if !(16..=512).contains(&g.resolution) {
+                return bad("dataset.generate.resolution", format!("must be in 16..=512, got {}", g.resolution));
+            }
+        }
+        if !(ds.scale.is_finite() && ds.scale > 0.0) {
+            return bad("dataset.scale", format!("must be a finite number > 0, got {}", ds.scale));
+        }
+        let e = &self.eigen;
+        if e.k < 3 {
+            return bad("eigen.k", format!("must be >= 3 (WKS starts at the second eigenvalue), got {}", e.k));
+        }
+        if !e.shift.is_finite() || e.shift > 0.0 {
+            return bad("eigen.shift", format!("must be a finite number <= 0 (below the spectrum), got {}", e.shift));
+        }
+        if !(e.tol > 0.0 && e.tol < 1e-2) {
+            return bad("eigen.tol", format!("must be in (0, 0.01), got {}", e.tol));
+        }
+        let w = &self.descriptors.wks;
+        if w.dim < 2 {
+            return bad("descriptors.wks.dim", format!("must be >= 2, got {}", w.dim));
+        }
+        if !(w.variance.is_finite() && w.variance > 0.0) {
+            return bad("descriptors.wks.variance", format!("must be > 0, got {}", w.variance));
+        }
+        let s = &self.descriptors.sihks;
+        if !(s.alpha.is_finite() && s.alpha > 1.0) {
+            return bad("descriptors.sihks.alpha", format!("must be > 1, got {}", s.alpha));
+        }
+        check_grid("descriptors.sihks.t", s.t, origin)?;
+        let samples = grid_len(s.t);
+        if s.freqs < 1 || s.freqs + 1 > samples {
+            return bad(
+                "descriptors.sihks.freqs",
+                format!("must be in 1..={} for a grid of {samples} samples, got {}", samples - 1, s.freqs),
+            );
+        }
+        check_grid("descriptors.hks.t", self.descriptors.hks.t, origin)?;
+        let c = &self.pooling.combine;
+        if c.is_empty() {
+            return bad("pooling.combine", "must name at least one descriptor".into());
+        }
+        for (i, d) in c.iter().enumerate() {
+            if c[..i].contains(d) {
+                return bad("pooling.combine", format!("names {d} twice"));
+            }
+        }
+        let l = &self.learn;
+        if l.method == LearnMethod::Lmnn {
+            if l.k < 1 {
+                return bad("learn.k", "must be >= 1".into());
+            }
+            let d = self.combined_dim();
+            if l.outdim < 1 || l.outdim > d {
+                return bad("learn.outdim", format!("must be in 1..={d} (the descriptor dimension), got {}", l.outdim));
+            }
+            if l.max_iter < 1 {
+                return bad("learn.max_iter", "must be >= 1".into());
+            }
+            if !(0.0..=1.0).contains(&l.mu) {
+                return bad("learn.mu", format!("must be in [0, 1], got {}", l.mu));
+            }
+        }
+        let v = &self.eval;
+        if !(v.train_ratio > 0.0 && v.train_ratio < 1.0) {
+            return bad("eval.train_ratio", format!("must be in (0, 1), got {}", v.train_ratio));
+        }
+        if v.splits < 1 {
+            return bad("eval.splits", "must be >= 1".into());
+        }
+        if v.knn < 1 {
+            return bad("eval.knn", "must be >= 1".into());
+        }
+        Ok(())
+    }
+}
+
+fn check_grid(key: &str, t: [f64; 3], origin: &str) -> Result<(), ConfigError> {
+    let [a, b, s] = t;
+    if !(a.is_finite() && b.is_finite() && s.is_finite() && s > 0.0 && b > a) {
+        return Err(err(origin, format!("{key} must be [start, end, step] with end > start and step > 0, got {t:?}")));
+    }
+    if (b - a) / s > 1e5 {
+        return Err(err(origin, format!("{key} has more than 100000 samples")));
+    }
+    Ok(())
+}
+
+/// A loaded pipeline: the validated parameters, absolute paths, and where it came from.
+#[derive(Debug, Clone)]
+pub struct LoadedPipeline {
+    pub pipeline: Pipeline,
+    pub file: PathBuf,
+    /// The `--set` overrides applied, in order (recorded in summaries).
+    pub overrides: Vec<(String, String)>,
+}
+
+/// Parses and validates a pipeline file, applies `--set KEY=VALUE` overrides (validated the
+/// same way), and resolves relative dataset paths against the pipeline file's folder.
+pub fn load(path: &Path, sets: &[String]) -> Result<LoadedPipeline, ConfigError> {
+    let origin = path.display().to_string();
+    let text = std::fs::read_to_string(path).map_err(|e| err(&origin, format!("cannot read: {e}")))?;
+    parse(&text, &origin, path.parent().unwrap_or(Path::new(".")), sets).map(|pipeline| {
+        let overrides = sets.iter().filter_map(|s| split_set(s).ok()).collect();
+        LoadedPipeline { pipeline, file: path.to_path_buf(), overrides }
+    })
+}
+
+/// [`load`] on text already read; `base` resolves relative paths.
+pub fn parse(text: &str, origin: &str, base: &Path, sets: &[String]) -> Result<Pipeline, ConfigError> {
+    // First the file alone, so that its errors carry line numbers.
+    let mut p: Pipeline = toml::from_str(text).map_err(|e| err(origin, toml_message(&e, text)))?;
+    p.validate(origin)?;
+    if !sets.is_empty() {
+        let mut table: toml::Table = toml::from_str(text).map_err(|e| err(origin, toml_message(&e, text)))?;
+        for s in sets {
+            let set_origin = format!("--set {s}");
+            let (key, value) = split_set(s).map_err(|m| err(&set_origin, m))?;
+            apply_set(&mut table, &key, parse_value(&value)).map_err(|m| err(&set_origin, m))?;
+            p = toml::Value::Table(table.clone())
+                .try_into()
+                .map_err(|e: toml::de::Error| err(&set_origin, e.message().trim().to_string()))?;
+            p.validate(&set_origin)?;
+        }
+    }
+    for path in [&mut p.dataset.meshes, &mut p.dataset.labels].into_iter().flatten() {
+        if path.is_relative() {
+            *path = base.join(&*path);
+        }
+    }
+    Ok(p)
+}
+
+fn toml_message(e: &toml::de::Error, text: &str) -> String {
+    let msg = e.message().trim().replace('\n', " ");
+    match e.span() {
+        Some(span) => {
+            let line = text[..span.start.min(text.len())].matches('\n').count() + 1;
+            format!("line {line}: {msg}")
+        }
+        None => msg,
+    }
+}
+
+/// Splits `KEY=VALUE`.
+pub fn split_set(s: &str) -> Result<(String, String), String> {
+    match s.split_once('=') {
+        Some((k, v)) if !k.trim().is_empty() => Ok((k.trim().to_string(), v.trim().to_string())),
+        _ => Err("expected KEY=VALUE, e.g. --set descriptors.wks.variance=4.5".into()),
+    }
+}
+
+/// A `--set` value: any TOML value (`4.5`, `"x"`, `[1, 2]`, `true`); `a|b|c` is a list of
+/// strings; anything else is taken as a bare string.
+pub fn parse_value(v: &str) -> toml::Value {
+    if let Ok(mut t) = toml::from_str::<toml::Table>(&format!("v = {v}")) {
+        if let Some(x) = t.remove("v") {
+            return x;
+        }
+    }
+    if v.contains('|') {
+        return toml::Value::Array(v.split('|').map(|s| toml::Value::String(s.trim().into())).collect());
+    }
+    toml::Value::String(v.to_string())
+}
+
+fn apply_set(table: &mut toml::Table, key: &str, value: toml::Value) -> Result<(), String> {
+    let parts: Vec<&str> = key.split('.').collect();
+    let mut cur = table;
+    for (i, part) in parts.iter().enumerate() {
+        if part.is_empty() {
+            return Err(format!("`{key}` is not a dotted key like descriptors.wks.variance"));
+        }
+        if i + 1 == parts.len() {
+            cur.insert(part.to_string(), value);
+            return Ok(());
+        }
+        let next = cur.entry(part.to_string()).or_insert_with(|| toml::Value::Table(Default::default()));
+        cur = match next {
+            toml::Value::Table(t) => t,
+            _ => return Err(format!("`{}` is not a table", parts[..=i].join("."))),
+        };
+    }
+    Ok(())
+}
+
+/// Canonical view of a pipeline as a flat map `dotted.key -> value` (for summaries/sweeps).
+pub fn flat_value(p: &Pipeline, key: &str) -> Option<serde_json::Value> {
+    let mut v = serde_json::to_value(p).ok()?;
+    for part in key.split('.') {
+        v = v.get(part)?.clone();
+    }
+    Some(v)
+}
+
+/// Every scalar key of the schema, for documentation and error hints.
+pub fn known_keys() -> BTreeMap<String, String> {
+    let mut out = BTreeMap::new();
+    let p = Pipeline {
+        name: String::new(),
+        dataset: DatasetCfg { meshes: None, labels: None, label_regex: None, scale: 1.0, generate: None },
+        eigen: Default::default(),
+        descriptors: Default::default(),
+        pooling: Default::default(),
+        learn: Default::default(),
+        eval: Default::default(),
+    };
+    fn walk(prefix: &str, v: &serde_json::Value, out: &mut BTreeMap<String, String>) {
+        match v {
+            serde_json::Value::Object(m) => {
+                for (k, x) in m {
+                    let key = if prefix.is_empty() { k.clone() } else { format!("{prefix}.{k}") };
+                    walk(&key, x, out);
+                }
+            }
+            other => {
+                out.insert(prefix.to_string(), other.to_string());
+            }
+        }
+    }
+    if let Ok(v) = serde_json::to_value(&p) {
+        walk("", &v, &mut out);
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const MIN: &str = r#"
+name = "t"
+[dataset]
+meshes = "m"
+labels = "m/x.cla"
+"#;
+
+    fn p(text: &str, sets: &[&str]) -> Result<Pipeline, ConfigError> {
+        let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
+        parse(text, "t.toml", Path::new("/base"), &sets)
+    }
+
+    #[test]
+    fn defaults_are_the_papers() {
+        let x = p(MIN, &[]).unwrap();
+        assert_eq!(x.eigen.k, 100);
+        assert_eq!(x.descriptors.wks.variance, 6.0);
+        assert_eq!(x.combined_dim(), 150);
+        assert_eq!(grid_len(x.descriptors.sihks.t), 96);
+        assert_eq!(x.dataset.meshes.unwrap(), Path::new("/base/m"));
+    }
+
+    #[test]
+    fn unknown_key_names_line_and_key() {
+        let e = p(&format!("{MIN}\n[descriptors.wks]\nvarianse = 3\n"), &[]).unwrap_err();
+        assert!(e.to_string().starts_with("t.toml: line 7:"), "{e}");
+        assert!(e.to_string().contains("varianse"), "{e}");
+    }
+
+    #[test]
+    fn wrong_type_is_reported() {
+        let e = p(&format!("{MIN}\n[eigen]\nk = \"many\"\n"), &[]).unwrap_err();
+        assert!(e.to_string().contains("line 7"), "{e}");
+    }
+
+    #[test]
+    fn range_errors_name_the_key() {
+        for (set, key) in [
+            ("descriptors.wks.variance=0", "descriptors.wks.variance"),
+            ("eigen.k=0", "eigen.k"),
+            ("eval.train_ratio=1.0", "eval.train_ratio"),
+            ("eval.splits=0", "eval.splits"),
+            ("learn.outdim=151", "learn.outdim"),
+            ("descriptors.sihks.freqs=96", "descriptors.sihks.freqs"),
+        ] {
+            let e = p(MIN, &[set]).unwrap_err().to_string();
+            assert!(e.starts_with(&format!("--set {set}: {key}")), "{e}");
+        }
+    }
+
+    #[test]
+    fn set_overrides_with_the_same_validation() {
+        let x = p(MIN, &["descriptors.wks.variance=4.5", "pooling.combine=wks|hks"]).unwrap();
+        assert_eq!(x.descriptors.wks.variance, 4.5);
+        assert_eq!(x.pooling.combine, vec![Descriptor::Wks, Descriptor::Hks]);
+        let e = p(MIN, &["descriptors.wks.varianc=4.5"]).unwrap_err().to_string();
+        assert!(e.contains("unknown field `varianc`"), "{e}");
+        let e = p(MIN, &["novalue"]).unwrap_err().to_string();
+        assert!(e.contains("KEY=VALUE"), "{e}");
+    }
+
+    #[test]
+    fn known_keys_cover_the_schema() {
+        let k = known_keys();
+        assert!(k.contains_key("descriptors.wks.variance"));
+        assert!(k.contains_key("eval.knn"));
+    }
+}

@@ -1,0 +1,159 @@
+//! Resolving a pipeline's dataset: which mesh files, in which order, with which classes.
+use super::config::Pipeline;
+use crate::mesh::labels::{self, ClassLabels};
+use crate::mesh::MeshFormat;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+/// The shapes of a dataset in model-id order with their class indices.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ResolvedDataset {
+    pub meshes_dir: PathBuf,
+    pub labels_file: String,
+    pub files: Vec<PathBuf>,
+    /// Model id (PSB) or position in the sorted stems (regex labels), per file.
+    pub model_ids: Vec<u64>,
+    pub labels: Vec<usize>,
+    pub class_names: Vec<String>,
+    /// Mesh files in the folder that the labels do not mention (ignored, reported).
+    pub unlabelled: usize,
+}
+
+impl ResolvedDataset {
+    pub fn class_counts(&self) -> Vec<usize> {
+        let mut c = vec![0; self.class_names.len()];
+        for &l in &self.labels {
+            c[l] += 1;
+        }
+        c
+    }
+}
+
+/// Lists the mesh files of a folder, sorted by file name.
+pub fn list_meshes(dir: &Path) -> Result<Vec<PathBuf>, String> {
+    let rd = std::fs::read_dir(dir).map_err(|e| format!("{}: cannot list the mesh folder: {e}", dir.display()))?;
+    let mut out: Vec<PathBuf> = rd
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.is_file() && MeshFormat::from_path(p).is_some())
+        .collect();
+    out.sort();
+    if out.is_empty() {
+        return Err(format!("{}: no .obj, .off or .ply files in the mesh folder", dir.display()));
+    }
+    Ok(out)
+}
+
+fn stem(p: &Path) -> String {
+    p.file_stem().map(|s| s.to_string_lossy().to_string()).unwrap_or_default()
+}
+
+/// Matches the pipeline's mesh folder against its labels (a .cla file or a regex).
+pub fn resolve(p: &Pipeline) -> Result<ResolvedDataset, String> {
+    let dir = p.dataset.meshes.clone().ok_or("dataset.meshes is missing")?;
+    let files = list_meshes(&dir)?;
+    if let Some(cla_path) = &p.dataset.labels {
+        let text = std::fs::read_to_string(cla_path).map_err(|e| format!("{}: cannot read: {e}", cla_path.display()))?;
+        let cla = labels::parse_cla(&text).map_err(|e| format!("{}: {e}", cla_path.display()))?;
+        let mut by_id: BTreeMap<u64, PathBuf> = BTreeMap::new();
+        for f in &files {
+            if let Ok(id) = stem(f).parse::<u64>() {
+                if let Some(prev) = by_id.insert(id, f.clone()) {
+                    return Err(format!(
+                        "{}: model id {id} has two mesh files: {} and {}",
+                        dir.display(),
+                        prev.display(),
+                        f.display()
+                    ));
+                }
+            }
+        }
+        let mut out = ResolvedDataset {
+            meshes_dir: dir.clone(),
+            labels_file: cla_path.display().to_string(),
+            files: Vec::new(),
+            model_ids: Vec::new(),
+            labels: Vec::new(),
+            class_names: cla.class_names.clone(),
+            unlabelled: 0,
+        };
+        for &(id, class) in &cla.models {
+            let f = by_id.remove(&id).ok_or_else(|| {
+                format!("{}: model {id} has no mesh file in {} (expected a file named {id}.obj/.off/.ply, leading zeros allowed)", cla_path.display(), dir.display())
+            })?;
+            out.files.push(f);
+            out.model_ids.push(id);
+            out.labels.push(class);
+        }
+        out.unlabelled = files.len() - out.files.len();
+        check_classes(&out, cla_path.display().to_string())?;
+        Ok(out)
+    } else {
+        let re = p.dataset.label_regex.clone().ok_or("dataset.labels is missing")?;
+        let stems: Vec<String> = files.iter().map(|f| stem(f)).collect();
+        let cla: ClassLabels = labels::labels_from_regex(&stems, &re).map_err(|e| format!("dataset.label_regex: {e}"))?;
+        let mut out = ResolvedDataset {
+            meshes_dir: dir.clone(),
+            labels_file: format!("label_regex {re}"),
+            files: Vec::new(),
+            model_ids: Vec::new(),
+            labels: Vec::new(),
+            class_names: cla.class_names.clone(),
+            unlabelled: 0,
+        };
+        for &(id, class) in &cla.models {
+            let f = files.get(id as usize).ok_or_else(|| format!("dataset.label_regex: model {id} out of range"))?;
+            out.files.push(f.clone());
+            out.model_ids.push(id);
+            out.labels.push(class);
+        }
+        check_classes(&out, "dataset.label_regex".into())?;
+        Ok(out)
+    }
+}
+
+fn check_classes(d: &ResolvedDataset, origin: String) -> Result<(), String> {
+    if d.class_names.len() < 2 {
+        return Err(format!("{origin}: needs at least 2 classes, found {}", d.class_names.len()));
+    }
+    for (c, &n) in d.class_counts().iter().enumerate() {
+        if n < 2 {
+            return Err(format!("{origin}: class {} has {n} shape(s); every class needs at least 2", d.class_names[c]));
+        }
+    }
+    Ok(())
+}
+
+/// Checks the evaluation parameters against the class sizes, naming the key at fault.
+pub fn check_protocol(p: &Pipeline, d: &ResolvedDataset, origin: &str) -> Result<(), String> {
+    let counts = d.class_counts();
+    let ratio = p.eval.train_ratio;
+    let (mut min_train, mut min_class) = (usize::MAX, 0);
+    for (c, &n) in counts.iter().enumerate() {
+        let train = ((ratio * n as f64).ceil() as usize).min(n);
+        if train == n {
+            return Err(format!(
+                "{origin}: eval.train_ratio = {ratio} leaves no test shape in class {} ({n} shapes)",
+                d.class_names[c]
+            ));
+        }
+        if train < min_train {
+            min_train = train;
+            min_class = c;
+        }
+    }
+    if p.eval.knn > min_train {
+        return Err(format!(
+            "{origin}: eval.knn = {} is larger than the smallest training class ({}: {min_train} training shapes)",
+            p.eval.knn, d.class_names[min_class]
+        ));
+    }
+    if p.learn.method == super::config::LearnMethod::Lmnn && p.learn.k + 1 > min_train {
+        return Err(format!(
+            "{origin}: learn.k = {} needs {} training shapes per class, but class {} has {min_train}",
+            p.learn.k,
+            p.learn.k + 1,
+            d.class_names[min_class]
+        ));
+    }
+    Ok(())
+}

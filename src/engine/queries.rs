@@ -1,0 +1,595 @@
+//! The dataflow as salsa queries.
+//!
+//! Every stage is a tracked function returning the content [`Key`] of its artifact: the key
+//! is derived from the stage name, its algorithm version, its canonical parameters and its
+//! input keys, so it is known before any work. The function makes sure the artifact exists in
+//! the [`Store`] (computing it only if it is absent) and returns the key; values live in the
+//! store, not in salsa's memo tables, so memory does not grow with the dataset. Salsa gives
+//! in-process dependency tracking and early cutoff (a parameter change re-runs only the
+//! queries that read it; an unchanged key stops propagation); the store gives persistence.
+//!
+//! `load_*` functions fetch a stage's value (verified by its content hash) and recompute it
+//! when the stored file is missing or corrupt.
+use super::config::{Descriptor, EigenCfg, EvalCfg, HksCfg, LearnCfg, SihksCfg, WksCfg};
+use super::key::Key;
+use super::log::{BuildLog, Observer};
+use super::store::{Store, StoreError};
+use crate::descriptors::{self, PointDescriptors};
+use crate::eval::{self, RetrievalMetrics, Split};
+use crate::learn::{self, LmnnModel, LmnnParams};
+use crate::linalg::Matrix;
+use crate::mesh::{self, Mesh, MeshFormat};
+use crate::spectral::{self, EigenParams, EigenStats, Eigenpairs, Laplacian};
+use serde::{de::DeserializeOwned, Deserialize, Serialize};
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::time::Instant;
+
+/// Algorithm versions: bump one when its stage's output changes for the same inputs.
+pub mod version {
+    pub const MESH: u32 = 1;
+    pub const LAPLACIAN: u32 = 1;
+    pub const EIGEN: u32 = 1;
+    pub const WKS: u32 = 1;
+    pub const SIHKS: u32 = 1;
+    pub const HKS: u32 = 1;
+    pub const POOLED: u32 = 1;
+    pub const LMNN: u32 = 1;
+    pub const METRICS: u32 = 1;
+}
+
+/// A failure of one stage, for one shape or for the dataset; never stored in the cache.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("{origin}: {message}")]
+pub struct StageError {
+    /// The file (mesh, labels) or `dataset` the error is about.
+    pub origin: String,
+    pub stage: &'static str,
+    pub message: String,
+}
+
+impl StageError {
+    fn new(origin: impl Into<String>, stage: &'static str, message: impl ToString) -> Self {
+        StageError { origin: origin.into(), stage, message: message.to_string() }
+    }
+}
+
+/// Everything a query may use besides its inputs: the store and the build log.
+pub struct Context {
+    pub store: Store,
+    pub log: BuildLog,
+    pub observer: Arc<dyn Observer>,
+}
+
+#[salsa::db]
+pub trait Db: salsa::Database {
+    fn ctx(&self) -> &Context;
+}
+
+/// The salsa database. Clones share storage and context (one per rayon worker).
+#[salsa::db]
+#[derive(Clone)]
+pub struct Database {
+    storage: salsa::Storage<Self>,
+    ctx: Arc<Context>,
+}
+
+impl Database {
+    pub fn new(store: Store, observer: Arc<dyn Observer>) -> Self {
+        let ctx = Arc::new(Context { store, log: BuildLog::default(), observer });
+        Database { storage: salsa::Storage::default(), ctx }
+    }
+}
+
+#[salsa::db]
+impl salsa::Database for Database {}
+
+#[salsa::db]
+impl Db for Database {
+    fn ctx(&self) -> &Context {
+        &self.ctx
+    }
+}
+
+/// One mesh file of the dataset, keyed by the hash of its bytes.
+#[salsa::input(debug)]
+pub struct ShapeInput {
+    #[returns(ref)]
+    pub path: PathBuf,
+    #[returns(copy)]
+    pub content: Key,
+}
+
+/// Per-shape stage parameters. Each field is tracked separately: changing the WKS variance
+/// invalidates only the queries that read `wks`.
+#[salsa::input(debug)]
+pub struct Settings {
+    #[returns(copy)]
+    pub scale: f64,
+    #[returns(ref)]
+    pub eigen: EigenCfg,
+    #[returns(ref)]
+    pub wks: WksCfg,
+    #[returns(ref)]
+    pub sihks: SihksCfg,
+    #[returns(ref)]
+    pub hks: HksCfg,
+    #[returns(ref)]
+    pub descriptors: Vec<Descriptor>,
+}
+
+/// The dataset-level inputs: the shapes in model-id order and their class indices.
+#[salsa::input(debug)]
+pub struct DatasetInput {
+    #[returns(copy)]
+    pub settings: Settings,
+    #[returns(ref)]
+    pub shapes: Vec<ShapeInput>,
+    #[returns(ref)]
+    pub labels: Vec<usize>,
+    #[returns(ref)]
+    pub learn: LearnCfg,
+    #[returns(ref)]
+    pub eval: EvalCfg,
+}
+
+/// Index of an evaluation split.
+#[salsa::interned(debug)]
+pub struct SplitId<'db> {
+    #[returns(copy)]
+    pub index: u32,
+}
+
+// ---------------------------------------------------------------------------------------
+// Artifact types (what the store holds).
+
+/// The cleaned, scaled mesh and what the repairs did.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct MeshArtifact {
+    pub mesh: Mesh,
+    pub notes: Vec<String>,
+}
+
+/// Eigenpairs as stored: values in f64, vectors in f32 (see ARCHITECTURE.md, "precision").
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct StoredEigen {
+    pub values: Vec<f64>,
+    pub n: usize,
+    pub vectors: Vec<f32>,
+    pub stats: EigenStats,
+}
+
+impl StoredEigen {
+    fn from_pairs(e: &Eigenpairs) -> Self {
+        StoredEigen {
+            values: e.values.clone(),
+            n: e.n,
+            vectors: e.vectors.iter().map(|&v| v as f32).collect(),
+            stats: e.stats.clone(),
+        }
+    }
+    /// The eigenvectors widened back to f64 (column-major n×k), as descriptors use them.
+    pub fn vectors_f64(&self) -> Vec<f64> {
+        self.vectors.iter().map(|&v| v as f64).collect()
+    }
+}
+
+/// A learned model together with the split it was trained on.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct LmnnArtifact {
+    pub split: Split,
+    pub model: LmnnModel,
+}
+
+/// Results of one evaluation (the baseline on all shapes, or one split).
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub struct MetricsArtifact {
+    pub metrics: RetrievalMetrics,
+    /// kNN accuracy of test shapes against training shapes (splits only).
+    pub accuracy: Option<f64>,
+    /// The same kNN without learning, in the input space (splits only).
+    pub euclidean_accuracy: Option<f64>,
+    /// Mean interpolated precision at 11 recall levels.
+    pub pr_curve: Vec<(f64, f64)>,
+    /// Predicted class per test shape (splits only), in test order.
+    pub predictions: Vec<usize>,
+    pub test: Vec<usize>,
+}
+
+// ---------------------------------------------------------------------------------------
+// Store access.
+
+/// Loads a verified artifact or computes, stores and records it.
+fn produce<T, F>(db: &dyn Db, stage: &'static str, key: Key, compute: F) -> Result<Arc<T>, StageError>
+where
+    T: Serialize + DeserializeOwned + Send + Sync + 'static,
+    F: FnOnce() -> Result<T, StageError>,
+{
+    let ctx = db.ctx();
+    match ctx.store.get::<T>(stage, &key) {
+        Ok(Some(v)) => return Ok(v),
+        Ok(None) => {}
+        Err(e @ StoreError::Corrupt { .. }) => {
+            ctx.log.note(format!("{e}; recomputing it"));
+            ctx.observer.note(&format!("{e}; recomputing it"));
+            ctx.store.remove(stage, &key);
+        }
+        Err(e) => return Err(StageError::new("cache", stage, e)),
+    }
+    let t0 = Instant::now();
+    let value = compute()?;
+    ctx.store.put(stage, &key, &value).map_err(|e| StageError::new("cache", stage, e))?;
+    ctx.log.computed(stage, key, t0.elapsed());
+    let value = Arc::new(value);
+    ctx.store.remember(stage, &key, value.clone());
+    Ok(value)
+}
+
+/// Makes sure an artifact exists (computing it if absent); loads verify it later.
+fn ensure<T, F>(db: &dyn Db, stage: &'static str, key: Key, compute: F) -> Result<Key, StageError>
+where
+    T: Serialize + DeserializeOwned + Send + Sync + 'static,
+    F: FnOnce() -> Result<T, StageError>,
+{
+    if !db.ctx().store.contains(stage, &key) {
+        produce(db, stage, key, compute)?;
+    }
+    db.ctx().observer.stage_progress(stage);
+    Ok(key)
+}
+
+fn origin(db: &dyn Db, shape: ShapeInput) -> String {
+    shape.path(db).display().to_string()
+}
+
+// ---------------------------------------------------------------------------------------
+// Per-shape stages.
+
+#[salsa::tracked(returns(clone))]
+pub fn mesh_key(db: &dyn Db, settings: Settings, shape: ShapeInput) -> Result<Key, StageError> {
+    let key = Key::derive("mesh", version::MESH, &settings.scale(db), &[shape.content(db)]);
+    ensure(db, "mesh", key, || compute_mesh(db, settings, shape))
+}
+
+pub fn load_mesh(db: &dyn Db, settings: Settings, shape: ShapeInput) -> Result<Arc<MeshArtifact>, StageError> {
+    let key = mesh_key(db, settings, shape)?;
+    produce(db, "mesh", key, || compute_mesh(db, settings, shape))
+}
+
+fn compute_mesh(db: &dyn Db, settings: Settings, shape: ShapeInput) -> Result<MeshArtifact, StageError> {
+    let path = shape.path(db);
+    let at = origin(db, shape);
+    let bytes = std::fs::read(path).map_err(|e| StageError::new(&at, "mesh", format!("cannot read: {e}")))?;
+    if Key::of_bytes(&bytes) != shape.content(db) {
+        return Err(StageError::new(&at, "mesh", "the file changed during the build; run it again"));
+    }
+    let format = MeshFormat::from_path(path)
+        .ok_or_else(|| StageError::new(&at, "mesh", "unknown mesh format (expected .obj, .off or .ply)"))?;
+    let raw = mesh::parse_mesh(&bytes, format).map_err(|e| StageError::new(&at, "mesh", e))?;
+    let (mut m, report) = mesh::repair::repair(raw).map_err(|e| StageError::new(&at, "mesh", e))?;
+    let mut notes = Vec::new();
+    if !report.is_empty() {
+        notes.push(format!("{at}: repaired: {report}"));
+    }
+    let components = mesh::repair::connected_components(&m);
+    if components > 1 {
+        notes.push(format!("{at}: note: {components} connected components (each adds a zero eigenvalue)"));
+    }
+    let nm = mesh::repair::non_manifold_edges(&m);
+    if nm > 0 {
+        notes.push(format!("{at}: note: {nm} non-manifold edges"));
+    }
+    mesh::repair::scale(&mut m, settings.scale(db));
+    for n in &notes {
+        db.ctx().log.note(n.clone());
+        db.ctx().observer.note(n);
+    }
+    Ok(MeshArtifact { mesh: m, notes })
+}
+
+#[salsa::tracked(returns(clone))]
+pub fn laplacian_key(db: &dyn Db, settings: Settings, shape: ShapeInput) -> Result<Key, StageError> {
+    let input = mesh_key(db, settings, shape)?;
+    let key = Key::derive("laplacian", version::LAPLACIAN, &"cotangent+lumped", &[input]);
+    ensure(db, "laplacian", key, || compute_laplacian(db, settings, shape))
+}
+
+pub fn load_laplacian(db: &dyn Db, settings: Settings, shape: ShapeInput) -> Result<Arc<Laplacian>, StageError> {
+    let key = laplacian_key(db, settings, shape)?;
+    produce(db, "laplacian", key, || compute_laplacian(db, settings, shape))
+}
+
+fn compute_laplacian(db: &dyn Db, settings: Settings, shape: ShapeInput) -> Result<Laplacian, StageError> {
+    let m = load_mesh(db, settings, shape)?;
+    spectral::cotangent_laplacian(&m.mesh).map_err(|e| StageError::new(origin(db, shape), "laplacian", e))
+}
+
+#[salsa::tracked(returns(clone))]
+pub fn eigen_key(db: &dyn Db, settings: Settings, shape: ShapeInput) -> Result<Key, StageError> {
+    let input = laplacian_key(db, settings, shape)?;
+    let key = Key::derive("eigen", version::EIGEN, settings.eigen(db), &[input]);
+    ensure(db, "eigen", key, || compute_eigen(db, settings, shape))
+}
+
+pub fn load_eigen(db: &dyn Db, settings: Settings, shape: ShapeInput) -> Result<Arc<StoredEigen>, StageError> {
+    let key = eigen_key(db, settings, shape)?;
+    produce(db, "eigen", key, || compute_eigen(db, settings, shape))
+}
+
+fn compute_eigen(db: &dyn Db, settings: Settings, shape: ShapeInput) -> Result<StoredEigen, StageError> {
+    let lap = load_laplacian(db, settings, shape)?;
+    let cfg = settings.eigen(db);
+    let n = lap.mass.len();
+    if cfg.k >= n {
+        let msg = format!("eigen.k = {} needs more than {} vertices; the mesh has {n}", cfg.k, cfg.k);
+        return Err(StageError::new(origin(db, shape), "eigen", msg));
+    }
+    let params = EigenParams { k: cfg.k, shift: cfg.shift, tol: cfg.tol, ..EigenParams::default() };
+    let pairs = spectral::smallest_eigenpairs(&lap, &params).map_err(|e| StageError::new(origin(db, shape), "eigen", e))?;
+    Ok(StoredEigen::from_pairs(&pairs))
+}
+
+/// The stage name of a point descriptor.
+pub fn point_stage(d: Descriptor) -> &'static str {
+    d.name()
+}
+
+#[salsa::tracked(returns(clone))]
+pub fn point_key(db: &dyn Db, settings: Settings, shape: ShapeInput, which: DescriptorId<'_>) -> Result<Key, StageError> {
+    let d = which.descriptor(db);
+    let input = eigen_key(db, settings, shape)?;
+    let key = match d {
+        Descriptor::Wks => Key::derive("wks", version::WKS, settings.wks(db), &[input]),
+        Descriptor::Sihks => Key::derive("sihks", version::SIHKS, settings.sihks(db), &[input]),
+        Descriptor::Hks => Key::derive("hks", version::HKS, settings.hks(db), &[input]),
+    };
+    ensure(db, point_stage(d), key, || compute_point(db, settings, shape, d))
+}
+
+/// Which point descriptor (interned so it can be a query argument).
+#[salsa::interned(debug)]
+pub struct DescriptorId<'db> {
+    #[returns(copy)]
+    pub descriptor: Descriptor,
+}
+
+pub fn load_point(
+    db: &dyn Db,
+    settings: Settings,
+    shape: ShapeInput,
+    d: Descriptor,
+) -> Result<Arc<PointDescriptors>, StageError> {
+    let key = point_key(db, settings, shape, DescriptorId::new(db, d))?;
+    produce(db, point_stage(d), key, || compute_point(db, settings, shape, d))
+}
+
+fn compute_point(db: &dyn Db, settings: Settings, shape: ShapeInput, d: Descriptor) -> Result<PointDescriptors, StageError> {
+    let e = load_eigen(db, settings, shape)?;
+    let vectors = e.vectors_f64();
+    let at = origin(db, shape);
+    match d {
+        Descriptor::Wks => {
+            let c = settings.wks(db);
+            let p = descriptors::WksParams { dim: c.dim, variance: c.variance };
+            descriptors::wks(&e.values, &vectors, e.n, &p)
+        }
+        Descriptor::Sihks => {
+            let c = settings.sihks(db);
+            let p = descriptors::SihksParams { alpha: c.alpha, t: c.t, freqs: c.freqs };
+            descriptors::sihks(&e.values, &vectors, e.n, &p)
+        }
+        Descriptor::Hks => {
+            let c = settings.hks(db);
+            let p = descriptors::HksParams { t: c.t };
+            descriptors::hks(&e.values, &vectors, e.n, &p)
+        }
+    }
+    .map_err(|e| StageError::new(&at, point_stage(d), e))
+    .and_then(|x: PointDescriptors| {
+        if x.data.iter().all(|v| v.is_finite()) {
+            Ok(x)
+        } else {
+            Err(StageError::new(at, point_stage(d), "descriptor has non-finite values"))
+        }
+    })
+}
+
+#[salsa::tracked(returns(clone))]
+pub fn pooled_key(db: &dyn Db, settings: Settings, shape: ShapeInput, which: DescriptorId<'_>) -> Result<Key, StageError> {
+    let d = which.descriptor(db);
+    let point = point_key(db, settings, shape, which)?;
+    let lap = laplacian_key(db, settings, shape)?;
+    let normalise_points = d == Descriptor::Wks;
+    let key = Key::derive("pooled", version::POOLED, &(d, normalise_points), &[point, lap]);
+    ensure(db, "pooled", key, || compute_pooled(db, settings, shape, d))
+}
+
+pub fn load_pooled(db: &dyn Db, settings: Settings, shape: ShapeInput, d: Descriptor) -> Result<Arc<Vec<f64>>, StageError> {
+    let key = pooled_key(db, settings, shape, DescriptorId::new(db, d))?;
+    produce(db, "pooled", key, || compute_pooled(db, settings, shape, d))
+}
+
+fn compute_pooled(db: &dyn Db, settings: Settings, shape: ShapeInput, d: Descriptor) -> Result<Vec<f64>, StageError> {
+    let point = load_point(db, settings, shape, d)?;
+    let lap = load_laplacian(db, settings, shape)?;
+    // PAPER.md §3: WKS point vectors are L2-normalised before pooling, siHKS (and HKS) not.
+    descriptors::pool(&point, &lap.mass, d == Descriptor::Wks).map_err(|e| StageError::new(origin(db, shape), "pooled", e))
+}
+
+/// The keys of one shape's whole chain (what the build counts as needed).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct ShapeKeys {
+    pub mesh: Key,
+    pub laplacian: Key,
+    pub eigen: Key,
+    pub point: Vec<(Descriptor, Key)>,
+    pub pooled: Vec<(Descriptor, Key)>,
+}
+
+#[salsa::tracked(returns(clone))]
+pub fn shape_keys(db: &dyn Db, settings: Settings, shape: ShapeInput) -> Result<ShapeKeys, StageError> {
+    let mut point = Vec::new();
+    let mut pooled = Vec::new();
+    for &d in settings.descriptors(db) {
+        let id = DescriptorId::new(db, d);
+        point.push((d, point_key(db, settings, shape, id)?));
+        pooled.push((d, pooled_key(db, settings, shape, id)?));
+    }
+    Ok(ShapeKeys {
+        mesh: mesh_key(db, settings, shape)?,
+        laplacian: laplacian_key(db, settings, shape)?,
+        eigen: eigen_key(db, settings, shape)?,
+        point,
+        pooled,
+    })
+}
+
+// ---------------------------------------------------------------------------------------
+// Dataset stages.
+
+/// The descriptor matrix (rows = shapes in model-id order), with its content key.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DescriptorMatrix {
+    pub key: Key,
+    pub x: Arc<Matrix>,
+}
+
+fn labels_key(db: &dyn Db, ds: DatasetInput) -> Key {
+    Key::derive("labels", 1, ds.labels(db), &[])
+}
+
+#[salsa::tracked(returns(clone))]
+pub fn descriptor_matrix(db: &dyn Db, ds: DatasetInput) -> Result<DescriptorMatrix, StageError> {
+    let settings = ds.settings(db);
+    let combine = settings.descriptors(db).clone();
+    let mut rows = Vec::with_capacity(ds.shapes(db).len());
+    let mut keys = Vec::new();
+    for &shape in ds.shapes(db) {
+        let mut parts = Vec::new();
+        for &d in &combine {
+            keys.push(pooled_key(db, settings, shape, DescriptorId::new(db, d))?);
+            parts.push(load_pooled(db, settings, shape, d)?);
+        }
+        let slices: Vec<&[f64]> = parts.iter().map(|p| p.as_slice()).collect();
+        rows.push(descriptors::combine(&slices));
+    }
+    let x = Matrix::from_rows(&rows).ok_or_else(|| StageError::new("dataset", "pooled", "pooled descriptors differ in length"))?;
+    let key = Key::derive("matrix", 1, &combine, &keys);
+    Ok(DescriptorMatrix { key, x: Arc::new(x) })
+}
+
+/// Retrieval metrics among all shapes, no learning.
+#[salsa::tracked(returns(clone))]
+pub fn baseline_key(db: &dyn Db, ds: DatasetInput) -> Result<Key, StageError> {
+    let m = descriptor_matrix(db, ds)?;
+    let key = Key::derive("metrics", version::METRICS, &"baseline", &[m.key, labels_key(db, ds)]);
+    ensure(db, "metrics", key, || compute_baseline(db, ds))
+}
+
+pub fn load_baseline(db: &dyn Db, ds: DatasetInput) -> Result<Arc<MetricsArtifact>, StageError> {
+    let key = baseline_key(db, ds)?;
+    produce(db, "metrics", key, || compute_baseline(db, ds))
+}
+
+fn compute_baseline(db: &dyn Db, ds: DatasetInput) -> Result<MetricsArtifact, StageError> {
+    let m = descriptor_matrix(db, ds)?;
+    let labels = ds.labels(db);
+    let err = |e: eval::EvalError| StageError::new("dataset", "metrics", e);
+    let dist = eval::pairwise_distances(&m.x).map_err(err)?;
+    Ok(MetricsArtifact {
+        metrics: eval::retrieval_metrics_from_distances(&dist, labels).map_err(err)?,
+        accuracy: None,
+        euclidean_accuracy: None,
+        pr_curve: eval::precision_recall_curve(&dist, labels, 11).map_err(err)?,
+        predictions: Vec::new(),
+        test: Vec::new(),
+    })
+}
+
+/// Seed of split `s`: the pipeline seed plus the split index.
+fn split_seed(ds_eval: &EvalCfg, s: u32) -> u64 {
+    ds_eval.seed.wrapping_add(s as u64)
+}
+
+fn compute_split(db: &dyn Db, ds: DatasetInput, s: u32) -> Result<Split, StageError> {
+    let e = ds.eval(db);
+    eval::stratified_split(ds.labels(db), e.train_ratio, split_seed(e, s)).map_err(|x| StageError::new("dataset", "lmnn", x))
+}
+
+#[salsa::tracked(returns(clone))]
+pub fn lmnn_key<'db>(db: &'db dyn Db, ds: DatasetInput, split: SplitId<'db>) -> Result<Key, StageError> {
+    let m = descriptor_matrix(db, ds)?;
+    let e = ds.eval(db);
+    let s = split.index(db);
+    let params = (ds.learn(db), e.train_ratio, split_seed(e, s));
+    let key = Key::derive("lmnn", version::LMNN, &params, &[m.key, labels_key(db, ds)]);
+    ensure(db, "lmnn", key, || compute_lmnn(db, ds, s))
+}
+
+pub fn load_lmnn(db: &dyn Db, ds: DatasetInput, s: u32) -> Result<Arc<LmnnArtifact>, StageError> {
+    let key = lmnn_key(db, ds, SplitId::new(db, s))?;
+    produce(db, "lmnn", key, || compute_lmnn(db, ds, s))
+}
+
+fn compute_lmnn(db: &dyn Db, ds: DatasetInput, s: u32) -> Result<LmnnArtifact, StageError> {
+    let m = descriptor_matrix(db, ds)?;
+    let split = compute_split(db, ds, s)?;
+    let labels = ds.labels(db);
+    let x_train = m.x.select_rows(&split.train);
+    let y_train: Vec<usize> = split.train.iter().map(|&i| labels[i]).collect();
+    let c = ds.learn(db);
+    let params = LmnnParams { k: c.k, outdim: c.outdim, max_iter: c.max_iter, mu: c.mu, ..LmnnParams::default() };
+    let model = params.fit(&x_train, &y_train).map_err(|e| StageError::new("dataset", "lmnn", e))?;
+    Ok(LmnnArtifact { split, model })
+}
+
+#[salsa::tracked(returns(clone))]
+pub fn split_metrics_key<'db>(db: &'db dyn Db, ds: DatasetInput, split: SplitId<'db>) -> Result<Key, StageError> {
+    let m = descriptor_matrix(db, ds)?;
+    let e = ds.eval(db);
+    let s = split.index(db);
+    let learned = match ds.learn(db).method {
+        super::config::LearnMethod::Lmnn => lmnn_key(db, ds, split)?,
+        super::config::LearnMethod::None => Key::derive("identity", 1, &(e.train_ratio, split_seed(e, s)), &[]),
+    };
+    let key = Key::derive("metrics", version::METRICS, &("split", e.knn), &[learned, m.key, labels_key(db, ds)]);
+    ensure(db, "metrics", key, || compute_split_metrics(db, ds, s))
+}
+
+pub fn load_split_metrics(db: &dyn Db, ds: DatasetInput, s: u32) -> Result<Arc<MetricsArtifact>, StageError> {
+    let key = split_metrics_key(db, ds, SplitId::new(db, s))?;
+    produce(db, "metrics", key, || compute_split_metrics(db, ds, s))
+}
+
+fn compute_split_metrics(db: &dyn Db, ds: DatasetInput, s: u32) -> Result<MetricsArtifact, StageError> {
+    let m = descriptor_matrix(db, ds)?;
+    let labels = ds.labels(db);
+    let knn = ds.eval(db).knn;
+    let (split, embedded) = match ds.learn(db).method {
+        super::config::LearnMethod::Lmnn => {
+            let a = load_lmnn(db, ds, s)?;
+            (a.split.clone(), a.model.transform(&m.x))
+        }
+        super::config::LearnMethod::None => (compute_split(db, ds, s)?, (*m.x).clone()),
+    };
+    let y_train: Vec<usize> = split.train.iter().map(|&i| labels[i]).collect();
+    let y_test: Vec<usize> = split.test.iter().map(|&i| labels[i]).collect();
+    let err = |e: learn::LearnError| StageError::new("dataset", "metrics", e);
+    let z_train = embedded.select_rows(&split.train);
+    let z_test = embedded.select_rows(&split.test);
+    let predictions = learn::knn_classify(&z_train, &y_train, &z_test, knn).map_err(err)?;
+    let accuracy = learn::accuracy(&predictions, &y_test);
+    let x_train = m.x.select_rows(&split.train);
+    let x_test = m.x.select_rows(&split.test);
+    let euclid = learn::knn_classify(&x_train, &y_train, &x_test, knn).map_err(err)?;
+    let everr = |e: eval::EvalError| StageError::new("dataset", "metrics", e);
+    let dist = eval::pairwise_distances(&z_test).map_err(everr)?;
+    Ok(MetricsArtifact {
+        metrics: eval::retrieval_metrics_from_distances(&dist, &y_test).map_err(everr)?,
+        accuracy: Some(accuracy),
+        euclidean_accuracy: Some(learn::accuracy(&euclid, &y_test)),
+        pr_curve: eval::precision_recall_curve(&dist, &y_test, 11).map_err(everr)?,
+        predictions,
+        test: split.test.clone(),
+    })
+}

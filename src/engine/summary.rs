@@ -1,0 +1,140 @@
+//! The build summary (DESIGN.md "Build summary"): what `--json` prints and OUT/summary.json
+//! holds. Field names are a contract with other tools; extend, do not rename.
+use crate::eval::RetrievalMetrics;
+use serde::ser::SerializeMap;
+use serde::{Deserialize, Serialize, Serializer};
+use std::collections::BTreeMap;
+
+/// Stages in dataflow order (the order of the `stages` object).
+pub const STAGE_ORDER: [&str; 9] = ["mesh", "laplacian", "eigen", "wks", "sihks", "hks", "pooled", "lmnn", "metrics"];
+
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct StageCount {
+    pub computed: usize,
+    pub reused: usize,
+    /// Compute seconds summed over the artifacts computed (over all worker threads).
+    pub seconds: f64,
+}
+
+/// Per-stage counts, serialised as an object in dataflow order.
+#[derive(Debug, Clone, Default, PartialEq, Deserialize)]
+#[serde(transparent)]
+pub struct Stages(pub BTreeMap<String, StageCount>);
+
+impl Stages {
+    pub fn ordered(&self) -> Vec<(&str, &StageCount)> {
+        let mut v: Vec<(&str, &StageCount)> = self.0.iter().map(|(k, c)| (k.as_str(), c)).collect();
+        v.sort_by_key(|(k, _)| STAGE_ORDER.iter().position(|s| s == k).unwrap_or(usize::MAX));
+        v
+    }
+
+    pub fn add(&mut self, other: &Stages) {
+        for (k, c) in &other.0 {
+            let e = self.0.entry(k.clone()).or_default();
+            e.computed += c.computed;
+            e.reused += c.reused;
+            e.seconds += c.seconds;
+        }
+    }
+}
+
+impl Serialize for Stages {
+    fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        let ordered = self.ordered();
+        let mut m = s.serialize_map(Some(ordered.len()))?;
+        for (k, c) in ordered {
+            m.serialize_entry(k, c)?;
+        }
+        m.end()
+    }
+}
+
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct MeanStd {
+    pub mean: f64,
+    pub std: f64,
+}
+
+impl MeanStd {
+    /// Mean and population standard deviation (over the splits).
+    pub fn of(xs: &[f64]) -> MeanStd {
+        if xs.is_empty() {
+            return MeanStd::default();
+        }
+        let n = xs.len() as f64;
+        let mean = xs.iter().sum::<f64>() / n;
+        let var = xs.iter().map(|x| (x - mean) * (x - mean)).sum::<f64>() / n;
+        MeanStd { mean, std: var.sqrt() }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct DatasetPaths {
+    pub meshes: String,
+    pub labels: String,
+}
+
+/// Results on the test parts of the splits, mean ± std.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Learned {
+    pub method: String,
+    pub splits: usize,
+    pub accuracy: MeanStd,
+    pub nn: MeanStd,
+    pub ft: MeanStd,
+    pub st: MeanStd,
+    pub em: MeanStd,
+    pub dcg: MeanStd,
+    pub map: MeanStd,
+    /// kNN accuracy of the same splits in the input space (no learning).
+    pub euclidean_accuracy: MeanStd,
+    /// Per-split accuracies, in split order.
+    pub per_split_accuracy: Vec<f64>,
+}
+
+impl Learned {
+    pub fn from_splits(method: &str, runs: &[(f64, f64, RetrievalMetrics)]) -> Learned {
+        let col = |f: &dyn Fn(&(f64, f64, RetrievalMetrics)) -> f64| MeanStd::of(&runs.iter().map(f).collect::<Vec<_>>());
+        Learned {
+            method: method.to_string(),
+            splits: runs.len(),
+            accuracy: col(&|r| r.0),
+            nn: col(&|r| r.2.nn),
+            ft: col(&|r| r.2.ft),
+            st: col(&|r| r.2.st),
+            em: col(&|r| r.2.em),
+            dcg: col(&|r| r.2.dcg),
+            map: col(&|r| r.2.map),
+            euclidean_accuracy: col(&|r| r.1),
+            per_split_accuracy: runs.iter().map(|r| r.0).collect(),
+        }
+    }
+}
+
+/// A shape left out by `--keep-going`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Skipped {
+    pub shape: String,
+    pub stage: String,
+    pub error: String,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Summary {
+    pub pipeline: String,
+    pub shapes: usize,
+    pub classes: usize,
+    pub dataset: DatasetPaths,
+    pub stages: Stages,
+    pub baseline: RetrievalMetrics,
+    pub learned: Learned,
+    /// Wall-clock seconds of the whole build.
+    pub seconds: f64,
+    /// Per-shape throughput of the per-shape chain, shapes per wall second.
+    pub shapes_per_second: f64,
+    /// `--set` overrides applied, as given.
+    pub overrides: Vec<String>,
+    pub skipped: Vec<Skipped>,
+    /// Build-log lines: repairs, recomputed corrupt artifacts.
+    pub notes: Vec<String>,
+}

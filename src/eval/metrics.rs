@@ -1,0 +1,536 @@
+//! SHREC'14 retrieval metrics (Pickup et al.; PAPER.md §6) over a distance matrix.
+//!
+//! Conventions shared by every metric here:
+//! - Query q ranks all other shapes j ≠ q by `dist[q][j]` ascending (row q is used, so the
+//!   matrix need not be symmetric); equal distances are broken by the smaller index.
+//! - C = number of shapes with q's label in the set, R = C − 1 relevant results. A query with
+//!   C = 1 has nothing relevant: it counts as a miss in NN and is skipped in every other
+//!   metric. If every query is skipped, the functions return [`EvalError::NoRelevantQueries`].
+//! - Ranks are 1-based in formulas, 0-based in code.
+use std::collections::BTreeMap;
+
+use serde::{Deserialize, Serialize};
+
+use super::EvalError;
+use crate::linalg::Matrix;
+
+/// Mean retrieval scores over the queries (see the module conventions).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RetrievalMetrics {
+    /// Nearest neighbour: fraction of all queries whose first result shares its class.
+    pub nn: f64,
+    /// First tier: mean of (#relevant in the first R) / R.
+    pub ft: f64,
+    /// Second tier: mean of (#relevant in the first 2R) / R.
+    pub st: f64,
+    /// E-measure 2/(1/P + 1/R) from the mean precision P and mean recall R of the first 32.
+    pub em: f64,
+    /// Normalised discounted cumulative gain.
+    pub dcg: f64,
+    /// Mean average precision.
+    pub map: f64,
+}
+
+/// Results considered by the E-measure (PAPER.md §6).
+const E_MEASURE_CUTOFF: usize = 32;
+
+/// One query's ranking: `rel[i]` says whether the (i+1)-th result shares the query's class.
+struct Ranking {
+    relevant: usize,
+    rel: Vec<bool>,
+}
+
+fn check_matrix(m: &Matrix) -> Result<(), EvalError> {
+    if m.rows.checked_mul(m.cols) != Some(m.data.len()) {
+        return Err(EvalError::MatrixData {
+            rows: m.rows,
+            cols: m.cols,
+            got: m.data.len(),
+        });
+    }
+    Ok(())
+}
+
+/// Rankings of every query (index = query), validated against the labels.
+fn rankings(dist: &Matrix, labels: &[usize]) -> Result<Vec<Ranking>, EvalError> {
+    check_matrix(dist)?;
+    let n = labels.len();
+    if dist.rows != n || dist.cols != n {
+        return Err(EvalError::ShapeMismatch {
+            what: "distance matrix",
+            rows: dist.rows,
+            cols: dist.cols,
+            expected: "n×n",
+            labels: n,
+        });
+    }
+    if n < 2 {
+        return Err(EvalError::TooFewShapes { got: n });
+    }
+    if let Some(p) = dist.data.iter().position(|d| !d.is_finite()) {
+        return Err(EvalError::NonFinite {
+            what: "distance",
+            row: p / n,
+            col: p % n,
+            value: dist.data[p],
+        });
+    }
+    let mut sizes: BTreeMap<usize, usize> = BTreeMap::new();
+    for &l in labels {
+        *sizes.entry(l).or_default() += 1;
+    }
+    let mut out = Vec::with_capacity(n);
+    for (q, (row, &lq)) in dist.data.chunks_exact(n).zip(labels).enumerate() {
+        let mut order: Vec<usize> = (0..n).filter(|&j| j != q).collect();
+        order.sort_by(|&a, &b| row[a].total_cmp(&row[b]).then(a.cmp(&b)));
+        let rel = order.iter().map(|&j| labels[j] == lq).collect();
+        let relevant = sizes.get(&lq).map_or(0, |c| c.saturating_sub(1));
+        out.push(Ranking { relevant, rel });
+    }
+    Ok(out)
+}
+
+fn hits(rel: &[bool], first: usize) -> usize {
+    rel.iter().take(first).filter(|&&r| r).count()
+}
+
+/// Euclidean distances between the rows of `points`: D_ij = sqrt(Σ_c (p_ic − p_jc)²), summed
+/// directly (not via ‖a‖² + ‖b‖² − 2a·b), so identical rows are exactly 0 apart and D is
+/// exactly symmetric (each pair computed once). Errors: inconsistent matrix, non-finite entry.
+pub fn pairwise_distances(points: &Matrix) -> Result<Matrix, EvalError> {
+    check_matrix(points)?;
+    if let Some(p) = points.data.iter().position(|d| !d.is_finite()) {
+        return Err(EvalError::NonFinite {
+            what: "coordinate",
+            row: p / points.cols.max(1),
+            col: p % points.cols.max(1),
+            value: points.data[p],
+        });
+    }
+    let n = points.rows;
+    let c = points.cols;
+    let mut d = Matrix::zeros(n, n);
+    for i in 0..n {
+        let a = &points.data[i * c..(i + 1) * c];
+        for j in i + 1..n {
+            let b = &points.data[j * c..(j + 1) * c];
+            let s: f64 = a.iter().zip(b).map(|(x, y)| (x - y) * (x - y)).sum();
+            let v = s.sqrt();
+            d.data[i * n + j] = v;
+            d.data[j * n + i] = v;
+        }
+    }
+    Ok(d)
+}
+
+/// [`retrieval_metrics_from_distances`] on the Euclidean distances between the rows of
+/// `points` (one row per shape, `labels[i]` the class of row i).
+pub fn retrieval_metrics(points: &Matrix, labels: &[usize]) -> Result<RetrievalMetrics, EvalError> {
+    if points.rows != labels.len() {
+        return Err(EvalError::ShapeMismatch {
+            what: "point matrix",
+            rows: points.rows,
+            cols: points.cols,
+            expected: "one row per shape",
+            labels: labels.len(),
+        });
+    }
+    retrieval_metrics_from_distances(&pairwise_distances(points)?, labels)
+}
+
+/// SHREC'14 retrieval metrics (PAPER.md §6) from an n×n distance matrix, with the module's
+/// ranking conventions. Per counted query (C ≥ 2, R = C − 1, ranks r 1-based):
+/// - NN = [first result relevant] (over all n queries);
+/// - FT = hits(first R)/R; ST = hits(first 2R)/R (fewer if fewer shapes exist);
+/// - E: P_q = hits(first L)/L and R_q = hits(first L)/R with L = min(32, n − 1); P, R their
+///   means; E = 2/(1/P + 1/R), and 0 when P or R is 0;
+/// - DCG = (Σ_{relevant r} (1 if r = 1 else 1/log2 r)) / (1 + Σ_{j=2}^{R} 1/log2 j);
+/// - AP = (1/R) Σ_i i / r_i over the relevant ranks r_1 < r_2 < …; mAP its mean.
+pub fn retrieval_metrics_from_distances(
+    dist: &Matrix,
+    labels: &[usize],
+) -> Result<RetrievalMetrics, EvalError> {
+    let ranks = rankings(dist, labels)?;
+    let n = ranks.len();
+    let cutoff = E_MEASURE_CUTOFF.min(n - 1);
+    let mut nn = 0.0;
+    let (mut ft, mut st, mut p_sum, mut r_sum, mut dcg, mut map) = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
+    let mut counted = 0usize;
+    for r in &ranks {
+        if r.rel.first() == Some(&true) {
+            nn += 1.0;
+        }
+        if r.relevant == 0 {
+            continue;
+        }
+        counted += 1;
+        let rel_n = r.relevant as f64;
+        ft += hits(&r.rel, r.relevant) as f64 / rel_n;
+        st += hits(&r.rel, 2 * r.relevant) as f64 / rel_n;
+        let h = hits(&r.rel, cutoff) as f64;
+        p_sum += h / cutoff as f64;
+        r_sum += h / rel_n;
+        let ideal: f64 = 1.0
+            + (2..=r.relevant)
+                .map(|j| 1.0 / (j as f64).log2())
+                .sum::<f64>();
+        let mut gain = 0.0;
+        let mut ap = 0.0;
+        let mut found = 0usize;
+        for (i, _) in r.rel.iter().enumerate().filter(|(_, &x)| x) {
+            let rank = i + 1;
+            found += 1;
+            gain += if rank == 1 {
+                1.0
+            } else {
+                1.0 / (rank as f64).log2()
+            };
+            ap += found as f64 / rank as f64;
+        }
+        dcg += gain / ideal;
+        map += ap / rel_n;
+    }
+    if counted == 0 {
+        return Err(EvalError::NoRelevantQueries);
+    }
+    let c = counted as f64;
+    let (p, rec) = (p_sum / c, r_sum / c);
+    let em = if p > 0.0 && rec > 0.0 {
+        2.0 / (1.0 / p + 1.0 / rec)
+    } else {
+        0.0
+    };
+    Ok(RetrievalMetrics {
+        nn: nn / n as f64,
+        ft: ft / c,
+        st: st / c,
+        em,
+        dcg: dcg / c,
+        map: map / c,
+    })
+}
+
+/// Mean interpolated precision–recall curve: `points` pairs (recall ρ_j, precision) at
+/// ρ_j = j/(points − 1), j = 0..points, where a query's interpolated precision at ρ is the
+/// largest precision hits(first r)/r over the ranks r whose recall hits(first r)/R ≥ ρ
+/// (so ρ = 0 takes the best precision anywhere). Averaged over the counted queries.
+/// Errors: points < 2, and as [`retrieval_metrics_from_distances`].
+pub fn precision_recall_curve(
+    dist: &Matrix,
+    labels: &[usize],
+    points: usize,
+) -> Result<Vec<(f64, f64)>, EvalError> {
+    if points < 2 {
+        return Err(EvalError::InvalidArgument {
+            name: "precision-recall points",
+            requirement: ">= 2",
+            value: points,
+        });
+    }
+    let ranks = rankings(dist, labels)?;
+    let steps = points - 1;
+    let mut sum = vec![0.0; points];
+    let mut counted = 0usize;
+    for r in ranks.iter().filter(|r| r.relevant > 0) {
+        counted += 1;
+        // Precision at the h-th hit (h = 1..=R); the maxima occur at hits.
+        let mut prec: Vec<f64> = Vec::with_capacity(r.relevant);
+        for (i, _) in r.rel.iter().enumerate().filter(|(_, &x)| x) {
+            prec.push((prec.len() + 1) as f64 / (i + 1) as f64);
+        }
+        // Suffix maxima: best[h] = max precision over hits h.. (recall ≥ (h+1)/R).
+        let mut best = prec.clone();
+        for h in (0..best.len().saturating_sub(1)).rev() {
+            best[h] = best[h].max(best[h + 1]);
+        }
+        for (j, s) in sum.iter_mut().enumerate() {
+            // Smallest hit count h with h/R ≥ j/steps, in exact integer arithmetic.
+            let h = (j * r.relevant).div_ceil(steps).max(1);
+            *s += best.get(h - 1).copied().unwrap_or(0.0);
+        }
+    }
+    if counted == 0 {
+        return Err(EvalError::NoRelevantQueries);
+    }
+    Ok(sum
+        .iter()
+        .enumerate()
+        .map(|(j, s)| (j as f64 / steps as f64, s / counted as f64))
+        .collect())
+}
+
+/// F-measure at a cutoff (SHREC'14 task 2 style): per counted query, with L = min(cutoff,
+/// n − 1) results, P = hits(first L)/L, R = hits(first L)/(C − 1) and F = 2PR/(P + R) (0 when
+/// nothing relevant is retrieved); the mean of F over the counted queries.
+/// Errors: cutoff = 0, and as [`retrieval_metrics_from_distances`].
+pub fn f_measure(dist: &Matrix, labels: &[usize], cutoff: usize) -> Result<f64, EvalError> {
+    if cutoff == 0 {
+        return Err(EvalError::InvalidArgument {
+            name: "f-measure cutoff",
+            requirement: ">= 1",
+            value: cutoff,
+        });
+    }
+    let ranks = rankings(dist, labels)?;
+    let l = cutoff.min(ranks.len() - 1);
+    let mut sum = 0.0;
+    let mut counted = 0usize;
+    for r in ranks.iter().filter(|r| r.relevant > 0) {
+        counted += 1;
+        let h = hits(&r.rel, l) as f64;
+        if h > 0.0 {
+            let p = h / l as f64;
+            let rec = h / r.relevant as f64;
+            sum += 2.0 * p * rec / (p + rec);
+        }
+    }
+    if counted == 0 {
+        return Err(EvalError::NoRelevantQueries);
+    }
+    Ok(sum / counted as f64)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    fn line(pos: &[f64]) -> Matrix {
+        Matrix {
+            rows: pos.len(),
+            cols: 1,
+            data: pos.to_vec(),
+        }
+    }
+
+    /// Six points on a line, classes A = 0 and B = 1:
+    ///   s0 @0 A, s1 @1 A, s2 @3 B, s3 @7 A, s4 @8 B, s5 @12 B (no tied distances).
+    /// Rankings (relevance of results 1..5), C = 3, R = 2 for every query:
+    ///   q0: s1 s2 s3 s4 s5 → 1 0 1 0 0      q1: s0 s2 s3 s4 s5 → 1 0 1 0 0
+    ///   q2: s1 s0 s3 s4 s5 → 0 0 0 1 1      q3: s4 s2 s5 s1 s0 → 0 0 0 1 1
+    ///   q4: s3 s5 s2 s1 s0 → 0 1 1 0 0      q5: s4 s3 s2 s1 s0 → 1 0 1 0 0
+    fn six() -> (Matrix, Vec<usize>) {
+        (
+            line(&[0.0, 1.0, 3.0, 7.0, 8.0, 12.0]),
+            vec![0, 0, 1, 0, 1, 1],
+        )
+    }
+
+    fn close(a: f64, b: f64) -> bool {
+        (a - b).abs() < 1e-12
+    }
+
+    #[test]
+    fn six_points_by_hand() {
+        let (p, l) = six();
+        let m = retrieval_metrics(&p, &l).unwrap();
+        // NN: q0, q1, q5 hit → 3/6.
+        assert!(close(m.nn, 0.5));
+        // FT (first 2): ½ ½ 0 0 ½ ½ → 2/6.
+        assert!(close(m.ft, 1.0 / 3.0));
+        // ST (first 4): 1 1 ½ ½ 1 1 → 5/6.
+        assert!(close(m.st, 5.0 / 6.0));
+        // E: L = min(32, 5) = 5, every query has both hits: P = 2/5, R = 1 → 2/(5/2 + 1) = 4/7.
+        assert!(close(m.em, 4.0 / 7.0));
+        // DCG, ideal = 1 + 1/log2 2 = 2: ranks {1,3} → (1 + 1/log2 3)/2 (q0, q1, q5),
+        // {4,5} → (1/2 + 1/log2 5)/2 (q2, q3), {2,3} → (1 + 1/log2 3)/2 (q4).
+        let a = (1.0 + 1.0 / 3f64.log2()) / 2.0;
+        let b = (0.5 + 1.0 / 5f64.log2()) / 2.0;
+        assert!(close(m.dcg, (4.0 * a + 2.0 * b) / 6.0));
+        assert!((m.dcg - 0.698_756).abs() < 1e-6);
+        // AP: {1,3} → (1 + 2/3)/2 = 5/6; {4,5} → (1/4 + 2/5)/2 = 0.325; {2,3} → (1/2 + 2/3)/2
+        // = 7/12. mAP = (3·5/6 + 2·0.325 + 7/12)/6 = 28/45.
+        assert!(close(m.map, 28.0 / 45.0));
+        let d = pairwise_distances(&p).unwrap();
+        // F at cutoff 2: one hit in the first 2 → P = R = ½, F = ½ (q0 q1 q4 q5), else 0 → 1/3.
+        assert!(close(f_measure(&d, &l, 2).unwrap(), 1.0 / 3.0));
+        // PR at recall 0, ½, 1: per query (1, 1, 2/3) ×3 [q0 q1 q5], (.4, .4, .4) ×2,
+        // (2/3, 2/3, 2/3) [q4] → means (4.4667/6, 4.4667/6, 3.4667/6).
+        let pr = precision_recall_curve(&d, &l, 3).unwrap();
+        let hi = (3.0 + 0.8 + 2.0 / 3.0) / 6.0;
+        let lo = (4.0 * 2.0 / 3.0 + 0.8) / 6.0;
+        let want = [(0.0, hi), (0.5, hi), (1.0, lo)];
+        for (g, w) in pr.iter().zip(want) {
+            assert!(close(g.0, w.0) && close(g.1, w.1), "{g:?} vs {w:?}");
+        }
+    }
+
+    #[test]
+    fn perfect_separation_scores_one() {
+        let p = line(&[0.0, 0.1, 0.2, 10.0, 10.1, 10.3, 10.4]);
+        let l = [0, 0, 0, 1, 1, 1, 1];
+        let m = retrieval_metrics(&p, &l).unwrap();
+        for v in [m.nn, m.ft, m.st, m.dcg, m.map] {
+            assert!(close(v, 1.0));
+        }
+        let d = pairwise_distances(&p).unwrap();
+        assert!(precision_recall_curve(&d, &l, 11)
+            .unwrap()
+            .iter()
+            .all(|&(_, pr)| close(pr, 1.0)));
+    }
+
+    #[test]
+    fn worst_ranking_by_hand() {
+        // Same class at distance 10, other class at 1: every query sees the 3 others first
+        // (ties by index), then its 2 classmates at ranks 4 and 5.
+        let l = [0, 1, 0, 1, 0, 1];
+        let mut d = Matrix::zeros(6, 6);
+        for i in 0..6 {
+            for j in 0..6 {
+                if i != j {
+                    d.data[i * 6 + j] = if l[i] == l[j] { 10.0 } else { 1.0 };
+                }
+            }
+        }
+        let m = retrieval_metrics_from_distances(&d, &l).unwrap();
+        assert_eq!((m.nn, m.ft), (0.0, 0.0));
+        assert!(close(m.st, 0.5));
+        assert!(close(m.em, 4.0 / 7.0));
+        assert!(close(m.dcg, (0.5 + 1.0 / 5f64.log2()) / 2.0));
+        assert!(close(m.map, 0.325));
+        assert_eq!(f_measure(&d, &l, 3).unwrap(), 0.0);
+    }
+
+    #[test]
+    fn ties_are_broken_by_index_and_singletons_skipped() {
+        // All distances 0: results in index order. Class 7 is a singleton (skipped except NN).
+        let l = [0, 1, 0, 7];
+        let d = Matrix::zeros(4, 4);
+        let m = retrieval_metrics_from_distances(&d, &l).unwrap();
+        // q0 → s1 s2 s3: hit at rank 2; q2 → s0 s1 s3: hit at rank 1. Classes 1 and 7 have
+        // one member each, so q1 and q3 are skipped (but count as NN misses).
+        // NN = 1/4 (q2); FT: q0 0, q2 1 → ½; AP: q0 ½, q2 1 → ¾.
+        assert!(close(m.nn, 0.25));
+        assert!(close(m.ft, 0.5));
+        assert!(close(m.map, 0.75));
+        assert_eq!(
+            retrieval_metrics_from_distances(&Matrix::zeros(2, 2), &[0, 1]),
+            Err(EvalError::NoRelevantQueries)
+        );
+    }
+
+    #[test]
+    fn errors_are_typed() {
+        let (p, l) = six();
+        let d = pairwise_distances(&p).unwrap();
+        assert!(matches!(
+            retrieval_metrics_from_distances(&d, &l[..5]),
+            Err(EvalError::ShapeMismatch { .. })
+        ));
+        let mut bad = d.clone();
+        bad.data[7] = f64::NAN;
+        assert!(matches!(
+            retrieval_metrics_from_distances(&bad, &l),
+            Err(EvalError::NonFinite { row: 1, col: 1, .. })
+        ));
+        assert!(matches!(
+            precision_recall_curve(&d, &l, 1),
+            Err(EvalError::InvalidArgument { .. })
+        ));
+        assert!(matches!(
+            f_measure(&d, &l, 0),
+            Err(EvalError::InvalidArgument { .. })
+        ));
+        let broken = Matrix {
+            rows: 2,
+            cols: 2,
+            data: vec![0.0; 3],
+        };
+        assert!(matches!(
+            pairwise_distances(&broken),
+            Err(EvalError::MatrixData { .. })
+        ));
+        assert_eq!(
+            retrieval_metrics_from_distances(&Matrix::zeros(1, 1), &[0]),
+            Err(EvalError::TooFewShapes { got: 1 })
+        );
+    }
+
+    #[test]
+    fn pairwise_distances_are_exact() {
+        let p = Matrix {
+            rows: 3,
+            cols: 2,
+            data: vec![0.1, 0.7, 3.1, 4.7, 0.1, 0.7],
+        };
+        let d = pairwise_distances(&p).unwrap();
+        assert_eq!(d.get(0, 2), 0.0);
+        assert_eq!(d.get(0, 1), d.get(1, 0));
+        assert!(close(d.get(0, 1), 5.0));
+        assert_eq!(d.get(1, 1), 0.0);
+    }
+
+    fn permuted(p: &Matrix, l: &[usize], perm: &[usize]) -> (Matrix, Vec<usize>) {
+        let q = p.select_rows(perm);
+        (q, perm.iter().map(|&i| l[i]).collect())
+    }
+
+    #[test]
+    fn permuting_the_shapes_changes_nothing() {
+        let (p, l) = six();
+        let perm = [4, 2, 0, 5, 1, 3];
+        let (q, lq) = permuted(&p, &l, &perm);
+        let a = retrieval_metrics(&p, &l).unwrap();
+        let b = retrieval_metrics(&q, &lq).unwrap();
+        for (x, y) in [
+            (a.nn, b.nn),
+            (a.ft, b.ft),
+            (a.st, b.st),
+            (a.em, b.em),
+            (a.dcg, b.dcg),
+            (a.map, b.map),
+        ] {
+            assert!(close(x, y));
+        }
+    }
+
+    fn case() -> impl Strategy<Value = (Matrix, Vec<usize>, Vec<usize>)> {
+        (4usize..14).prop_flat_map(|n| {
+            (
+                proptest::collection::vec(-10.0f64..10.0, n * 2),
+                proptest::collection::vec(0usize..3, n),
+                Just((0..n).collect::<Vec<usize>>()).prop_shuffle(),
+            )
+                .prop_map(move |(data, l, perm)| {
+                    (
+                        Matrix {
+                            rows: n,
+                            cols: 2,
+                            data,
+                        },
+                        l,
+                        perm,
+                    )
+                })
+        })
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(48))]
+
+        #[test]
+        fn metrics_in_unit_interval_and_permutation_invariant((p, l, perm) in case()) {
+            let m = match retrieval_metrics(&p, &l) {
+                Ok(m) => m,
+                Err(EvalError::NoRelevantQueries) => return Ok(()),
+                Err(e) => return Err(TestCaseError::fail(e.to_string())),
+            };
+            for v in [m.nn, m.ft, m.st, m.em, m.dcg, m.map] {
+                prop_assert!((0.0..=1.0 + 1e-12).contains(&v), "{m:?}");
+            }
+            let (q, lq) = permuted(&p, &l, &perm);
+            let m2 = retrieval_metrics(&q, &lq).unwrap();
+            for (x, y) in [(m.nn, m2.nn), (m.ft, m2.ft), (m.st, m2.st), (m.em, m2.em),
+                           (m.dcg, m2.dcg), (m.map, m2.map)] {
+                prop_assert!((x - y).abs() < 1e-9, "{m:?} vs {m2:?}");
+            }
+            let d = pairwise_distances(&p).unwrap();
+            let f = f_measure(&d, &l, 3).unwrap();
+            prop_assert!((0.0..=1.0).contains(&f));
+            let pr = precision_recall_curve(&d, &l, 5).unwrap();
+            // Interpolated precision is non-increasing in recall.
+            prop_assert!(pr.windows(2).all(|w| w[1].1 <= w[0].1 + 1e-12));
+        }
+    }
+}

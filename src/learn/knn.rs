@@ -1,0 +1,195 @@
+//! k-nearest-neighbour classification (PAPER.md §5) and accuracy.
+use super::{check_matrix, check_matrix_rows, sq_dist, LearnError};
+use crate::linalg::Matrix;
+
+/// Predicts a label for each row of `test` by majority vote among its `k` nearest rows of
+/// `train` (PAPER.md §5), Euclidean distance in the given space (pass embedded rows for the
+/// learned metric). Indices are 0-based.
+///
+/// Neighbours: training rows sorted by (distance, row index), so equal distances go to the
+/// smaller training index. Vote ties between classes with the same count are broken by the
+/// smallest sum of the Euclidean distances of their neighbours among the k, then by the
+/// smaller class label.
+///
+/// Errors: malformed or non-finite matrices, `train_labels.len()` ≠ `train.rows`, column
+/// counts that differ, k = 0 or k > `train.rows`. A `test` with no rows gives an empty result.
+pub fn knn_classify(
+    train: &Matrix,
+    train_labels: &[usize],
+    test: &Matrix,
+    k: usize,
+) -> Result<Vec<usize>, LearnError> {
+    check_matrix(train, "training matrix")?;
+    check_matrix_rows(test, "test matrix")?;
+    if train_labels.len() != train.rows {
+        return Err(LearnError::LabelCount {
+            what: "training matrix",
+            rows: train.rows,
+            labels: train_labels.len(),
+        });
+    }
+    if k == 0 {
+        return Err(LearnError::ZeroK);
+    }
+    if k > train.rows {
+        return Err(LearnError::KnnKTooLarge { k, n: train.rows });
+    }
+    if test.rows == 0 {
+        return Ok(Vec::new());
+    }
+    if test.cols != train.cols {
+        return Err(LearnError::ColumnMismatch {
+            train: train.cols,
+            test: test.cols,
+        });
+    }
+
+    let mut dist: Vec<(f64, usize)> = Vec::with_capacity(train.rows);
+    // (label, votes, summed distance), in order of first appearance among the neighbours.
+    let mut votes: Vec<(usize, usize, f64)> = Vec::with_capacity(k);
+    let mut out = Vec::with_capacity(test.rows);
+    for t in 0..test.rows {
+        let q = test.row(t);
+        dist.clear();
+        dist.extend((0..train.rows).map(|i| (sq_dist(q, train.row(i)), i)));
+        let order = |a: &(f64, usize), b: &(f64, usize)| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1));
+        if k < dist.len() {
+            dist.select_nth_unstable_by(k - 1, order);
+            dist.truncate(k);
+        }
+        dist.sort_by(order);
+
+        votes.clear();
+        for &(d2, i) in &dist {
+            let y = train_labels[i];
+            match votes.iter_mut().find(|v| v.0 == y) {
+                Some(v) => {
+                    v.1 += 1;
+                    v.2 += d2.sqrt();
+                }
+                None => votes.push((y, 1, d2.sqrt())),
+            }
+        }
+        let mut best = votes[0];
+        for &v in &votes[1..] {
+            let better = v.1 > best.1
+                || (v.1 == best.1 && (v.2 < best.2 || (v.2 == best.2 && v.0 < best.0)));
+            if better {
+                best = v;
+            }
+        }
+        out.push(best.0);
+    }
+    Ok(out)
+}
+
+/// Fraction of positions where `pred` and `truth` agree. Positions present in only one of
+/// the two slices count as errors; two empty slices give 0.0.
+pub fn accuracy(pred: &[usize], truth: &[usize]) -> f64 {
+    let total = pred.len().max(truth.len());
+    if total == 0 {
+        return 0.0;
+    }
+    let hits = pred.iter().zip(truth).filter(|(p, t)| p == t).count();
+    hits as f64 / total as f64
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn m(rows: &[&[f64]]) -> Matrix {
+        Matrix::from_rows(&rows.iter().map(|r| r.to_vec()).collect::<Vec<_>>())
+            .expect("rectangular")
+    }
+
+    #[test]
+    fn hand_made_example_with_vote_and_distance_ties() {
+        // Training points on a line: x = 0 (class 5), 1 (class 5), 3 (class 2), 4 (class 2),
+        // 10 (class 7).
+        let train = m(&[&[0.0], &[1.0], &[3.0], &[4.0], &[10.0]]);
+        let labels = [5, 5, 2, 2, 7];
+        let test = m(&[
+            // k = 1: nearest is 0 → 5.
+            &[-1.0],
+            // Neighbours 3 (d 0.5), 4 (0.5, tie by index: 3 first) → 2.
+            &[3.5],
+            // k = 2 at 2.0: neighbours 1 (d 1, class 5) and 3 (d 1, class 2): one vote each,
+            // equal summed distance → smaller label 2.
+            &[2.0],
+            // k = 2 at 1.9: neighbours 1 (0.9, class 5), 3 (1.1, class 2): vote tie, class 5
+            // has the smaller summed distance.
+            &[1.9],
+        ]);
+        assert_eq!(
+            knn_classify(&train, &labels, &test, 1).expect("valid"),
+            vec![5, 2, 5, 5]
+        );
+        assert_eq!(
+            knn_classify(&train, &labels, &test, 2).expect("valid"),
+            vec![5, 2, 2, 5]
+        );
+        // k = 3 at 7.0: neighbours 4 (3, class 2), 10 (3, class 7), 3 (4, class 2): class 2
+        // wins 2 votes to 1 although class 7 is as close as the nearest.
+        let far = m(&[&[7.0]]);
+        assert_eq!(
+            knn_classify(&train, &labels, &far, 3).expect("valid"),
+            vec![2]
+        );
+        // k = 5: 2 votes for 5, 2 for 2, 1 for 7; at x = 2: sums 2+1 = 3 (class 5) vs 1+2 = 3
+        // (class 2) → tie → label 2; at x = 1.5: 1.5+0.5 = 2 (5) vs 1.5+2.5 = 4 (2) → 5.
+        let q = m(&[&[2.0], &[1.5]]);
+        assert_eq!(
+            knn_classify(&train, &labels, &q, 5).expect("valid"),
+            vec![2, 5]
+        );
+    }
+
+    #[test]
+    fn euclidean_distance_uses_all_columns() {
+        let train = m(&[&[0.0, 0.0], &[3.0, 4.0]]);
+        let test = m(&[&[2.0, 2.9], &[2.0, 1.0]]);
+        // (2, 2.9): to (3,4) √(1 + 1.21) ≈ 1.49 < √(4 + 8.41) → class 1.
+        assert_eq!(
+            knn_classify(&train, &[0, 1], &test, 1).expect("valid"),
+            vec![1, 0]
+        );
+    }
+
+    #[test]
+    fn rejects_bad_input() {
+        let train = m(&[&[0.0], &[1.0]]);
+        let test = m(&[&[0.5]]);
+        assert_eq!(
+            knn_classify(&train, &[0, 1], &test, 0),
+            Err(LearnError::ZeroK)
+        );
+        assert_eq!(
+            knn_classify(&train, &[0, 1], &test, 3),
+            Err(LearnError::KnnKTooLarge { k: 3, n: 2 })
+        );
+        assert!(matches!(
+            knn_classify(&train, &[0], &test, 1),
+            Err(LearnError::LabelCount { .. })
+        ));
+        let wide = m(&[&[0.5, 1.0]]);
+        assert_eq!(
+            knn_classify(&train, &[0, 1], &wide, 1),
+            Err(LearnError::ColumnMismatch { train: 1, test: 2 })
+        );
+        let nan = m(&[&[f64::NAN]]);
+        assert!(matches!(
+            knn_classify(&train, &[0, 1], &nan, 1),
+            Err(LearnError::NonFinite { row: 0, col: 0, .. })
+        ));
+        let empty = Matrix::zeros(0, 1);
+        assert_eq!(knn_classify(&train, &[0, 1], &empty, 1), Ok(vec![]));
+    }
+
+    #[test]
+    fn accuracy_counts_matches() {
+        assert_eq!(accuracy(&[1, 2, 3, 4], &[1, 2, 0, 4]), 0.75);
+        assert_eq!(accuracy(&[1, 2], &[1, 2, 3, 4]), 0.5);
+        assert_eq!(accuracy(&[], &[]), 0.0);
+    }
+}

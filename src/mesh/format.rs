@@ -1,0 +1,492 @@
+//! Mesh file formats, the shared error type, and the format dispatch (`parse_mesh`, `read_mesh`).
+use super::Mesh;
+use std::fmt;
+use std::path::Path;
+
+/// A supported mesh file format.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum MeshFormat {
+    /// Wavefront OBJ (text).
+    Obj,
+    /// Object File Format (text).
+    Off,
+    /// Stanford PLY (ascii, binary little endian or binary big endian).
+    Ply,
+}
+
+impl MeshFormat {
+    /// The format named by a path's extension (`obj`, `off`, `ply`, compared case-insensitively);
+    /// `None` for any other or a missing extension.
+    pub fn from_path(path: &Path) -> Option<MeshFormat> {
+        let ext = path.extension()?.to_str()?;
+        if ext.eq_ignore_ascii_case("obj") {
+            Some(MeshFormat::Obj)
+        } else if ext.eq_ignore_ascii_case("off") {
+            Some(MeshFormat::Off)
+        } else if ext.eq_ignore_ascii_case("ply") {
+            Some(MeshFormat::Ply)
+        } else {
+            None
+        }
+    }
+}
+
+impl fmt::Display for MeshFormat {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(match self {
+            MeshFormat::Obj => "obj",
+            MeshFormat::Off => "off",
+            MeshFormat::Ply => "ply",
+        })
+    }
+}
+
+/// Where in a file (or in a hand-built mesh) an error was found.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Location {
+    /// A 1-based line number of a text file (OBJ, OFF, ascii PLY).
+    Line(usize),
+    /// A 0-based vertex position (binary PLY, hand-built meshes).
+    Vertex(usize),
+    /// A 0-based face position (binary PLY, hand-built meshes).
+    Face(usize),
+}
+
+impl fmt::Display for Location {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Location::Line(n) => write!(f, "line {n}"),
+            Location::Vertex(i) => write!(f, "vertex {i} (0-based)"),
+            Location::Face(i) => write!(f, "face {i} (0-based)"),
+        }
+    }
+}
+
+/// Why a mesh could not be read or repaired. Messages are one line and never contain the file
+/// path (the caller prefixes it).
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+pub enum MeshError {
+    /// The file could not be read.
+    #[error("cannot read mesh file: {0}")]
+    Io(String),
+    /// The extension is not one of obj, off, ply.
+    #[error("unsupported mesh file extension {0:?} (expected obj, off or ply)")]
+    UnknownExtension(String),
+    /// The file has no bytes (or only whitespace and comments).
+    #[error("file is empty")]
+    Empty,
+    /// A text format line is not valid UTF-8.
+    #[error("{at}: not valid UTF-8 text")]
+    NotText { at: Location },
+    /// The header (OFF keyword and counts, PLY magic) is malformed.
+    #[error("{at}: bad header: {detail}")]
+    BadHeader { at: Location, detail: String },
+    /// The file ends before the data the header announced.
+    #[error("truncated file: {detail}")]
+    Truncated { detail: String },
+    /// A header count larger than the file could possibly hold (absurd, or a cut-off file).
+    #[error(
+        "header declares {declared} {what} but a {len}-byte file can hold at most {max} \
+         (truncated or corrupt file)"
+    )]
+    AbsurdCount {
+        what: String,
+        declared: u64,
+        max: u64,
+        len: usize,
+    },
+    /// Data disagrees with a count given in the file (polygon size, element counts).
+    #[error("{at}: {detail}")]
+    CountMismatch { at: Location, detail: String },
+    /// A token where a number (or integer) belongs.
+    #[error("{at}: expected {expected}, found {token:?}")]
+    NotANumber {
+        at: Location,
+        expected: &'static str,
+        token: String,
+    },
+    /// A record with fewer values than it needs (e.g. a vertex with two coordinates).
+    #[error("{at}: {what} has {found} values, expected at least {expected}")]
+    TooFewValues {
+        at: Location,
+        what: &'static str,
+        found: usize,
+        expected: usize,
+    },
+    /// A NaN or infinite coordinate (including decimal overflow such as `1e400`).
+    #[error("{at}: vertex coordinate {value} is not finite")]
+    NonFinite { at: Location, value: String },
+    /// A face index outside `0..vertex_count` (0-based) or `1..=vertex_count` (OBJ).
+    #[error("{at}: face index {index} is out of range (the mesh has {count} vertices)")]
+    IndexOutOfRange {
+        at: Location,
+        index: i128,
+        count: usize,
+    },
+    /// OBJ face index 0.
+    #[error("{at}: face index 0 is out of range (OBJ indices are 1-based)")]
+    ZeroIndex { at: Location },
+    /// OBJ negative (relative) index pointing before the first vertex.
+    #[error(
+        "{at}: relative face index {index} reaches before the first vertex \
+         (only {available} vertices defined so far)"
+    )]
+    RelativeIndexBeforeStart {
+        at: Location,
+        index: i128,
+        available: usize,
+    },
+    /// The file has no faces at all.
+    #[error("mesh has no faces")]
+    NoFaces,
+    /// A polygon with fewer than 3 vertices.
+    #[error("{at}: face has {count} vertices, a polygon needs at least 3")]
+    DegeneratePolygon { at: Location, count: u64 },
+    /// A PLY file that is valid PLY but not a triangle mesh layout this reader understands.
+    #[error("unsupported ply layout: {0}")]
+    UnsupportedPly(String),
+    /// An error reported by the PLY parser (already one line).
+    #[error("ply: {0}")]
+    Ply(String),
+    /// More vertices than 32-bit face indices can address.
+    #[error("mesh has {0} vertices, more than 32-bit face indices can address")]
+    TooManyVertices(u64),
+    /// Repair removed every face.
+    #[error("no faces remain after removing degenerate, zero-area and duplicate faces")]
+    NoFacesAfterRepair,
+}
+
+impl From<std::io::Error> for MeshError {
+    fn from(e: std::io::Error) -> Self {
+        MeshError::Io(e.to_string())
+    }
+}
+
+/// Parses a mesh from the bytes of a file in `format`. Pure (no I/O) and total: any byte input
+/// gives `Ok` or a typed error, never a panic, and allocation is bounded by the input length
+/// (header counts are checked against what the bytes can hold before anything is reserved).
+///
+/// Polygons with more than 3 vertices are fan-triangulated `(v0, v_i, v_{i+1})`; indices in the
+/// result are 0-based; coordinates are `f64`. Several OBJ objects/groups merge into one mesh
+/// with the file's vertex order kept. No repairs are done here (see `mesh::repair`).
+pub fn parse_mesh(bytes: &[u8], format: MeshFormat) -> Result<Mesh, MeshError> {
+    match format {
+        MeshFormat::Obj => super::obj::parse_obj(bytes),
+        MeshFormat::Off => super::off::parse_off(bytes),
+        MeshFormat::Ply => super::ply::parse_ply(bytes),
+    }
+}
+
+/// Reads the file at `path` and parses it with the format its extension names
+/// (see [`MeshFormat::from_path`]); an unknown extension or an I/O failure is a `MeshError`.
+pub fn read_mesh(path: &Path) -> Result<Mesh, MeshError> {
+    let format = MeshFormat::from_path(path).ok_or_else(|| {
+        MeshError::UnknownExtension(
+            path.extension()
+                .map(|e| e.to_string_lossy().into_owned())
+                .unwrap_or_default(),
+        )
+    })?;
+    let bytes = std::fs::read(path)?;
+    parse_mesh(&bytes, format)
+}
+
+/// Lines of a text mesh file: `(1-based line number, line)` with the line ending (`\n` or
+/// `\r\n`) and a leading UTF-8 byte-order mark removed; a line that is not UTF-8 is an error.
+pub(crate) fn text_lines(
+    bytes: &[u8],
+) -> impl Iterator<Item = Result<(usize, &str), MeshError>> + '_ {
+    let bytes = bytes.strip_prefix(b"\xEF\xBB\xBF").unwrap_or(bytes);
+    // A trailing newline does not start another line.
+    let body = bytes.strip_suffix(b"\n").unwrap_or(bytes);
+    body.split(|&b| b == b'\n').enumerate().map(|(i, raw)| {
+        let raw = raw.strip_suffix(b"\r").unwrap_or(raw);
+        std::str::from_utf8(raw)
+            .map(|s| (i + 1, s))
+            .map_err(|_| MeshError::NotText {
+                at: Location::Line(i + 1),
+            })
+    })
+}
+
+/// Parses a coordinate token: a decimal number that must be finite.
+pub(crate) fn parse_coord(token: &str, at: Location) -> Result<f64, MeshError> {
+    let v: f64 = token.parse().map_err(|_| MeshError::NotANumber {
+        at,
+        expected: "a number",
+        token: clip(token),
+    })?;
+    if v.is_finite() {
+        Ok(v)
+    } else {
+        Err(MeshError::NonFinite {
+            at,
+            value: clip(token),
+        })
+    }
+}
+
+/// A token shortened for an error message (at most 40 characters).
+pub(crate) fn clip(token: &str) -> String {
+    match token.char_indices().nth(40) {
+        Some((cut, _)) => format!("{}...", &token[..cut]),
+        None => token.to_owned(),
+    }
+}
+
+/// Checks a vertex count fits the `u32` index space of [`Mesh`].
+pub(crate) fn check_vertex_count(n: usize) -> Result<(), MeshError> {
+    if u32::try_from(n).is_ok() {
+        Ok(())
+    } else {
+        Err(MeshError::TooManyVertices(n as u64))
+    }
+}
+
+/// Appends the fan triangulation `(p0, p_i, p_{i+1})` of a polygon with at least 3 vertices.
+pub(crate) fn fan(poly: &[u32], faces: &mut Vec<[u32; 3]>) {
+    if let Some((&first, rest)) = poly.split_first() {
+        for w in rest.windows(2) {
+            faces.push([first, w[0], w[1]]);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::mesh::repair::{connected_components, non_manifold_edges, repair};
+    use crate::mesh::write::{write_obj, write_off, write_ply_ascii, write_ply_binary};
+    use proptest::prelude::*;
+
+    type Writer = fn(&Mesh, &mut Vec<u8>) -> std::io::Result<()>;
+
+    /// Every writer with the format that reads it back.
+    fn writers() -> [(&'static str, MeshFormat, Writer); 4] {
+        [
+            ("obj", MeshFormat::Obj, |m, w| write_obj(m, w)),
+            ("off", MeshFormat::Off, |m, w| write_off(m, w)),
+            ("ply ascii", MeshFormat::Ply, |m, w| write_ply_ascii(m, w)),
+            ("ply binary", MeshFormat::Ply, |m, w| write_ply_binary(m, w)),
+        ]
+    }
+
+    fn awkward_mesh() -> Mesh {
+        Mesh {
+            vertices: vec![
+                [0.1, 1.0 / 3.0, -2.0 / 7.0],
+                [1e-300, -1e300, f64::MIN_POSITIVE],
+                [5e-324, 123_456_789.123_456_79, -0.0],
+                [f64::MAX, f64::MIN, 1.0],
+                [std::f64::consts::PI, std::f64::consts::E, 1e-7],
+            ],
+            faces: vec![[0, 1, 2], [2, 3, 4], [4, 3, 0], [1, 4, 0]],
+        }
+    }
+
+    #[test]
+    fn round_trips_are_bit_exact() {
+        let mesh = awkward_mesh();
+        for (name, format, write) in writers() {
+            let mut bytes = Vec::new();
+            write(&mesh, &mut bytes).unwrap();
+            let back = parse_mesh(&bytes, format).unwrap_or_else(|e| panic!("{name}: {e}"));
+            assert_eq!(back, mesh, "{name}");
+            let bits = |m: &Mesh| -> Vec<u64> {
+                m.vertices.iter().flatten().map(|c| c.to_bits()).collect()
+            };
+            assert_eq!(
+                bits(&back),
+                bits(&mesh),
+                "{name}: -0.0 and subnormals keep their bits"
+            );
+        }
+    }
+
+    #[test]
+    fn quad_is_fan_triangulated_in_every_format() {
+        let texts: [(&[u8], MeshFormat); 3] = [
+            (
+                b"v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nf 1 2 3 4\n",
+                MeshFormat::Obj,
+            ),
+            (
+                b"OFF\n4 1 0\n0 0 0\n1 0 0\n1 1 0\n0 1 0\n4 0 1 2 3\n",
+                MeshFormat::Off,
+            ),
+            (
+                b"ply\nformat ascii 1.0\nelement vertex 4\nproperty float x\nproperty float y\n\
+                  property float z\nelement face 1\nproperty list uchar int vertex_indices\n\
+                  end_header\n0 0 0\n1 0 0\n1 1 0\n0 1 0\n4 0 1 2 3\n",
+                MeshFormat::Ply,
+            ),
+        ];
+        for (bytes, format) in texts {
+            let m = parse_mesh(bytes, format).unwrap();
+            assert_eq!(m.faces, vec![[0, 1, 2], [0, 2, 3]], "{format}");
+            assert_eq!(m.vertices[3], [0.0, 1.0, 0.0], "{format}");
+        }
+    }
+
+    #[test]
+    fn format_from_path() {
+        assert_eq!(
+            MeshFormat::from_path(Path::new("a/b.obj")),
+            Some(MeshFormat::Obj)
+        );
+        assert_eq!(
+            MeshFormat::from_path(Path::new("B.OFF")),
+            Some(MeshFormat::Off)
+        );
+        assert_eq!(
+            MeshFormat::from_path(Path::new("c.Ply")),
+            Some(MeshFormat::Ply)
+        );
+        assert_eq!(MeshFormat::from_path(Path::new("c.stl")), None);
+        assert_eq!(MeshFormat::from_path(Path::new("obj")), None);
+    }
+
+    #[test]
+    fn read_mesh_dispatches_and_reports_io_errors() {
+        let dir = tempfile::tempdir().unwrap();
+        let mesh = awkward_mesh();
+        for (i, (name, _, write)) in writers().into_iter().enumerate() {
+            let ext = ["OBJ", "off", "ply", "PLY"][i];
+            let path = dir.path().join(format!("m{i}.{ext}"));
+            let mut bytes = Vec::new();
+            write(&mesh, &mut bytes).unwrap();
+            std::fs::write(&path, bytes).unwrap();
+            assert_eq!(read_mesh(&path).unwrap(), mesh, "{name}");
+        }
+        let stl = dir.path().join("m.stl");
+        std::fs::write(&stl, b"solid").unwrap();
+        assert_eq!(
+            read_mesh(&stl).unwrap_err(),
+            MeshError::UnknownExtension("stl".into())
+        );
+        let missing = dir.path().join("missing.obj");
+        let err = read_mesh(&missing).unwrap_err();
+        assert!(matches!(err, MeshError::Io(_)), "{err}");
+        assert!(
+            !err.to_string().contains("missing.obj"),
+            "the caller adds the path"
+        );
+        let empty = dir.path().join("empty.ply");
+        std::fs::write(&empty, b"").unwrap();
+        assert_eq!(read_mesh(&empty).unwrap_err(), MeshError::Empty);
+    }
+
+    #[test]
+    fn messages_are_single_lines() {
+        let bad: [(&[u8], MeshFormat); 6] = [
+            (b"v 0 0 0\nf 1 2 3\n", MeshFormat::Obj),
+            (b"OFF\n3 1\n0 0 0\n", MeshFormat::Off),
+            (b"ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\nproperty float y\nproperty float z\nelement face 1\nproperty list uchar int vertex_indices\nend_header\nx y z\n3 0 0 0\n", MeshFormat::Ply),
+            (b"ply\nformat binary_little_endian 1.0\nelement vertex 4000000000\nproperty float x\nend_header\n", MeshFormat::Ply),
+            (b"ply\nformat ascii 2\nend_header\n", MeshFormat::Ply),
+            (b"\xFF\xFE", MeshFormat::Obj),
+        ];
+        for (bytes, format) in bad {
+            let msg = parse_mesh(bytes, format).unwrap_err().to_string();
+            assert!(
+                !msg.contains('\n') && !msg.contains('\t') && !msg.is_empty(),
+                "{msg:?}"
+            );
+        }
+    }
+
+    /// The bundled dataset's first mesh: 5002 vertices, 10000 triangles, closed and clean.
+    #[test]
+    fn humans_mesh_reads_clean() {
+        let candidates = [
+            std::path::PathBuf::from("/work/shared/data/humans/0000.obj"),
+            Path::new(env!("CARGO_MANIFEST_DIR")).join("shared/data/humans/0000.obj"),
+        ];
+        let Some(path) = candidates.iter().find(|p| p.exists()) else {
+            println!("skipped: humans/0000.obj not found in {candidates:?}");
+            return;
+        };
+        let mesh = read_mesh(path).unwrap();
+        assert_eq!((mesh.vertices.len(), mesh.faces.len()), (5002, 10000));
+        assert_eq!(connected_components(&mesh), 1);
+        assert_eq!(non_manifold_edges(&mesh), 0);
+        let (repaired, report) = repair(mesh.clone()).unwrap();
+        assert!(report.is_empty(), "{report}");
+        assert_eq!(repaired, mesh);
+    }
+
+    fn arb_mesh() -> impl Strategy<Value = Mesh> {
+        let coord = prop_oneof![
+            -1e3f64..1e3,
+            any::<f64>().prop_filter("finite", |c| c.is_finite()),
+        ];
+        (1usize..12).prop_flat_map(move |n| {
+            let vertices =
+                proptest::collection::vec([coord.clone(), coord.clone(), coord.clone()], n);
+            let faces = proptest::collection::vec([0..n as u32, 0..n as u32, 0..n as u32], 1..20);
+            (vertices, faces).prop_map(|(vertices, faces)| Mesh { vertices, faces })
+        })
+    }
+
+    /// Valid files of each format, to mutate.
+    fn seeds() -> Vec<(Vec<u8>, MeshFormat)> {
+        writers()
+            .into_iter()
+            .map(|(_, format, write)| {
+                let mut bytes = Vec::new();
+                write(&awkward_mesh(), &mut bytes).unwrap();
+                (bytes, format)
+            })
+            .collect()
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(256))]
+
+        #[test]
+        fn random_meshes_round_trip(mesh in arb_mesh()) {
+            for (name, format, write) in writers() {
+                let mut bytes = Vec::new();
+                write(&mesh, &mut bytes).unwrap();
+                prop_assert_eq!(&parse_mesh(&bytes, format).unwrap(), &mesh, "{}", name);
+            }
+        }
+
+        #[test]
+        fn arbitrary_bytes_never_panic(bytes in proptest::collection::vec(any::<u8>(), 0..400)) {
+            for format in [MeshFormat::Obj, MeshFormat::Off, MeshFormat::Ply] {
+                let _ = parse_mesh(&bytes, format);
+            }
+            // With a valid header in front, the payload parsers see the random bytes.
+            for head in [&b"OFF\n"[..], b"ply\nformat binary_little_endian 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\nelement face 2\nproperty list uchar int vertex_indices\nend_header\n", b"ply\nformat ascii 1.0\nelement vertex 2\nproperty double x\nproperty double y\nproperty double z\nelement face 1\nproperty list int uint vertex_index\nend_header\n"] {
+                let mut b = head.to_vec();
+                b.extend(&bytes);
+                let format = if head.starts_with(b"OFF") { MeshFormat::Off } else { MeshFormat::Ply };
+                let _ = parse_mesh(&b, format);
+            }
+        }
+
+        #[test]
+        fn mutated_valid_files_never_panic(
+            which in 0usize..4,
+            edits in proptest::collection::vec((any::<prop::sample::Index>(), any::<u8>(), 0u8..3), 1..8),
+        ) {
+            let (mut bytes, format) = seeds().swap_remove(which);
+            for (at, byte, op) in edits {
+                let i = at.index(bytes.len() + 1);
+                match op {
+                    0 if i < bytes.len() => bytes[i] = byte,
+                    1 => bytes.insert(i, byte),
+                    _ if i < bytes.len() => { bytes.remove(i); }
+                    _ => {}
+                }
+            }
+            if let Ok(m) = parse_mesh(&bytes, format) {
+                // Whatever parses is a well-formed mesh.
+                prop_assert!(!m.faces.is_empty());
+                prop_assert!(m.vertices.iter().flatten().all(|c| c.is_finite()));
+                prop_assert!(m.faces.iter().flatten().all(|&k| (k as usize) < m.vertices.len()));
+            }
+        }
+    }
+}

@@ -1,0 +1,666 @@
+//! Stanford PLY reader (ascii, binary little endian, binary big endian) on top of ply-rs-bw.
+//!
+//! ply-rs-bw trusts the header's element counts for its loops (it caps pre-allocation, but an
+//! element without properties and a count of 10^12 would loop and grow forever) and keeps only
+//! the last of two same-named properties (misreading binary data). So the header is checked
+//! here first: names are unique, the layout is a triangle-able mesh, and every count fits in
+//! the bytes that follow the header.
+use super::format::{check_vertex_count, fan, Location, MeshError};
+use super::Mesh;
+use ply_rs_bw::parser::{ParseError, Parser, Reader};
+use ply_rs_bw::ply::{
+    ElementDef, Encoding, Header, PropertyAccess, PropertyAccessResult, PropertyType, ScalarType,
+};
+use std::io::{Cursor, ErrorKind};
+
+/// Names accepted for the face index list.
+const FACE_LISTS: [&str; 2] = ["vertex_indices", "vertex_index"];
+
+/// Parses a PLY file: `element vertex` with scalar `x y z` of type float or double (other
+/// vertex properties ignored) and `element face` with an integer list `vertex_indices` (or
+/// `vertex_index`) of 0-based indices, any integer types; other elements are skipped.
+/// Polygons are fan-triangulated. Ascii errors name the line, binary errors the 0-based
+/// element.
+pub(crate) fn parse_ply(bytes: &[u8]) -> Result<Mesh, MeshError> {
+    if bytes.is_empty() {
+        return Err(MeshError::Empty);
+    }
+    let scan = scan_header(bytes)?;
+    let mut reader = Reader::new(Cursor::new(bytes));
+    let header = Parser::<Skip>::new()
+        .read_header(&mut reader)
+        .map_err(ply_error)?;
+    check_layout(&header, &scan)?;
+    check_counts(&header, bytes.len(), bytes.len().saturating_sub(scan.end))?;
+
+    let ascii = header.encoding == Encoding::Ascii;
+    let mut line_base = scan.lines;
+    let mut vertices: Option<(Vec<PlyVertex>, usize)> = None;
+    let mut faces: Option<(Vec<PlyFace>, usize)> = None;
+    for (name, def) in &header.elements {
+        match name.as_str() {
+            "vertex" => {
+                let v = Parser::<PlyVertex>::new()
+                    .read_payload_for_element(&mut reader, def, &header)
+                    .map_err(ply_error)?;
+                vertices = Some((v, line_base));
+            }
+            "face" => {
+                let f = Parser::<PlyFace>::new()
+                    .read_payload_for_element(&mut reader, def, &header)
+                    .map_err(ply_error)?;
+                faces = Some((f, line_base));
+            }
+            _ => {
+                Parser::<Skip>::new()
+                    .read_payload_for_element(&mut reader, def, &header)
+                    .map_err(ply_error)?;
+            }
+        }
+        line_base += def.count;
+    }
+    // check_layout guarantees both elements exist.
+    let (raw_vertices, v_base) = vertices.unwrap_or_default();
+    let (raw_faces, f_base) = faces.unwrap_or_default();
+    let at = |base: usize, i: usize, element: fn(usize) -> Location| {
+        if ascii {
+            Location::Line(base + i + 1)
+        } else {
+            element(i)
+        }
+    };
+
+    check_vertex_count(raw_vertices.len())?;
+    let mut mesh = Mesh {
+        vertices: Vec::with_capacity(raw_vertices.len()),
+        faces: Vec::with_capacity(raw_faces.len()),
+    };
+    for (i, v) in raw_vertices.iter().enumerate() {
+        if let Some(bad) = v.xyz.iter().find(|c| !c.is_finite()) {
+            return Err(MeshError::NonFinite {
+                at: at(v_base, i, Location::Vertex),
+                value: bad.to_string(),
+            });
+        }
+        mesh.vertices.push(v.xyz);
+    }
+    let nv = mesh.vertices.len();
+    let mut polygon = Vec::new();
+    for (i, f) in raw_faces.iter().enumerate() {
+        let loc = at(f_base, i, Location::Face);
+        if f.indices.len() < 3 {
+            return Err(MeshError::DegeneratePolygon {
+                at: loc,
+                count: f.indices.len() as u64,
+            });
+        }
+        polygon.clear();
+        for &index in &f.indices {
+            match u32::try_from(index) {
+                Ok(k) if (k as usize) < nv => polygon.push(k),
+                _ => {
+                    return Err(MeshError::IndexOutOfRange {
+                        at: loc,
+                        index: i128::from(index),
+                        count: nv,
+                    })
+                }
+            }
+        }
+        fan(&polygon, &mut mesh.faces);
+    }
+    if mesh.faces.is_empty() {
+        return Err(MeshError::NoFaces);
+    }
+    Ok(mesh)
+}
+
+/// What a plain byte scan of the header finds: its byte length, its line count, and per
+/// `element` line the number of `property` lines (to detect names ply-rs would merge).
+struct HeaderScan {
+    end: usize,
+    lines: usize,
+    properties: Vec<usize>,
+}
+
+fn scan_header(bytes: &[u8]) -> Result<HeaderScan, MeshError> {
+    let mut offset = 0;
+    let mut lines = 0;
+    let mut properties: Vec<usize> = Vec::new();
+    for raw in bytes.split(|&b| b == b'\n') {
+        lines += 1;
+        offset += raw.len() + 1;
+        let first = raw
+            .split(|b| b.is_ascii_whitespace())
+            .find(|t| !t.is_empty())
+            .unwrap_or(b"");
+        if lines == 1 && first != b"ply" {
+            return Err(MeshError::BadHeader {
+                at: Location::Line(1),
+                detail: "expected \"ply\"".into(),
+            });
+        }
+        match first {
+            b"element" => properties.push(0),
+            b"property" => {
+                if let Some(p) = properties.last_mut() {
+                    *p += 1;
+                }
+            }
+            b"end_header" => {
+                return Ok(HeaderScan {
+                    end: offset.min(bytes.len()),
+                    lines,
+                    properties,
+                })
+            }
+            _ => {}
+        }
+    }
+    Err(MeshError::Truncated {
+        detail: "ply header has no end_header line".into(),
+    })
+}
+
+/// Checks the header describes a mesh this reader understands.
+fn check_layout(header: &Header, scan: &HeaderScan) -> Result<(), MeshError> {
+    let unsupported = |s: String| Err(MeshError::UnsupportedPly(s));
+    if header.elements.len() != scan.properties.len() {
+        return unsupported("an element name is declared twice".into());
+    }
+    for ((name, def), &declared) in header.elements.iter().zip(&scan.properties) {
+        if def.properties.len() != declared {
+            return unsupported(format!("element {name} declares a property name twice"));
+        }
+    }
+    let Some(vertex) = header.elements.get("vertex") else {
+        return unsupported("no vertex element".into());
+    };
+    for axis in ["x", "y", "z"] {
+        match vertex.properties.get(axis).map(|p| &p.data_type) {
+            Some(PropertyType::Scalar(ScalarType::Float | ScalarType::Double)) => {}
+            Some(t) => {
+                return unsupported(format!(
+                    "vertex property {axis} has type {t:?}, expected float or double"
+                ))
+            }
+            None => return unsupported(format!("vertex element has no property {axis}")),
+        }
+    }
+    let Some(face) = header.elements.get("face") else {
+        return Err(MeshError::NoFaces);
+    };
+    let mut found = false;
+    for name in FACE_LISTS {
+        if let Some(p) = face.properties.get(name) {
+            if found {
+                return unsupported("face element has both vertex_indices and vertex_index".into());
+            }
+            match &p.data_type {
+                PropertyType::List(count, item) if is_int(count) && is_int(item) => {}
+                t => {
+                    return unsupported(format!(
+                        "face property {name} has type {t:?}, expected a list of integers"
+                    ))
+                }
+            }
+            found = true;
+        }
+    }
+    if found {
+        Ok(())
+    } else {
+        unsupported("face element has no vertex_indices list".into())
+    }
+}
+
+fn is_int(t: &ScalarType) -> bool {
+    !matches!(t, ScalarType::Float | ScalarType::Double)
+}
+
+fn scalar_size(t: &ScalarType) -> u64 {
+    match t {
+        ScalarType::Char | ScalarType::UChar => 1,
+        ScalarType::Short | ScalarType::UShort => 2,
+        ScalarType::Int | ScalarType::UInt | ScalarType::Float => 4,
+        ScalarType::Double => 8,
+    }
+}
+
+/// Smallest encoding of one element: binary, the scalars plus list counts (empty lists);
+/// ascii, one character per value, separators and a line break.
+fn min_element_bytes(def: &ElementDef, encoding: &Encoding) -> u64 {
+    if *encoding == Encoding::Ascii {
+        (2 * def.properties.len() as u64).max(1)
+    } else {
+        def.properties
+            .values()
+            .map(|p| match &p.data_type {
+                PropertyType::Scalar(t) | PropertyType::List(t, _) => scalar_size(t),
+            })
+            .sum()
+    }
+}
+
+/// Rejects element counts the payload cannot hold, before ply-rs loops over them.
+fn check_counts(header: &Header, len: usize, payload: usize) -> Result<(), MeshError> {
+    // An ascii payload's last line may lack its line break.
+    let mut room = payload as u64 + u64::from(header.encoding == Encoding::Ascii);
+    for (name, def) in &header.elements {
+        let count = def.count as u64;
+        if count == 0 {
+            continue;
+        }
+        let per = min_element_bytes(def, &header.encoding);
+        if per == 0 {
+            return Err(MeshError::UnsupportedPly(format!(
+                "element {name} has no properties but a count of {count}"
+            )));
+        }
+        let max = room / per;
+        if count > max {
+            return Err(MeshError::AbsurdCount {
+                what: format!("{name} elements"),
+                declared: count,
+                max,
+                len,
+            });
+        }
+        room -= count * per;
+    }
+    Ok(())
+}
+
+/// A ply-rs error as one short line.
+fn ply_error(e: ParseError) -> MeshError {
+    let text = e.to_string();
+    let mut line = text.split_whitespace().collect::<Vec<_>>().join(" ");
+    if let Some((cut, _)) = line.char_indices().nth(200) {
+        line.truncate(cut);
+        line.push_str("...");
+    }
+    if e.kind() == ErrorKind::UnexpectedEof {
+        MeshError::Truncated { detail: line }
+    } else {
+        MeshError::Ply(line)
+    }
+}
+
+/// A vertex's coordinates; every other property is ignored.
+#[derive(Default)]
+struct PlyVertex {
+    xyz: [f64; 3],
+}
+
+impl PlyVertex {
+    fn set(&mut self, name: &str, v: f64) -> PropertyAccessResult {
+        let k = match name {
+            "x" => 0,
+            "y" => 1,
+            "z" => 2,
+            _ => return PropertyAccessResult::Ignored,
+        };
+        self.xyz[k] = v;
+        PropertyAccessResult::Set
+    }
+}
+
+impl PropertyAccess for PlyVertex {
+    fn new() -> Self {
+        Self::default()
+    }
+    fn set_float(&mut self, name: &str, v: f32) -> PropertyAccessResult {
+        self.set(name, f64::from(v))
+    }
+    fn set_double(&mut self, name: &str, v: f64) -> PropertyAccessResult {
+        self.set(name, v)
+    }
+}
+
+/// A face's vertex index list, widened to i64; every other property is ignored.
+#[derive(Default)]
+struct PlyFace {
+    indices: Vec<i64>,
+}
+
+impl PlyFace {
+    fn set<T: Into<i64>>(&mut self, name: &str, v: Vec<T>) -> PropertyAccessResult {
+        if FACE_LISTS.contains(&name) {
+            self.indices = v.into_iter().map(Into::into).collect();
+            PropertyAccessResult::Set
+        } else {
+            PropertyAccessResult::Ignored
+        }
+    }
+}
+
+impl PropertyAccess for PlyFace {
+    fn new() -> Self {
+        Self::default()
+    }
+    fn set_list_char(&mut self, name: &str, v: Vec<i8>) -> PropertyAccessResult {
+        self.set(name, v)
+    }
+    fn set_list_uchar(&mut self, name: &str, v: Vec<u8>) -> PropertyAccessResult {
+        self.set(name, v)
+    }
+    fn set_list_short(&mut self, name: &str, v: Vec<i16>) -> PropertyAccessResult {
+        self.set(name, v)
+    }
+    fn set_list_ushort(&mut self, name: &str, v: Vec<u16>) -> PropertyAccessResult {
+        self.set(name, v)
+    }
+    fn set_list_int(&mut self, name: &str, v: Vec<i32>) -> PropertyAccessResult {
+        self.set(name, v)
+    }
+    fn set_list_uint(&mut self, name: &str, v: Vec<u32>) -> PropertyAccessResult {
+        self.set(name, v)
+    }
+}
+
+/// An element whose values are read (and so validated) but not kept.
+struct Skip;
+
+impl PropertyAccess for Skip {
+    fn new() -> Self {
+        Skip
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A quad (two triangles after the fan) in the given binary byte order, with float
+    /// coordinates, an extra vertex property, a `ushort`/`uint` index list, an extra face
+    /// property and an extra element, all of which must be skipped correctly.
+    fn binary_quad(big: bool) -> Vec<u8> {
+        let order = if big { "big" } else { "little" };
+        let mut b = format!(
+            "ply\nformat binary_{order}_endian 1.0\ncomment made by hand\nelement vertex 4\n\
+             property float x\nproperty float y\nproperty float z\nproperty uchar red\n\
+             element face 1\nproperty list ushort uint vertex_indices\nproperty uchar flag\n\
+             element edge 1\nproperty int vertex1\nproperty int vertex2\nend_header\n"
+        )
+        .into_bytes();
+        let f32b = |v: f32| {
+            if big {
+                v.to_be_bytes()
+            } else {
+                v.to_le_bytes()
+            }
+        };
+        let u32b = |v: u32| {
+            if big {
+                v.to_be_bytes()
+            } else {
+                v.to_le_bytes()
+            }
+        };
+        for p in [
+            [0.0f32, 0.0, 0.0],
+            [1.0, 0.0, 0.0],
+            [1.0, 1.0, 0.5],
+            [0.0, 1.0, -0.25],
+        ] {
+            for c in p {
+                b.extend(f32b(c));
+            }
+            b.push(200);
+        }
+        b.extend(if big {
+            4u16.to_be_bytes()
+        } else {
+            4u16.to_le_bytes()
+        });
+        for i in [0u32, 1, 2, 3] {
+            b.extend(u32b(i));
+        }
+        b.push(7);
+        b.extend(u32b(0));
+        b.extend(u32b(1));
+        b
+    }
+
+    fn expected_quad() -> Mesh {
+        Mesh {
+            vertices: vec![
+                [0.0, 0.0, 0.0],
+                [1.0, 0.0, 0.0],
+                [1.0, 1.0, 0.5],
+                [0.0, 1.0, -0.25],
+            ],
+            faces: vec![[0, 1, 2], [0, 2, 3]],
+        }
+    }
+
+    #[test]
+    fn binary_both_byte_orders_with_extra_properties() {
+        assert_eq!(parse_ply(&binary_quad(true)).unwrap(), expected_quad());
+        assert_eq!(parse_ply(&binary_quad(false)).unwrap(), expected_quad());
+    }
+
+    const ASCII_HEAD: &str = "ply\r\nformat ascii 1.0\r\nobj_info x\r\nelement vertex 4\r\n\
+        property double x\r\nproperty double y\r\nproperty double z\r\n\
+        element face 1\r\nproperty list uchar int vertex_index\r\nend_header\r\n";
+
+    #[test]
+    fn ascii_with_vertex_index_and_crlf() {
+        let text = format!("{ASCII_HEAD}0 0 0\r\n1 0 0\r\n1 1 0.5\r\n0 1 -0.25\r\n4 0 1 2 3\r\n");
+        assert_eq!(parse_ply(text.as_bytes()).unwrap(), expected_quad());
+    }
+
+    fn head(encoding: &str, nv: u64, nf: u64, vtype: &str, list: &str) -> String {
+        format!(
+            "ply\nformat {encoding} 1.0\nelement vertex {nv}\nproperty {vtype} x\n\
+             property {vtype} y\nproperty {vtype} z\nelement face {nf}\n\
+             property list {list} vertex_indices\nend_header\n"
+        )
+    }
+
+    fn ascii(body: &str) -> Result<Mesh, MeshError> {
+        parse_ply(format!("{}{body}", head("ascii", 3, 1, "float", "uchar int")).as_bytes())
+    }
+
+    /// Binary little-endian triangle file with double coordinates and the given face list.
+    fn binary_triangle(coords: [f64; 9], face: &[i32]) -> Vec<u8> {
+        let mut b = head("binary_little_endian", 3, 1, "double", "uchar int").into_bytes();
+        for c in coords {
+            b.extend(c.to_le_bytes());
+        }
+        b.push(face.len() as u8);
+        for &i in face {
+            b.extend(i.to_le_bytes());
+        }
+        b
+    }
+
+    const TRI: [f64; 9] = [0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0, 0.0];
+
+    #[test]
+    fn value_errors() {
+        assert!(parse_ply(&binary_triangle(TRI, &[0, 1, 2])).is_ok());
+        assert_eq!(
+            parse_ply(&binary_triangle(TRI, &[0, 1, 3])).unwrap_err(),
+            MeshError::IndexOutOfRange {
+                at: Location::Face(0),
+                index: 3,
+                count: 3
+            }
+        );
+        assert_eq!(
+            parse_ply(&binary_triangle(TRI, &[0, -1, 2])).unwrap_err(),
+            MeshError::IndexOutOfRange {
+                at: Location::Face(0),
+                index: -1,
+                count: 3
+            }
+        );
+        assert_eq!(
+            parse_ply(&binary_triangle(TRI, &[0, 1])).unwrap_err(),
+            MeshError::DegeneratePolygon {
+                at: Location::Face(0),
+                count: 2
+            }
+        );
+        let mut nan = TRI;
+        nan[4] = f64::NAN;
+        assert_eq!(
+            parse_ply(&binary_triangle(nan, &[0, 1, 2])).unwrap_err(),
+            MeshError::NonFinite {
+                at: Location::Vertex(1),
+                value: "NaN".into()
+            }
+        );
+        // Ascii: header is 9 lines, so vertices are lines 10-12 and the face line 13.
+        assert_eq!(
+            ascii("0 0 0\n1 0 0\n0 1 0\n3 0 1 5\n").unwrap_err(),
+            MeshError::IndexOutOfRange {
+                at: Location::Line(13),
+                index: 5,
+                count: 3
+            }
+        );
+        assert_eq!(
+            ascii("0 0 0\n1 1e39 0\n0 1 0\n3 0 1 2\n").unwrap_err(),
+            MeshError::NonFinite {
+                at: Location::Line(11),
+                value: "inf".into()
+            }
+        );
+        let e = ascii("0 0 0\n1 abc 0\n0 1 0\n3 0 1 2\n").unwrap_err();
+        assert!(
+            matches!(e, MeshError::Ply(ref m) if m.starts_with("Line 11:")),
+            "{e}"
+        );
+        assert!(!e.to_string().contains('\n'));
+        assert_eq!(
+            ascii("0 0 0\n1 0 0\n0 1 0\n3 0 1 2").unwrap().faces,
+            vec![[0, 1, 2]]
+        );
+    }
+
+    #[test]
+    fn structure_errors() {
+        let e = |b: &[u8]| parse_ply(b).unwrap_err();
+        assert_eq!(e(b""), MeshError::Empty);
+        assert!(matches!(
+            e(b"plx\nformat ascii 1.0\n"),
+            MeshError::BadHeader { .. }
+        ));
+        assert!(matches!(
+            e(b"ply\nformat ascii 1.0\nelement vertex 3\n"),
+            MeshError::Truncated { .. }
+        ));
+        assert!(matches!(
+            e(b"ply\nformat ascii 1.0\nelemnt vertex 3\nend_header\n"),
+            MeshError::Ply(_)
+        ));
+        // Truncated payloads: binary by the size check, ascii by the parser.
+        let full = binary_triangle(TRI, &[0, 1, 2]);
+        assert!(matches!(
+            e(&full[..full.len() - 5]),
+            MeshError::Truncated { .. }
+        ));
+        assert!(matches!(
+            e(&full[..full.len() - 20]),
+            MeshError::AbsurdCount { .. }
+        ));
+        let big = format!(
+            "{}0 0 0\n1 0 0\n",
+            head("ascii", 3, 1, "float", "uchar int")
+        ) + &"        ".repeat(4);
+        assert!(matches!(
+            e(big.as_bytes()),
+            MeshError::Truncated { .. } | MeshError::Ply(_)
+        ));
+        let layout = |h: String| e(format!("{h}0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n").as_bytes());
+        assert!(matches!(
+            layout(head("ascii", 3, 1, "int", "uchar int")),
+            MeshError::UnsupportedPly(_)
+        ));
+        assert!(matches!(
+            layout(head("ascii", 3, 1, "float", "uchar float")),
+            MeshError::UnsupportedPly(_)
+        ));
+        assert!(matches!(
+            layout(head("ascii", 3, 1, "float", "uchar int").replace("property float z\n", "")),
+            MeshError::UnsupportedPly(_)
+        ));
+        assert!(matches!(
+            layout(head("ascii", 3, 1, "float", "uchar int").replace("z\n", "y\n")),
+            MeshError::UnsupportedPly(_)
+        ));
+        assert!(matches!(
+            layout(
+                head("ascii", 3, 1, "float", "uchar int").replace("element face", "element vertex")
+            ),
+            MeshError::UnsupportedPly(_)
+        ));
+        assert!(matches!(
+            layout(head("ascii", 3, 1, "float", "uchar int").replace("vertex_indices", "corners")),
+            MeshError::UnsupportedPly(_)
+        ));
+        let no_face =
+            "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\n\
+                       property float z\nend_header\n0 0 0\n1 0 0\n0 1 0\n";
+        assert_eq!(e(no_face.as_bytes()), MeshError::NoFaces);
+        let zero = format!(
+            "{}0 0 0\n1 0 0\n0 1 0\n",
+            head("ascii", 3, 0, "float", "uchar int")
+        );
+        assert_eq!(e(zero.as_bytes()), MeshError::NoFaces);
+    }
+
+    #[test]
+    fn absurd_counts_fail_before_allocating() {
+        let mut b = head(
+            "binary_little_endian",
+            1_000_000_000_000,
+            1,
+            "float",
+            "uchar int",
+        )
+        .into_bytes();
+        b.extend([0u8; 40]);
+        let err = parse_ply(&b).unwrap_err();
+        assert!(
+            matches!(
+                err,
+                MeshError::AbsurdCount {
+                    declared: 1_000_000_000_000,
+                    max: 3,
+                    ..
+                }
+            ),
+            "{err}"
+        );
+        let mut b = head("ascii", 3, 1u64 << 60, "float", "uchar int").into_bytes();
+        b.extend(b"0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n");
+        assert!(matches!(
+            parse_ply(&b).unwrap_err(),
+            MeshError::AbsurdCount { .. }
+        ));
+        // An element without properties would make the parser loop without reading a byte.
+        let b = format!(
+            "{}element nothing 1000000000000\nend_header\n",
+            head("binary_little_endian", 0, 0, "float", "uchar int")
+                .trim_end_matches("end_header\n")
+        );
+        assert!(matches!(
+            parse_ply(b.as_bytes()).unwrap_err(),
+            MeshError::UnsupportedPly(_)
+        ));
+        // A list length of u32::MAX in a tiny file is a truncation error, not an allocation.
+        let mut b = head("binary_little_endian", 3, 1, "double", "uint int").into_bytes();
+        for c in TRI {
+            b.extend(c.to_le_bytes());
+        }
+        b.extend(u32::MAX.to_le_bytes());
+        b.extend(0i32.to_le_bytes());
+        assert!(matches!(
+            parse_ply(&b).unwrap_err(),
+            MeshError::Truncated { .. }
+        ));
+    }
+}

@@ -1,0 +1,940 @@
+//! The k smallest eigenpairs of the generalised problem A φ = λ B φ (PAPER.md §1) by block
+//! shift-invert Lanczos with thick restarts and locking, on faer's sparse Cholesky factor of
+//! K = A − σB (AMD ordering, supernodal, `Par::Seq`).
+//!
+//! Working coordinates: with B diagonal, x = B^{1/2} φ turns the B-inner product into the
+//! Euclidean one, and Op = K⁻¹B (B-self-adjoint) into the symmetric C = B^{1/2} K⁻¹ B^{1/2}.
+//! So B-orthogonalisation of φ is plain orthogonalisation of x. The largest eigenvalues θ of
+//! C give λ = σ + 1/θ; the returned λ is the Rayleigh quotient φᵀAφ / φᵀBφ of the final
+//! vector, which is accurate to the square of the vector error.
+use super::{dense, Laplacian, SpectralError};
+use faer::dyn_stack::{MemBuffer, MemStack};
+use faer::linalg::cholesky::llt::factor::LltRegularization;
+use faer::sparse::linalg::cholesky::{
+    factorize_symbolic_cholesky, CholeskySymbolicParams, LltRef, SymbolicCholesky,
+    SymmetricOrdering,
+};
+use faer::sparse::{SparseColMatRef, SymbolicSparseColMatRef};
+use faer::{Accum, Conj, MatMut, MatRef, Par, Side};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+use std::borrow::Cow;
+use std::time::Instant;
+
+/// Parameters of [`smallest_eigenpairs`].
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct EigenParams {
+    /// Number of eigenpairs wanted (the k smallest), 1 ≤ k < n.
+    pub k: usize,
+    /// Shift σ of the factorised K = A − σB; must lie below the smallest eigenvalue (0),
+    /// tiny next to λ₁. The reference uses −1e−5 (PAPER.md §1).
+    pub shift: f64,
+    /// Residual tolerance: pair (λ, φ) is accepted when
+    /// ‖Aφ − λBφ‖₂ ≤ tol·(|λ| + ‖A‖₁)·‖φ‖_B. Must lie in (0, 1e−2).
+    pub tol: f64,
+    /// Thick restarts allowed before giving up (0 = a single Lanczos cycle).
+    pub max_restarts: usize,
+}
+
+impl EigenParams {
+    /// The reference shift σ = −1e−5 (PAPER.md §1).
+    pub const DEFAULT_SHIFT: f64 = -1e-5;
+    /// Default residual tolerance.
+    pub const DEFAULT_TOL: f64 = 1e-8;
+    /// Default restart budget; well-posed problems need a handful.
+    pub const DEFAULT_MAX_RESTARTS: usize = 100;
+
+    /// `k` pairs with the default shift (−1e−5), tolerance (1e−8) and restart budget (100).
+    pub fn new(k: usize) -> Self {
+        EigenParams {
+            k,
+            shift: Self::DEFAULT_SHIFT,
+            tol: Self::DEFAULT_TOL,
+            max_restarts: Self::DEFAULT_MAX_RESTARTS,
+        }
+    }
+
+    /// Checks the parameters against an operator of size `n`: 1 ≤ k < n, finite shift,
+    /// 0 < tol < 1e−2.
+    pub fn validate(&self, n: usize) -> Result<(), SpectralError> {
+        if self.k == 0 {
+            return Err(SpectralError::InvalidParams(
+                "k must be at least 1".to_string(),
+            ));
+        }
+        if self.k >= n {
+            return Err(SpectralError::TooManyEigenpairs { k: self.k, n });
+        }
+        if !self.shift.is_finite() {
+            return Err(SpectralError::InvalidParams(format!(
+                "shift must be finite, got {}",
+                self.shift
+            )));
+        }
+        if !(self.tol > 0.0 && self.tol < 1e-2) {
+            return Err(SpectralError::InvalidParams(format!(
+                "tol must lie in (0, 1e-2), got {}",
+                self.tol
+            )));
+        }
+        Ok(())
+    }
+}
+
+impl Default for EigenParams {
+    /// k = 100 (the paper's K) with the default shift, tolerance and restart budget.
+    fn default() -> Self {
+        EigenParams::new(100)
+    }
+}
+
+/// Counters of one solve.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct EigenStats {
+    /// Block Lanczos steps (each applies the operator to one block); 0 on the dense path.
+    pub iterations: usize,
+    /// Single-vector applications of K⁻¹B (block steps × block width).
+    pub operator_applications: usize,
+    /// Largest scaled residual ‖Aφ − λBφ‖₂ / ((|λ| + ‖A‖₁)·‖φ‖_B) over the returned pairs
+    /// (directly comparable to `EigenParams::tol`).
+    pub max_residual: f64,
+    /// Wall time of the sparse Cholesky factorisation (symbolic + numeric), seconds.
+    pub factor_seconds: f64,
+}
+
+/// The k smallest eigenpairs of A φ = λ B φ.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Eigenpairs {
+    /// Eigenvalues, ascending (index 0 = λ₀ ≈ 0; PAPER.md counts from λ₁ 1-based where the
+    /// reference code does). A near-zero eigenvalue is kept as computed (may be ±1e−12).
+    pub values: Vec<f64>,
+    /// Number of vertices (rows of each eigenvector).
+    pub n: usize,
+    /// Column-major n×k: `vectors[j*n..(j+1)*n]` is φ_j, B-orthonormal (φ_iᵀBφ_j = δ_ij).
+    pub vectors: Vec<f64>,
+    pub stats: EigenStats,
+}
+
+impl Eigenpairs {
+    /// Number of pairs k.
+    pub fn k(&self) -> usize {
+        self.values.len()
+    }
+
+    /// Eigenvector φ_j (0-based), or `None` if j ≥ k.
+    pub fn vector(&self, j: usize) -> Option<&[f64]> {
+        self.vectors.get(j * self.n..(j + 1) * self.n)
+    }
+}
+
+/// Default block width of the Lanczos iteration.
+pub const DEFAULT_BLOCK: usize = 16;
+
+/// The `params.k` smallest eigenpairs of A φ = λ B φ for the cotangent Laplacian (A =
+/// `lap.stiffness`, B = diag(`lap.mass`), PAPER.md §1), φ B-orthonormal, λ ascending.
+///
+/// Method: shift-invert block Lanczos. K = A − σB (σ = `params.shift`) is factorised once
+/// by sparse Cholesky (AMD ordering); Op = K⁻¹B is applied to blocks of 16 vectors; every
+/// new block is B-orthogonalised against the whole basis twice as dense matrix products
+/// ("twice is enough"); Rayleigh–Ritz with a dense symmetric EVD; thick restart keeps the
+/// best Ritz vectors; pairs passing the residual test ‖Aφ − λBφ‖₂ ≤ tol·(|λ| + ‖A‖₁)·‖φ‖_B
+/// (‖A‖₁ = max absolute column sum) are locked. An eigenvalue of multiplicity ≥ the block
+/// width triggers another pass from a fresh random block, deflated against the locked
+/// vectors, so all copies are found. The start block is a fixed-seed ChaCha8 stream: results
+/// are deterministic. Small problems (n < 200 or n ≤ 2k + 32) use the dense path
+/// ([`dense::dense_eigenpairs`]).
+///
+/// Errors: invalid parameters or k ≥ n, a malformed Laplacian, K not positive definite
+/// (the shift is too large), no convergence within `params.max_restarts` restarts.
+pub fn smallest_eigenpairs(
+    lap: &Laplacian,
+    params: &EigenParams,
+) -> Result<Eigenpairs, SpectralError> {
+    let n = check_laplacian(lap)?;
+    params.validate(n)?;
+    if n < 200 || n <= 2 * params.k + 32 {
+        return dense::dense_eigenpairs(lap, params.k);
+    }
+    lanczos_eigenpairs(lap, params, DEFAULT_BLOCK)
+}
+
+/// Validates the Laplacian's shape and values; returns n.
+pub(crate) fn check_laplacian(lap: &Laplacian) -> Result<usize, SpectralError> {
+    let n = lap.mass.len();
+    if n == 0 {
+        return Err(SpectralError::EmptyMesh);
+    }
+    let (rows, cols) = lap.stiffness.shape();
+    if rows != n || cols != n {
+        return Err(SpectralError::MalformedLaplacian(format!(
+            "stiffness is {rows}×{cols} but there are {n} masses"
+        )));
+    }
+    for (vertex, &m) in lap.mass.iter().enumerate() {
+        if !m.is_finite() {
+            return Err(SpectralError::NonFiniteMass { vertex });
+        }
+        if m <= 0.0 {
+            return Err(SpectralError::IsolatedVertex { vertex });
+        }
+    }
+    let a = SymCsc::new(lap);
+    for col in 0..n {
+        for p in a.colptr[col]..a.colptr[col + 1] {
+            if !a.vals[p].is_finite() {
+                return Err(SpectralError::NonFiniteEntry {
+                    row: a.rowidx[p],
+                    col,
+                });
+            }
+        }
+    }
+    Ok(n)
+}
+
+/// Compressed-column view of the symmetric stiffness. A CSR matrix is read as the CSC of
+/// its transpose, which is the same matrix since A is symmetric.
+pub(crate) struct SymCsc<'a> {
+    pub n: usize,
+    pub colptr: Cow<'a, [usize]>,
+    pub rowidx: &'a [usize],
+    pub vals: &'a [f64],
+}
+
+impl<'a> SymCsc<'a> {
+    pub fn new(lap: &'a Laplacian) -> Self {
+        SymCsc {
+            n: lap.stiffness.cols(),
+            colptr: lap.stiffness.proper_indptr(),
+            rowidx: lap.stiffness.indices(),
+            vals: lap.stiffness.data(),
+        }
+    }
+
+    /// y = A x.
+    pub fn mul(&self, x: &[f64], y: &mut [f64]) {
+        y.fill(0.0);
+        for (j, &xj) in x.iter().enumerate().take(self.n) {
+            for p in self.colptr[j]..self.colptr[j + 1] {
+                y[self.rowidx[p]] += self.vals[p] * xj;
+            }
+        }
+    }
+
+    /// ‖A‖₁: the largest absolute column sum (= row sum, A symmetric).
+    pub fn norm1(&self) -> f64 {
+        (0..self.n)
+            .map(|j| {
+                self.vals[self.colptr[j]..self.colptr[j + 1]]
+                    .iter()
+                    .map(|v| v.abs())
+                    .sum::<f64>()
+            })
+            .fold(0.0, f64::max)
+    }
+}
+
+/// Scaled residual ‖Aφ − λBφ‖₂ / ((|λ| + ‖A‖₁)·‖φ‖_B) given `a_phi` = Aφ.
+pub(crate) fn scaled_residual(a_phi: &[f64], mass: &[f64], phi: &[f64], lambda: f64, norm_a: f64) -> f64 {
+    let mut r2 = 0.0;
+    let mut b2 = 0.0;
+    for ((&ap, &m), &p) in a_phi.iter().zip(mass).zip(phi) {
+        let r = ap - lambda * m * p;
+        r2 += r * r;
+        b2 += m * p * p;
+    }
+    r2.sqrt() / ((lambda.abs() + norm_a) * b2.sqrt())
+}
+
+/// Rayleigh quotient φᵀAφ / φᵀBφ given `a_phi` = Aφ.
+pub(crate) fn rayleigh_quotient(a_phi: &[f64], mass: &[f64], phi: &[f64]) -> f64 {
+    let mut num = 0.0;
+    let mut den = 0.0;
+    for ((&ap, &m), &p) in a_phi.iter().zip(mass).zip(phi) {
+        num += p * ap;
+        den += m * p * p;
+    }
+    num / den
+}
+
+/// The factorised shift-invert operator x ↦ C x = B^{1/2} K⁻¹ B^{1/2} x on blocks.
+struct ShiftInvert {
+    symbolic: SymbolicCholesky<usize>,
+    values: Vec<f64>,
+    sqrt_mass: Vec<f64>,
+    stack: MemBuffer,
+}
+
+impl ShiftInvert {
+    /// Factorises K = A − σB (lower triangle only) for blocks of up to `ncols` vectors.
+    fn new(a: &SymCsc, mass: &[f64], shift: f64, ncols: usize) -> Result<Self, SpectralError> {
+        let n = a.n;
+        let mut colptr = Vec::with_capacity(n + 1);
+        let mut rowidx = Vec::with_capacity(a.vals.len() / 2 + n);
+        let mut vals = Vec::with_capacity(a.vals.len() / 2 + n);
+        colptr.push(0usize);
+        for j in 0..n {
+            let mut has_diag = false;
+            for p in a.colptr[j]..a.colptr[j + 1] {
+                let i = a.rowidx[p];
+                if i < j {
+                    continue;
+                }
+                if i == j {
+                    has_diag = true;
+                    rowidx.push(i);
+                    vals.push(a.vals[p] - shift * mass[j]);
+                } else {
+                    if !has_diag {
+                        // Rows are sorted: the diagonal is missing, insert it first.
+                        has_diag = true;
+                        rowidx.push(j);
+                        vals.push(-shift * mass[j]);
+                    }
+                    rowidx.push(i);
+                    vals.push(a.vals[p]);
+                }
+            }
+            if !has_diag {
+                rowidx.push(j);
+                vals.push(-shift * mass[j]);
+            }
+            colptr.push(rowidx.len());
+        }
+        let sym = SymbolicSparseColMatRef::new_checked(n, n, &colptr, None, &rowidx);
+        let symbolic = factorize_symbolic_cholesky(
+            sym,
+            Side::Lower,
+            SymmetricOrdering::Amd,
+            CholeskySymbolicParams::default(),
+        )
+        .map_err(|e| SpectralError::Factorization(format!("{e:?}")))?;
+        let mut values = vec![0.0f64; symbolic.len_val()];
+        let mut mem = MemBuffer::try_new(
+            symbolic.factorize_numeric_llt_scratch::<f64>(Par::Seq, Default::default()),
+        )
+        .map_err(|_| SpectralError::Factorization("out of memory".to_string()))?;
+        symbolic
+            .factorize_numeric_llt(
+                &mut values,
+                SparseColMatRef::new(sym, &vals),
+                Side::Lower,
+                LltRegularization::default(),
+                Par::Seq,
+                MemStack::new(&mut mem),
+                Default::default(),
+            )
+            .map_err(|_| SpectralError::NotPositiveDefinite { shift })?;
+        let stack = MemBuffer::try_new(symbolic.solve_in_place_scratch::<f64>(ncols, Par::Seq))
+            .map_err(|_| SpectralError::Factorization("out of memory".to_string()))?;
+        Ok(ShiftInvert {
+            symbolic,
+            values,
+            sqrt_mass: mass.iter().map(|m| m.sqrt()).collect(),
+            stack,
+        })
+    }
+
+    /// dst = C src for an n×c column-major block (c ≤ the width given to `new`).
+    fn apply(&mut self, src: &[f64], dst: &mut [f64], c: usize) {
+        let n = self.sqrt_mass.len();
+        for j in 0..c {
+            let (s, d) = (&src[j * n..(j + 1) * n], &mut dst[j * n..(j + 1) * n]);
+            for ((d, &s), &w) in d.iter_mut().zip(s).zip(&self.sqrt_mass) {
+                *d = s * w;
+            }
+        }
+        let llt = LltRef::<usize, f64>::new(&self.symbolic, &self.values);
+        llt.solve_in_place_with_conj(
+            Conj::No,
+            MatMut::from_column_major_slice_mut(&mut dst[..n * c], n, c),
+            Par::Seq,
+            MemStack::new(&mut self.stack),
+        );
+        for j in 0..c {
+            for (d, &w) in dst[j * n..(j + 1) * n].iter_mut().zip(&self.sqrt_mass) {
+                *d *= w;
+            }
+        }
+    }
+}
+
+const SEED: u64 = 0x5eed_0c5d;
+/// A new basis vector whose norm falls below this fraction of its norm before
+/// orthogonalisation is numerically in the span: it is replaced by a random direction.
+const DROP_TOL: f64 = 1e-12;
+
+fn random_fill(rng: &mut ChaCha8Rng, x: &mut [f64]) {
+    for v in x.iter_mut() {
+        // 53 random bits mapped to [-0.5, 0.5).
+        *v = (rng.next_u64() >> 11) as f64 * (1.0 / (1u64 << 53) as f64) - 0.5;
+    }
+}
+
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
+}
+
+fn norm(a: &[f64]) -> f64 {
+    dot(a, a).sqrt()
+}
+
+/// One classical Gram–Schmidt pass as two matrix products: with Q = `q` (n×m, orthonormal
+/// columns), tmp = Qᵀw, w ← w − Q·tmp, and coef[i + j·ld] += tmp[i, j] (tmp m×c
+/// column-major).
+#[allow(clippy::too_many_arguments)]
+fn project_out(
+    q: &[f64],
+    m: usize,
+    w: &mut [f64],
+    c: usize,
+    n: usize,
+    coef: &mut [f64],
+    ld: usize,
+    tmp: &mut [f64],
+) {
+    if m == 0 || c == 0 {
+        return;
+    }
+    let qm = MatRef::from_column_major_slice(&q[..n * m], n, m);
+    {
+        let wm = MatRef::from_column_major_slice(&w[..n * c], n, c);
+        let tm = MatMut::from_column_major_slice_mut(&mut tmp[..m * c], m, c);
+        faer::linalg::matmul::matmul(tm, Accum::Replace, qm.transpose(), wm, 1.0, Par::Seq);
+    }
+    {
+        let tm = MatRef::from_column_major_slice(&tmp[..m * c], m, c);
+        let wm = MatMut::from_column_major_slice_mut(&mut w[..n * c], n, c);
+        faer::linalg::matmul::matmul(wm, Accum::Add, qm, tm, -1.0, Par::Seq);
+    }
+    for j in 0..c {
+        for i in 0..m {
+            coef[i + j * ld] += tmp[i + j * m];
+        }
+    }
+}
+
+/// Block orthonormalisation with its workspace and the random stream for replacements.
+struct Ortho {
+    n: usize,
+    coef: Vec<f64>,
+    tmp: Vec<f64>,
+    scratch: Vec<f64>,
+    rng: ChaCha8Rng,
+}
+
+impl Ortho {
+    fn new(n: usize, max_q: usize, max_c: usize) -> Self {
+        Ortho {
+            n,
+            coef: vec![0.0; max_q * max_c],
+            tmp: vec![0.0; max_q * max_c],
+            scratch: vec![0.0; max_q],
+            rng: ChaCha8Rng::seed_from_u64(SEED),
+        }
+    }
+
+    /// Subtracts from `wj` its components along the columns `done` (n×j), twice, adding the
+    /// coefficients to `r` if given.
+    fn mgs_inside(&self, done: &[f64], j: usize, wj: &mut [f64], mut r: Option<&mut [f64]>, passes: usize) {
+        let n = self.n;
+        for _ in 0..passes {
+            for i in 0..j {
+                let qi = &done[i * n..(i + 1) * n];
+                let d = dot(qi, wj);
+                for (x, &y) in wj.iter_mut().zip(qi) {
+                    *x -= d * y;
+                }
+                if let Some(r) = r.as_deref_mut() {
+                    r[i] += d;
+                }
+            }
+        }
+    }
+
+    /// Orthonormalises the n×c block `w` against the orthonormal columns `q` (n×m) and
+    /// within itself, so that w_in = q·coef + w_out·r with r (c×c, column-major) upper
+    /// triangular; `self.coef` (m×c) holds the coefficients afterwards.
+    ///
+    /// Against the active columns q[skip..]: two full passes as matrix products ("twice is
+    /// enough"), a third for any column that still lost half its norm. The first `skip`
+    /// columns (locked, converged eigenvectors) join the first pass only: a vector already
+    /// orthogonal to an invariant direction keeps a component of rounding size along it
+    /// after one application of the operator, which one pass removes. Inside the block,
+    /// modified Gram–Schmidt twice. A column numerically in the span (norm below DROP_TOL of
+    /// its input norm) gets r_jj = 0 and is replaced by a random direction orthogonal to
+    /// everything. Returns the number of replaced columns.
+    fn block(
+        &mut self,
+        q: &[f64],
+        m: usize,
+        skip: usize,
+        w: &mut [f64],
+        c: usize,
+        r: &mut [f64],
+    ) -> usize {
+        let n = self.n;
+        let skip = skip.min(m);
+        let qa = &q[skip * n..];
+        let ma = m - skip;
+        self.coef[..m * c].fill(0.0);
+        r[..c * c].fill(0.0);
+        let orig: Vec<f64> = (0..c).map(|j| norm(&w[j * n..(j + 1) * n])).collect();
+        project_out(q, m, w, c, n, &mut self.coef, m, &mut self.tmp);
+        let after1: Vec<f64> = (0..c).map(|j| norm(&w[j * n..(j + 1) * n])).collect();
+        project_out(qa, ma, w, c, n, &mut self.coef[skip..], m, &mut self.tmp);
+        for j in 0..c {
+            let nj = norm(&w[j * n..(j + 1) * n]);
+            if nj < 0.5 * after1[j] && nj > DROP_TOL * orig[j] {
+                project_out(
+                    qa,
+                    ma,
+                    &mut w[j * n..(j + 1) * n],
+                    1,
+                    n,
+                    &mut self.coef[j * m + skip..(j + 1) * m],
+                    m,
+                    &mut self.tmp,
+                );
+            }
+        }
+        let mut replaced = 0;
+        for j in 0..c {
+            let (done, rest) = w.split_at_mut(j * n);
+            let wj = &mut rest[..n];
+            let before = norm(wj);
+            self.mgs_inside(done, j, wj, Some(&mut r[j * c..j * c + c]), 2);
+            let mut nj = norm(wj);
+            if nj < 0.5 * before && nj > DROP_TOL * orig[j] {
+                // Heavy cancellation inside the block: one more pass against q and the
+                // earlier block columns restores orthogonality.
+                project_out(
+                    qa,
+                    ma,
+                    wj,
+                    1,
+                    n,
+                    &mut self.coef[j * m + skip..(j + 1) * m],
+                    m,
+                    &mut self.tmp,
+                );
+                self.mgs_inside(done, j, wj, Some(&mut r[j * c..j * c + c]), 1);
+                nj = norm(wj);
+            }
+            if nj > DROP_TOL * orig[j] && nj > 0.0 {
+                r[j + j * c] = nj;
+                let s = 1.0 / nj;
+                wj.iter_mut().for_each(|x| *x *= s);
+                continue;
+            }
+            // Numerically dependent: a fresh random direction orthogonal to q and the block.
+            replaced += 1;
+            r[j + j * c] = 0.0;
+            for _attempt in 0..8 {
+                random_fill(&mut self.rng, wj);
+                let start = norm(wj);
+                for _ in 0..2 {
+                    project_out(q, m, wj, 1, n, &mut self.scratch, m, &mut self.tmp);
+                    self.mgs_inside(done, j, wj, None, 1);
+                }
+                let nr = norm(wj);
+                if nr > 1e-3 * start {
+                    let s = 1.0 / nr;
+                    wj.iter_mut().for_each(|x| *x *= s);
+                    break;
+                }
+            }
+        }
+        replaced
+    }
+}
+
+/// Dense symmetric EVD of the projected matrix (faer, `Par::Seq`).
+struct ProjectedEvd {
+    values: Vec<f64>,
+    /// Column-major dim×dim eigenvectors.
+    vectors: Vec<f64>,
+    dim: usize,
+}
+
+impl ProjectedEvd {
+    /// EVD of the leading dim×dim block of `h` (column-major, leading dimension `ld`).
+    fn compute(h: &[f64], ld: usize, dim: usize) -> Result<Self, SpectralError> {
+        let mut a = vec![0.0f64; dim * dim];
+        for j in 0..dim {
+            a[j * dim..(j + 1) * dim].copy_from_slice(&h[j * ld..j * ld + dim]);
+        }
+        let (values, vectors) = dense::symmetric_evd(&a, dim)?;
+        Ok(ProjectedEvd {
+            values,
+            vectors,
+            dim,
+        })
+    }
+
+    /// Eigenvalue indices by decreasing value (ties by index).
+    fn descending(&self) -> Vec<usize> {
+        let mut idx: Vec<usize> = (0..self.dim).collect();
+        idx.sort_by(|&i, &j| self.values[j].total_cmp(&self.values[i]).then(i.cmp(&j)));
+        idx
+    }
+}
+
+/// A converged pair, stored as a basis column in working coordinates x = B^{1/2} φ.
+#[derive(Clone, Copy, Debug)]
+struct LockedPair {
+    lambda: f64,
+    residual: f64,
+    /// The pass (fresh random start) that found it.
+    round: usize,
+}
+
+/// Where a member of the new locked set comes from.
+#[derive(Clone, Copy, Debug)]
+enum Source {
+    /// Already locked, at this basis column.
+    Old(usize),
+    /// Ritz vector j of this restart.
+    New(usize),
+}
+
+/// True if the sorted-by-value `values` contain a group of at least `b` numerically equal
+/// eigenvalues: a block Krylov space holds at most b vectors of one eigenspace, so such a
+/// group may be missing copies.
+fn has_large_cluster(values: &[f64], b: usize, scale: f64) -> bool {
+    let mut v = values.to_vec();
+    v.sort_by(f64::total_cmp);
+    let mut run = 1usize;
+    for w in v.windows(2) {
+        let close = (w[1] - w[0]).abs() <= 1e-8 * w[0].abs().max(w[1].abs()) + 1e-10 * scale;
+        run = if close { run + 1 } else { 1 };
+        if run >= b {
+            return true;
+        }
+    }
+    !v.is_empty() && b <= 1
+}
+
+/// Shift-invert block Lanczos with block width `block`. See [`smallest_eigenpairs`]; this
+/// entry point skips the dense path except for problems too small to hold the basis.
+pub(crate) fn lanczos_eigenpairs(
+    lap: &Laplacian,
+    params: &EigenParams,
+    block: usize,
+) -> Result<Eigenpairs, SpectralError> {
+    let n = check_laplacian(lap)?;
+    params.validate(n)?;
+    let k = params.k;
+    // The basis (k locked + m_max active + one pending block) must fit in n dimensions.
+    if n < 2 * k + 4 {
+        return dense::dense_eigenpairs(lap, k);
+    }
+    let block = std::env::var("CSD_B").ok().and_then(|x| x.parse().ok()).unwrap_or(block);
+    let mf: f64 = std::env::var("CSD_M").ok().and_then(|x| x.parse().ok()).unwrap_or(2.0);
+    let b = block.clamp(1, ((n - 2 * k - 2) / 2).max(1));
+    let m_max = ((mf * k as f64) as usize).max(k + 4 * b).min(n - k - b).max(k + b);
+    let a = SymCsc::new(lap);
+    let norm_a = a.norm1();
+    let mass = &lap.mass;
+
+    let t0 = Instant::now();
+    let mut op = ShiftInvert::new(&a, mass, params.shift, b)?;
+    let factor_seconds = t0.elapsed().as_secs_f64();
+
+    let ld = m_max + b;
+    let cap = k + m_max + b;
+    let mut v = vec![0.0f64; n * cap];
+    let mut h = vec![0.0f64; ld * ld];
+    let mut wbuf = vec![0.0f64; n * b];
+    let mut rblk = vec![0.0f64; b * b];
+    let mut ortho = Ortho::new(n, cap, b);
+    let mut locked: Vec<LockedPair> = Vec::new();
+    let mut round = 0usize;
+    let mut iterations = 0usize;
+    let mut applications = 0usize;
+    let mut phi = vec![0.0f64; n];
+    let mut aphi = vec![0.0f64; n];
+
+    let fresh_start = |v: &mut [f64], nl: usize, ortho: &mut Ortho, rblk: &mut [f64]| {
+        let (prev, rest) = v.split_at_mut(nl * n);
+        let blk = &mut rest[..b * n];
+        random_fill(&mut ortho.rng, blk);
+        ortho.block(prev, nl, nl, blk, b, rblk);
+    };
+    fresh_start(&mut v, 0, &mut ortho, &mut rblk);
+    let mut ma = 0usize; // complete active columns; the pending block follows them
+    let mut cycle = 0usize;
+    let mut prof = [0.0f64; 5];
+
+    loop {
+        let nl = locked.len();
+        // Expand: apply C to the pending block, orthogonalise, append the next block.
+        while ma + b <= m_max {
+            let p0 = (nl + ma) * n;
+            let tq = Instant::now();
+            op.apply(&v[p0..p0 + b * n], &mut wbuf, b);
+            prof[0] += tq.elapsed().as_secs_f64();
+            let tq = Instant::now();
+            iterations += 1;
+            applications += b;
+            let mq = nl + ma + b;
+            ortho.block(&v[..mq * n], mq, nl, &mut wbuf, b, &mut rblk);
+            prof[1] += tq.elapsed().as_secs_f64();
+            let coef = &ortho.coef;
+            for jj in 0..b {
+                let col = ma + jj;
+                for i in 0..ma {
+                    let val = coef[nl + i + jj * mq];
+                    h[i + col * ld] = val;
+                    h[col + i * ld] = val;
+                }
+                for ii in 0..b {
+                    h[ma + ii + col * ld] =
+                        0.5 * (coef[nl + ma + ii + jj * mq] + coef[nl + ma + jj + ii * mq]);
+                }
+                for ii in 0..b {
+                    let val = rblk[ii + jj * b];
+                    h[ma + b + ii + col * ld] = val;
+                    h[col + (ma + b + ii) * ld] = val;
+                }
+            }
+            let dst = (nl + ma + b) * n;
+            v[dst..dst + b * n].copy_from_slice(&wbuf);
+            ma += b;
+        }
+
+        // Rayleigh–Ritz on the complete active part, Ritz values descending.
+        let tq = Instant::now();
+        let evd = ProjectedEvd::compute(&h, ld, ma)?;
+        prof[2] += tq.elapsed().as_secs_f64();
+        let tq = Instant::now();
+        let order = evd.descending();
+        let theta: Vec<f64> = order.iter().map(|&i| evd.values[i]).collect();
+        // Coupling of the pending block to the last complete block (C V = V H + P R_last Eᵀ).
+        let mut rlast = vec![0.0f64; b * b];
+        for q in 0..b {
+            for p in 0..b {
+                rlast[p + q * b] = h[(ma + p) + (ma - b + q) * ld];
+            }
+        }
+        let lambda_cut = if round == 0 {
+            f64::INFINITY
+        } else {
+            locked.iter().map(|p| p.lambda).fold(f64::NEG_INFINITY, f64::max)
+        };
+        // Candidates: round 0 the k − nl best Ritz pairs; later rounds those above the cut
+        // plus the first one below it (whose convergence ends the round).
+        let ncand = if round == 0 {
+            (k - nl).min(ma)
+        } else {
+            let above = theta
+                .iter()
+                .filter(|&&t| params.shift + 1.0 / t < lambda_cut)
+                .count();
+            (above + 1).min(ma)
+        };
+        let kf: f64 = std::env::var("CSD_K").ok().and_then(|x| x.parse().ok()).unwrap_or(0.5);
+        let extra = b.max(((m_max - b).saturating_sub(ncand) as f64 * kf) as usize);
+        let keep = (ncand + extra).min(m_max - b).max(ncand).min(ma);
+
+        // Ritz vectors X = V_active · Y[:, order[..keep]].
+        let mut ysel = vec![0.0f64; ma * keep];
+        for (c, &i) in order[..keep].iter().enumerate() {
+            ysel[c * ma..(c + 1) * ma].copy_from_slice(&evd.vectors[i * ma..(i + 1) * ma]);
+        }
+        let mut x = vec![0.0f64; n * keep];
+        faer::linalg::matmul::matmul(
+            MatMut::from_column_major_slice_mut(&mut x, n, keep),
+            Accum::Replace,
+            MatRef::from_column_major_slice(&v[nl * n..(nl + ma) * n], n, ma),
+            MatRef::from_column_major_slice(&ysel, ma, keep),
+            1.0,
+            Par::Seq,
+        );
+
+        prof[3] += tq.elapsed().as_secs_f64();
+        let tq = Instant::now();
+        // Explicit residual test of the candidates.
+        let mut fresh: Vec<(usize, LockedPair)> = Vec::new();
+        let mut first_unconverged: Option<f64> = None;
+        let mut round_over = false;
+        let mut all_before_locked = true;
+        for j in 0..ncand.min(keep) {
+            for ((p, &xv), &w) in phi.iter_mut().zip(&x[j * n..(j + 1) * n]).zip(&op.sqrt_mass) {
+                *p = xv / w;
+            }
+            a.mul(&phi, &mut aphi);
+            let lambda = rayleigh_quotient(&aphi, mass, &phi);
+            let residual = scaled_residual(&aphi, mass, &phi, lambda, norm_a);
+            let converged = residual <= params.tol;
+            let wanted = round == 0 || lambda < lambda_cut;
+            if converged && wanted {
+                fresh.push((j, LockedPair { lambda, residual, round }));
+                continue;
+            }
+            if converged && all_before_locked {
+                round_over = true;
+            }
+            all_before_locked = false;
+            if !converged && first_unconverged.is_none() {
+                first_unconverged = Some(residual);
+            }
+        }
+
+        prof[4] += tq.elapsed().as_secs_f64();
+        if std::env::var("CSD_PROF").is_ok() { eprintln!("cycle {cycle}: nl {nl} ma {ma} ncand {ncand} keep {keep} fresh {} prof {:?}", fresh.len(), prof); }
+        // The new locked set; beyond k (later rounds) only the k smallest λ stay.
+        let mut members: Vec<(Source, LockedPair)> = locked
+            .iter()
+            .enumerate()
+            .map(|(c, p)| (Source::Old(c), *p))
+            .chain(fresh.iter().map(|&(j, p)| (Source::New(j), p)))
+            .collect();
+        if members.len() > k {
+            let mut idx: Vec<usize> = (0..members.len()).collect();
+            idx.sort_by(|&i, &j| {
+                members[i].1.lambda.total_cmp(&members[j].1.lambda).then(i.cmp(&j))
+            });
+            let mut retain = vec![false; members.len()];
+            for &i in &idx[..k] {
+                retain[i] = true;
+            }
+            members = members
+                .into_iter()
+                .zip(retain)
+                .filter_map(|(m, r)| r.then_some(m))
+                .collect();
+        }
+        if round == 0 && members.len() >= k {
+            round_over = true;
+        }
+        let mut done = false;
+        let mut new_round = false;
+        if round_over {
+            let found: Vec<f64> = members
+                .iter()
+                .filter(|(_, p)| p.round == round)
+                .map(|(_, p)| p.lambda)
+                .collect();
+            let scale = members.iter().map(|(_, p)| p.lambda.abs()).fold(0.0, f64::max);
+            if round > 0 && found.is_empty() {
+                done = true;
+            } else if has_large_cluster(&found, b, scale) {
+                new_round = true;
+            } else {
+                done = true;
+            }
+        }
+        if !done && !new_round && cycle >= params.max_restarts {
+            return Err(SpectralError::NoConvergence {
+                restarts: params.max_restarts,
+                pair: members.len(),
+                residual: first_unconverged.unwrap_or(f64::NAN),
+                tol: params.tol,
+            });
+        }
+        cycle += 1;
+
+        // Rewrite the basis: locked (old compacted, then new), kept Ritz vectors, pending.
+        let pending: Vec<f64> = v[(nl + ma) * n..(nl + ma + b) * n].to_vec();
+        let mut col = 0usize;
+        locked.clear();
+        for (src, p) in &members {
+            if let Source::Old(c) = *src {
+                if c != col {
+                    v.copy_within(c * n..(c + 1) * n, col * n);
+                }
+                locked.push(*p);
+                col += 1;
+            }
+        }
+        for (src, p) in &members {
+            if let Source::New(j) = *src {
+                v[col * n..(col + 1) * n].copy_from_slice(&x[j * n..(j + 1) * n]);
+                locked.push(*p);
+                col += 1;
+            }
+        }
+        let nl_new = col;
+
+        if done {
+            return Ok(finish(
+                &v,
+                n,
+                k,
+                &locked,
+                &op.sqrt_mass,
+                EigenStats {
+                    iterations,
+                    operator_applications: applications,
+                    max_residual: 0.0,
+                    factor_seconds,
+                },
+            ));
+        }
+        h.fill(0.0);
+        if new_round {
+            round += 1;
+            fresh_start(&mut v, nl_new, &mut ortho, &mut rblk);
+            ma = 0;
+            continue;
+        }
+
+        // Thick restart: the first `keep` Ritz vectors that were not locked stay active,
+        // H = diag(θ) plus the pending block's coupling S = R_last · Y_last.
+        let is_fresh: Vec<bool> = {
+            let mut f = vec![false; keep];
+            for &(j, _) in &fresh {
+                f[j] = true;
+            }
+            f
+        };
+        let kept: Vec<usize> = (0..keep).filter(|&j| !is_fresh[j]).collect();
+        let nk = kept.len();
+        for (c, &j) in kept.iter().enumerate() {
+            let dst = (nl_new + c) * n;
+            v[dst..dst + n].copy_from_slice(&x[j * n..(j + 1) * n]);
+        }
+        let pdst = (nl_new + nk) * n;
+        v[pdst..pdst + b * n].copy_from_slice(&pending);
+        for (c, &j) in kept.iter().enumerate() {
+            h[c + c * ld] = theta[j];
+            let y = &evd.vectors[order[j] * ma..(order[j] + 1) * ma];
+            for p in 0..b {
+                let s: f64 = (0..b).map(|q| rlast[p + q * b] * y[ma - b + q]).sum();
+                h[nk + p + c * ld] = s;
+                h[c + (nk + p) * ld] = s;
+            }
+        }
+        ma = nk;
+    }
+}
+
+/// Sorts the locked pairs by λ (ascending; ties by basis order), keeps the first k and maps
+/// them back to φ = B^{-1/2} x.
+fn finish(
+    v: &[f64],
+    n: usize,
+    k: usize,
+    locked: &[LockedPair],
+    sqrt_mass: &[f64],
+    mut stats: EigenStats,
+) -> Eigenpairs {
+    let mut idx: Vec<usize> = (0..locked.len()).collect();
+    idx.sort_by(|&i, &j| locked[i].lambda.total_cmp(&locked[j].lambda).then(i.cmp(&j)));
+    idx.truncate(k);
+    let mut values = Vec::with_capacity(idx.len());
+    let mut vectors = Vec::with_capacity(idx.len() * n);
+    for &i in &idx {
+        values.push(locked[i].lambda);
+        stats.max_residual = stats.max_residual.max(locked[i].residual);
+        vectors.extend(v[i * n..(i + 1) * n].iter().zip(sqrt_mass).map(|(x, w)| x / w));
+    }
+    Eigenpairs {
+        values,
+        n,
+        vectors,
+        stats,
+    }
+}

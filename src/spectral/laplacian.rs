@@ -1,0 +1,153 @@
+//! Cotangent Laplace–Beltrami operator with lumped mass (PAPER.md §1).
+use super::SpectralError;
+use crate::mesh::Mesh;
+use serde::{Deserialize, Serialize};
+use sprs::CsMat;
+
+/// Discrete Laplace–Beltrami operator of a triangle mesh: the generalised eigenproblem
+/// `stiffness · φ = λ · diag(mass) · φ` (PAPER.md §1). Indices are 0-based vertex indices.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct Laplacian {
+    /// Cotangent stiffness A: n×n, CSC, symmetric with both triangles stored, positive
+    /// semi-definite, every row summing to zero; the diagonal is always stored.
+    pub stiffness: CsMat<f64>,
+    /// Lumped (diagonal) mass B: `mass[i]` = one third of the total area of the triangles
+    /// incident to vertex i. Strictly positive.
+    pub mass: Vec<f64>,
+}
+
+impl Laplacian {
+    /// Number of vertices n.
+    pub fn n(&self) -> usize {
+        self.mass.len()
+    }
+}
+
+/// Builds the cotangent Laplacian of `mesh` (PAPER.md §1, 0-based indices):
+///
+/// - A_ij = −(cot α_ij + cot β_ij)/2 for every edge (i, j), α_ij and β_ij the angles opposite
+///   the edge in its incident triangles. A boundary edge has one such angle; a non-manifold
+///   edge sums over all its incident triangles.
+/// - A_ii = −Σ_{j≠i} A_ij (rows sum to zero).
+/// - B_ii = (Σ areas of the triangles incident to i)/3.
+///
+/// The cotangent of the angle at corner c of triangle (c, a, b) is
+/// ((a−c)·(b−c)) / ‖(a−c)×(b−c)‖. Assembly is deterministic: the per-triangle contributions
+/// are stably sorted by (column, row) and duplicates summed in triangle order, so A is
+/// bitwise symmetric.
+///
+/// Errors: no vertices, a non-finite coordinate, a face index out of range, a triangle of
+/// zero area (its cotangents would be infinite), a vertex in no triangle (zero mass), or a
+/// non-finite entry in the result.
+pub fn cotangent_laplacian(mesh: &Mesh) -> Result<Laplacian, SpectralError> {
+    let n = mesh.vertices.len();
+    if n == 0 {
+        return Err(SpectralError::EmptyMesh);
+    }
+    if let Some(vertex) = mesh
+        .vertices
+        .iter()
+        .position(|p| !p.iter().all(|x| x.is_finite()))
+    {
+        return Err(SpectralError::NonFiniteVertex { vertex });
+    }
+
+    // Off-diagonal contributions (col, row, value), six per triangle.
+    let mut triplets: Vec<(usize, usize, f64)> = Vec::with_capacity(6 * mesh.faces.len());
+    let mut mass = vec![0.0f64; n];
+    for (face, f) in mesh.faces.iter().enumerate() {
+        let mut idx = [0usize; 3];
+        for (slot, &v) in idx.iter_mut().zip(f.iter()) {
+            let v = v as usize;
+            if v >= n {
+                return Err(SpectralError::FaceIndexOutOfRange { face, index: v, n });
+            }
+            *slot = v;
+        }
+        let p = idx.map(|i| mesh.vertices[i]);
+        let double_area = norm(cross(sub(p[1], p[0]), sub(p[2], p[0])));
+        if double_area == 0.0 || !double_area.is_finite() {
+            return Err(SpectralError::DegenerateTriangle {
+                face,
+                vertices: idx,
+            });
+        }
+        for c in 0..3 {
+            let (a, b) = ((c + 1) % 3, (c + 2) % 3);
+            let cot = dot(sub(p[a], p[c]), sub(p[b], p[c])) / double_area;
+            let w = -0.5 * cot;
+            triplets.push((idx[b], idx[a], w));
+            triplets.push((idx[a], idx[b], w));
+        }
+        let third = double_area / 6.0;
+        for &i in &idx {
+            mass[i] += third;
+        }
+    }
+    if let Some(vertex) = mass.iter().position(|&m| m <= 0.0) {
+        return Err(SpectralError::IsolatedVertex { vertex });
+    }
+
+    // Stable sort keeps triangle order among duplicates: fixed summation order.
+    triplets.sort_by_key(|&(c, r, _)| (c, r));
+    let mut indptr = Vec::with_capacity(n + 1);
+    let mut indices = Vec::with_capacity(triplets.len() / 2 + n);
+    let mut data = Vec::with_capacity(triplets.len() / 2 + n);
+    indptr.push(0usize);
+    let mut t = 0usize;
+    for col in 0..n {
+        // Merge this column's off-diagonals, then insert the diagonal in row order.
+        let start = indices.len();
+        while t < triplets.len() && triplets[t].0 == col {
+            let (_, row, mut v) = triplets[t];
+            t += 1;
+            while t < triplets.len() && triplets[t].0 == col && triplets[t].1 == row {
+                v += triplets[t].2;
+                t += 1;
+            }
+            indices.push(row);
+            data.push(v);
+        }
+        let diag: f64 = -data[start..].iter().sum::<f64>();
+        let pos = start + indices[start..].partition_point(|&r| r < col);
+        indices.insert(pos, col);
+        data.insert(pos, diag);
+        indptr.push(indices.len());
+    }
+    for col in 0..n {
+        for p in indptr[col]..indptr[col + 1] {
+            if !data[p].is_finite() {
+                return Err(SpectralError::NonFiniteEntry {
+                    row: indices[p],
+                    col,
+                });
+            }
+        }
+    }
+    if let Some(vertex) = mass.iter().position(|m| !m.is_finite()) {
+        return Err(SpectralError::NonFiniteMass { vertex });
+    }
+    let stiffness = CsMat::try_new_csc((n, n), indptr, indices, data)
+        .map_err(|(_, _, _, e)| SpectralError::MalformedLaplacian(e.to_string()))?;
+    Ok(Laplacian { stiffness, mass })
+}
+
+fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
+}
+
+fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+
+fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    [
+        a[1] * b[2] - a[2] * b[1],
+        a[2] * b[0] - a[0] * b[2],
+        a[0] * b[1] - a[1] * b[0],
+    ]
+}
+
+fn norm(a: [f64; 3]) -> f64 {
+    dot(a, a).sqrt()
+}

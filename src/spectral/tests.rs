@@ -1,0 +1,563 @@
+//! Tests of the spectral layer against analytic spectra, hand-computed cotangents,
+//! invariances and the dense reference path.
+use super::dense::dense_eigenpairs;
+use super::eigen::lanczos_eigenpairs;
+use super::*;
+use crate::mesh::primitives::{disjoint_union, grid_square, icosphere, translate_mesh};
+use crate::mesh::Mesh;
+use std::f64::consts::PI;
+
+/// Dense copy of the stiffness (small meshes only).
+fn dense_a(lap: &Laplacian) -> Vec<Vec<f64>> {
+    let n = lap.n();
+    let mut a = vec![vec![0.0; n]; n];
+    for (j, col) in lap.stiffness.outer_iterator().enumerate() {
+        for (i, &v) in col.iter() {
+            a[i][j] = v;
+        }
+    }
+    a
+}
+
+/// y = A x through sprs' own iterators (independent of the solver's product).
+fn a_times(lap: &Laplacian, x: &[f64]) -> Vec<f64> {
+    let mut y = vec![0.0; x.len()];
+    for (j, col) in lap.stiffness.outer_iterator().enumerate() {
+        for (i, &v) in col.iter() {
+            y[i] += v * x[j];
+        }
+    }
+    y
+}
+
+fn norm1(lap: &Laplacian) -> f64 {
+    lap.stiffness
+        .outer_iterator()
+        .map(|c| c.iter().map(|(_, v)| v.abs()).sum::<f64>())
+        .fold(0.0, f64::max)
+}
+
+/// Checks B-orthonormality and the residual test of every returned pair.
+fn check_pairs(lap: &Laplacian, e: &Eigenpairs, tol: f64) {
+    let n = lap.n();
+    assert_eq!(e.n, n);
+    assert_eq!(e.vectors.len(), n * e.k());
+    assert!(e.values.windows(2).all(|w| w[0] <= w[1]), "not ascending");
+    let mut worst = 0.0f64;
+    for i in 0..e.k() {
+        let pi = e.vector(i).unwrap();
+        for j in 0..=i {
+            let pj = e.vector(j).unwrap();
+            let g: f64 = (0..n).map(|r| pi[r] * lap.mass[r] * pj[r]).sum();
+            let target = if i == j { 1.0 } else { 0.0 };
+            worst = worst.max((g - target).abs());
+        }
+    }
+    assert!(worst < 1e-10, "B-orthonormality error {worst:e}");
+    let na = norm1(lap);
+    for (j, &lambda) in e.values.iter().enumerate() {
+        let phi = e.vector(j).unwrap();
+        let ap = a_times(lap, phi);
+        let r: f64 = (0..n)
+            .map(|i| (ap[i] - lambda * lap.mass[i] * phi[i]).powi(2))
+            .sum::<f64>()
+            .sqrt();
+        let bn: f64 = (0..n).map(|i| lap.mass[i] * phi[i] * phi[i]).sum::<f64>().sqrt();
+        assert!(
+            r <= tol * (lambda.abs() + na) * bn,
+            "pair {j}: residual {r:e} above {:e}",
+            tol * (lambda.abs() + na) * bn
+        );
+    }
+    assert!(e.stats.max_residual <= tol);
+}
+
+/// Icosphere with a smooth radial bump: no symmetry, so no repeated eigenvalues.
+fn bumpy_sphere(s: u32) -> Mesh {
+    let mut m = icosphere(s);
+    for p in &mut m.vertices {
+        let r = 1.0 + 0.15 * (3.0 * p[0]).sin() * (2.0 * p[1] + 0.3).cos() + 0.1 * p[2] * p[2];
+        *p = [p[0] * r * 1.3, p[1] * r, p[2] * r * 0.8];
+    }
+    m
+}
+
+fn surface_area(m: &Mesh) -> f64 {
+    m.faces
+        .iter()
+        .map(|f| {
+            let [a, b, c] = f.map(|i| m.vertices[i as usize]);
+            let u = [b[0] - a[0], b[1] - a[1], b[2] - a[2]];
+            let v = [c[0] - a[0], c[1] - a[1], c[2] - a[2]];
+            let x = [
+                u[1] * v[2] - u[2] * v[1],
+                u[2] * v[0] - u[0] * v[2],
+                u[0] * v[1] - u[1] * v[0],
+            ];
+            0.5 * (x[0] * x[0] + x[1] * x[1] + x[2] * x[2]).sqrt()
+        })
+        .sum()
+}
+
+fn rel_close(a: f64, b: f64, tol: f64, floor: f64) -> bool {
+    (a - b).abs() <= tol * a.abs().max(b.abs()).max(floor)
+}
+
+// ---------------------------------------------------------------- Laplacian ---------
+
+#[test]
+fn laplacian_of_two_triangles_by_hand() {
+    // Face (0,1,2): cot at 0, 1, 2 = 1, 1, 0; area 1.
+    // Face (0,3,1): cot at 0, 3, 1 = 1/2, 3/4, 1/2; area 2.
+    let mesh = Mesh {
+        vertices: vec![[0.0, 0.0, 0.0], [2.0, 0.0, 0.0], [1.0, 1.0, 0.0], [1.0, -2.0, 0.0]],
+        faces: vec![[0, 1, 2], [0, 3, 1]],
+    };
+    let lap = cotangent_laplacian(&mesh).unwrap();
+    let a = dense_a(&lap);
+    let expect = [
+        [1.125, -0.375, -0.5, -0.25],
+        [-0.375, 1.125, -0.5, -0.25],
+        [-0.5, -0.5, 1.0, 0.0],
+        [-0.25, -0.25, 0.0, 0.5],
+    ];
+    for i in 0..4 {
+        for j in 0..4 {
+            assert!((a[i][j] - expect[i][j]).abs() < 1e-15, "A[{i}][{j}] = {}", a[i][j]);
+        }
+    }
+    // (2,3) is not an edge: not stored at all.
+    assert!(lap.stiffness.get(2, 3).is_none());
+    let mass = [1.0, 1.0, 1.0 / 3.0, 2.0 / 3.0];
+    for i in 0..4 {
+        assert!((lap.mass[i] - mass[i]).abs() < 1e-15);
+    }
+}
+
+#[test]
+fn laplacian_of_right_and_obtuse_triangles() {
+    // Right angle at vertex 0: cot 0, the two 45° angles cot 1.
+    let right = Mesh {
+        vertices: vec![[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]],
+        faces: vec![[0, 1, 2]],
+    };
+    let a = dense_a(&cotangent_laplacian(&right).unwrap());
+    let expect = [[1.0, -0.5, -0.5], [-0.5, 0.5, 0.0], [-0.5, 0.0, 0.5]];
+    for i in 0..3 {
+        for j in 0..3 {
+            assert!((a[i][j] - expect[i][j]).abs() < 1e-15);
+        }
+    }
+    // Obtuse apex (cot = −3/4) gives a positive off-diagonal entry +3/8.
+    let obtuse = Mesh {
+        vertices: vec![[0.0, 0.0, 0.0], [2.0, 0.0, 0.0], [1.0, 0.5, 0.0]],
+        faces: vec![[0, 1, 2]],
+    };
+    let lap = cotangent_laplacian(&obtuse).unwrap();
+    let a = dense_a(&lap);
+    assert!((a[0][1] - 0.375).abs() < 1e-15);
+    assert!((a[1][0] - 0.375).abs() < 1e-15);
+    assert!(lap.mass.iter().all(|&m| (m - 0.5 / 3.0).abs() < 1e-15));
+}
+
+#[test]
+fn non_manifold_edge_sums_all_triangles() {
+    // Edge (0,1) shared by three triangles with apex cotangents 0, 3/4 and 0.
+    let mesh = Mesh {
+        vertices: vec![
+            [0.0, 0.0, 0.0],
+            [2.0, 0.0, 0.0],
+            [1.0, 1.0, 0.0],
+            [1.0, 0.0, 2.0],
+            [1.0, -1.0, 0.0],
+        ],
+        faces: vec![[0, 1, 2], [0, 1, 3], [1, 0, 4]],
+    };
+    let a = dense_a(&cotangent_laplacian(&mesh).unwrap());
+    assert!((a[0][1] + 0.375).abs() < 1e-15, "A01 = {}", a[0][1]);
+}
+
+#[test]
+fn laplacian_structural_properties() {
+    for mesh in [bumpy_sphere(3), grid_square(7, 5)] {
+        let lap = cotangent_laplacian(&mesh).unwrap();
+        let n = lap.n();
+        let a = dense_a(&lap);
+        let scale = (0..n).map(|i| a[i][i].abs()).fold(0.0, f64::max);
+        for i in 0..n {
+            let row: f64 = a[i].iter().sum();
+            assert!(row.abs() < 1e-13 * scale, "row {i} sums to {row:e}");
+            for j in 0..n {
+                assert_eq!(a[i][j].to_bits(), a[j][i].to_bits(), "asymmetric at {i},{j}");
+            }
+        }
+        // xᵀAx ≥ 0 for pseudo-random x (A is PSD).
+        let mut seed = 12345u64;
+        for _ in 0..20 {
+            let x: Vec<f64> = (0..n)
+                .map(|_| {
+                    seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                    (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+                })
+                .collect();
+            let ax = a_times(&lap, &x);
+            let q: f64 = x.iter().zip(&ax).map(|(p, q)| p * q).sum();
+            assert!(q >= 0.0, "xᵀAx = {q:e}");
+        }
+        let total: f64 = lap.mass.iter().sum();
+        let area = surface_area(&mesh);
+        assert!((total - area).abs() < 1e-12 * area, "mass {total} vs area {area}");
+    }
+    let unit = cotangent_laplacian(&icosphere(5)).unwrap();
+    let total: f64 = unit.mass.iter().sum();
+    assert!((total - 4.0 * PI).abs() < 0.01 * 4.0 * PI);
+}
+
+#[test]
+fn laplacian_is_deterministic_and_round_trips() {
+    let mesh = bumpy_sphere(2);
+    let a = cotangent_laplacian(&mesh).unwrap();
+    let b = cotangent_laplacian(&mesh).unwrap();
+    assert!(a.stiffness == b.stiffness && a.mass == b.mass);
+    let bytes = bincode::serde::encode_to_vec(&a, bincode::config::standard()).unwrap();
+    let (back, used): (Laplacian, usize) =
+        bincode::serde::decode_from_slice(&bytes, bincode::config::standard()).unwrap();
+    assert_eq!(used, bytes.len());
+    assert!(back.stiffness == a.stiffness, "stiffness changed in the round trip");
+    assert!(back.mass == a.mass, "mass changed in the round trip");
+    assert!(back.stiffness.is_csc());
+}
+
+#[test]
+fn laplacian_rejects_bad_meshes() {
+    let tri = vec![[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]];
+    let err = |vertices: Vec<[f64; 3]>, faces: Vec<[u32; 3]>| {
+        cotangent_laplacian(&Mesh { vertices, faces }).unwrap_err()
+    };
+    assert_eq!(err(vec![], vec![]), SpectralError::EmptyMesh);
+    let mut isolated = tri.clone();
+    isolated.push([5.0, 5.0, 5.0]);
+    assert_eq!(
+        err(isolated, vec![[0, 1, 2]]),
+        SpectralError::IsolatedVertex { vertex: 3 }
+    );
+    assert_eq!(
+        err(tri.clone(), vec![[0, 1, 3]]),
+        SpectralError::FaceIndexOutOfRange { face: 0, index: 3, n: 3 }
+    );
+    assert_eq!(
+        err(tri.clone(), vec![[0, 1, 2], [0, 1, 1]]),
+        SpectralError::DegenerateTriangle { face: 1, vertices: [0, 1, 1] }
+    );
+    let collinear = vec![[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [2.0, 0.0, 0.0]];
+    assert!(matches!(
+        err(collinear, vec![[0, 1, 2]]),
+        SpectralError::DegenerateTriangle { face: 0, .. }
+    ));
+    let mut nan = tri.clone();
+    nan[1][2] = f64::NAN;
+    assert_eq!(err(nan, vec![[0, 1, 2]]), SpectralError::NonFiniteVertex { vertex: 1 });
+    let msg = err(tri, vec![[0, 1, 7]]).to_string();
+    assert!(msg.contains("vertex 7") && msg.contains("3 vertices"), "{msg}");
+}
+
+// ---------------------------------------------------------------- eigenpairs --------
+
+#[test]
+fn unit_sphere_spectrum() {
+    let lap = cotangent_laplacian(&icosphere(5)).unwrap();
+    assert_eq!(lap.n(), 10242);
+    let params = EigenParams::new(49);
+    let e = smallest_eigenpairs(&lap, &params).unwrap();
+    assert_eq!(e.k(), 49);
+    assert!(e.values[0].abs() < 1e-8, "λ0 = {:e}", e.values[0]);
+    let mut j = 1;
+    for l in 1..=6usize {
+        let exact = (l * (l + 1)) as f64;
+        for _ in 0..2 * l + 1 {
+            let v = e.values[j];
+            assert!((v - exact).abs() < 0.01 * exact, "λ{j} = {v}, expected ≈ {exact}");
+            j += 1;
+        }
+    }
+    assert_eq!(j, 49);
+    check_pairs(&lap, &e, params.tol);
+    assert!(e.stats.iterations > 0 && e.stats.operator_applications >= e.stats.iterations);
+}
+
+#[test]
+fn unit_square_neumann_spectrum() {
+    let lap = cotangent_laplacian(&grid_square(60, 60)).unwrap();
+    let params = EigenParams::new(12);
+    let e = smallest_eigenpairs(&lap, &params).unwrap();
+    // π²(m² + n²), m, n ≥ 0, ascending.
+    let mut exact: Vec<f64> = (0..6)
+        .flat_map(|m| (0..6).map(move |n| PI * PI * (m * m + n * n) as f64))
+        .collect();
+    exact.sort_by(f64::total_cmp);
+    assert!(e.values[0].abs() < 1e-8);
+    for j in 1..12 {
+        assert!(
+            rel_close(e.values[j], exact[j], 0.015, 0.0),
+            "λ{j} = {} vs {}",
+            e.values[j],
+            exact[j]
+        );
+    }
+    check_pairs(&lap, &e, params.tol);
+}
+
+#[test]
+fn disjoint_spheres_double_the_spectrum() {
+    let one = icosphere(3);
+    let two = disjoint_union(&[one.clone(), translate_mesh(&one, [3.0, 0.0, 0.0])]).unwrap();
+    let lap1 = cotangent_laplacian(&one).unwrap();
+    let lap2 = cotangent_laplacian(&two).unwrap();
+    let params = EigenParams::new(20);
+    let e1 = smallest_eigenpairs(&lap1, &EigenParams::new(10)).unwrap();
+    let e2 = smallest_eigenpairs(&lap2, &params).unwrap();
+    assert!(e2.values[0].abs() < 1e-8 && e2.values[1].abs() < 1e-8);
+    assert!(e2.values[2] > 1.0, "only two zero eigenvalues: {:?}", &e2.values[..3]);
+    for j in 1..10 {
+        for c in 0..2 {
+            assert!(
+                rel_close(e2.values[2 * j + c], e1.values[j], 1e-9, 1.0),
+                "λ{} = {} vs single sphere {}",
+                2 * j + c,
+                e2.values[2 * j + c],
+                e1.values[j]
+            );
+        }
+    }
+    check_pairs(&lap2, &e2, params.tol);
+}
+
+#[test]
+fn lanczos_matches_dense_path() {
+    let lap = cotangent_laplacian(&icosphere(2)).unwrap();
+    assert_eq!(lap.n(), 162);
+    let params = EigenParams::new(20);
+    let lz = lanczos_eigenpairs(&lap, &params, 16).unwrap();
+    let de = dense_eigenpairs(&lap, 20).unwrap();
+    assert!(lz.stats.iterations > 0, "the Lanczos path must run");
+    assert_eq!(de.stats.iterations, 0);
+    let scale = de.values[1];
+    for j in 0..20 {
+        assert!(
+            rel_close(lz.values[j], de.values[j], 1e-10, scale),
+            "λ{j}: lanczos {} dense {}",
+            lz.values[j],
+            de.values[j]
+        );
+    }
+    check_pairs(&lap, &lz, params.tol);
+    check_pairs(&lap, &de, params.tol);
+    // The dispatcher takes the dense path here and agrees too.
+    let auto = smallest_eigenpairs(&lap, &params).unwrap();
+    assert_eq!(auto.stats.iterations, 0);
+    assert_eq!(auto.values, de.values);
+}
+
+#[test]
+fn multiplicity_above_block_width_is_found() {
+    // Three identical spheres: λ0 = 0 three times and λ1 nine times (the icosahedral
+    // l = 1 triple, exact), far above a block width of 2.
+    let s = icosphere(1);
+    let three = disjoint_union(&[
+        s.clone(),
+        translate_mesh(&s, [3.0, 0.0, 0.0]),
+        translate_mesh(&s, [0.0, 3.0, 0.0]),
+    ])
+    .unwrap();
+    let lap = cotangent_laplacian(&three).unwrap();
+    let params = EigenParams::new(12);
+    let lz = lanczos_eigenpairs(&lap, &params, 2).unwrap();
+    let de = dense_eigenpairs(&lap, 12).unwrap();
+    for j in 0..12 {
+        assert!(
+            rel_close(lz.values[j], de.values[j], 1e-9, de.values[3]),
+            "λ{j}: lanczos {} dense {}",
+            lz.values[j],
+            de.values[j]
+        );
+    }
+    assert!(lz.values[2].abs() < 1e-8 && lz.values[3] > 1.0);
+    check_pairs(&lap, &lz, params.tol);
+}
+
+#[test]
+fn eigenvalues_invariant_to_rigid_motion_and_reordering() {
+    let mesh = bumpy_sphere(3);
+    let params = EigenParams::new(30);
+    let base = smallest_eigenpairs(&cotangent_laplacian(&mesh).unwrap(), &params).unwrap();
+
+    // Rotation about a skew axis plus a translation.
+    let (c, s) = (0.6f64.cos(), 0.6f64.sin());
+    let axis = [1.0 / 3f64.sqrt(); 3];
+    let rot = |p: [f64; 3]| -> [f64; 3] {
+        let d = axis[0] * p[0] + axis[1] * p[1] + axis[2] * p[2];
+        let x = [
+            axis[1] * p[2] - axis[2] * p[1],
+            axis[2] * p[0] - axis[0] * p[2],
+            axis[0] * p[1] - axis[1] * p[0],
+        ];
+        [0, 1, 2].map(|i| p[i] * c + x[i] * s + axis[i] * d * (1.0 - c))
+    };
+    let moved = Mesh {
+        vertices: mesh.vertices.iter().map(|&p| rot(p)).collect(),
+        faces: mesh.faces.clone(),
+    };
+    let moved = translate_mesh(&moved, [10.0, -4.0, 2.5]);
+
+    // Vertex permutation i ↦ (i·7 + 3) mod n (7 is coprime to 642).
+    let n = mesh.vertices.len();
+    let perm: Vec<usize> = (0..n).map(|i| (i * 7 + 3) % n).collect();
+    let mut vertices = vec![[0.0; 3]; n];
+    for (i, &p) in perm.iter().enumerate() {
+        vertices[p] = mesh.vertices[i];
+    }
+    let reordered = Mesh {
+        vertices,
+        faces: mesh.faces.iter().map(|f| f.map(|i| perm[i as usize] as u32)).collect(),
+    };
+
+    for other in [moved, reordered] {
+        let e = smallest_eigenpairs(&cotangent_laplacian(&other).unwrap(), &params).unwrap();
+        for j in 0..30 {
+            assert!(
+                rel_close(e.values[j], base.values[j], 1e-9, base.values[1]),
+                "λ{j}: {} vs {}",
+                e.values[j],
+                base.values[j]
+            );
+        }
+    }
+}
+
+#[test]
+fn eigenvalues_scale_with_inverse_square_of_size() {
+    let mesh = bumpy_sphere(3);
+    let params = EigenParams::new(25);
+    let e1 = smallest_eigenpairs(&cotangent_laplacian(&mesh).unwrap(), &params).unwrap();
+    let big = Mesh {
+        vertices: mesh.vertices.iter().map(|p| p.map(|x| 50.0 * x)).collect(),
+        faces: mesh.faces.clone(),
+    };
+    let lap50 = cotangent_laplacian(&big).unwrap();
+    let e50 = smallest_eigenpairs(&lap50, &params).unwrap();
+    for j in 1..25 {
+        assert!(
+            rel_close(e50.values[j] * 2500.0, e1.values[j], 1e-9, 0.0),
+            "λ{j}: {} · 2500 vs {}",
+            e50.values[j],
+            e1.values[j]
+        );
+    }
+    check_pairs(&lap50, &e50, params.tol);
+}
+
+#[test]
+fn solver_is_deterministic() {
+    let lap = cotangent_laplacian(&bumpy_sphere(3)).unwrap();
+    let params = EigenParams::new(20);
+    let a = smallest_eigenpairs(&lap, &params).unwrap();
+    let b = smallest_eigenpairs(&lap, &params).unwrap();
+    assert_eq!(a.values, b.values);
+    assert_eq!(a.vectors, b.vectors);
+    assert_eq!(a.stats.iterations, b.stats.iterations);
+}
+
+#[test]
+fn solver_reports_errors() {
+    let lap = cotangent_laplacian(&icosphere(3)).unwrap();
+    let n = lap.n();
+    let run = |p: EigenParams| smallest_eigenpairs(&lap, &p).unwrap_err();
+    assert_eq!(run(EigenParams::new(n)), SpectralError::TooManyEigenpairs { k: n, n });
+    assert!(matches!(run(EigenParams::new(0)), SpectralError::InvalidParams(_)));
+    let bad_tol = EigenParams { tol: 0.5, ..EigenParams::new(5) };
+    assert!(matches!(run(bad_tol), SpectralError::InvalidParams(_)));
+    let nan_shift = EigenParams { shift: f64::NAN, ..EigenParams::new(5) };
+    assert!(matches!(run(nan_shift), SpectralError::InvalidParams(_)));
+    // σ = 1 lies above λ0 = 0: A − σB is indefinite.
+    let big_shift = EigenParams { shift: 1.0, ..EigenParams::new(5) };
+    let e = run(big_shift);
+    assert_eq!(e, SpectralError::NotPositiveDefinite { shift: 1.0 });
+    assert!(e.to_string().contains("shift may be too large"));
+    // An unreachable tolerance with no restarts cannot converge.
+    let strict = EigenParams { tol: 1e-17, max_restarts: 0, ..EigenParams::new(40) };
+    assert!(matches!(run(strict), SpectralError::NoConvergence { restarts: 0, .. }));
+    // A malformed Laplacian is rejected, not trusted.
+    let mut short = lap.clone();
+    short.mass.pop();
+    assert!(matches!(
+        smallest_eigenpairs(&short, &EigenParams::new(5)),
+        Err(SpectralError::MalformedLaplacian(_))
+    ));
+    let mut zero_mass = lap.clone();
+    zero_mass.mass[7] = 0.0;
+    assert_eq!(
+        smallest_eigenpairs(&zero_mass, &EigenParams::new(5)).unwrap_err(),
+        SpectralError::IsolatedVertex { vertex: 7 }
+    );
+}
+
+// ------------------------------------------------------------ data benchmark -------
+
+/// Minimal OBJ reader (`v x y z` and triangular `f a b c`, 1-based, `a/b/c` forms).
+fn read_obj_for_test(path: &std::path::Path) -> Option<Mesh> {
+    let text = std::fs::read_to_string(path).ok()?;
+    let mut vertices = Vec::new();
+    let mut faces = Vec::new();
+    for line in text.lines() {
+        let mut it = line.split_whitespace();
+        match it.next() {
+            Some("v") => {
+                let c: Vec<f64> = it.take(3).filter_map(|t| t.parse().ok()).collect();
+                vertices.push([*c.first()?, *c.get(1)?, *c.get(2)?]);
+            }
+            Some("f") => {
+                let idx: Vec<u32> = it
+                    .filter_map(|t| t.split('/').next()?.parse::<u32>().ok())
+                    .collect();
+                for w in 1..idx.len().saturating_sub(1) {
+                    faces.push([idx[0] - 1, idx[w] - 1, idx[w + 1] - 1]);
+                }
+            }
+            _ => {}
+        }
+    }
+    Some(Mesh { vertices, faces })
+}
+
+#[test]
+#[ignore = "needs /work/shared/data/humans/0000.obj; run with --ignored --nocapture"]
+fn human_benchmark() {
+    let path = std::path::Path::new("/work/shared/data/humans/0000.obj");
+    let mesh = read_obj_for_test(path).expect("benchmark mesh present");
+    for scale in [1.0, 50.0] {
+        let m = Mesh {
+            vertices: mesh.vertices.iter().map(|p| p.map(|x| x * scale)).collect(),
+            faces: mesh.faces.clone(),
+        };
+        let t0 = std::time::Instant::now();
+        let lap = cotangent_laplacian(&m).unwrap();
+        let t1 = std::time::Instant::now();
+        let params = EigenParams::new(100);
+        let e = smallest_eigenpairs(&lap, &params).unwrap();
+        let t2 = std::time::Instant::now();
+        println!(
+            "scale {scale}: n = {}, laplacian {:.1} ms, eigen {:.1} ms (factor {:.1} ms), \
+             iterations {}, operator applications {}, max residual {:.2e}, λ1 = {:.6e}, λ99 = {:.6e}",
+            lap.n(),
+            (t1 - t0).as_secs_f64() * 1e3,
+            (t2 - t1).as_secs_f64() * 1e3,
+            e.stats.factor_seconds * 1e3,
+            e.stats.iterations,
+            e.stats.operator_applications,
+            e.stats.max_residual,
+            e.values[1],
+            e.values[99]
+        );
+        check_pairs(&lap, &e, params.tol);
+    }
+}
