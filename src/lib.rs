@@ -17,4 +17,5 @@ pub mod eval;
 pub mod learn;
 pub mod linalg;
 pub mod mesh;
+pub mod report;
 pub mod spectral;

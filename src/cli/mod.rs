@@ -18,6 +18,12 @@ pub struct Cli {
 pub enum Command {
     /// Build a pipeline: per-shape descriptors, LMNN, metrics (cached, incremental).
     Build(BuildArgs),
+    /// Build every combination of parameter values, sharing one cache.
+    Sweep(SweepArgs),
+    /// Rank a new mesh against a built pipeline's dataset in the learned space.
+    Query(QueryArgs),
+    /// Write a Slurm job array (one job per shard) plus a dependent final build.
+    Slurm(SlurmArgs),
     /// Print the smallest eigenvalues of a mesh's cotangent Laplacian (lumped mass).
     Spectrum(SpectrumArgs),
     /// Inspect, verify or clean the artifact cache.
@@ -55,8 +61,72 @@ pub struct BuildArgs {
     /// Skip shapes that fail (reported) instead of stopping at the first.
     #[arg(long)]
     pub keep_going: bool,
+    /// Compute only the per-shape artifacts of shard I of N (0-based), no dataset stages.
+    #[arg(long, value_name = "I/N")]
+    pub shard: Option<engine::build::Shard>,
 }
 
+#[derive(Args, Debug)]
+pub struct SweepArgs {
+    pub pipeline: PathBuf,
+    #[command(flatten)]
+    pub common: CommonArgs,
+    /// KEY=V1,V2,... (repeatable; the cartesian product is built). Lists: a|b.
+    #[arg(long = "grid", value_name = "KEY=V1,V2,...", required = true)]
+    pub grids: Vec<String>,
+    /// Fixed overrides applied to every run.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub sets: Vec<String>,
+    #[arg(long)]
+    pub json: bool,
+    #[arg(long)]
+    pub keep_going: bool,
+    /// Output folder for sweep.json (default: out/NAME-sweep).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+}
+
+#[derive(Args, Debug)]
+pub struct QueryArgs {
+    pub pipeline: PathBuf,
+    pub mesh: PathBuf,
+    #[command(flatten)]
+    pub common: CommonArgs,
+    /// Number of ranked shapes to print.
+    #[arg(long, default_value_t = 10)]
+    pub top: usize,
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub sets: Vec<String>,
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Args, Debug)]
+pub struct SlurmArgs {
+    pub pipeline: PathBuf,
+    /// Number of shards (array tasks).
+    #[arg(long)]
+    pub shards: u64,
+    #[arg(long)]
+    pub partition: Option<String>,
+    /// Time limit per job, Slurm syntax (e.g. 01:00:00).
+    #[arg(long, default_value = "01:00:00")]
+    pub time: String,
+    /// CPUs per task (also the --jobs of each csd).
+    #[arg(long, default_value_t = 2)]
+    pub cpus: usize,
+    /// Cache folder shared by all jobs (default: $CSD_CACHE, else ./cache, made absolute).
+    #[arg(long)]
+    pub cache: Option<PathBuf>,
+    /// Where to write the script (default: out/NAME-slurm.sh).
+    #[arg(long)]
+    pub script: Option<PathBuf>,
+    /// Submit with sbatch (array, then the final job with --dependency=afterok).
+    #[arg(long)]
+    pub submit: bool,
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub sets: Vec<String>,
+}
 #[derive(Args, Debug)]
 pub struct SpectrumArgs {
     pub mesh: PathBuf,
@@ -87,6 +157,21 @@ pub enum CacheAction {
     Stats,
     /// Check every artifact's content hash.
     Verify,
+    /// Remove artifacts that none of the given pipelines reaches, and/or older ones.
+    Gc(GcArgs),
+}
+
+#[derive(Args, Debug)]
+pub struct GcArgs {
+    /// Keep what these pipelines reach (nothing is computed to find it).
+    #[arg(long = "keep", value_name = "PIPELINE")]
+    pub keep: Vec<PathBuf>,
+    /// Only remove artifacts not modified for this many days.
+    #[arg(long, value_name = "DAYS")]
+    pub older_than: Option<f64>,
+    /// Print what would be removed without removing it.
+    #[arg(long)]
+    pub dry_run: bool,
 }
 
 /// Resolves the cache folder: flag, then $CSD_CACHE, then ./cache.
@@ -100,16 +185,33 @@ pub fn cache_dir(flag: &Option<PathBuf>) -> PathBuf {
 pub fn run(cli: Cli) -> i32 {
     let r = match cli.command {
         Command::Build(a) => build(a),
+        Command::Sweep(a) => sweep(a),
+        Command::Query(a) => query(a),
+        Command::Slurm(a) => slurm(a),
         Command::Spectrum(a) => spectrum(a),
         Command::Cache(a) => cache(a),
     };
     match r {
         Ok(()) => 0,
+        // A closed pipe (e.g. `| head`) is not an error of ours.
+        Err(e) if is_broken_pipe(&e) => 0,
         Err(e) => {
             eprintln!("error: {}", one_line(&e));
             1
         }
     }
+}
+
+fn is_broken_pipe(e: &anyhow::Error) -> bool {
+    e.chain().any(|c| c.downcast_ref::<std::io::Error>().is_some_and(|io| io.kind() == std::io::ErrorKind::BrokenPipe))
+}
+
+/// Writes to stdout, returning an error (not panicking) when the pipe is closed.
+macro_rules! out {
+    ($($t:tt)*) => {{
+        use std::io::Write as _;
+        writeln!(std::io::stdout().lock(), $($t)*)?
+    }};
 }
 
 fn one_line(e: &anyhow::Error) -> String {
@@ -121,15 +223,29 @@ fn build(a: BuildArgs) -> anyhow::Result<()> {
     let bars = Arc::new(progress::Bars::new(a.common.quiet));
     let mut eng = Engine::new(&cache_dir(&a.common.cache), a.common.jobs, bars.clone())?;
     let opts = BuildOptions { jobs: a.common.jobs, keep_going: a.keep_going };
+    if let Some(shard) = a.shard {
+        let s = eng.build_shard(&lp, &opts, shard)?;
+        drop(eng);
+        drop(bars);
+        if a.json {
+            out!("{}", serde_json::to_string_pretty(&s)?);
+        } else {
+            out!("{} shard {}: {} of {} shapes, {:.2} s ({:.1} shapes/s)", s.pipeline, s.shard, s.shapes, s.dataset_shapes, s.seconds, s.shapes_per_second);
+            for (name, c) in s.stages.ordered() {
+                out!("{:<10} {:>9} computed {:>7} reused", name, c.computed, c.reused);
+            }
+        }
+        return Ok(());
+    }
     let summary = eng.build(&lp, &opts)?;
     drop(eng);
     drop(bars);
     let out = a.out.unwrap_or_else(|| Path::new("out").join(&lp.pipeline.name));
     write_json(&out.join("summary.json"), &summary)?;
     if a.json {
-        println!("{}", serde_json::to_string_pretty(&summary)?);
+        out!("{}", serde_json::to_string_pretty(&summary)?);
     } else {
-        print!("{}", table::summary_table(&summary));
+        out!("{}", table::summary_table(&summary));
         if !a.common.quiet {
             eprintln!("summary written to {}", out.join("summary.json").display());
         }
@@ -155,11 +271,11 @@ fn spectrum(a: SpectrumArgs) -> anyhow::Result<()> {
     }
     if a.json {
         let v = serde_json::json!({"vertices": s.vertices, "faces": s.faces, "eigenvalues": s.eigenvalues});
-        println!("{v}");
+        out!("{v}");
     } else {
-        println!("{at}: {} vertices, {} faces; {} smallest eigenvalues:", s.vertices, s.faces, s.eigenvalues.len());
+        out!("{at}: {} vertices, {} faces; {} smallest eigenvalues:", s.vertices, s.faces, s.eigenvalues.len());
         for (i, l) in s.eigenvalues.iter().enumerate() {
-            println!("{i:>5} {l:.10e}");
+            out!("{i:>5} {l:.10e}");
         }
     }
     Ok(())
@@ -167,6 +283,9 @@ fn spectrum(a: SpectrumArgs) -> anyhow::Result<()> {
 
 fn cache(a: CacheArgs) -> anyhow::Result<()> {
     let dir = cache_dir(&a.cache);
+    if let CacheAction::Gc(g) = &a.action {
+        return gc(&dir, g);
+    }
     let store = engine::store::Store::open(&dir)?;
     let entries = store.list().map_err(|e| anyhow::anyhow!("{}: cannot list: {e}", dir.display()))?;
     match a.action {
@@ -183,12 +302,12 @@ fn cache(a: CacheArgs) -> anyhow::Result<()> {
                 x.0 += 1;
                 x.1 += e.bytes;
             }
-            println!("{:<10} {:>9} {:>12}", "stage", "artifacts", "bytes");
+            out!("{:<10} {:>9} {:>12}", "stage", "artifacts", "bytes");
             for (stage, (n, b)) in &per {
-                println!("{stage:<10} {n:>9} {b:>12}");
+                out!("{stage:<10} {n:>9} {b:>12}");
             }
             if tmp.0 > 0 {
-                println!("{:<10} {:>9} {:>12}  (interrupted writes; never read)", "temporary", tmp.0, tmp.1);
+                out!("{:<10} {:>9} {:>12}  (interrupted writes; never read)", "temporary", tmp.0, tmp.1);
             }
         }
         CacheAction::Verify => {
@@ -198,14 +317,163 @@ fn cache(a: CacheArgs) -> anyhow::Result<()> {
                 n += 1;
                 if let Err(why) = store.verify_entry(e) {
                     bad += 1;
-                    println!("corrupt: {} ({why})", e.path.display());
+                    out!("corrupt: {} ({why})", e.path.display());
                 }
             }
-            println!("{n} artifacts checked, {bad} corrupt");
+            out!("{n} artifacts checked, {bad} corrupt");
             if bad > 0 {
                 anyhow::bail!("{}: {bad} corrupt artifacts (a build recomputes them)", dir.display());
             }
         }
+        CacheAction::Gc(_) => {}
+    }
+    Ok(())
+}
+
+fn gc(dir: &Path, g: &GcArgs) -> anyhow::Result<()> {
+    if g.keep.is_empty() && g.older_than.is_none() {
+        anyhow::bail!("cache gc: give --keep PIPELINE (keep what it reaches) and/or --older-than DAYS");
+    }
+    let mut live = std::collections::BTreeSet::new();
+    for p in &g.keep {
+        let lp = engine::load(p, &[])?;
+        let mut eng = Engine::dry(dir)?;
+        live.extend(eng.reachable(&lp)?);
+    }
+    let store = engine::store::Store::open(dir)?;
+    let entries = store.list().map_err(|e| anyhow::anyhow!("{}: cannot list: {e}", dir.display()))?;
+    let cutoff = g.older_than.map(|d| std::time::SystemTime::now() - std::time::Duration::from_secs_f64(d.max(0.0) * 86400.0));
+    let (mut removed, mut bytes, mut kept) = (0usize, 0u64, 0usize);
+    for e in &entries {
+        let reached = e.key.is_some_and(|k| live.contains(&(e.stage.clone(), k)));
+        let unreached = !g.keep.is_empty() && !reached;
+        let old = match cutoff {
+            Some(c) => std::fs::metadata(&e.path).and_then(|m| m.modified()).map(|t| t < c).unwrap_or(false),
+            None => true,
+        };
+        // Temporary files of interrupted writes are garbage once old enough.
+        let remove = if e.temporary { old } else { old && (g.keep.is_empty() || unreached) };
+        if remove {
+            removed += 1;
+            bytes += e.bytes;
+            if !g.dry_run {
+                std::fs::remove_file(&e.path).map_err(|x| anyhow::anyhow!("{}: cannot remove: {x}", e.path.display()))?;
+            }
+        } else {
+            kept += 1;
+        }
+    }
+    let verb = if g.dry_run { "would remove" } else { "removed" };
+    out!("{verb} {removed} files ({bytes} bytes), kept {kept}");
+    Ok(())
+}
+
+fn sweep(a: SweepArgs) -> anyhow::Result<()> {
+    let mut axes: Vec<(String, Vec<String>)> = Vec::new();
+    for g in &a.grids {
+        let (k, vs) = engine::config::split_set(g).map_err(|m| anyhow::anyhow!("--grid {g}: {m}"))?;
+        let values: Vec<String> = vs.split(',').map(|v| v.trim().to_string()).filter(|v| !v.is_empty()).collect();
+        if values.is_empty() {
+            anyhow::bail!("--grid {g}: no values (expected KEY=V1,V2,...)");
+        }
+        axes.push((k, values));
+    }
+    // Cartesian product, first axis slowest.
+    let mut combos: Vec<Vec<String>> = vec![Vec::new()];
+    for (_, values) in &axes {
+        combos = combos.iter().flat_map(|c| values.iter().map(move |v| [c.clone(), vec![v.clone()]].concat())).collect();
+    }
+    // Validate every combination before computing anything.
+    let mut loaded = Vec::new();
+    for c in &combos {
+        let mut sets = a.sets.clone();
+        sets.extend(axes.iter().zip(c).map(|((k, _), v)| format!("{k}={v}")));
+        loaded.push(engine::load(&a.pipeline, &sets)?);
+    }
+    let bars = Arc::new(progress::Bars::new(a.common.quiet));
+    let mut eng = Engine::new(&cache_dir(&a.common.cache), a.common.jobs, bars.clone())?;
+    let opts = BuildOptions { jobs: a.common.jobs, keep_going: a.keep_going };
+    let mut runs = Vec::new();
+    let mut total = engine::summary::Stages::default();
+    for (c, lp) in combos.iter().zip(&loaded) {
+        let s = eng.build(lp, &opts)?;
+        total.add(&s.stages);
+        let set: serde_json::Map<String, serde_json::Value> = axes
+            .iter()
+            .zip(c)
+            .map(|((k, _), v)| (k.clone(), toml_to_json(&engine::config::parse_value(v))))
+            .collect();
+        runs.push((c.clone(), set, s));
+    }
+    drop(eng);
+    drop(bars);
+    let name = loaded.first().map(|l| l.pipeline.name.clone()).unwrap_or_default();
+    let doc = serde_json::json!({
+        "runs": runs.iter().map(|(_, set, s)| serde_json::json!({"set": set, "summary": s})).collect::<Vec<_>>(),
+        "stages": total,
+    });
+    let out_dir = a.out.clone().unwrap_or_else(|| Path::new("out").join(format!("{name}-sweep")));
+    write_json(&out_dir.join("sweep.json"), &doc)?;
+    if a.json {
+        out!("{}", serde_json::to_string_pretty(&doc)?);
+        return Ok(());
+    }
+    let keys: Vec<&str> = axes.iter().map(|(k, _)| k.as_str()).collect();
+    out!("{}", table::sweep_table(&keys, &runs.iter().map(|(c, _, s)| (c.clone(), s.clone())).collect::<Vec<_>>(), &total));
+    Ok(())
+}
+
+fn toml_to_json(v: &toml::Value) -> serde_json::Value {
+    serde_json::to_value(v).unwrap_or(serde_json::Value::Null)
+}
+
+fn query(a: QueryArgs) -> anyhow::Result<()> {
+    let lp = engine::load(&a.pipeline, &a.sets)?;
+    let bars = Arc::new(progress::Bars::new(a.common.quiet));
+    let mut eng = Engine::new(&cache_dir(&a.common.cache), a.common.jobs, bars.clone())?;
+    let opts = BuildOptions { jobs: a.common.jobs, keep_going: false };
+    let r = eng.query(&lp, &opts, &a.mesh, a.top)?;
+    drop(eng);
+    drop(bars);
+    if a.json {
+        out!("{}", serde_json::to_string_pretty(&r)?);
+    } else {
+        out!("{}: predicted class {}", r.query, r.predicted);
+        out!("{:>4} {:<16} {:<16} {:>12}", "rank", "shape", "class", "distance");
+        for (i, h) in r.results.iter().enumerate() {
+            out!("{:>4} {:<16} {:<16} {:>12.6}", i + 1, h.shape, h.class, h.distance);
+        }
+    }
+    Ok(())
+}
+
+fn slurm(a: SlurmArgs) -> anyhow::Result<()> {
+    let lp = engine::load(&a.pipeline, &a.sets)?;
+    if a.shards == 0 {
+        anyhow::bail!("--shards must be >= 1");
+    }
+    let abs = |p: &Path| std::fs::canonicalize(p).unwrap_or_else(|_| std::env::current_dir().map(|d| d.join(p)).unwrap_or(p.to_path_buf()));
+    let cache = cache_dir(&a.cache);
+    std::fs::create_dir_all(&cache).map_err(|e| anyhow::anyhow!("{}: cannot create: {e}", cache.display()))?;
+    let exe = std::env::current_exe().map_err(|e| anyhow::anyhow!("cannot locate the csd binary: {e}"))?;
+    let spec = engine::slurm::SlurmSpec {
+        name: lp.pipeline.name.clone(),
+        csd: abs(&exe),
+        pipeline: abs(&a.pipeline),
+        cache: abs(&cache),
+        out: abs(&Path::new("out").join(&lp.pipeline.name)),
+        shards: a.shards,
+        partition: a.partition.clone(),
+        time: a.time.clone(),
+        cpus: a.cpus,
+        sets: a.sets.clone(),
+    };
+    let dir = a.script.clone().unwrap_or_else(|| Path::new("out").join(format!("{}-slurm", lp.pipeline.name)));
+    let (array, final_job) = engine::slurm::write_scripts(&spec, &dir).map_err(|e| anyhow::anyhow!("{}: {e}", dir.display()))?;
+    out!("wrote {} (array of {} shards) and {} (final build)", array.display(), a.shards, final_job.display());
+    if a.submit {
+        let ids = engine::slurm::submit(&array, &final_job).map_err(|e| anyhow::anyhow!("sbatch: {e}"))?;
+        out!("submitted array job {} and final job {} (afterok)", ids.0, ids.1);
     }
     Ok(())
 }

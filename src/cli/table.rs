@@ -38,3 +38,25 @@ pub fn summary_table(s: &Summary) -> String {
     }
     o
 }
+
+/// The sweep table: one row per combination, main metrics as mean ± std.
+pub fn sweep_table(keys: &[&str], runs: &[(Vec<String>, Summary)], total: &crate::engine::summary::Stages) -> String {
+    let mut o = String::new();
+    let widths: Vec<usize> = keys.iter().map(|k| k.len().max(8)).collect();
+    for (k, w) in keys.iter().zip(&widths) {
+        let _ = write!(o, "{k:<w$} ");
+    }
+    let _ = writeln!(o, "{:>17} {:>17} {:>17} {:>17} {:>8}", "accuracy", "nn", "ft", "map", "seconds");
+    for (values, s) in runs {
+        for (v, w) in values.iter().zip(&widths) {
+            let _ = write!(o, "{v:<w$} ");
+        }
+        let l = &s.learned;
+        let _ = writeln!(o, "{:>17} {:>17} {:>17} {:>17} {:>8.2}", pm(&l.accuracy), pm(&l.nn), pm(&l.ft), pm(&l.map), s.seconds);
+    }
+    let _ = writeln!(o, "\nwhole sweep: {:<10} {:>9} {:>7}", "stage", "computed", "reused");
+    for (name, c) in total.ordered() {
+        let _ = writeln!(o, "             {:<10} {:>9} {:>7}", name, c.computed, c.reused);
+    }
+    o
+}

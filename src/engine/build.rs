@@ -39,9 +39,70 @@ pub struct BuildOptions {
     pub keep_going: bool,
 }
 
+/// Shard `index` of `count` (0-based): the shapes whose [`shard_of`] is `index`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Shard {
+    pub index: u64,
+    pub count: u64,
+}
+
+impl std::str::FromStr for Shard {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Shard, String> {
+        let bad = || format!("--shard {s}: expected I/N with 0 <= I < N, e.g. 0/4");
+        let (i, n) = s.split_once('/').ok_or_else(bad)?;
+        let (index, count): (u64, u64) = (i.trim().parse().map_err(|_| bad())?, n.trim().parse().map_err(|_| bad())?);
+        if count == 0 || index >= count {
+            return Err(bad());
+        }
+        Ok(Shard { index, count })
+    }
+}
+
+/// Stable shard assignment: the first 8 bytes of the mesh file's content hash, little
+/// endian, modulo the shard count. It depends on the file's bytes only (not its path, the
+/// dataset order or the machine), so every worker agrees without coordination.
+pub fn shard_of(content: &Key, count: u64) -> u64 {
+    let mut b = [0u8; 8];
+    b.copy_from_slice(&content.0[..8]);
+    u64::from_le_bytes(b) % count
+}
+
+/// What a `--shard` build did (no dataset stages).
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
+pub struct ShardSummary {
+    pub pipeline: String,
+    pub shard: String,
+    pub shapes: usize,
+    pub dataset_shapes: usize,
+    pub stages: Stages,
+    pub seconds: f64,
+    pub shapes_per_second: f64,
+    pub skipped: Vec<Skipped>,
+    pub notes: Vec<String>,
+}
+
+/// One ranked database shape of a query.
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
+pub struct QueryHit {
+    pub shape: String,
+    pub class: String,
+    pub distance: f64,
+}
+
+/// `csd query` output (DESIGN.md).
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
+pub struct QueryResult {
+    pub query: String,
+    pub predicted: String,
+    pub results: Vec<QueryHit>,
+}
+
 /// A long-lived engine: one salsa database and store, reused across builds of a sweep.
 pub struct Engine {
     db: Database,
+    /// The last build's dataset, restricted to the shapes that were kept.
+    last: Option<ResolvedDataset>,
     shapes: BTreeMap<PathBuf, ShapeInput>,
     settings: Option<Settings>,
     dataset: Option<DatasetInput>,
@@ -51,6 +112,15 @@ pub struct Engine {
 
 impl Engine {
     pub fn new(cache: &Path, jobs: Option<usize>, observer: Arc<dyn Observer>) -> Result<Engine, BuildError> {
+        Self::with_mode(cache, jobs, observer, false)
+    }
+
+    /// An engine that derives keys but computes nothing (for `csd cache gc`).
+    pub fn dry(cache: &Path) -> Result<Engine, BuildError> {
+        Self::with_mode(cache, None, Arc::new(super::log::Silent), true)
+    }
+
+    fn with_mode(cache: &Path, jobs: Option<usize>, observer: Arc<dyn Observer>, dry: bool) -> Result<Engine, BuildError> {
         let store = Store::open(cache)?;
         let threads = jobs.unwrap_or(0);
         let pool = rayon::ThreadPoolBuilder::new()
@@ -58,7 +128,8 @@ impl Engine {
             .build()
             .map_err(|e| BuildError::Threads(threads, e.to_string()))?;
         Ok(Engine {
-            db: Database::new(store, observer.clone()),
+            db: Database::new(store, observer.clone(), dry),
+            last: None,
             shapes: BTreeMap::new(),
             settings: None,
             dataset: None,
@@ -75,8 +146,23 @@ impl Engine {
     pub fn generate_if_asked(&self, p: &Pipeline) -> Result<(), BuildError> {
         let Some(g) = &p.dataset.generate else { return Ok(()) };
         let dir = p.dataset.meshes.clone().ok_or_else(|| BuildError::Dataset("dataset.meshes is missing".into()))?;
-        let _ = (g, dir);
-
+        let cla = dir.join("demo.cla");
+        if p.dataset.labels.as_deref() != Some(cla.as_path()) {
+            return Err(BuildError::Dataset(format!(
+                "dataset.labels must be {} for a generated dataset (it is where the .cla is written)",
+                cla.display()
+            )));
+        }
+        let spec = crate::mesh::demo::DemoSpec {
+            classes: g.classes,
+            per_class: g.per_class,
+            resolution: g.resolution,
+            seed: g.seed,
+            ..crate::mesh::demo::DemoSpec::default()
+        };
+        self.pool
+            .install(|| crate::mesh::demo::write_demo(&dir, &spec))
+            .map_err(|e| BuildError::Dataset(format!("{}: cannot write the demo dataset: {e}", dir.display())))?;
         Ok(())
     }
 
@@ -211,15 +297,7 @@ impl Engine {
         for (i, r) in results.into_iter().enumerate() {
             match r {
                 Ok(k) => {
-                    needed.entry("mesh").or_default().insert(k.mesh);
-                    needed.entry("laplacian").or_default().insert(k.laplacian);
-                    needed.entry("eigen").or_default().insert(k.eigen);
-                    for (d, key) in &k.point {
-                        needed.entry(q::point_stage(*d)).or_default().insert(*key);
-                    }
-                    for (_, key) in &k.pooled {
-                        needed.entry("pooled").or_default().insert(*key);
-                    }
+                    add_shape_keys(&mut needed, &k);
                     good_shapes.push(shapes[i]);
                     good_labels.push(ds.labels[i]);
                 }
@@ -247,6 +325,14 @@ impl Engine {
                 .map_err(|e| BuildError::Dataset(format!("after skipping {} failing shapes: {e}", failures.len())))?;
         }
 
+        let good: BTreeSet<usize> = good_shapes.iter().filter_map(|s| shapes.iter().position(|x| x == s)).collect();
+        let kept = ResolvedDataset {
+            files: good.iter().map(|&i| ds.files[i].clone()).collect(),
+            model_ids: good.iter().map(|&i| ds.model_ids[i]).collect(),
+            labels: good.iter().map(|&i| ds.labels[i]).collect(),
+            ..ds.clone()
+        };
+        self.last = Some(kept);
         let dsi = self.sync_dataset(p, settings, good_shapes.clone(), good_labels.clone());
         let stage = BuildError::Stage;
         let splits = p.eval.splits as u32;
@@ -287,15 +373,7 @@ impl Engine {
             self.observer.stage_finished(s);
         }
 
-        let log = self.db.ctx().log.stages();
-        let mut stages = Stages::default();
-        for (name, keys) in &needed {
-            let (computed, seconds) = match log.get(name) {
-                Some(l) => (keys.intersection(&l.computed).count(), l.seconds),
-                None => (0, 0.0),
-            };
-            stages.0.insert(name.to_string(), StageCount { computed, reused: keys.len() - computed, seconds });
-        }
+        let stages = self.count_stages(&needed);
         let method = match p.learn.method {
             LearnMethod::Lmnn => "lmnn",
             LearnMethod::None => "none",
@@ -322,6 +400,141 @@ impl Engine {
             skipped,
             notes,
         })
+    }
+
+    /// `--shard I/N`: the per-shape chains of this shard's shapes only; no dataset stages.
+    pub fn build_shard(&mut self, lp: &LoadedPipeline, opts: &BuildOptions, shard: Shard) -> Result<ShardSummary, BuildError> {
+        let t0 = Instant::now();
+        let p = &lp.pipeline;
+        let origin = lp.file.display().to_string();
+        self.db.ctx().log.reset();
+        let (_, settings, shapes) = self.prepare(p, &origin)?;
+        let mine: Vec<ShapeInput> =
+            shapes.iter().copied().filter(|s| shard_of(&s.content(&self.db), shard.count) == shard.index).collect();
+        let t_shapes = Instant::now();
+        let results = self.run_shapes(settings, &mine);
+        let shape_seconds = t_shapes.elapsed().as_secs_f64();
+        let mut needed: BTreeMap<&'static str, BTreeSet<Key>> = BTreeMap::new();
+        let mut skipped = Vec::new();
+        let mut failures = Vec::new();
+        for r in results {
+            match r {
+                Ok(k) => add_shape_keys(&mut needed, &k),
+                Err(e) => failures.push(e),
+            }
+        }
+        if !failures.is_empty() && !opts.keep_going {
+            let more = match failures.len() {
+                1 => String::new(),
+                n => format!(" (and {} more failing shapes; --keep-going skips them)", n - 1),
+            };
+            return Err(BuildError::Shapes { first: failures.swap_remove(0), more });
+        }
+        for e in &failures {
+            skipped.push(Skipped { shape: e.origin.clone(), stage: e.stage.to_string(), error: e.message.clone() });
+        }
+        Ok(ShardSummary {
+            pipeline: p.name.clone(),
+            shard: format!("{}/{}", shard.index, shard.count),
+            shapes: mine.len(),
+            dataset_shapes: shapes.len(),
+            stages: self.count_stages(&needed),
+            seconds: t0.elapsed().as_secs_f64(),
+            shapes_per_second: if shape_seconds > 0.0 { mine.len() as f64 / shape_seconds } else { 0.0 },
+            skipped,
+            notes: self.db.ctx().log.notes(),
+        })
+    }
+
+    fn count_stages(&self, needed: &BTreeMap<&'static str, BTreeSet<Key>>) -> Stages {
+        let log = self.db.ctx().log.stages();
+        let mut stages = Stages::default();
+        for (name, keys) in needed {
+            let (computed, seconds) = match log.get(name) {
+                Some(l) => (keys.intersection(&l.computed).count(), l.seconds),
+                None => (0, 0.0),
+            };
+            stages.0.insert(name.to_string(), StageCount { computed, reused: keys.len() - computed, seconds });
+        }
+        stages
+    }
+
+    /// `csd query`: builds the pipeline (a warm build computes nothing), sends the mesh
+    /// through the same cached per-shape chain, maps it with the first split's LMNN model
+    /// (the identity without learning) and ranks every dataset shape by distance.
+    pub fn query(&mut self, lp: &LoadedPipeline, opts: &BuildOptions, mesh: &Path, top: usize) -> Result<QueryResult, BuildError> {
+        self.build(lp, opts)?;
+        let stage = BuildError::Stage;
+        let shape = self.shape_input(mesh)?;
+        let (Some(settings), Some(dsi), Some(ds)) = (self.settings, self.dataset, self.last.clone()) else {
+            return Err(BuildError::Dataset("no dataset was built".into()));
+        };
+        let db = &self.db;
+        q::shape_keys(db, settings, shape).map_err(stage)?;
+        let x = q::shape_descriptor(db, settings, shape).map_err(stage)?;
+        let m = q::descriptor_matrix(db, dsi).map_err(stage)?;
+        let xq = crate::linalg::Matrix { rows: 1, cols: x.len(), data: x };
+        let (zq, z) = match lp.pipeline.learn.method {
+            LearnMethod::Lmnn => {
+                let a = q::load_lmnn(db, dsi, 0).map_err(stage)?;
+                (a.model.transform(&xq), a.model.transform(&m.x))
+            }
+            LearnMethod::None => (xq, (*m.x).clone()),
+        };
+        let mut hits: Vec<(f64, usize)> = (0..z.rows)
+            .map(|i| {
+                let d: f64 = z.row(i).iter().zip(zq.row(0)).map(|(a, b)| (a - b) * (a - b)).sum();
+                (d.sqrt(), i)
+            })
+            .collect();
+        hits.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+        let predicted = crate::learn::knn_classify(&z, &ds.labels, &zq, lp.pipeline.eval.knn)
+            .map_err(|e| BuildError::Stage(StageError { origin: mesh.display().to_string(), stage: "metrics", message: e.to_string() }))?;
+        let name = |i: usize| ds.files[i].file_stem().map(|s| s.to_string_lossy().to_string()).unwrap_or_default();
+        Ok(QueryResult {
+            query: mesh.display().to_string(),
+            predicted: predicted.first().map(|&c| ds.class_names[c].clone()).unwrap_or_default(),
+            results: hits
+                .iter()
+                .take(top)
+                .map(|&(d, i)| QueryHit { shape: name(i), class: ds.class_names[ds.labels[i]].clone(), distance: d })
+                .collect(),
+        })
+    }
+
+    /// Every artifact (stage, key) the pipeline reaches, derived without computing anything
+    /// (needs an engine made with [`Engine::dry`]).
+    pub fn reachable(&mut self, lp: &LoadedPipeline) -> Result<BTreeSet<(String, Key)>, BuildError> {
+        let p = &lp.pipeline;
+        let origin = lp.file.display().to_string();
+        let (ds, settings, shapes) = self.prepare(p, &origin)?;
+        let mut needed: BTreeMap<&'static str, BTreeSet<Key>> = BTreeMap::new();
+        let mut good = Vec::new();
+        let mut labels = Vec::new();
+        for (i, r) in self.run_shapes(settings, &shapes).into_iter().enumerate() {
+            if let Ok(k) = r {
+                add_shape_keys(&mut needed, &k);
+                good.push(shapes[i]);
+                labels.push(ds.labels[i]);
+            }
+        }
+        let dsi = self.sync_dataset(p, settings, good, labels);
+        let db = &self.db;
+        let stage = BuildError::Stage;
+        needed.entry("metrics").or_default().insert(q::baseline_key(db, dsi).map_err(stage)?);
+        for s in 0..p.eval.splits as u32 {
+            let id = SplitId::new(db, s);
+            needed.entry("metrics").or_default().insert(q::split_metrics_key(db, dsi, id).map_err(stage)?);
+            if p.learn.method == LearnMethod::Lmnn {
+                needed.entry("lmnn").or_default().insert(q::lmnn_key(db, dsi, id).map_err(stage)?);
+            }
+        }
+        Ok(needed.into_iter().flat_map(|(s, ks)| ks.into_iter().map(move |k| (s.to_string(), k))).collect())
+    }
+
+    /// The last build's dataset (shapes kept, in model-id order).
+    pub fn last_dataset(&self) -> Option<&ResolvedDataset> {
+        self.last.as_ref()
     }
 
     /// The descriptor matrix of the last build's dataset (for queries and reports).
@@ -359,6 +572,18 @@ impl Engine {
 
     pub fn descriptors_of(&self, p: &Pipeline) -> Vec<Descriptor> {
         p.pooling.combine.clone()
+    }
+}
+
+fn add_shape_keys(needed: &mut BTreeMap<&'static str, BTreeSet<Key>>, k: &ShapeKeys) {
+    needed.entry("mesh").or_default().insert(k.mesh);
+    needed.entry("laplacian").or_default().insert(k.laplacian);
+    needed.entry("eigen").or_default().insert(k.eigen);
+    for (d, key) in &k.point {
+        needed.entry(q::point_stage(*d)).or_default().insert(*key);
+    }
+    for (_, key) in &k.pooled {
+        needed.entry("pooled").or_default().insert(*key);
     }
 }
 

@@ -7,6 +7,7 @@ pub mod dataset;
 pub mod key;
 pub mod log;
 pub mod queries;
+pub mod slurm;
 pub mod spectrum;
 pub mod store;
 pub mod summary;

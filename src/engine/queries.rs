@@ -59,6 +59,8 @@ pub struct Context {
     pub store: Store,
     pub log: BuildLog,
     pub observer: Arc<dyn Observer>,
+    /// Derive keys only, compute nothing (what `csd cache gc` uses to find live artifacts).
+    pub dry_run: bool,
 }
 
 #[salsa::db]
@@ -75,8 +77,8 @@ pub struct Database {
 }
 
 impl Database {
-    pub fn new(store: Store, observer: Arc<dyn Observer>) -> Self {
-        let ctx = Arc::new(Context { store, log: BuildLog::default(), observer });
+    pub fn new(store: Store, observer: Arc<dyn Observer>, dry_run: bool) -> Self {
+        let ctx = Arc::new(Context { store, log: BuildLog::default(), observer, dry_run });
         Database { storage: salsa::Storage::default(), ctx }
     }
 }
@@ -231,7 +233,7 @@ where
     T: Serialize + DeserializeOwned + Send + Sync + 'static,
     F: FnOnce() -> Result<T, StageError>,
 {
-    if !db.ctx().store.contains(stage, &key) {
+    if !db.ctx().dry_run && !db.ctx().store.contains(stage, &key) {
         produce(db, stage, key, compute)?;
     }
     db.ctx().observer.stage_progress(stage);
@@ -458,31 +460,47 @@ fn labels_key(db: &dyn Db, ds: DatasetInput) -> Key {
     Key::derive("labels", 1, ds.labels(db), &[])
 }
 
+/// Key of the descriptor matrix: the pooled keys of every shape, in order.
+#[salsa::tracked(returns(clone))]
+pub fn matrix_key(db: &dyn Db, ds: DatasetInput) -> Result<Key, StageError> {
+    let settings = ds.settings(db);
+    let combine = settings.descriptors(db).clone();
+    let mut keys = Vec::new();
+    for &shape in ds.shapes(db) {
+        for &d in &combine {
+            keys.push(pooled_key(db, settings, shape, DescriptorId::new(db, d))?);
+        }
+    }
+    Ok(Key::derive("matrix", 1, &combine, &keys))
+}
+
+/// The combined descriptor of one shape (PAPER.md §3: concatenation, L2-normalised).
+pub fn shape_descriptor(db: &dyn Db, settings: Settings, shape: ShapeInput) -> Result<Vec<f64>, StageError> {
+    let mut parts = Vec::new();
+    for &d in settings.descriptors(db) {
+        parts.push(load_pooled(db, settings, shape, d)?);
+    }
+    let slices: Vec<&[f64]> = parts.iter().map(|p| p.as_slice()).collect();
+    Ok(descriptors::combine(&slices))
+}
+
 #[salsa::tracked(returns(clone))]
 pub fn descriptor_matrix(db: &dyn Db, ds: DatasetInput) -> Result<DescriptorMatrix, StageError> {
     let settings = ds.settings(db);
-    let combine = settings.descriptors(db).clone();
+    let key = matrix_key(db, ds)?;
     let mut rows = Vec::with_capacity(ds.shapes(db).len());
-    let mut keys = Vec::new();
     for &shape in ds.shapes(db) {
-        let mut parts = Vec::new();
-        for &d in &combine {
-            keys.push(pooled_key(db, settings, shape, DescriptorId::new(db, d))?);
-            parts.push(load_pooled(db, settings, shape, d)?);
-        }
-        let slices: Vec<&[f64]> = parts.iter().map(|p| p.as_slice()).collect();
-        rows.push(descriptors::combine(&slices));
+        rows.push(shape_descriptor(db, settings, shape)?);
     }
     let x = Matrix::from_rows(&rows).ok_or_else(|| StageError::new("dataset", "pooled", "pooled descriptors differ in length"))?;
-    let key = Key::derive("matrix", 1, &combine, &keys);
     Ok(DescriptorMatrix { key, x: Arc::new(x) })
 }
 
 /// Retrieval metrics among all shapes, no learning.
 #[salsa::tracked(returns(clone))]
 pub fn baseline_key(db: &dyn Db, ds: DatasetInput) -> Result<Key, StageError> {
-    let m = descriptor_matrix(db, ds)?;
-    let key = Key::derive("metrics", version::METRICS, &"baseline", &[m.key, labels_key(db, ds)]);
+    let m = matrix_key(db, ds)?;
+    let key = Key::derive("metrics", version::METRICS, &"baseline", &[m, labels_key(db, ds)]);
     ensure(db, "metrics", key, || compute_baseline(db, ds))
 }
 
@@ -518,11 +536,11 @@ fn compute_split(db: &dyn Db, ds: DatasetInput, s: u32) -> Result<Split, StageEr
 
 #[salsa::tracked(returns(clone))]
 pub fn lmnn_key<'db>(db: &'db dyn Db, ds: DatasetInput, split: SplitId<'db>) -> Result<Key, StageError> {
-    let m = descriptor_matrix(db, ds)?;
+    let m = matrix_key(db, ds)?;
     let e = ds.eval(db);
     let s = split.index(db);
     let params = (ds.learn(db), e.train_ratio, split_seed(e, s));
-    let key = Key::derive("lmnn", version::LMNN, &params, &[m.key, labels_key(db, ds)]);
+    let key = Key::derive("lmnn", version::LMNN, &params, &[m, labels_key(db, ds)]);
     ensure(db, "lmnn", key, || compute_lmnn(db, ds, s))
 }
 
@@ -545,14 +563,14 @@ fn compute_lmnn(db: &dyn Db, ds: DatasetInput, s: u32) -> Result<LmnnArtifact, S
 
 #[salsa::tracked(returns(clone))]
 pub fn split_metrics_key<'db>(db: &'db dyn Db, ds: DatasetInput, split: SplitId<'db>) -> Result<Key, StageError> {
-    let m = descriptor_matrix(db, ds)?;
+    let m = matrix_key(db, ds)?;
     let e = ds.eval(db);
     let s = split.index(db);
     let learned = match ds.learn(db).method {
         super::config::LearnMethod::Lmnn => lmnn_key(db, ds, split)?,
         super::config::LearnMethod::None => Key::derive("identity", 1, &(e.train_ratio, split_seed(e, s)), &[]),
     };
-    let key = Key::derive("metrics", version::METRICS, &("split", e.knn), &[learned, m.key, labels_key(db, ds)]);
+    let key = Key::derive("metrics", version::METRICS, &("split", e.knn), &[learned, m, labels_key(db, ds)]);
     ensure(db, "metrics", key, || compute_split_metrics(db, ds, s))
 }
 

@@ -39,8 +39,9 @@ pub fn knn_classify(
     }
     if test.cols != train.cols {
         return Err(LearnError::ColumnMismatch {
-            train: train.cols,
-            test: test.cols,
+            what: "test matrix",
+            expected: train.cols,
+            got: test.cols,
         });
     }
 
@@ -175,7 +176,11 @@ mod tests {
         let wide = m(&[&[0.5, 1.0]]);
         assert_eq!(
             knn_classify(&train, &[0, 1], &wide, 1),
-            Err(LearnError::ColumnMismatch { train: 1, test: 2 })
+            Err(LearnError::ColumnMismatch {
+                what: "test matrix",
+                expected: 1,
+                got: 2
+            })
         );
         let nan = m(&[&[f64::NAN]]);
         assert!(matches!(

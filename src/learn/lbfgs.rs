@@ -2,11 +2,12 @@
 //! Optimization, 2nd ed., Alg. 7.4 two-loop recursion, Alg. 3.5/3.6 bracketing and zoom with
 //! safeguarded cubic interpolation), on flat `f64` vectors with preallocated buffers.
 //!
-//! Used instead of argmin's L-BFGS because argmin's `Vec<f64>` arithmetic allocates a fresh
-//! vector for every operation: on LMNN's 44×150 = 6600 parameters that cost about 0.2 ms per
-//! iteration, as much as the loss evaluations themselves (measured on the 160×150 benchmark).
+//! Used instead of argmin's L-BFGS (tried first) because argmin's `Vec<f64>` arithmetic
+//! allocates a fresh vector for nearly every operation: on LMNN's 44×150 = 6600 parameters its
+//! optimiser overhead alone was about 0.2 ms per iteration (22 ms for 100 iterations on a
+//! trivial objective, against 8–10 ms here), as much as all the loss evaluations of a fit.
 //! This version allocates only while its history fills up and gives bit-identical results
-//! run to run.
+//! run to run on one machine.
 use std::collections::VecDeque;
 
 use faer::linalg::matmul::dot::inner_prod;

@@ -201,20 +201,14 @@ impl LmnnModel {
 
     /// [`LmnnModel::transform`], rejecting a malformed model or `x`, or `x.cols` ≠ d.
     pub fn try_transform(&self, x: &Matrix) -> Result<Matrix, LearnError> {
-        let (m, d) = (self.l.rows, self.l.cols);
-        if m.checked_mul(d) != Some(self.l.data.len()) || m == 0 || d == 0 {
-            return Err(LearnError::BadTransform {
-                rows: m,
-                cols: d,
-                outdim: m,
-                d,
-            });
-        }
+        check_matrix(&self.l, "transformation")?;
         check_matrix_rows(x, "matrix to transform")?;
+        let (m, d) = (self.l.rows, self.l.cols);
         if x.cols != d {
             return Err(LearnError::ColumnMismatch {
-                train: d,
-                test: x.cols,
+                what: "matrix to transform",
+                expected: d,
+                got: x.cols,
             });
         }
         let mut out = Matrix::zeros(x.rows, m);
@@ -424,8 +418,7 @@ mod tests {
     fn validation_errors_name_the_problem() {
         let (x, y) = noisy_problem(4, 3);
         assert_eq!(params(1, 3, 10).validate(&x, &y), Ok(()));
-        // k = 3 needs 4 samples per class; class 1 has 3 after dropping one of class 0? No:
-        // every class has 3, the first (label 0) is reported.
+        // k = 3 needs 4 samples per class; every class has 3, the first (label 0) is named.
         assert_eq!(
             params(3, 3, 10).validate(&x, &y),
             Err(LearnError::ClassTooSmall {
@@ -506,7 +499,11 @@ mod tests {
         let wrong = Matrix::zeros(1, 2);
         assert_eq!(
             model.try_transform(&wrong),
-            Err(LearnError::ColumnMismatch { train: 3, test: 2 })
+            Err(LearnError::ColumnMismatch {
+                what: "matrix to transform",
+                expected: 3,
+                got: 2
+            })
         );
         assert!(model.transform(&wrong).data.iter().all(|v| v.is_nan()));
         let json = serde_json::to_string(&model).expect("serialisable");

@@ -24,8 +24,9 @@ pub use pca::pca_init;
 /// Why a learning or classification call was rejected.
 #[derive(Debug, Clone, PartialEq, Error)]
 pub enum LearnError {
-    #[error("matrix claims {rows}×{cols} but holds {len} values")]
+    #[error("{what} claims {rows}×{cols} but holds {len} values")]
     MalformedMatrix {
+        what: &'static str,
         rows: usize,
         cols: usize,
         len: usize,
@@ -46,8 +47,12 @@ pub enum LearnError {
         row: usize,
         col: usize,
     },
-    #[error("test rows have {test} columns but training rows have {train}")]
-    ColumnMismatch { train: usize, test: usize },
+    #[error("{what} has {got} columns, expected {expected}")]
+    ColumnMismatch {
+        what: &'static str,
+        expected: usize,
+        got: usize,
+    },
     #[error("k must be at least 1")]
     ZeroK,
     #[error("knn k = {k} exceeds the {n} training rows")]
@@ -69,13 +74,6 @@ pub enum LearnError {
         k: usize,
         needed: usize,
     },
-    #[error("transformation is {rows}×{cols}, expected {outdim}×{d}")]
-    BadTransform {
-        rows: usize,
-        cols: usize,
-        outdim: usize,
-        d: usize,
-    },
     #[error("eigendecomposition of the covariance did not converge")]
     EigenFailed,
     #[error("l-bfgs failed: {0}")]
@@ -95,6 +93,7 @@ pub(crate) fn check_matrix(m: &Matrix, what: &'static str) -> Result<(), LearnEr
 pub(crate) fn check_matrix_rows(m: &Matrix, what: &'static str) -> Result<(), LearnError> {
     if m.rows.checked_mul(m.cols) != Some(m.data.len()) {
         return Err(LearnError::MalformedMatrix {
+            what,
             rows: m.rows,
             cols: m.cols,
             len: m.data.len(),

@@ -9,8 +9,9 @@
 //!
 //! Gradient: ∂ε/∂L = 2 L Σ_{a,b} w_ab (x_a−x_b)(x_a−x_b)ᵀ with w_ij += μ for each target pair,
 //! and for each active triplet (i, j, l) w_ij += 1−μ, w_il −= 1−μ. With S = W + Wᵀ and the graph
-//! Laplacian C = diag(S·1) − S this is 2 L Xᵀ C X = 2 (C Z)ᵀ X, Z = X Lᵀ: three n×m / m×d
-//! products, no d×d outer products.
+//! Laplacian C = diag(S·1) − S this is 2 L Xᵀ C X = 2 (C Z)ᵀ X with Z = X Lᵀ: dense products
+//! of sizes n×m, n×n and m×d only, no d×d outer products. C Z is accumulated pair by pair
+//! when few pairs carry weight, else as one dense product.
 use faer::linalg::matmul::matmul;
 use faer::{Accum, MatMut, MatRef, Par};
 

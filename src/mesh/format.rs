@@ -50,6 +50,8 @@ pub enum Location {
     Vertex(usize),
     /// A 0-based face position (binary PLY, hand-built meshes).
     Face(usize),
+    /// A 0-based byte offset into the file (binary PLY data outside any element).
+    Byte(usize),
 }
 
 impl fmt::Display for Location {
@@ -58,6 +60,7 @@ impl fmt::Display for Location {
             Location::Line(n) => write!(f, "line {n}"),
             Location::Vertex(i) => write!(f, "vertex {i} (0-based)"),
             Location::Face(i) => write!(f, "face {i} (0-based)"),
+            Location::Byte(i) => write!(f, "byte {i} (0-based)"),
         }
     }
 }
@@ -228,9 +231,14 @@ pub(crate) fn parse_coord(token: &str, at: Location) -> Result<f64, MeshError> {
 
 /// A token shortened for an error message (at most 40 characters).
 pub(crate) fn clip(token: &str) -> String {
-    match token.char_indices().nth(40) {
-        Some((cut, _)) => format!("{}...", &token[..cut]),
-        None => token.to_owned(),
+    clip_to(token, 40)
+}
+
+/// Text shortened to at most `max` characters (`...` marks a cut).
+pub(crate) fn clip_to(text: &str, max: usize) -> String {
+    match text.char_indices().nth(max) {
+        Some((cut, _)) => format!("{}...", &text[..cut]),
+        None => text.to_owned(),
     }
 }
 

@@ -2,13 +2,16 @@
 //! and the procedural demo dataset. No numerics beyond what checks need.
 use serde::{Deserialize, Serialize};
 
+pub mod demo;
 pub mod format;
+mod isosurface;
 pub mod labels;
 mod obj;
 mod off;
 mod ply;
 pub mod primitives;
 pub mod repair;
+mod sdf;
 pub mod write;
 
 pub use format::{parse_mesh, read_mesh, Location, MeshError, MeshFormat};

@@ -5,7 +5,7 @@
 //! the last of two same-named properties (misreading binary data). So the header is checked
 //! here first: names are unique, the layout is a triangle-able mesh, and every count fits in
 //! the bytes that follow the header.
-use super::format::{check_vertex_count, fan, Location, MeshError};
+use super::format::{check_vertex_count, clip, fan, Location, MeshError};
 use super::Mesh;
 use ply_rs_bw::parser::{ParseError, Parser, Reader};
 use ply_rs_bw::ply::{
@@ -38,27 +38,29 @@ pub(crate) fn parse_ply(bytes: &[u8]) -> Result<Mesh, MeshError> {
     let mut vertices: Option<(Vec<PlyVertex>, usize)> = None;
     let mut faces: Option<(Vec<PlyFace>, usize)> = None;
     for (name, def) in &header.elements {
+        let payload_error = |e| payload_error(e, name, def, bytes, &scan, &header);
         match name.as_str() {
             "vertex" => {
                 let v = Parser::<PlyVertex>::new()
                     .read_payload_for_element(&mut reader, def, &header)
-                    .map_err(ply_error)?;
+                    .map_err(payload_error)?;
                 vertices = Some((v, line_base));
             }
             "face" => {
                 let f = Parser::<PlyFace>::new()
                     .read_payload_for_element(&mut reader, def, &header)
-                    .map_err(ply_error)?;
+                    .map_err(payload_error)?;
                 faces = Some((f, line_base));
             }
             _ => {
                 Parser::<Skip>::new()
                     .read_payload_for_element(&mut reader, def, &header)
-                    .map_err(ply_error)?;
+                    .map_err(payload_error)?;
             }
         }
         line_base += def.count;
     }
+    check_trailing(bytes, reader.get_ref().position(), line_base, &header)?;
     // check_layout guarantees both elements exist.
     let (raw_vertices, v_base) = vertices.unwrap_or_default();
     let (raw_faces, f_base) = faces.unwrap_or_default();
@@ -269,6 +271,189 @@ fn check_counts(header: &Header, len: usize, payload: usize) -> Result<(), MeshE
         room -= count * per;
     }
     Ok(())
+}
+
+/// Rejects data after the last declared element (the header's counts are too small), as OFF
+/// does; trailing whitespace is allowed. `position` is where the element data ended and
+/// `lines` the number of lines up to there (ascii).
+fn check_trailing(
+    bytes: &[u8],
+    position: u64,
+    lines: usize,
+    header: &Header,
+) -> Result<(), MeshError> {
+    let start = usize::try_from(position).map_or(bytes.len(), |p| p.min(bytes.len()));
+    let rest = &bytes[start..];
+    let Some(first) = rest.iter().position(|b| !b.is_ascii_whitespace()) else {
+        return Ok(());
+    };
+    let at = if header.encoding == Encoding::Ascii {
+        // Line breaks before the data, counting the one that ends the last element line
+        // only when that line had one.
+        let breaks = rest[..first].iter().filter(|&&b| b == b'\n').count();
+        let ended = start > 0 && bytes.get(start - 1) == Some(&b'\n');
+        Location::Line(lines + breaks + usize::from(ended))
+    } else {
+        Location::Byte(start + first)
+    };
+    let declared: Vec<String> = header
+        .elements
+        .iter()
+        .map(|(name, def)| format!("{} {name}", def.count))
+        .collect();
+    Err(MeshError::CountMismatch {
+        at,
+        detail: format!(
+            "header declares {} elements but more data follows",
+            declared.join(", ")
+        ),
+    })
+}
+
+/// The error for a failed read of element `name`. Ascii files are re-checked line by line
+/// against the header to name the line and the bad value in this module's terms; otherwise
+/// (binary, or nothing found) the ply-rs message is shortened to its first sentence.
+fn payload_error(
+    e: ParseError,
+    name: &str,
+    def: &ElementDef,
+    bytes: &[u8],
+    scan: &HeaderScan,
+    header: &Header,
+) -> MeshError {
+    if header.encoding == Encoding::Ascii {
+        if let Some(found) = diagnose_ascii(bytes, scan, header) {
+            return found;
+        }
+    }
+    if e.kind() == ErrorKind::UnexpectedEof {
+        return MeshError::Truncated {
+            detail: format!(
+                "the data ends inside the {} {name} elements the header declares",
+                def.count
+            ),
+        };
+    }
+    let text = e.to_string();
+    let text = text.strip_prefix(&format!("Line {}: ", e.line().unwrap_or(0))).unwrap_or(&text);
+    let first = text.split('\n').next().unwrap_or("").trim();
+    let first = super::format::clip_to(first, 120);
+    match e.line() {
+        Some(line) if header.encoding == Encoding::Ascii => {
+            MeshError::Ply(format!("line {line}: cannot read the {name} element: {first}"))
+        }
+        _ => MeshError::Ply(format!("cannot read the {name} elements: {first}")),
+    }
+}
+
+/// Finds the first ascii payload line that does not match the header's element layout, as a
+/// typed error; `None` if every line matches (the caller falls back to the parser's message).
+fn diagnose_ascii(bytes: &[u8], scan: &HeaderScan, header: &Header) -> Option<MeshError> {
+    let payload = bytes.get(scan.end..)?;
+    let body = payload.strip_suffix(b"\n").unwrap_or(payload);
+    let mut lines = body.split(|&b| b == b'\n').filter(|_| !payload.is_empty());
+    let mut number = scan.lines;
+    for (name, def) in &header.elements {
+        for found in 0..def.count {
+            number += 1;
+            let at = Location::Line(number);
+            let Some(raw) = lines.next() else {
+                return Some(MeshError::Truncated {
+                    detail: format!("expected {} {name} elements, found {found}", def.count),
+                });
+            };
+            let raw = raw.strip_suffix(b"\r").unwrap_or(raw);
+            let Ok(text) = std::str::from_utf8(raw) else {
+                return Some(MeshError::NotText { at });
+            };
+            if let Err(e) = check_ascii_line(text, name, def, at) {
+                return Some(e);
+            }
+        }
+    }
+    None
+}
+
+/// Checks one ascii element line: every property in header order, with its type.
+fn check_ascii_line(text: &str, name: &str, def: &ElementDef, at: Location) -> Result<(), MeshError> {
+    let what = match name {
+        "vertex" => "vertex",
+        "face" => "face",
+        _ => "element",
+    };
+    let tokens: Vec<&str> = text.split_whitespace().collect();
+    let mut next = 0usize;
+    // `more` values are still needed when the line runs out.
+    let mut take = |more: usize| -> Result<&str, MeshError> {
+        let token = tokens.get(next).ok_or(MeshError::TooFewValues {
+            at,
+            what,
+            found: tokens.len(),
+            expected: next.saturating_add(more),
+        })?;
+        next += 1;
+        Ok(token)
+    };
+    for (property, p) in &def.properties {
+        match &p.data_type {
+            PropertyType::Scalar(t) => {
+                let coordinate = what == "vertex" && ["x", "y", "z"].contains(&property.as_str());
+                check_ascii_value(take(1)?, t, at, coordinate)?;
+            }
+            PropertyType::List(_, item) => {
+                let token = take(1)?;
+                let count: usize = token.parse().map_err(|_| MeshError::NotANumber {
+                    at,
+                    expected: "a list length",
+                    token: clip(token),
+                })?;
+                // Bounded by the tokens on the line, whatever the count says.
+                for k in 0..count {
+                    check_ascii_value(take(count - k)?, item, at, false)?;
+                }
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Checks one ascii value against its declared type.
+fn check_ascii_value(token: &str, t: &ScalarType, at: Location, coordinate: bool) -> Result<(), MeshError> {
+    let bad = |expected: &'static str| MeshError::NotANumber {
+        at,
+        expected,
+        token: clip(token),
+    };
+    match t {
+        ScalarType::Float | ScalarType::Double => {
+            let v: f64 = token.parse().map_err(|_| bad("a number"))?;
+            if v.is_finite() {
+                Ok(())
+            } else if coordinate {
+                Err(MeshError::NonFinite {
+                    at,
+                    value: clip(token),
+                })
+            } else {
+                Err(bad("a finite number"))
+            }
+        }
+        ScalarType::Char => token.parse::<i8>().map(drop).map_err(|_| bad("an integer in -128..=127")),
+        ScalarType::UChar => token.parse::<u8>().map(drop).map_err(|_| bad("an integer in 0..=255")),
+        ScalarType::Short => token
+            .parse::<i16>()
+            .map(drop)
+            .map_err(|_| bad("an integer in -32768..=32767")),
+        ScalarType::UShort => token
+            .parse::<u16>()
+            .map(drop)
+            .map_err(|_| bad("an integer in 0..=65535")),
+        ScalarType::Int => token.parse::<i32>().map(drop).map_err(|_| bad("a 32-bit integer")),
+        ScalarType::UInt => token
+            .parse::<u32>()
+            .map(drop)
+            .map_err(|_| bad("an unsigned 32-bit integer")),
+    }
 }
 
 /// A ply-rs error as one short line.
