@@ -515,14 +515,14 @@ labels = "m/x.cla"
     #[test]
     fn unknown_key_names_line_and_key() {
         let e = p(&format!("{MIN}\n[descriptors.wks]\nvarianse = 3\n"), &[]).unwrap_err();
-        assert!(e.to_string().starts_with("t.toml: line 7:"), "{e}");
+        assert!(e.to_string().starts_with("t.toml: line 8:"), "{e}");
         assert!(e.to_string().contains("varianse"), "{e}");
     }
 
     #[test]
     fn wrong_type_is_reported() {
         let e = p(&format!("{MIN}\n[eigen]\nk = \"many\"\n"), &[]).unwrap_err();
-        assert!(e.to_string().contains("line 7"), "{e}");
+        assert!(e.to_string().contains("line 8"), "{e}");
     }
 
     #[test]

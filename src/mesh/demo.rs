@@ -73,8 +73,8 @@ pub enum DemoError {
 
 /// Most models [`write_demo`] names with four digits (`0000.obj` … `9999.obj`).
 pub const MAX_MODELS: usize = 10_000;
-/// Coarsest grid accepted: the thinnest wrist of the body prior is still about one cell
-/// thick in radius there.
+/// Coarsest grid accepted: the thinnest wrist the body prior allows is still about 0.8 cell
+/// in radius there, and the rest pose of such bodies meshes (see the tests).
 pub const MIN_RESOLUTION: usize = 32;
 /// Finest grid accepted (roughly 75k vertices per shape).
 pub const MAX_RESOLUTION: usize = 256;

@@ -130,6 +130,9 @@ pub(crate) fn extract(field: &ConeUnion, h: f64) -> Result<(Mesh, usize), IsoErr
     if !(h.is_finite() && h > 0.0) {
         return Err(IsoError::Spacing(h));
     }
+    if field.cones.is_empty() {
+        return Err(IsoError::Empty);
+    }
     let (lo, hi) = field.bounds();
     let pad = 2.0 * h;
     let origin = sub(lo, [pad; 3]);
@@ -712,7 +715,10 @@ pub(crate) fn check_sphere(mesh: &Mesh, h: f64) -> Result<(), IsoError> {
     let degenerate = mesh
         .faces
         .iter()
-        .filter(|f| !(norm(face_normal(&mesh.vertices, **f)) > min_area2))
+        .filter(|f| {
+            let a = norm(face_normal(&mesh.vertices, **f));
+            a.is_nan() || a <= min_area2
+        })
         .count();
     if degenerate > 0 {
         return Err(IsoError::DegenerateFaces(degenerate));

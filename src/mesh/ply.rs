@@ -288,11 +288,9 @@ fn check_trailing(
         return Ok(());
     };
     let at = if header.encoding == Encoding::Ascii {
-        // Line breaks before the data, counting the one that ends the last element line
-        // only when that line had one.
+        // The element lines were read through their line breaks, so `rest` starts a line.
         let breaks = rest[..first].iter().filter(|&&b| b == b'\n').count();
-        let ended = start > 0 && bytes.get(start - 1) == Some(&b'\n');
-        Location::Line(lines + breaks + usize::from(ended))
+        Location::Line(lines + 1 + breaks)
     } else {
         Location::Byte(start + first)
     };
@@ -381,35 +379,35 @@ fn check_ascii_line(text: &str, name: &str, def: &ElementDef, at: Location) -> R
         "face" => "face",
         _ => "element",
     };
-    let tokens: Vec<&str> = text.split_whitespace().collect();
-    let mut next = 0usize;
-    // `more` values are still needed when the line runs out.
-    let mut take = |more: usize| -> Result<&str, MeshError> {
-        let token = tokens.get(next).ok_or(MeshError::TooFewValues {
+    let mut tokens = text.split_whitespace();
+    let found = text.split_whitespace().count();
+    // Fewest values the line needs, as far as known: one per property plus list lengths.
+    let mut need = def.properties.len();
+    let mut take = |need: usize| {
+        tokens.next().ok_or(MeshError::TooFewValues {
             at,
             what,
-            found: tokens.len(),
-            expected: next.saturating_add(more),
-        })?;
-        next += 1;
-        Ok(token)
+            found,
+            expected: need,
+        })
     };
     for (property, p) in &def.properties {
         match &p.data_type {
             PropertyType::Scalar(t) => {
                 let coordinate = what == "vertex" && ["x", "y", "z"].contains(&property.as_str());
-                check_ascii_value(take(1)?, t, at, coordinate)?;
+                check_ascii_value(take(need)?, t, at, coordinate)?;
             }
             PropertyType::List(_, item) => {
-                let token = take(1)?;
+                let token = take(need)?;
                 let count: usize = token.parse().map_err(|_| MeshError::NotANumber {
                     at,
                     expected: "a list length",
                     token: clip(token),
                 })?;
+                need = need.saturating_add(count);
                 // Bounded by the tokens on the line, whatever the count says.
-                for k in 0..count {
-                    check_ascii_value(take(count - k)?, item, at, false)?;
+                for _ in 0..count {
+                    check_ascii_value(take(need)?, item, at, false)?;
                 }
             }
         }
@@ -713,15 +711,143 @@ mod tests {
                 value: "inf".into()
             }
         );
-        let e = ascii("0 0 0\n1 abc 0\n0 1 0\n3 0 1 2\n").unwrap_err();
-        assert!(
-            matches!(e, MeshError::Ply(ref m) if m.starts_with("Line 11:")),
-            "{e}"
+        assert_eq!(
+            ascii("0 0 0\n1 abc 0\n0 1 0\n3 0 1 2\n").unwrap_err(),
+            MeshError::NotANumber {
+                at: Location::Line(11),
+                expected: "a number",
+                token: "abc".into()
+            }
         );
-        assert!(!e.to_string().contains('\n'));
         assert_eq!(
             ascii("0 0 0\n1 0 0\n0 1 0\n3 0 1 2").unwrap().faces,
             vec![[0, 1, 2]]
+        );
+    }
+
+    /// Regression (robustness review): ply-rs reports ascii value errors as nested
+    /// multi-sentence messages and rejects `inf`/`nan` as a grammar error; they are now
+    /// typed errors naming the line, like OBJ and OFF.
+    #[test]
+    fn ascii_value_errors_name_the_line_and_value() {
+        assert_eq!(
+            ascii("0 0 0\n1 0 -inf\n0 1 0\n3 0 1 2\n").unwrap_err(),
+            MeshError::NonFinite {
+                at: Location::Line(11),
+                value: "-inf".into()
+            }
+        );
+        assert_eq!(
+            ascii("0 0 0\nnan 0 0\n0 1 0\n3 0 1 2\n").unwrap_err(),
+            MeshError::NonFinite {
+                at: Location::Line(11),
+                value: "nan".into()
+            }
+        );
+        assert_eq!(
+            ascii("0 0 0\n1 0\n0 1 0\n3 0 1 2\n").unwrap_err(),
+            MeshError::TooFewValues {
+                at: Location::Line(11),
+                what: "vertex",
+                found: 2,
+                expected: 3
+            }
+        );
+        assert_eq!(
+            ascii("0 0 0\n1 0 0\n0 1 0\n3 0 1\n").unwrap_err(),
+            MeshError::TooFewValues {
+                at: Location::Line(13),
+                what: "face",
+                found: 3,
+                expected: 4
+            }
+        );
+        assert_eq!(
+            ascii("0 0 0\n1 0 0\n0 1 0\n3 0 1\n").unwrap_err().to_string(),
+            "line 13: face has 3 values, expected at least 4"
+        );
+        // Ascii list lengths are read as plain counts (as ply-rs does), items by their type.
+        assert_eq!(
+            ascii("0 0 0\n1 0 0\n0 1 0\n300 0 1 2\n").unwrap_err(),
+            MeshError::TooFewValues {
+                at: Location::Line(13),
+                what: "face",
+                found: 4,
+                expected: 301
+            }
+        );
+        let mut short_items = head("ascii", 3, 1, "float", "uchar short").into_bytes();
+        short_items.extend(b"0 0 0\n1 0 0\n0 1 0\n3 0 1 40000\n");
+        assert_eq!(
+            parse_ply(&short_items).unwrap_err(),
+            MeshError::NotANumber {
+                at: Location::Line(13),
+                expected: "an integer in -32768..=32767",
+                token: "40000".into()
+            }
+        );
+        assert_eq!(
+            ascii("0 0 0\n1 0 0\n0 1 0\n3 0 x 2\n").unwrap_err(),
+            MeshError::NotANumber {
+                at: Location::Line(13),
+                expected: "a 32-bit integer",
+                token: "x".into()
+            }
+        );
+        assert_eq!(
+            ascii("0.000 0.000 0.000\n1.000 0.000 0.000\n").unwrap_err(),
+            MeshError::Truncated {
+                detail: "expected 3 vertex elements, found 2".into()
+            }
+        );
+        let mut bad = head("ascii", 3, 1, "float", "uchar int").into_bytes();
+        bad.extend(b"0 0 0\n1 0 0\n\xff 1 0\n3 0 1 2\n");
+        assert_eq!(
+            parse_ply(&bad).unwrap_err(),
+            MeshError::NotText {
+                at: Location::Line(12)
+            }
+        );
+    }
+
+    /// Regression (robustness review): element counts smaller than the data silently dropped
+    /// the rest of the file; now an error, as in OFF. Trailing whitespace stays accepted.
+    #[test]
+    fn data_after_the_declared_elements_is_an_error() {
+        let e = ascii("0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n\n3 2 1 0\n").unwrap_err();
+        assert_eq!(
+            e,
+            MeshError::CountMismatch {
+                at: Location::Line(15),
+                detail: "header declares 3 vertex, 1 face elements but more data follows".into()
+            }
+        );
+        assert!(ascii("0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n \n\t\n").is_ok());
+        let mut b = binary_triangle(TRI, &[0, 1, 2]);
+        let end = b.len();
+        assert!(parse_ply(&b).is_ok());
+        b.extend(b"\n");
+        assert!(parse_ply(&b).is_ok(), "a final line break is tolerated");
+        b.extend([3, 0, 0, 0, 0]);
+        assert_eq!(
+            parse_ply(&b).unwrap_err(),
+            MeshError::CountMismatch {
+                at: Location::Byte(end + 1),
+                detail: "header declares 3 vertex, 1 face elements but more data follows".into()
+            }
+        );
+    }
+
+    /// Regression (robustness review): a binary file cut inside an element reported ply-rs's
+    /// nested message with a meaningless line number.
+    #[test]
+    fn binary_truncation_names_the_element() {
+        let full = binary_triangle(TRI, &[0, 1, 2]);
+        assert_eq!(
+            parse_ply(&full[..full.len() - 3]).unwrap_err(),
+            MeshError::Truncated {
+                detail: "the data ends inside the 1 face elements the header declares".into()
+            }
         );
     }
 
@@ -755,10 +881,15 @@ mod tests {
             "{}0 0 0\n1 0 0\n",
             head("ascii", 3, 1, "float", "uchar int")
         ) + &"        ".repeat(4);
-        assert!(matches!(
+        assert_eq!(
             e(big.as_bytes()),
-            MeshError::Truncated { .. } | MeshError::Ply(_)
-        ));
+            MeshError::TooFewValues {
+                at: Location::Line(12),
+                what: "vertex",
+                found: 0,
+                expected: 3
+            }
+        );
         let layout = |h: String| e(format!("{h}0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n").as_bytes());
         assert!(matches!(
             layout(head("ascii", 3, 1, "int", "uchar int")),

@@ -134,6 +134,8 @@ figcaption{font-size:13px;color:#444;max-width:640px}
 .legend{display:grid;grid-template-columns:repeat(auto-fill,minmax(170px,1fr));gap:2px 12px;\
 font-size:13px;margin:8px 0;max-width:1300px}
 .legend span{white-space:nowrap;overflow:hidden;text-overflow:ellipsis}
+.legend.wide{display:flex;flex-wrap:wrap;gap:4px 24px}
+.legend.wide span{overflow:visible}
 .swatch{vertical-align:middle;margin-right:4px}
 table.conf{font-size:11px}
 table.conf td,table.conf th{padding:1px 4px;min-width:16px}

@@ -683,7 +683,7 @@ fn numeric_key_section(
         }
         out.push_str("</figure>\n");
     }
-    out.push_str("</div>\n<div class=\"legend\">\n");
+    out.push_str("</div>\n<div class=\"legend wide\">\n");
     for (g, (other, _)) in groups.iter().enumerate() {
         let _ = writeln!(
             out,
@@ -733,7 +733,7 @@ fn categorical_key_section(sweep: &SweepData, ki: usize, notes: &mut Vec<String>
         Ok(svg) => out.push_str(&svg),
         Err(e) => notes.push(e.to_string()),
     }
-    out.push_str("</figure></div>\n<div class=\"legend\">\n");
+    out.push_str("</figure></div>\n<div class=\"legend wide\">\n");
     for (v, (value, _)) in values.iter().enumerate() {
         let _ = writeln!(
             out,

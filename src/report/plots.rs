@@ -158,7 +158,8 @@ pub fn pr_plot(baseline: &[(f64, f64)], learned: &[(f64, f64)]) -> Result<String
             .y_desc("Precision")
             .axis_desc_style((FONT, 15))
             .label_style((FONT, 12))
-            .light_line_style(RGBColor(235, 235, 235))
+            .max_light_lines(1)
+            .light_line_style(RGBColor(242, 242, 242))
             .draw()
             .map_err(&e)?;
         let series = [
@@ -247,7 +248,8 @@ pub fn scatter_plot(
             .y_desc("principal component 2")
             .axis_desc_style((FONT, 14))
             .label_style((FONT, 11))
-            .light_line_style(RGBColor(238, 238, 238))
+            .max_light_lines(1)
+            .light_line_style(RGBColor(242, 242, 242))
             .draw()
             .map_err(&e)?;
         for p in &finite {
@@ -354,7 +356,8 @@ pub fn metric_plot(
             .y_labels(6)
             .axis_desc_style((FONT, 13))
             .label_style((FONT, 11))
-            .light_line_style(RGBColor(238, 238, 238))
+            .max_light_lines(1)
+            .light_line_style(RGBColor(242, 242, 242))
             .draw()
             .map_err(&e)?;
         for c in curves {
@@ -467,7 +470,8 @@ pub fn bar_plot(
             .x_label_formatter(&formatter)
             .axis_desc_style((FONT, 13))
             .label_style((FONT, 12))
-            .light_line_style(RGBColor(238, 238, 238))
+            .max_light_lines(1)
+            .light_line_style(RGBColor(242, 242, 242))
             .draw()
             .map_err(&e)?;
         let nb = series.len().max(1) as f64;

@@ -760,6 +760,7 @@ pub(crate) fn lanczos_eigenpairs(
         let mut first_unconverged: Option<f64> = None;
         let mut round_over = false;
         let mut all_before_locked = true;
+        let mut consecutive_failures = 0usize;
         for j in 0..ncand.min(keep) {
             for ((p, &xv), &w) in phi.iter_mut().zip(&x[j * n..(j + 1) * n]).zip(&op.sqrt_mass) {
                 *p = xv / w;
@@ -771,14 +772,23 @@ pub(crate) fn lanczos_eigenpairs(
             let wanted = round == 0 || lambda < lambda_cut;
             if converged && wanted {
                 fresh.push((j, LockedPair { lambda, residual, round }));
+                consecutive_failures = 0;
                 continue;
             }
             if converged && all_before_locked {
                 round_over = true;
             }
             all_before_locked = false;
-            if !converged && first_unconverged.is_none() {
-                first_unconverged = Some(residual);
+            if !converged {
+                if first_unconverged.is_none() {
+                    first_unconverged = Some(residual);
+                }
+                // Ritz pairs converge roughly in order of θ: after two blocks' worth of
+                // failures in a row, the rest of this restart's candidates will fail too.
+                consecutive_failures += 1;
+                if round == 0 && consecutive_failures >= 2 * b {
+                    break;
+                }
             }
         }
 
