@@ -12,7 +12,11 @@ pub struct Matrix {
 
 impl Matrix {
     pub fn zeros(rows: usize, cols: usize) -> Self {
-        Matrix { rows, cols, data: vec![0.0; rows * cols] }
+        Matrix {
+            rows,
+            cols,
+            data: vec![0.0; rows * cols],
+        }
     }
 
     /// Builds from rows; all rows must have the same length (checked).
@@ -22,7 +26,11 @@ impl Matrix {
             return None;
         }
         let data = rows.iter().flat_map(|r| r.iter().copied()).collect();
-        Some(Matrix { rows: rows.len(), cols, data })
+        Some(Matrix {
+            rows: rows.len(),
+            cols,
+            data,
+        })
     }
 
     pub fn row(&self, i: usize) -> &[f64] {
@@ -43,6 +51,10 @@ impl Matrix {
         for &i in idx {
             data.extend_from_slice(self.row(i));
         }
-        Matrix { rows: idx.len(), cols: self.cols, data }
+        Matrix {
+            rows: idx.len(),
+            cols: self.cols,
+            data,
+        }
     }
 }

@@ -39,7 +39,16 @@ fn warm_build_reuses_everything_and_variance_change_recomputes_only_downstream()
     assert_eq!(stage(&cold, "metrics"), (4, 0));
 
     let warm = build(&p, &cache, &[]);
-    for st in ["mesh", "laplacian", "eigen", "wks", "sihks", "pooled", "lmnn", "metrics"] {
+    for st in [
+        "mesh",
+        "laplacian",
+        "eigen",
+        "wks",
+        "sihks",
+        "pooled",
+        "lmnn",
+        "metrics",
+    ] {
         assert_eq!(stage(&warm, st).0, 0, "{st} recomputed on a warm build");
     }
     assert_eq!(results(&cold), results(&warm));
@@ -88,21 +97,38 @@ fn corrupt_artifact_is_detected_and_recomputed() {
     // drop the wks artifacts to force loads of the corrupt eigenpairs.
     std::fs::remove_dir_all(cache.join("wks")).unwrap();
     let again = build(&p, &cache, &[]);
-    assert_eq!(stage(&again, "eigen").0, 18, "corrupt eigenpairs recomputed");
+    assert_eq!(
+        stage(&again, "eigen").0,
+        18,
+        "corrupt eigenpairs recomputed"
+    );
     assert_eq!(results(&cold), results(&again));
     let notes = again["notes"].as_array().unwrap();
-    assert!(notes.iter().any(|n| n.as_str().unwrap().contains("corrupt")));
+    assert!(notes
+        .iter()
+        .any(|n| n.as_str().unwrap().contains("corrupt")));
     let verify = csd(&["cache", "verify", "--cache", cache.to_str().unwrap()]);
-    assert!(verify.status.success(), "{}", String::from_utf8_lossy(&verify.stdout));
+    assert!(
+        verify.status.success(),
+        "{}",
+        String::from_utf8_lossy(&verify.stdout)
+    );
 }
 
 #[test]
 fn bad_pipeline_key_is_one_line_naming_file_and_key() {
     let dir = tempfile::tempdir().unwrap();
     let p = small_demo(dir.path(), 3, 4);
-    let text = std::fs::read_to_string(&p).unwrap().replace("k = 30", "kk = 30");
+    let text = std::fs::read_to_string(&p)
+        .unwrap()
+        .replace("k = 30", "kk = 30");
     std::fs::write(&p, text).unwrap();
-    let out = csd(&["build", p.to_str().unwrap(), "--cache", dir.path().join("c").to_str().unwrap()]);
+    let out = csd(&[
+        "build",
+        p.to_str().unwrap(),
+        "--cache",
+        dir.path().join("c").to_str().unwrap(),
+    ]);
     assert!(!out.status.success());
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(err.trim().lines().count(), 1, "{err}");

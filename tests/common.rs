@@ -4,7 +4,10 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
 pub fn csd(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_csd")).args(args).output().expect("run csd")
+    Command::new(env!("CARGO_BIN_EXE_csd"))
+        .args(args)
+        .output()
+        .expect("run csd")
 }
 
 pub fn json(out: &Output) -> serde_json::Value {
@@ -48,7 +51,10 @@ knn = 1
 
 pub fn stage(summary: &serde_json::Value, name: &str) -> (u64, u64) {
     let s = &summary["stages"][name];
-    (s["computed"].as_u64().unwrap_or(u64::MAX), s["reused"].as_u64().unwrap_or(u64::MAX))
+    (
+        s["computed"].as_u64().unwrap_or(u64::MAX),
+        s["reused"].as_u64().unwrap_or(u64::MAX),
+    )
 }
 
 /// Shared data beside the repository, if present.

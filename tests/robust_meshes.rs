@@ -82,7 +82,10 @@ fn rejected(name: &str, ext: &str, bytes: &[u8], fragments: &[&str]) -> String {
 
     let out = d.build_in(&dir.path().join("strict-cache"), &[]);
     let build_line = assert_one_error_line(&out, &names, &format!("{name}: build"));
-    assert!(stdout(&out).trim().is_empty(), "{name}: a failed --json build prints no summary");
+    assert!(
+        stdout(&out).trim().is_empty(),
+        "{name}: a failed --json build prints no summary"
+    );
 
     let out = d.build(&["--keep-going"]);
     let s = summary(&out);
@@ -100,12 +103,26 @@ fn rejected(name: &str, ext: &str, bytes: &[u8], fragments: &[&str]) -> String {
     assert_eq!(computed(&s, "eigen"), 8, "{name}");
     let err = stderr(&out);
     assert!(!err.contains("panicked"), "{name}: {err}");
-    assert!(err.lines().any(|l| l.contains(file)), "{name}: the build log names the skipped file: {err}");
+    assert!(
+        err.lines().any(|l| l.contains(file)),
+        "{name}: the build log names the skipped file: {err}"
+    );
 
     let again = summary(&d.build(&["--keep-going"]));
-    assert_eq!(per_shape_computed(&again), 0, "{name}: good shapes' artifacts are kept");
-    assert_eq!(computed(&again, "lmnn") + computed(&again, "metrics"), 0, "{name}");
-    assert_eq!(again["skipped"], s["skipped"], "{name}: a failure is never cached");
+    assert_eq!(
+        per_shape_computed(&again),
+        0,
+        "{name}: good shapes' artifacts are kept"
+    );
+    assert_eq!(
+        computed(&again, "lmnn") + computed(&again, "metrics"),
+        0,
+        "{name}"
+    );
+    assert_eq!(
+        again["skipped"], s["skipped"],
+        "{name}: a failure is never cached"
+    );
     assert_eq!(results(&again), results(&s), "{name}");
     eprintln!("[{name}] build: {build_line}");
     line
@@ -113,19 +130,32 @@ fn rejected(name: &str, ext: &str, bytes: &[u8], fragments: &[&str]) -> String {
 
 /// A defective file that csd repairs (or only notes): spectrum and build succeed, the build
 /// log on stderr has a line naming the file that contains `log`, and a rerun computes nothing.
-fn accepted(name: &str, ext: &str, bytes: &[u8], log: &str, spectrum_logs: bool) -> serde_json::Value {
+fn accepted(
+    name: &str,
+    ext: &str,
+    bytes: &[u8],
+    log: &str,
+    spectrum_logs: bool,
+) -> serde_json::Value {
     let dir = tempfile::tempdir().unwrap();
     let mut d = Dataset::new(dir.path(), 2, &[4, 4]);
     let file_path = d.add_file(0, ext, bytes);
     let file = file_path.to_str().unwrap();
 
     let out = spectrum(&file_path);
-    assert!(out.status.success(), "{name}: spectrum failed: {}", stderr(&out));
+    assert!(
+        out.status.success(),
+        "{name}: spectrum failed: {}",
+        stderr(&out)
+    );
     let err = stderr(&out);
     assert!(!err.contains("panicked"), "{name}: {err}");
     if spectrum_logs {
         let line = err.lines().find(|l| l.contains(file) && l.contains(log));
-        assert!(line.is_some(), "{name}: spectrum does not log {log:?} naming the file: {err}");
+        assert!(
+            line.is_some(),
+            "{name}: spectrum does not log {log:?} naming the file: {err}"
+        );
         eprintln!("[{name}] spectrum: {}", line.unwrap_or_default());
     }
 
@@ -135,11 +165,16 @@ fn accepted(name: &str, ext: &str, bytes: &[u8], log: &str, spectrum_logs: bool)
     assert_eq!(s["skipped"].as_array().map(Vec::len), Some(0), "{name}");
     let err = stderr(&out);
     let line = err.lines().find(|l| l.contains(file) && l.contains(log));
-    assert!(line.is_some(), "{name}: build log does not show {log:?} naming the file: {err}");
+    assert!(
+        line.is_some(),
+        "{name}: build log does not show {log:?} naming the file: {err}"
+    );
     eprintln!("[{name}] build: {}", line.unwrap_or_default());
     let notes = s["notes"].as_array().unwrap();
     assert!(
-        notes.iter().any(|n| n.as_str().is_some_and(|n| n.contains(file) && n.contains(log))),
+        notes.iter().any(|n| n
+            .as_str()
+            .is_some_and(|n| n.contains(file) && n.contains(log))),
         "{name}: summary notes {notes:?}"
     );
     let again = summary(&d.build(&[]));
@@ -153,16 +188,30 @@ fn empty_files() {
     for ext in ["obj", "off", "ply"] {
         rejected(&format!("empty {ext}"), ext, b"", &["file is empty"]);
     }
-    rejected("comments only obj", "obj", b"# nothing here\n\n", &["file is empty"]);
+    rejected(
+        "comments only obj",
+        "obj",
+        b"# nothing here\n\n",
+        &["file is empty"],
+    );
 }
 
 #[test]
 fn truncated_obj() {
     let full = obj_bytes(&base());
     // In the vertex block: no face survives.
-    rejected("obj cut in the vertices", "obj", &full[..full.len() / 3], &["no faces"]);
+    rejected(
+        "obj cut in the vertices",
+        "obj",
+        &full[..full.len() / 3],
+        &["no faces"],
+    );
     // In the last face, after its first index.
-    let last_f = full[..full.len() - 1].iter().rposition(|&b| b == b'\n').unwrap() + 1;
+    let last_f = full[..full.len() - 1]
+        .iter()
+        .rposition(|&b| b == b'\n')
+        .unwrap()
+        + 1;
     let cut = last_f + full[last_f..].iter().position(|&b| b == b' ').unwrap() + 3;
     let line = rejected("obj cut in a face", "obj", &full[..cut], &["line 482"]);
     assert!(line.contains("a polygon needs at least 3"), "{line}");
@@ -171,60 +220,149 @@ fn truncated_obj() {
 #[test]
 fn truncated_off() {
     let full = off_bytes(&base());
-    rejected("off cut in the middle", "off", &full[..full.len() / 2], &["truncated"]);
-    let last_line = full[..full.len() - 1].iter().rposition(|&b| b == b'\n').unwrap() + 1;
-    rejected("off without its last face", "off", &full[..last_line], &["expected 320 faces, found 319"]);
+    rejected(
+        "off cut in the middle",
+        "off",
+        &full[..full.len() / 2],
+        &["truncated"],
+    );
+    let last_line = full[..full.len() - 1]
+        .iter()
+        .rposition(|&b| b == b'\n')
+        .unwrap()
+        + 1;
+    rejected(
+        "off without its last face",
+        "off",
+        &full[..last_line],
+        &["expected 320 faces, found 319"],
+    );
 }
 
 #[test]
 fn truncated_ply() {
     let full = ply_binary_bytes(&base());
-    rejected("binary ply cut in the middle", "ply", &full[..full.len() / 2], &["truncated"]);
-    rejected("binary ply cut in the last face", "ply", &full[..full.len() - 3], &["truncated"]);
+    rejected(
+        "binary ply cut in the middle",
+        "ply",
+        &full[..full.len() / 2],
+        &["truncated"],
+    );
+    rejected(
+        "binary ply cut in the last face",
+        "ply",
+        &full[..full.len() - 3],
+        &["truncated"],
+    );
     let header_end = full.windows(11).position(|w| w == b"end_header\n").unwrap();
-    rejected("ply cut in the header", "ply", &full[..header_end], &["no end_header"]);
+    rejected(
+        "ply cut in the header",
+        "ply",
+        &full[..header_end],
+        &["no end_header"],
+    );
     let ascii = ply_ascii_bytes(&base());
-    rejected("ascii ply cut in the middle", "ply", &ascii[..ascii.len() / 2], &["truncated"]);
+    rejected(
+        "ascii ply cut in the middle",
+        "ply",
+        &ascii[..ascii.len() / 2],
+        &["truncated"],
+    );
 }
 
 #[test]
 fn header_counts_that_lie() {
     let off = off_bytes(&base());
     let huge = replace_once(&off, "162 320 0", "1000000000000 320 0");
-    let line = rejected("off 10^12 vertices", "off", &huge, &["1000000000000 vertices"]);
+    let line = rejected(
+        "off 10^12 vertices",
+        "off",
+        &huge,
+        &["1000000000000 vertices"],
+    );
     assert!(line.contains("truncated or corrupt"), "{line}");
     let huge = replace_once(&off, "162 320 0", "162 1000000000000 0");
     rejected("off 10^12 faces", "off", &huge, &["1000000000000 faces"]);
     let max = replace_once(&off, "162 320 0", "18446744073709551615 320 0");
-    rejected("off u64::MAX vertices", "off", &max, &["18446744073709551615 vertices"]);
+    rejected(
+        "off u64::MAX vertices",
+        "off",
+        &max,
+        &["18446744073709551615 vertices"],
+    );
     let over = replace_once(&off, "162 320 0", "162 320000000000000000000 0");
     rejected("off count beyond u64", "off", &over, &["expected a count"]);
     let fewer = replace_once(&off, "162 320 0", "162 300 0");
-    rejected("off fewer faces than present", "off", &fewer, &["more data follows"]);
+    rejected(
+        "off fewer faces than present",
+        "off",
+        &fewer,
+        &["more data follows"],
+    );
     let fewer = replace_once(&off, "162 320 0", "150 320 0");
-    rejected("off fewer vertices than present", "off", &fewer, &["expected a polygon size"]);
+    rejected(
+        "off fewer vertices than present",
+        "off",
+        &fewer,
+        &["expected a polygon size"],
+    );
 
     let ply = ply_binary_bytes(&base());
     let huge = replace_once(&ply, "element vertex 162", "element vertex 1000000000000");
-    rejected("binary ply 10^12 vertices", "ply", &huge, &["1000000000000 vertex elements"]);
+    rejected(
+        "binary ply 10^12 vertices",
+        "ply",
+        &huge,
+        &["1000000000000 vertex elements"],
+    );
     let huge = replace_once(&ply, "element face 320", "element face 1000000000000");
-    rejected("binary ply 10^12 faces", "ply", &huge, &["1000000000000 face elements"]);
+    rejected(
+        "binary ply 10^12 faces",
+        "ply",
+        &huge,
+        &["1000000000000 face elements"],
+    );
     let fewer = replace_once(&ply, "element face 320", "element face 300");
-    rejected("binary ply fewer faces than present", "ply", &fewer, &["more data follows"]);
+    rejected(
+        "binary ply fewer faces than present",
+        "ply",
+        &fewer,
+        &["more data follows"],
+    );
     let ascii = ply_ascii_bytes(&base());
     let huge = replace_once(&ascii, "element vertex 162", "element vertex 1000000000000");
-    rejected("ascii ply 10^12 vertices", "ply", &huge, &["1000000000000 vertex elements"]);
+    rejected(
+        "ascii ply 10^12 vertices",
+        "ply",
+        &huge,
+        &["1000000000000 vertex elements"],
+    );
     let fewer = replace_once(&ascii, "element face 320", "element face 300");
-    rejected("ascii ply fewer faces than present", "ply", &fewer, &["more data follows"]);
+    rejected(
+        "ascii ply fewer faces than present",
+        "ply",
+        &fewer,
+        &["more data follows"],
+    );
 }
 
 #[test]
 fn non_finite_coordinates() {
     let obj = obj_bytes(&base());
-    let first_v = String::from_utf8(obj.clone()).unwrap().lines().next().unwrap().to_string();
+    let first_v = String::from_utf8(obj.clone())
+        .unwrap()
+        .lines()
+        .next()
+        .unwrap()
+        .to_string();
     for bad in ["nan", "inf", "-inf", "NaN", "1e400"] {
         let text = replace_once(&obj, &first_v, &format!("v {bad} 0 0"));
-        let line = rejected(&format!("obj {bad}"), "obj", &text, &["line 1", "is not finite"]);
+        let line = rejected(
+            &format!("obj {bad}"),
+            "obj",
+            &text,
+            &["line 1", "is not finite"],
+        );
         assert!(line.contains(bad), "{line}");
     }
     let off = off_bytes(&base());
@@ -234,19 +372,54 @@ fn non_finite_coordinates() {
     rejected("off inf", "off", &bad, &["line 5", "not finite"]);
     let mut m = base();
     m.vertices[7][2] = f64::NAN;
-    rejected("binary ply nan", "ply", &ply_binary_bytes(&m), &["vertex 7", "not finite"]);
+    rejected(
+        "binary ply nan",
+        "ply",
+        &ply_binary_bytes(&m),
+        &["vertex 7", "not finite"],
+    );
     m.vertices[7][2] = f64::NEG_INFINITY;
-    rejected("ascii ply -inf", "ply", &ply_ascii_bytes(&m), &["line 18", "not finite"]);
+    rejected(
+        "ascii ply -inf",
+        "ply",
+        &ply_ascii_bytes(&m),
+        &["line 18", "not finite"],
+    );
 }
 
 #[test]
 fn text_where_a_number_belongs() {
-    rejected("obj vertex word", "obj", &obj_with("v 1 x 0\n"), &["line 483", "expected a number", "\"x\""]);
-    rejected("obj face word", "obj", &obj_with("f 1 two 3\n"), &["line 483", "vertex index"]);
-    rejected("obj two coordinates", "obj", &obj_with("v 1 2\n"), &["line 483", "vertex has 2 values"]);
+    rejected(
+        "obj vertex word",
+        "obj",
+        &obj_with("v 1 x 0\n"),
+        &["line 483", "expected a number", "\"x\""],
+    );
+    rejected(
+        "obj face word",
+        "obj",
+        &obj_with("f 1 two 3\n"),
+        &["line 483", "vertex index"],
+    );
+    rejected(
+        "obj two coordinates",
+        "obj",
+        &obj_with("v 1 2\n"),
+        &["line 483", "vertex has 2 values"],
+    );
     let off = off_bytes(&base());
-    rejected("off count word", "off", &replace_once(&off, "162 320 0", "many 320 0"), &["line 2", "expected a count"]);
-    rejected("off face word", "off", &replace_once(&off, "\n3 0 ", "\n3 zero "), &["vertex index", "\"zero\""]);
+    rejected(
+        "off count word",
+        "off",
+        &replace_once(&off, "162 320 0", "many 320 0"),
+        &["line 2", "expected a count"],
+    );
+    rejected(
+        "off face word",
+        "off",
+        &replace_once(&off, "\n3 0 ", "\n3 zero "),
+        &["vertex index", "\"zero\""],
+    );
     let ply = ply_ascii_bytes(&base());
     let text = String::from_utf8(ply).unwrap();
     let v = text.lines().nth(10).unwrap().to_string();
@@ -256,22 +429,52 @@ fn text_where_a_number_belongs() {
 
 #[test]
 fn face_indices_out_of_range() {
-    let line = rejected("obj index too large", "obj", &obj_with("f 1 2 163\n"), &["line 483", "163"]);
+    let line = rejected(
+        "obj index too large",
+        "obj",
+        &obj_with("f 1 2 163\n"),
+        &["line 483", "163"],
+    );
     assert!(line.contains("out of range"), "{line}");
-    rejected("obj index zero", "obj", &obj_with("f 0 1 2\n"), &["line 483", "face index 0", "1-based"]);
+    rejected(
+        "obj index zero",
+        "obj",
+        &obj_with("f 0 1 2\n"),
+        &["line 483", "face index 0", "1-based"],
+    );
     rejected(
         "obj negative before start",
         "obj",
         &obj_with("f -1 -2 -163\n"),
         &["line 483", "-163", "before the first vertex"],
     );
-    rejected("obj index beyond i128", "obj", &obj_with(&format!("f 1 2 {}\n", "9".repeat(50))), &["line 483"]);
+    rejected(
+        "obj index beyond i128",
+        "obj",
+        &obj_with(&format!("f 1 2 {}\n", "9".repeat(50))),
+        &["line 483"],
+    );
     let off = off_bytes(&base());
-    rejected("off index too large", "off", &replace_once(&off, "\n3 0 ", "\n3 162 "), &["162", "out of range"]);
-    rejected("off negative index", "off", &replace_once(&off, "\n3 0 ", "\n3 -1 "), &["-1", "out of range"]);
+    rejected(
+        "off index too large",
+        "off",
+        &replace_once(&off, "\n3 0 ", "\n3 162 "),
+        &["162", "out of range"],
+    );
+    rejected(
+        "off negative index",
+        "off",
+        &replace_once(&off, "\n3 0 ", "\n3 -1 "),
+        &["-1", "out of range"],
+    );
     let mut m = base();
     m.faces[5][1] = 5000;
-    rejected("binary ply index too large", "ply", &ply_binary_bytes(&m), &["face 5", "5000", "out of range"]);
+    rejected(
+        "binary ply index too large",
+        "ply",
+        &ply_binary_bytes(&m),
+        &["face 5", "5000", "out of range"],
+    );
 }
 
 #[test]
@@ -285,7 +488,13 @@ fn faces_with_repeated_vertices() {
     );
     assert!(line.contains("degenerate"), "{line}");
     // Among good faces: removed and logged.
-    accepted("obj repeated-vertex face", "obj", &obj_with("f 1 1 2\n"), "removed 1 degenerate face", true);
+    accepted(
+        "obj repeated-vertex face",
+        "obj",
+        &obj_with("f 1 1 2\n"),
+        "removed 1 degenerate face",
+        true,
+    );
 }
 
 #[test]
@@ -335,7 +544,13 @@ fn non_manifold_edges_are_noted() {
     let m = base();
     let [a, b, _] = m.faces[0].map(|k| k + 1);
     let extra = format!("v 3 3 3\nf {a} {b} {}\n", m.vertices.len() + 1);
-    accepted("obj non-manifold edge", "obj", &obj_with(&extra), "1 non-manifold edges", false);
+    accepted(
+        "obj non-manifold edge",
+        "obj",
+        &obj_with(&extra),
+        "1 non-manifold edges",
+        false,
+    );
 }
 
 #[test]
@@ -348,13 +563,27 @@ fn several_components_work_with_one_zero_eigenvalue_each() {
     let out = csd(&["spectrum", path.to_str().unwrap(), "--k", "6", "--json"]);
     assert!(out.status.success(), "{}", stderr(&out));
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
-    let ev: Vec<f64> = v["eigenvalues"].as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect();
+    let ev: Vec<f64> = v["eigenvalues"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_f64().unwrap())
+        .collect();
     assert_eq!(ev.len(), 6);
-    assert!(ev[0].abs() < 1e-8 && ev[1].abs() < 1e-8, "two zero eigenvalues: {ev:?}");
+    assert!(
+        ev[0].abs() < 1e-8 && ev[1].abs() < 1e-8,
+        "two zero eigenvalues: {ev:?}"
+    );
     // The unit sphere's first non-zero eigenvalue is 2 (l = 1), and each component has it.
     assert!(ev[2] > 1.0, "{ev:?}");
     assert!((ev[2] - ev[3]).abs() < 0.2 * ev[2], "{ev:?}");
-    accepted("obj two components", "obj", &bytes, "2 connected components", false);
+    accepted(
+        "obj two components",
+        "obj",
+        &bytes,
+        "2 connected components",
+        false,
+    );
 }
 
 #[test]

@@ -29,15 +29,29 @@ pub fn stdout(out: &Output) -> String {
 /// Returns that line.
 pub fn assert_one_error_line(out: &Output, names: &[&str], what: &str) -> String {
     let err = stderr(out);
-    assert!(!out.status.success(), "{what}: expected failure, got success; stderr: {err}");
-    assert_eq!(out.status.code(), Some(1), "{what}: exit status {} (killed?) stderr: {err}", out.status);
-    assert!(!err.contains("panicked") && !stdout(out).contains("panicked"), "{what}: {err}");
+    assert!(
+        !out.status.success(),
+        "{what}: expected failure, got success; stderr: {err}"
+    );
+    assert_eq!(
+        out.status.code(),
+        Some(1),
+        "{what}: exit status {} (killed?) stderr: {err}",
+        out.status
+    );
+    assert!(
+        !err.contains("panicked") && !stdout(out).contains("panicked"),
+        "{what}: {err}"
+    );
     let lines: Vec<&str> = err.lines().collect();
     assert_eq!(lines.len(), 1, "{what}: stderr is not one line:\n{err}");
     let line = lines[0];
     assert!(line.starts_with("error: "), "{what}: {line}");
     for n in names {
-        assert!(line.contains(n), "{what}: error line does not name {n:?}: {line}");
+        assert!(
+            line.contains(n),
+            "{what}: error line does not name {n:?}: {line}"
+        );
     }
     line.to_string()
 }
@@ -92,7 +106,10 @@ impl Dataset {
             }
             classes.push(ids);
         }
-        let d = Dataset { dir: dir.to_path_buf(), classes };
+        let d = Dataset {
+            dir: dir.to_path_buf(),
+            classes,
+        };
         d.write_cla();
         d.write_pipeline("");
         d
@@ -211,10 +228,18 @@ pub fn computed(summary: &serde_json::Value, stage: &str) -> u64 {
 
 /// Sum of the computed counts of the per-shape stages.
 pub fn per_shape_computed(summary: &serde_json::Value) -> u64 {
-    ["mesh", "laplacian", "eigen", "wks", "sihks", "hks", "pooled"]
-        .iter()
-        .map(|s| computed(summary, s))
-        .sum()
+    [
+        "mesh",
+        "laplacian",
+        "eigen",
+        "wks",
+        "sihks",
+        "hks",
+        "pooled",
+    ]
+    .iter()
+    .map(|s| computed(summary, s))
+    .sum()
 }
 
 /// The results of a build (baseline and learned metrics), for equality checks.

@@ -11,9 +11,23 @@ fn icosphere_spectrum_has_the_spherical_harmonic_pattern() {
     let mut f = std::fs::File::create(&path).unwrap();
     csd::mesh::write::write_obj(&mesh, &mut f).unwrap();
     drop(f);
-    let v = json(&csd(&["spectrum", path.to_str().unwrap(), "--k", "49", "--json"]));
-    assert_eq!(v["vertices"].as_u64().unwrap() as usize, mesh.vertices.len());
-    let ev: Vec<f64> = v["eigenvalues"].as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect();
+    let v = json(&csd(&[
+        "spectrum",
+        path.to_str().unwrap(),
+        "--k",
+        "49",
+        "--json",
+    ]));
+    assert_eq!(
+        v["vertices"].as_u64().unwrap() as usize,
+        mesh.vertices.len()
+    );
+    let ev: Vec<f64> = v["eigenvalues"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_f64().unwrap())
+        .collect();
     assert_eq!(ev.len(), 49);
     assert!(ev[0].abs() < 1e-6, "lambda_0 = {}", ev[0]);
     let mut i = 1;

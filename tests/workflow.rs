@@ -32,14 +32,30 @@ fn variance_sweep_computes_eigenpairs_once() {
     assert_eq!(runs[1]["set"]["descriptors.wks.variance"], 6);
     let shapes = runs[0]["summary"]["shapes"].as_u64().unwrap();
     let total = |st: &str| v["stages"][st]["computed"].as_u64().unwrap();
-    assert_eq!(total("eigen"), shapes, "each shape's eigenpairs computed once in all");
+    assert_eq!(
+        total("eigen"),
+        shapes,
+        "each shape's eigenpairs computed once in all"
+    );
     assert_eq!(total("sihks"), shapes);
     assert_eq!(total("wks"), 3 * shapes, "wks once per variance");
     // Each run counts its own needs: later runs reuse eigen.
     assert_eq!(stage(&runs[2]["summary"], "eigen"), (0, shapes));
     let again = json(&csd(&args));
-    for st in ["mesh", "laplacian", "eigen", "wks", "sihks", "pooled", "lmnn", "metrics"] {
-        assert_eq!(again["stages"][st]["computed"], 0, "{st} recomputed by a repeated sweep");
+    for st in [
+        "mesh",
+        "laplacian",
+        "eigen",
+        "wks",
+        "sihks",
+        "pooled",
+        "lmnn",
+        "metrics",
+    ] {
+        assert_eq!(
+            again["stages"][st]["computed"], 0,
+            "{st} recomputed by a repeated sweep"
+        );
     }
 }
 
@@ -48,7 +64,16 @@ fn query_of_a_moved_reordered_database_shape_ranks_it_first() {
     let dir = tempfile::tempdir().unwrap();
     let p = small_demo(dir.path(), 3, 6);
     let cache = dir.path().join("cache");
-    json(&csd(&["build", s(&p), "--cache", s(&cache), "--out", s(&dir.path().join("o")), "--json", "--quiet"]));
+    json(&csd(&[
+        "build",
+        s(&p),
+        "--cache",
+        s(&cache),
+        "--out",
+        s(&dir.path().join("o")),
+        "--json",
+        "--quiet",
+    ]));
     let original = dir.path().join("data/0004.obj");
     let mesh = csd::mesh::read_mesh(&original).unwrap();
     // Rotate about an oblique axis, translate, and reverse the vertex order.
@@ -61,13 +86,28 @@ fn query_of_a_moved_reordered_database_shape_ranks_it_first() {
             [c * x - sn * y + 3.0, sn * x + c * y - 1.0, z + 0.5]
         })
         .collect();
-    let faces = mesh.faces.iter().rev().map(|f| f.map(|i| (n - 1 - i as usize) as u32)).collect();
+    let faces = mesh
+        .faces
+        .iter()
+        .rev()
+        .map(|f| f.map(|i| (n - 1 - i as usize) as u32))
+        .collect();
     let moved = csd::mesh::Mesh { vertices, faces };
     let qpath = dir.path().join("moved.obj");
     let mut f = std::fs::File::create(&qpath).unwrap();
     csd::mesh::write::write_obj(&moved, &mut f).unwrap();
     drop(f);
-    let r = json(&csd(&["query", s(&p), s(&qpath), "--cache", s(&cache), "--top", "3", "--json", "--quiet"]));
+    let r = json(&csd(&[
+        "query",
+        s(&p),
+        s(&qpath),
+        "--cache",
+        s(&cache),
+        "--top",
+        "3",
+        "--json",
+        "--quiet",
+    ]));
     assert_eq!(r["results"][0]["shape"], "0004", "{r}");
     assert!(r["results"][0]["distance"].as_f64().unwrap() < 1e-3, "{r}");
     let cla = std::fs::read_to_string(dir.path().join("data/demo.cla")).unwrap();
@@ -81,7 +121,16 @@ fn concurrent_shards_fill_the_cache_for_an_identical_final_build() {
     let dir = tempfile::tempdir().unwrap();
     let p = small_demo(dir.path(), 3, 6);
     let single = dir.path().join("single");
-    let one = json(&csd(&["build", s(&p), "--cache", s(&single), "--out", s(&dir.path().join("o1")), "--json", "--quiet"]));
+    let one = json(&csd(&[
+        "build",
+        s(&p),
+        "--cache",
+        s(&single),
+        "--out",
+        s(&dir.path().join("o1")),
+        "--json",
+        "--quiet",
+    ]));
     let shared = dir.path().join("shared");
     let exe = env!("CARGO_BIN_EXE_csd");
     // Shards 0..3 of 3 plus an overlapping repeat of shard 1, all at once.
@@ -89,7 +138,18 @@ fn concurrent_shards_fill_the_cache_for_an_identical_final_build() {
         .iter()
         .map(|sh| {
             std::process::Command::new(exe)
-                .args(["build", s(&p), "--cache", s(&shared), "--shard", sh, "--json", "--quiet", "--jobs", "1"])
+                .args([
+                    "build",
+                    s(&p),
+                    "--cache",
+                    s(&shared),
+                    "--shard",
+                    sh,
+                    "--json",
+                    "--quiet",
+                    "--jobs",
+                    "1",
+                ])
                 .output_async()
         })
         .collect();
@@ -102,11 +162,23 @@ fn concurrent_shards_fill_the_cache_for_an_identical_final_build() {
         }
     }
     assert_eq!(covered, 18, "the shards partition the dataset");
-    let fin = json(&csd(&["build", s(&p), "--cache", s(&shared), "--out", s(&dir.path().join("o2")), "--json", "--quiet"]));
+    let fin = json(&csd(&[
+        "build",
+        s(&p),
+        "--cache",
+        s(&shared),
+        "--out",
+        s(&dir.path().join("o2")),
+        "--json",
+        "--quiet",
+    ]));
     for st in ["mesh", "laplacian", "eigen", "wks", "sihks", "pooled"] {
         assert_eq!(stage(&fin, st).0, 0, "{st} recomputed after the shards");
     }
-    assert_eq!(format!("{}{}", one["baseline"], one["learned"]), format!("{}{}", fin["baseline"], fin["learned"]));
+    assert_eq!(
+        format!("{}{}", one["baseline"], one["learned"]),
+        format!("{}{}", fin["baseline"], fin["learned"])
+    );
 }
 
 trait SpawnOutput {
@@ -114,6 +186,9 @@ trait SpawnOutput {
 }
 impl SpawnOutput for std::process::Command {
     fn output_async(&mut self) -> std::process::Child {
-        self.stdout(std::process::Stdio::piped()).stderr(std::process::Stdio::piped()).spawn().unwrap()
+        self.stdout(std::process::Stdio::piped())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .unwrap()
     }
 }

@@ -8,7 +8,11 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 #[derive(Parser, Debug)]
-#[command(name = "csd", version, about = "Non-rigid 3D shape retrieval with CSD + LMNN, as an incremental build")]
+#[command(
+    name = "csd",
+    version,
+    about = "Non-rigid 3D shape retrieval with CSD + LMNN, as an incremental build"
+)]
 pub struct Cli {
     #[command(subcommand)]
     pub command: Command,
@@ -203,7 +207,10 @@ pub fn run(cli: Cli) -> i32 {
 }
 
 fn is_broken_pipe(e: &anyhow::Error) -> bool {
-    e.chain().any(|c| c.downcast_ref::<std::io::Error>().is_some_and(|io| io.kind() == std::io::ErrorKind::BrokenPipe))
+    e.chain().any(|c| {
+        c.downcast_ref::<std::io::Error>()
+            .is_some_and(|io| io.kind() == std::io::ErrorKind::BrokenPipe)
+    })
 }
 
 /// Writes to stdout, returning an error (not panicking) when the pipe is closed.
@@ -215,14 +222,22 @@ macro_rules! out {
 }
 
 fn one_line(e: &anyhow::Error) -> String {
-    e.to_string().lines().map(str::trim).filter(|l| !l.is_empty()).collect::<Vec<_>>().join(" ")
+    e.to_string()
+        .lines()
+        .map(str::trim)
+        .filter(|l| !l.is_empty())
+        .collect::<Vec<_>>()
+        .join(" ")
 }
 
 fn build(a: BuildArgs) -> anyhow::Result<()> {
     let lp = engine::load(&a.pipeline, &a.sets)?;
     let bars = Arc::new(progress::Bars::new(a.common.quiet));
     let mut eng = Engine::new(&cache_dir(&a.common.cache), a.common.jobs, bars.clone())?;
-    let opts = BuildOptions { jobs: a.common.jobs, keep_going: a.keep_going };
+    let opts = BuildOptions {
+        jobs: a.common.jobs,
+        keep_going: a.keep_going,
+    };
     if let Some(shard) = a.shard {
         let s = eng.build_shard(&lp, &opts, shard)?;
         drop(eng);
@@ -230,9 +245,22 @@ fn build(a: BuildArgs) -> anyhow::Result<()> {
         if a.json {
             out!("{}", serde_json::to_string_pretty(&s)?);
         } else {
-            out!("{} shard {}: {} of {} shapes, {:.2} s ({:.1} shapes/s)", s.pipeline, s.shard, s.shapes, s.dataset_shapes, s.seconds, s.shapes_per_second);
+            out!(
+                "{} shard {}: {} of {} shapes, {:.2} s ({:.1} shapes/s)",
+                s.pipeline,
+                s.shard,
+                s.shapes,
+                s.dataset_shapes,
+                s.seconds,
+                s.shapes_per_second
+            );
             for (name, c) in s.stages.ordered() {
-                out!("{:<10} {:>9} computed {:>7} reused", name, c.computed, c.reused);
+                out!(
+                    "{:<10} {:>9} computed {:>7} reused",
+                    name,
+                    c.computed,
+                    c.reused
+                );
             }
         }
         return Ok(());
@@ -240,7 +268,9 @@ fn build(a: BuildArgs) -> anyhow::Result<()> {
     let summary = eng.build(&lp, &opts)?;
     drop(eng);
     drop(bars);
-    let out = a.out.unwrap_or_else(|| Path::new("out").join(&lp.pipeline.name));
+    let out = a
+        .out
+        .unwrap_or_else(|| Path::new("out").join(&lp.pipeline.name));
     write_json(&out.join("summary.json"), &summary)?;
     if a.json {
         out!("{}", serde_json::to_string_pretty(&summary)?);
@@ -256,16 +286,20 @@ fn build(a: BuildArgs) -> anyhow::Result<()> {
 /// Writes JSON atomically (temporary file + rename).
 fn write_json<T: serde::Serialize>(path: &Path, value: &T) -> anyhow::Result<()> {
     let dir = path.parent().unwrap_or(Path::new("."));
-    std::fs::create_dir_all(dir).map_err(|e| anyhow::anyhow!("{}: cannot create: {e}", dir.display()))?;
-    let mut tmp = tempfile::NamedTempFile::new_in(dir).map_err(|e| anyhow::anyhow!("{}: {e}", dir.display()))?;
+    std::fs::create_dir_all(dir)
+        .map_err(|e| anyhow::anyhow!("{}: cannot create: {e}", dir.display()))?;
+    let mut tmp = tempfile::NamedTempFile::new_in(dir)
+        .map_err(|e| anyhow::anyhow!("{}: {e}", dir.display()))?;
     serde_json::to_writer_pretty(&mut tmp, value)?;
-    tmp.persist(path).map_err(|e| anyhow::anyhow!("{}: cannot write: {}", path.display(), e.error))?;
+    tmp.persist(path)
+        .map_err(|e| anyhow::anyhow!("{}: cannot write: {}", path.display(), e.error))?;
     Ok(())
 }
 
 fn spectrum(a: SpectrumArgs) -> anyhow::Result<()> {
     let at = a.mesh.display().to_string();
-    let s = crate::engine::spectrum::spectrum(&a.mesh, a.k, a.scale, a.shift).map_err(|e| anyhow::anyhow!("{at}: {e}"))?;
+    let s = crate::engine::spectrum::spectrum(&a.mesh, a.k, a.scale, a.shift)
+        .map_err(|e| anyhow::anyhow!("{at}: {e}"))?;
     for n in &s.notes {
         eprintln!("{n}");
     }
@@ -273,7 +307,12 @@ fn spectrum(a: SpectrumArgs) -> anyhow::Result<()> {
         let v = serde_json::json!({"vertices": s.vertices, "faces": s.faces, "eigenvalues": s.eigenvalues});
         out!("{v}");
     } else {
-        out!("{at}: {} vertices, {} faces; {} smallest eigenvalues:", s.vertices, s.faces, s.eigenvalues.len());
+        out!(
+            "{at}: {} vertices, {} faces; {} smallest eigenvalues:",
+            s.vertices,
+            s.faces,
+            s.eigenvalues.len()
+        );
         for (i, l) in s.eigenvalues.iter().enumerate() {
             out!("{i:>5} {l:.10e}");
         }
@@ -287,7 +326,9 @@ fn cache(a: CacheArgs) -> anyhow::Result<()> {
         return gc(&dir, g);
     }
     let store = engine::store::Store::open(&dir)?;
-    let entries = store.list().map_err(|e| anyhow::anyhow!("{}: cannot list: {e}", dir.display()))?;
+    let entries = store
+        .list()
+        .map_err(|e| anyhow::anyhow!("{}: cannot list: {e}", dir.display()))?;
     match a.action {
         CacheAction::Stats => {
             let mut per: std::collections::BTreeMap<String, (usize, u64)> = Default::default();
@@ -307,7 +348,12 @@ fn cache(a: CacheArgs) -> anyhow::Result<()> {
                 out!("{stage:<10} {n:>9} {b:>12}");
             }
             if tmp.0 > 0 {
-                out!("{:<10} {:>9} {:>12}  (interrupted writes; never read)", "temporary", tmp.0, tmp.1);
+                out!(
+                    "{:<10} {:>9} {:>12}  (interrupted writes; never read)",
+                    "temporary",
+                    tmp.0,
+                    tmp.1
+                );
             }
         }
         CacheAction::Verify => {
@@ -322,7 +368,10 @@ fn cache(a: CacheArgs) -> anyhow::Result<()> {
             }
             out!("{n} artifacts checked, {bad} corrupt");
             if bad > 0 {
-                anyhow::bail!("{}: {bad} corrupt artifacts (a build recomputes them)", dir.display());
+                anyhow::bail!(
+                    "{}: {bad} corrupt artifacts (a build recomputes them)",
+                    dir.display()
+                );
             }
         }
         CacheAction::Gc(_) => {}
@@ -332,7 +381,9 @@ fn cache(a: CacheArgs) -> anyhow::Result<()> {
 
 fn gc(dir: &Path, g: &GcArgs) -> anyhow::Result<()> {
     if g.keep.is_empty() && g.older_than.is_none() {
-        anyhow::bail!("cache gc: give --keep PIPELINE (keep what it reaches) and/or --older-than DAYS");
+        anyhow::bail!(
+            "cache gc: give --keep PIPELINE (keep what it reaches) and/or --older-than DAYS"
+        );
     }
     let mut live = std::collections::BTreeSet::new();
     for p in &g.keep {
@@ -341,23 +392,35 @@ fn gc(dir: &Path, g: &GcArgs) -> anyhow::Result<()> {
         live.extend(eng.reachable(&lp)?);
     }
     let store = engine::store::Store::open(dir)?;
-    let entries = store.list().map_err(|e| anyhow::anyhow!("{}: cannot list: {e}", dir.display()))?;
-    let cutoff = g.older_than.map(|d| std::time::SystemTime::now() - std::time::Duration::from_secs_f64(d.max(0.0) * 86400.0));
+    let entries = store
+        .list()
+        .map_err(|e| anyhow::anyhow!("{}: cannot list: {e}", dir.display()))?;
+    let cutoff = g.older_than.map(|d| {
+        std::time::SystemTime::now() - std::time::Duration::from_secs_f64(d.max(0.0) * 86400.0)
+    });
     let (mut removed, mut bytes, mut kept) = (0usize, 0u64, 0usize);
     for e in &entries {
         let reached = e.key.is_some_and(|k| live.contains(&(e.stage.clone(), k)));
         let unreached = !g.keep.is_empty() && !reached;
         let old = match cutoff {
-            Some(c) => std::fs::metadata(&e.path).and_then(|m| m.modified()).map(|t| t < c).unwrap_or(false),
+            Some(c) => std::fs::metadata(&e.path)
+                .and_then(|m| m.modified())
+                .map(|t| t < c)
+                .unwrap_or(false),
             None => true,
         };
         // Temporary files of interrupted writes are garbage once old enough.
-        let remove = if e.temporary { old } else { old && (g.keep.is_empty() || unreached) };
+        let remove = if e.temporary {
+            old
+        } else {
+            old && (g.keep.is_empty() || unreached)
+        };
         if remove {
             removed += 1;
             bytes += e.bytes;
             if !g.dry_run {
-                std::fs::remove_file(&e.path).map_err(|x| anyhow::anyhow!("{}: cannot remove: {x}", e.path.display()))?;
+                std::fs::remove_file(&e.path)
+                    .map_err(|x| anyhow::anyhow!("{}: cannot remove: {x}", e.path.display()))?;
             }
         } else {
             kept += 1;
@@ -371,8 +434,13 @@ fn gc(dir: &Path, g: &GcArgs) -> anyhow::Result<()> {
 fn sweep(a: SweepArgs) -> anyhow::Result<()> {
     let mut axes: Vec<(String, Vec<String>)> = Vec::new();
     for g in &a.grids {
-        let (k, vs) = engine::config::split_set(g).map_err(|m| anyhow::anyhow!("--grid {g}: {m}"))?;
-        let values: Vec<String> = vs.split(',').map(|v| v.trim().to_string()).filter(|v| !v.is_empty()).collect();
+        let (k, vs) =
+            engine::config::split_set(g).map_err(|m| anyhow::anyhow!("--grid {g}: {m}"))?;
+        let values: Vec<String> = vs
+            .split(',')
+            .map(|v| v.trim().to_string())
+            .filter(|v| !v.is_empty())
+            .collect();
         if values.is_empty() {
             anyhow::bail!("--grid {g}: no values (expected KEY=V1,V2,...)");
         }
@@ -381,7 +449,14 @@ fn sweep(a: SweepArgs) -> anyhow::Result<()> {
     // Cartesian product, first axis slowest.
     let mut combos: Vec<Vec<String>> = vec![Vec::new()];
     for (_, values) in &axes {
-        combos = combos.iter().flat_map(|c| values.iter().map(move |v| [c.clone(), vec![v.clone()]].concat())).collect();
+        combos = combos
+            .iter()
+            .flat_map(|c| {
+                values
+                    .iter()
+                    .map(move |v| [c.clone(), vec![v.clone()]].concat())
+            })
+            .collect();
     }
     // Validate every combination before computing anything.
     let mut loaded = Vec::new();
@@ -392,7 +467,10 @@ fn sweep(a: SweepArgs) -> anyhow::Result<()> {
     }
     let bars = Arc::new(progress::Bars::new(a.common.quiet));
     let mut eng = Engine::new(&cache_dir(&a.common.cache), a.common.jobs, bars.clone())?;
-    let opts = BuildOptions { jobs: a.common.jobs, keep_going: a.keep_going };
+    let opts = BuildOptions {
+        jobs: a.common.jobs,
+        keep_going: a.keep_going,
+    };
     let mut runs = Vec::new();
     let mut total = engine::summary::Stages::default();
     for (c, lp) in combos.iter().zip(&loaded) {
@@ -407,19 +485,35 @@ fn sweep(a: SweepArgs) -> anyhow::Result<()> {
     }
     drop(eng);
     drop(bars);
-    let name = loaded.first().map(|l| l.pipeline.name.clone()).unwrap_or_default();
+    let name = loaded
+        .first()
+        .map(|l| l.pipeline.name.clone())
+        .unwrap_or_default();
     let doc = serde_json::json!({
         "runs": runs.iter().map(|(_, set, s)| serde_json::json!({"set": set, "summary": s})).collect::<Vec<_>>(),
         "stages": total,
     });
-    let out_dir = a.out.clone().unwrap_or_else(|| Path::new("out").join(format!("{name}-sweep")));
+    let out_dir = a
+        .out
+        .clone()
+        .unwrap_or_else(|| Path::new("out").join(format!("{name}-sweep")));
     write_json(&out_dir.join("sweep.json"), &doc)?;
     if a.json {
         out!("{}", serde_json::to_string_pretty(&doc)?);
         return Ok(());
     }
     let keys: Vec<&str> = axes.iter().map(|(k, _)| k.as_str()).collect();
-    out!("{}", table::sweep_table(&keys, &runs.iter().map(|(c, _, s)| (c.clone(), s.clone())).collect::<Vec<_>>(), &total));
+    out!(
+        "{}",
+        table::sweep_table(
+            &keys,
+            &runs
+                .iter()
+                .map(|(c, _, s)| (c.clone(), s.clone()))
+                .collect::<Vec<_>>(),
+            &total
+        )
+    );
     Ok(())
 }
 
@@ -431,7 +525,10 @@ fn query(a: QueryArgs) -> anyhow::Result<()> {
     let lp = engine::load(&a.pipeline, &a.sets)?;
     let bars = Arc::new(progress::Bars::new(a.common.quiet));
     let mut eng = Engine::new(&cache_dir(&a.common.cache), a.common.jobs, bars.clone())?;
-    let opts = BuildOptions { jobs: a.common.jobs, keep_going: false };
+    let opts = BuildOptions {
+        jobs: a.common.jobs,
+        keep_going: false,
+    };
     let r = eng.query(&lp, &opts, &a.mesh, a.top)?;
     drop(eng);
     drop(bars);
@@ -439,9 +536,21 @@ fn query(a: QueryArgs) -> anyhow::Result<()> {
         out!("{}", serde_json::to_string_pretty(&r)?);
     } else {
         out!("{}: predicted class {}", r.query, r.predicted);
-        out!("{:>4} {:<16} {:<16} {:>12}", "rank", "shape", "class", "distance");
+        out!(
+            "{:>4} {:<16} {:<16} {:>12}",
+            "rank",
+            "shape",
+            "class",
+            "distance"
+        );
         for (i, h) in r.results.iter().enumerate() {
-            out!("{:>4} {:<16} {:<16} {:>12.6}", i + 1, h.shape, h.class, h.distance);
+            out!(
+                "{:>4} {:<16} {:<16} {:>12.6}",
+                i + 1,
+                h.shape,
+                h.class,
+                h.distance
+            );
         }
     }
     Ok(())
@@ -452,10 +561,18 @@ fn slurm(a: SlurmArgs) -> anyhow::Result<()> {
     if a.shards == 0 {
         anyhow::bail!("--shards must be >= 1");
     }
-    let abs = |p: &Path| std::fs::canonicalize(p).unwrap_or_else(|_| std::env::current_dir().map(|d| d.join(p)).unwrap_or(p.to_path_buf()));
+    let abs = |p: &Path| {
+        std::fs::canonicalize(p).unwrap_or_else(|_| {
+            std::env::current_dir()
+                .map(|d| d.join(p))
+                .unwrap_or(p.to_path_buf())
+        })
+    };
     let cache = cache_dir(&a.cache);
-    std::fs::create_dir_all(&cache).map_err(|e| anyhow::anyhow!("{}: cannot create: {e}", cache.display()))?;
-    let exe = std::env::current_exe().map_err(|e| anyhow::anyhow!("cannot locate the csd binary: {e}"))?;
+    std::fs::create_dir_all(&cache)
+        .map_err(|e| anyhow::anyhow!("{}: cannot create: {e}", cache.display()))?;
+    let exe = std::env::current_exe()
+        .map_err(|e| anyhow::anyhow!("cannot locate the csd binary: {e}"))?;
     let spec = engine::slurm::SlurmSpec {
         name: lp.pipeline.name.clone(),
         csd: abs(&exe),
@@ -468,12 +585,26 @@ fn slurm(a: SlurmArgs) -> anyhow::Result<()> {
         cpus: a.cpus,
         sets: a.sets.clone(),
     };
-    let dir = a.script.clone().unwrap_or_else(|| Path::new("out").join(format!("{}-slurm", lp.pipeline.name)));
-    let (array, final_job) = engine::slurm::write_scripts(&spec, &dir).map_err(|e| anyhow::anyhow!("{}: {e}", dir.display()))?;
-    out!("wrote {} (array of {} shards) and {} (final build)", array.display(), a.shards, final_job.display());
+    let dir = a
+        .script
+        .clone()
+        .unwrap_or_else(|| Path::new("out").join(format!("{}-slurm", lp.pipeline.name)));
+    let (array, final_job) = engine::slurm::write_scripts(&spec, &dir)
+        .map_err(|e| anyhow::anyhow!("{}: {e}", dir.display()))?;
+    out!(
+        "wrote {} (array of {} shards) and {} (final build)",
+        array.display(),
+        a.shards,
+        final_job.display()
+    );
     if a.submit {
-        let ids = engine::slurm::submit(&array, &final_job).map_err(|e| anyhow::anyhow!("sbatch: {e}"))?;
-        out!("submitted array job {} and final job {} (afterok)", ids.0, ids.1);
+        let ids = engine::slurm::submit(&array, &final_job)
+            .map_err(|e| anyhow::anyhow!("sbatch: {e}"))?;
+        out!(
+            "submitted array job {} and final job {} (afterok)",
+            ids.0,
+            ids.1
+        );
     }
     Ok(())
 }

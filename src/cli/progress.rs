@@ -16,7 +16,11 @@ impl Bars {
     pub fn new(quiet: bool) -> Bars {
         let multi = (!quiet && std::io::stderr().is_terminal())
             .then(|| MultiProgress::with_draw_target(ProgressDrawTarget::stderr()));
-        Bars { multi, bars: Mutex::new(BTreeMap::new()), quiet }
+        Bars {
+            multi,
+            bars: Mutex::new(BTreeMap::new()),
+            quiet,
+        }
     }
 }
 

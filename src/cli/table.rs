@@ -9,15 +9,45 @@ fn pm(m: &MeanStd) -> String {
 /// The build table: per-stage work, then baseline vs learned metrics (like Table 1).
 pub fn summary_table(s: &Summary) -> String {
     let mut o = String::new();
-    let _ = writeln!(o, "{}: {} shapes, {} classes, {:.2} s", s.pipeline, s.shapes, s.classes, s.seconds);
-    let _ = writeln!(o, "\n{:<10} {:>9} {:>7} {:>9}", "stage", "computed", "reused", "seconds");
+    let _ = writeln!(
+        o,
+        "{}: {} shapes, {} classes, {:.2} s",
+        s.pipeline, s.shapes, s.classes, s.seconds
+    );
+    let _ = writeln!(
+        o,
+        "\n{:<10} {:>9} {:>7} {:>9}",
+        "stage", "computed", "reused", "seconds"
+    );
     for (name, c) in s.stages.ordered() {
-        let _ = writeln!(o, "{:<10} {:>9} {:>7} {:>9.2}", name, c.computed, c.reused, c.seconds);
+        let _ = writeln!(
+            o,
+            "{:<10} {:>9} {:>7} {:>9.2}",
+            name, c.computed, c.reused, c.seconds
+        );
     }
     let l = &s.learned;
-    let learned_head = format!("{} (test, {} splits)", if l.method == "none" { "no learning" } else { "learned" }, l.splits);
-    let _ = writeln!(o, "\n{:<9} {:>16} {:>24}", "metric", "baseline (all)", learned_head);
-    let _ = writeln!(o, "{:<9} {:>16} {:>24}", "accuracy", pm(&l.euclidean_accuracy), pm(&l.accuracy));
+    let learned_head = format!(
+        "{} (test, {} splits)",
+        if l.method == "none" {
+            "no learning"
+        } else {
+            "learned"
+        },
+        l.splits
+    );
+    let _ = writeln!(
+        o,
+        "\n{:<9} {:>16} {:>24}",
+        "metric", "baseline (all)", learned_head
+    );
+    let _ = writeln!(
+        o,
+        "{:<9} {:>16} {:>24}",
+        "accuracy",
+        pm(&l.euclidean_accuracy),
+        pm(&l.accuracy)
+    );
     let b = &s.baseline;
     for (name, base, learned) in [
         ("nn", b.nn, &l.nn),
@@ -29,7 +59,10 @@ pub fn summary_table(s: &Summary) -> String {
     ] {
         let _ = writeln!(o, "{:<9} {:>16.4} {:>24}", name, base, pm(learned));
     }
-    let _ = writeln!(o, "(baseline accuracy: kNN in the descriptor space on the same splits)");
+    let _ = writeln!(
+        o,
+        "(baseline accuracy: kNN in the descriptor space on the same splits)"
+    );
     if !s.skipped.is_empty() {
         let _ = writeln!(o, "\nskipped {} shapes:", s.skipped.len());
         for k in &s.skipped {
@@ -40,23 +73,47 @@ pub fn summary_table(s: &Summary) -> String {
 }
 
 /// The sweep table: one row per combination, main metrics as mean ± std.
-pub fn sweep_table(keys: &[&str], runs: &[(Vec<String>, Summary)], total: &crate::engine::summary::Stages) -> String {
+pub fn sweep_table(
+    keys: &[&str],
+    runs: &[(Vec<String>, Summary)],
+    total: &crate::engine::summary::Stages,
+) -> String {
     let mut o = String::new();
     let widths: Vec<usize> = keys.iter().map(|k| k.len().max(8)).collect();
     for (k, w) in keys.iter().zip(&widths) {
         let _ = write!(o, "{k:<w$} ");
     }
-    let _ = writeln!(o, "{:>17} {:>17} {:>17} {:>17} {:>8}", "accuracy", "nn", "ft", "map", "seconds");
+    let _ = writeln!(
+        o,
+        "{:>17} {:>17} {:>17} {:>17} {:>8}",
+        "accuracy", "nn", "ft", "map", "seconds"
+    );
     for (values, s) in runs {
         for (v, w) in values.iter().zip(&widths) {
             let _ = write!(o, "{v:<w$} ");
         }
         let l = &s.learned;
-        let _ = writeln!(o, "{:>17} {:>17} {:>17} {:>17} {:>8.2}", pm(&l.accuracy), pm(&l.nn), pm(&l.ft), pm(&l.map), s.seconds);
+        let _ = writeln!(
+            o,
+            "{:>17} {:>17} {:>17} {:>17} {:>8.2}",
+            pm(&l.accuracy),
+            pm(&l.nn),
+            pm(&l.ft),
+            pm(&l.map),
+            s.seconds
+        );
     }
-    let _ = writeln!(o, "\nwhole sweep: {:<10} {:>9} {:>7}", "stage", "computed", "reused");
+    let _ = writeln!(
+        o,
+        "\nwhole sweep: {:<10} {:>9} {:>7}",
+        "stage", "computed", "reused"
+    );
     for (name, c) in total.ordered() {
-        let _ = writeln!(o, "             {:<10} {:>9} {:>7}", name, c.computed, c.reused);
+        let _ = writeln!(
+            o,
+            "             {:<10} {:>9} {:>7}",
+            name, c.computed, c.reused
+        );
     }
     o
 }

@@ -4,7 +4,9 @@ use super::config::{Descriptor, LearnMethod, LoadedPipeline, Pipeline};
 use super::dataset::{self, ResolvedDataset};
 use super::key::Key;
 use super::log::Observer;
-use super::queries::{self as q, Database, Db, DatasetInput, Settings, ShapeInput, ShapeKeys, SplitId, StageError};
+use super::queries::{
+    self as q, Database, DatasetInput, Db, Settings, ShapeInput, ShapeKeys, SplitId, StageError,
+};
 use super::store::Store;
 use super::summary::{DatasetPaths, Learned, Skipped, StageCount, Stages, Summary};
 use rayon::prelude::*;
@@ -51,7 +53,10 @@ impl std::str::FromStr for Shard {
     fn from_str(s: &str) -> Result<Shard, String> {
         let bad = || format!("--shard {s}: expected I/N with 0 <= I < N, e.g. 0/4");
         let (i, n) = s.split_once('/').ok_or_else(bad)?;
-        let (index, count): (u64, u64) = (i.trim().parse().map_err(|_| bad())?, n.trim().parse().map_err(|_| bad())?);
+        let (index, count): (u64, u64) = (
+            i.trim().parse().map_err(|_| bad())?,
+            n.trim().parse().map_err(|_| bad())?,
+        );
         if count == 0 || index >= count {
             return Err(bad());
         }
@@ -111,7 +116,11 @@ pub struct Engine {
 }
 
 impl Engine {
-    pub fn new(cache: &Path, jobs: Option<usize>, observer: Arc<dyn Observer>) -> Result<Engine, BuildError> {
+    pub fn new(
+        cache: &Path,
+        jobs: Option<usize>,
+        observer: Arc<dyn Observer>,
+    ) -> Result<Engine, BuildError> {
         Self::with_mode(cache, jobs, observer, false)
     }
 
@@ -120,7 +129,12 @@ impl Engine {
         Self::with_mode(cache, None, Arc::new(super::log::Silent), true)
     }
 
-    fn with_mode(cache: &Path, jobs: Option<usize>, observer: Arc<dyn Observer>, dry: bool) -> Result<Engine, BuildError> {
+    fn with_mode(
+        cache: &Path,
+        jobs: Option<usize>,
+        observer: Arc<dyn Observer>,
+        dry: bool,
+    ) -> Result<Engine, BuildError> {
         let store = Store::open(cache)?;
         let threads = jobs.unwrap_or(0);
         let pool = rayon::ThreadPoolBuilder::new()
@@ -144,8 +158,14 @@ impl Engine {
 
     /// Writes the procedural dataset if the pipeline asks for it (idempotent).
     pub fn generate_if_asked(&self, p: &Pipeline) -> Result<(), BuildError> {
-        let Some(g) = &p.dataset.generate else { return Ok(()) };
-        let dir = p.dataset.meshes.clone().ok_or_else(|| BuildError::Dataset("dataset.meshes is missing".into()))?;
+        let Some(g) = &p.dataset.generate else {
+            return Ok(());
+        };
+        let dir = p
+            .dataset
+            .meshes
+            .clone()
+            .ok_or_else(|| BuildError::Dataset("dataset.meshes is missing".into()))?;
         let cla = dir.join("demo.cla");
         if p.dataset.labels.as_deref() != Some(cla.as_path()) {
             return Err(BuildError::Dataset(format!(
@@ -162,19 +182,32 @@ impl Engine {
         };
         self.pool
             .install(|| crate::mesh::demo::write_demo(&dir, &spec))
-            .map_err(|e| BuildError::Dataset(format!("{}: cannot write the demo dataset: {e}", dir.display())))?;
+            .map_err(|e| {
+                BuildError::Dataset(format!(
+                    "{}: cannot write the demo dataset: {e}",
+                    dir.display()
+                ))
+            })?;
         Ok(())
     }
 
     /// Resolves the dataset and hashes its files; sets the salsa inputs.
-    fn prepare(&mut self, p: &Pipeline, origin: &str) -> Result<(ResolvedDataset, Settings, Vec<ShapeInput>), BuildError> {
+    fn prepare(
+        &mut self,
+        p: &Pipeline,
+        origin: &str,
+    ) -> Result<(ResolvedDataset, Settings, Vec<ShapeInput>), BuildError> {
         self.generate_if_asked(p)?;
         let ds = dataset::resolve(p).map_err(BuildError::Dataset)?;
         dataset::check_protocol(p, &ds, origin).map_err(BuildError::Dataset)?;
         let hashes: Vec<Result<Key, String>> = self.pool.install(|| {
             ds.files
                 .par_iter()
-                .map(|f| std::fs::read(f).map(|b| Key::of_bytes(&b)).map_err(|e| format!("{}: cannot read: {e}", f.display())))
+                .map(|f| {
+                    std::fs::read(f)
+                        .map(|b| Key::of_bytes(&b))
+                        .map_err(|e| format!("{}: cannot read: {e}", f.display()))
+                })
                 .collect()
         });
         let mut shapes = Vec::with_capacity(ds.files.len());
@@ -203,7 +236,15 @@ impl Engine {
         let d = &p.descriptors;
         let wanted = p.pooling.combine.clone();
         let Some(s) = self.settings else {
-            let s = Settings::new(&self.db, p.dataset.scale, p.eigen.clone(), d.wks.clone(), d.sihks.clone(), d.hks.clone(), wanted);
+            let s = Settings::new(
+                &self.db,
+                p.dataset.scale,
+                p.eigen.clone(),
+                d.wks.clone(),
+                d.sihks.clone(),
+                d.hks.clone(),
+                wanted,
+            );
             self.settings = Some(s);
             return s;
         };
@@ -229,9 +270,22 @@ impl Engine {
         s
     }
 
-    fn sync_dataset(&mut self, p: &Pipeline, settings: Settings, shapes: Vec<ShapeInput>, labels: Vec<usize>) -> DatasetInput {
+    fn sync_dataset(
+        &mut self,
+        p: &Pipeline,
+        settings: Settings,
+        shapes: Vec<ShapeInput>,
+        labels: Vec<usize>,
+    ) -> DatasetInput {
         let Some(d) = self.dataset else {
-            let d = DatasetInput::new(&self.db, settings, shapes, labels, p.learn.clone(), p.eval.clone());
+            let d = DatasetInput::new(
+                &self.db,
+                settings,
+                shapes,
+                labels,
+                p.learn.clone(),
+                p.eval.clone(),
+            );
             self.dataset = Some(d);
             return d;
         };
@@ -255,7 +309,11 @@ impl Engine {
     }
 
     /// Runs the per-shape chains; returns each shape's keys or error, in shape order.
-    pub fn run_shapes(&self, settings: Settings, shapes: &[ShapeInput]) -> Vec<Result<ShapeKeys, StageError>> {
+    pub fn run_shapes(
+        &self,
+        settings: Settings,
+        shapes: &[ShapeInput],
+    ) -> Vec<Result<ShapeKeys, StageError>> {
         let n = shapes.len() as u64;
         for stage in ["mesh", "laplacian", "eigen"] {
             self.observer.stage_started(stage, n);
@@ -263,10 +321,14 @@ impl Engine {
         for d in settings.descriptors(&self.db) {
             self.observer.stage_started(q::point_stage(*d), n);
         }
-        self.observer.stage_started("pooled", n * settings.descriptors(&self.db).len() as u64);
+        self.observer
+            .stage_started("pooled", n * settings.descriptors(&self.db).len() as u64);
         let db = self.db.clone();
         let out = self.pool.install(|| {
-            shapes.par_iter().map_with(db, |db, &shape| q::shape_keys(db, settings, shape)).collect()
+            shapes
+                .par_iter()
+                .map_with(db, |db, &shape| q::shape_keys(db, settings, shape))
+                .collect()
         });
         for stage in ["mesh", "laplacian", "eigen", "pooled"] {
             self.observer.stage_finished(stage);
@@ -278,7 +340,11 @@ impl Engine {
     }
 
     /// One full build of a pipeline.
-    pub fn build(&mut self, lp: &LoadedPipeline, opts: &BuildOptions) -> Result<Summary, BuildError> {
+    pub fn build(
+        &mut self,
+        lp: &LoadedPipeline,
+        opts: &BuildOptions,
+    ) -> Result<Summary, BuildError> {
         let t0 = Instant::now();
         let p = &lp.pipeline;
         let origin = lp.file.display().to_string();
@@ -308,24 +374,44 @@ impl Engine {
             if !opts.keep_going {
                 let more = match failures.len() {
                     1 => String::new(),
-                    n => format!(" (and {} more failing shapes; --keep-going skips them)", n - 1),
+                    n => format!(
+                        " (and {} more failing shapes; --keep-going skips them)",
+                        n - 1
+                    ),
                 };
-                return Err(BuildError::Shapes { first: failures.swap_remove(0), more });
+                return Err(BuildError::Shapes {
+                    first: failures.swap_remove(0),
+                    more,
+                });
             }
             for e in &failures {
                 self.observer.note(&format!("skipped {e}"));
-                skipped.push(Skipped { shape: e.origin.clone(), stage: e.stage.to_string(), error: e.message.clone() });
+                skipped.push(Skipped {
+                    shape: e.origin.clone(),
+                    stage: e.stage.to_string(),
+                    error: e.message.clone(),
+                });
             }
             let kept = ResolvedDataset {
                 labels: good_labels.clone(),
-                files: good_shapes.iter().map(|s| s.path(&self.db).clone()).collect(),
+                files: good_shapes
+                    .iter()
+                    .map(|s| s.path(&self.db).clone())
+                    .collect(),
                 ..ds.clone()
             };
-            dataset::check_protocol(p, &kept, &origin)
-                .map_err(|e| BuildError::Dataset(format!("after skipping {} failing shapes: {e}", failures.len())))?;
+            dataset::check_protocol(p, &kept, &origin).map_err(|e| {
+                BuildError::Dataset(format!(
+                    "after skipping {} failing shapes: {e}",
+                    failures.len()
+                ))
+            })?;
         }
 
-        let good: BTreeSet<usize> = good_shapes.iter().filter_map(|s| shapes.iter().position(|x| x == s)).collect();
+        let good: BTreeSet<usize> = good_shapes
+            .iter()
+            .filter_map(|s| shapes.iter().position(|x| x == s))
+            .collect();
         let kept = ResolvedDataset {
             files: good.iter().map(|&i| ds.files[i].clone()).collect(),
             model_ids: good.iter().map(|&i| ds.model_ids[i]).collect(),
@@ -342,7 +428,10 @@ impl Engine {
         self.observer.stage_started("metrics", splits as u64 + 1);
         let db = self.db.clone();
         let baseline = q::load_baseline(&db, dsi).map_err(stage)?;
-        needed.entry("metrics").or_default().insert(q::baseline_key(&db, dsi).map_err(stage)?);
+        needed
+            .entry("metrics")
+            .or_default()
+            .insert(q::baseline_key(&db, dsi).map_err(stage)?);
         let worker_db = db.clone();
         let method = p.learn.method;
         let per_split: Vec<Result<_, StageError>> = self.pool.install(move || {
@@ -367,7 +456,11 @@ impl Engine {
             if let Some(lk) = lk {
                 needed.entry("lmnn").or_default().insert(lk);
             }
-            runs.push((m.accuracy.unwrap_or(0.0), m.euclidean_accuracy.unwrap_or(0.0), m.metrics.clone()));
+            runs.push((
+                m.accuracy.unwrap_or(0.0),
+                m.euclidean_accuracy.unwrap_or(0.0),
+                m.metrics.clone(),
+            ));
         }
         for s in ["lmnn", "metrics"] {
             self.observer.stage_finished(s);
@@ -380,7 +473,11 @@ impl Engine {
         };
         let mut notes = self.db.ctx().log.notes();
         if ds.unlabelled > 0 {
-            notes.push(format!("{}: {} mesh files are not in the labels and were ignored", ds.meshes_dir.display(), ds.unlabelled));
+            notes.push(format!(
+                "{}: {} mesh files are not in the labels and were ignored",
+                ds.meshes_dir.display(),
+                ds.unlabelled
+            ));
         }
         let classes = good_labels.iter().collect::<BTreeSet<_>>().len();
         Ok(Summary {
@@ -389,28 +486,49 @@ impl Engine {
             classes,
             dataset: DatasetPaths {
                 meshes: absolute(&ds.meshes_dir),
-                labels: p.dataset.labels.as_deref().map(absolute).unwrap_or(ds.labels_file.clone()),
+                labels: p
+                    .dataset
+                    .labels
+                    .as_deref()
+                    .map(absolute)
+                    .unwrap_or(ds.labels_file.clone()),
             },
             stages,
             baseline: baseline.metrics.clone(),
             learned: Learned::from_splits(method, &runs),
             seconds: t0.elapsed().as_secs_f64(),
-            shapes_per_second: if shape_seconds > 0.0 { shapes.len() as f64 / shape_seconds } else { 0.0 },
-            overrides: lp.overrides.iter().map(|(k, v)| format!("{k}={v}")).collect(),
+            shapes_per_second: if shape_seconds > 0.0 {
+                shapes.len() as f64 / shape_seconds
+            } else {
+                0.0
+            },
+            overrides: lp
+                .overrides
+                .iter()
+                .map(|(k, v)| format!("{k}={v}"))
+                .collect(),
             skipped,
             notes,
         })
     }
 
     /// `--shard I/N`: the per-shape chains of this shard's shapes only; no dataset stages.
-    pub fn build_shard(&mut self, lp: &LoadedPipeline, opts: &BuildOptions, shard: Shard) -> Result<ShardSummary, BuildError> {
+    pub fn build_shard(
+        &mut self,
+        lp: &LoadedPipeline,
+        opts: &BuildOptions,
+        shard: Shard,
+    ) -> Result<ShardSummary, BuildError> {
         let t0 = Instant::now();
         let p = &lp.pipeline;
         let origin = lp.file.display().to_string();
         self.db.ctx().log.reset();
         let (_, settings, shapes) = self.prepare(p, &origin)?;
-        let mine: Vec<ShapeInput> =
-            shapes.iter().copied().filter(|s| shard_of(&s.content(&self.db), shard.count) == shard.index).collect();
+        let mine: Vec<ShapeInput> = shapes
+            .iter()
+            .copied()
+            .filter(|s| shard_of(&s.content(&self.db), shard.count) == shard.index)
+            .collect();
         let t_shapes = Instant::now();
         let results = self.run_shapes(settings, &mine);
         let shape_seconds = t_shapes.elapsed().as_secs_f64();
@@ -426,12 +544,22 @@ impl Engine {
         if !failures.is_empty() && !opts.keep_going {
             let more = match failures.len() {
                 1 => String::new(),
-                n => format!(" (and {} more failing shapes; --keep-going skips them)", n - 1),
+                n => format!(
+                    " (and {} more failing shapes; --keep-going skips them)",
+                    n - 1
+                ),
             };
-            return Err(BuildError::Shapes { first: failures.swap_remove(0), more });
+            return Err(BuildError::Shapes {
+                first: failures.swap_remove(0),
+                more,
+            });
         }
         for e in &failures {
-            skipped.push(Skipped { shape: e.origin.clone(), stage: e.stage.to_string(), error: e.message.clone() });
+            skipped.push(Skipped {
+                shape: e.origin.clone(),
+                stage: e.stage.to_string(),
+                error: e.message.clone(),
+            });
         }
         Ok(ShardSummary {
             pipeline: p.name.clone(),
@@ -440,7 +568,11 @@ impl Engine {
             dataset_shapes: shapes.len(),
             stages: self.count_stages(&needed),
             seconds: t0.elapsed().as_secs_f64(),
-            shapes_per_second: if shape_seconds > 0.0 { mine.len() as f64 / shape_seconds } else { 0.0 },
+            shapes_per_second: if shape_seconds > 0.0 {
+                mine.len() as f64 / shape_seconds
+            } else {
+                0.0
+            },
             skipped,
             notes: self.db.ctx().log.notes(),
         })
@@ -454,7 +586,14 @@ impl Engine {
                 Some(l) => (keys.intersection(&l.computed).count(), l.seconds),
                 None => (0, 0.0),
             };
-            stages.0.insert(name.to_string(), StageCount { computed, reused: keys.len() - computed, seconds });
+            stages.0.insert(
+                name.to_string(),
+                StageCount {
+                    computed,
+                    reused: keys.len() - computed,
+                    seconds,
+                },
+            );
         }
         stages
     }
@@ -462,18 +601,30 @@ impl Engine {
     /// `csd query`: builds the pipeline (a warm build computes nothing), sends the mesh
     /// through the same cached per-shape chain, maps it with the first split's LMNN model
     /// (the identity without learning) and ranks every dataset shape by distance.
-    pub fn query(&mut self, lp: &LoadedPipeline, opts: &BuildOptions, mesh: &Path, top: usize) -> Result<QueryResult, BuildError> {
+    pub fn query(
+        &mut self,
+        lp: &LoadedPipeline,
+        opts: &BuildOptions,
+        mesh: &Path,
+        top: usize,
+    ) -> Result<QueryResult, BuildError> {
         self.build(lp, opts)?;
         let stage = BuildError::Stage;
         let shape = self.shape_input(mesh)?;
-        let (Some(settings), Some(dsi), Some(ds)) = (self.settings, self.dataset, self.last.clone()) else {
+        let (Some(settings), Some(dsi), Some(ds)) =
+            (self.settings, self.dataset, self.last.clone())
+        else {
             return Err(BuildError::Dataset("no dataset was built".into()));
         };
         let db = &self.db;
         q::shape_keys(db, settings, shape).map_err(stage)?;
         let x = q::shape_descriptor(db, settings, shape).map_err(stage)?;
         let m = q::descriptor_matrix(db, dsi).map_err(stage)?;
-        let xq = crate::linalg::Matrix { rows: 1, cols: x.len(), data: x };
+        let xq = crate::linalg::Matrix {
+            rows: 1,
+            cols: x.len(),
+            data: x,
+        };
         let (zq, z) = match lp.pipeline.learn.method {
             LearnMethod::Lmnn => {
                 let a = q::load_lmnn(db, dsi, 0).map_err(stage)?;
@@ -483,28 +634,54 @@ impl Engine {
         };
         let mut hits: Vec<(f64, usize)> = (0..z.rows)
             .map(|i| {
-                let d: f64 = z.row(i).iter().zip(zq.row(0)).map(|(a, b)| (a - b) * (a - b)).sum();
+                let d: f64 = z
+                    .row(i)
+                    .iter()
+                    .zip(zq.row(0))
+                    .map(|(a, b)| (a - b) * (a - b))
+                    .sum();
                 (d.sqrt(), i)
             })
             .collect();
         hits.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
         let predicted = crate::learn::knn_classify(&z, &ds.labels, &zq, lp.pipeline.eval.knn)
-            .map_err(|e| BuildError::Stage(StageError { origin: mesh.display().to_string(), stage: "metrics", message: e.to_string() }))?;
-        let name = |i: usize| ds.files[i].file_stem().map(|s| s.to_string_lossy().to_string()).unwrap_or_default();
+            .map_err(|e| {
+                BuildError::Stage(StageError {
+                    origin: mesh.display().to_string(),
+                    stage: "metrics",
+                    message: e.to_string(),
+                })
+            })?;
+        let name = |i: usize| {
+            ds.files[i]
+                .file_stem()
+                .map(|s| s.to_string_lossy().to_string())
+                .unwrap_or_default()
+        };
         Ok(QueryResult {
             query: mesh.display().to_string(),
-            predicted: predicted.first().map(|&c| ds.class_names[c].clone()).unwrap_or_default(),
+            predicted: predicted
+                .first()
+                .map(|&c| ds.class_names[c].clone())
+                .unwrap_or_default(),
             results: hits
                 .iter()
                 .take(top)
-                .map(|&(d, i)| QueryHit { shape: name(i), class: ds.class_names[ds.labels[i]].clone(), distance: d })
+                .map(|&(d, i)| QueryHit {
+                    shape: name(i),
+                    class: ds.class_names[ds.labels[i]].clone(),
+                    distance: d,
+                })
                 .collect(),
         })
     }
 
     /// Every artifact (stage, key) the pipeline reaches, derived without computing anything
     /// (needs an engine made with [`Engine::dry`]).
-    pub fn reachable(&mut self, lp: &LoadedPipeline) -> Result<BTreeSet<(String, Key)>, BuildError> {
+    pub fn reachable(
+        &mut self,
+        lp: &LoadedPipeline,
+    ) -> Result<BTreeSet<(String, Key)>, BuildError> {
         let p = &lp.pipeline;
         let origin = lp.file.display().to_string();
         let (ds, settings, shapes) = self.prepare(p, &origin)?;
@@ -521,15 +698,27 @@ impl Engine {
         let dsi = self.sync_dataset(p, settings, good, labels);
         let db = &self.db;
         let stage = BuildError::Stage;
-        needed.entry("metrics").or_default().insert(q::baseline_key(db, dsi).map_err(stage)?);
+        needed
+            .entry("metrics")
+            .or_default()
+            .insert(q::baseline_key(db, dsi).map_err(stage)?);
         for s in 0..p.eval.splits as u32 {
             let id = SplitId::new(db, s);
-            needed.entry("metrics").or_default().insert(q::split_metrics_key(db, dsi, id).map_err(stage)?);
+            needed
+                .entry("metrics")
+                .or_default()
+                .insert(q::split_metrics_key(db, dsi, id).map_err(stage)?);
             if p.learn.method == LearnMethod::Lmnn {
-                needed.entry("lmnn").or_default().insert(q::lmnn_key(db, dsi, id).map_err(stage)?);
+                needed
+                    .entry("lmnn")
+                    .or_default()
+                    .insert(q::lmnn_key(db, dsi, id).map_err(stage)?);
             }
         }
-        Ok(needed.into_iter().flat_map(|(s, ks)| ks.into_iter().map(move |k| (s.to_string(), k))).collect())
+        Ok(needed
+            .into_iter()
+            .flat_map(|(s, ks)| ks.into_iter().map(move |k| (s.to_string(), k)))
+            .collect())
     }
 
     /// The last build's dataset (shapes kept, in model-id order).
@@ -552,7 +741,8 @@ impl Engine {
 
     /// Registers a single extra mesh file (a query shape) and returns its input.
     pub fn shape_input(&mut self, path: &Path) -> Result<ShapeInput, BuildError> {
-        let bytes = std::fs::read(path).map_err(|e| BuildError::Dataset(format!("{}: cannot read: {e}", path.display())))?;
+        let bytes = std::fs::read(path)
+            .map_err(|e| BuildError::Dataset(format!("{}: cannot read: {e}", path.display())))?;
         let h = Key::of_bytes(&bytes);
         let s = match self.shapes.get(path) {
             Some(&s) => {
@@ -588,5 +778,8 @@ fn add_shape_keys(needed: &mut BTreeMap<&'static str, BTreeSet<Key>>, k: &ShapeK
 }
 
 fn absolute(p: &Path) -> String {
-    std::fs::canonicalize(p).unwrap_or_else(|_| p.to_path_buf()).display().to_string()
+    std::fs::canonicalize(p)
+        .unwrap_or_else(|_| p.to_path_buf())
+        .display()
+        .to_string()
 }

@@ -17,7 +17,10 @@ pub struct ConfigError {
 }
 
 fn err(origin: &str, message: impl Into<String>) -> ConfigError {
-    ConfigError { origin: origin.to_string(), message: message.into() }
+    ConfigError {
+        origin: origin.to_string(),
+        message: message.into(),
+    }
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -175,37 +178,63 @@ fn default_resolution() -> usize {
 
 impl Default for EigenCfg {
     fn default() -> Self {
-        EigenCfg { k: 100, shift: -1e-5, tol: 1e-8 }
+        EigenCfg {
+            k: 100,
+            shift: -1e-5,
+            tol: 1e-8,
+        }
     }
 }
 impl Default for WksCfg {
     fn default() -> Self {
-        WksCfg { dim: 100, variance: 6.0 }
+        WksCfg {
+            dim: 100,
+            variance: 6.0,
+        }
     }
 }
 impl Default for SihksCfg {
     fn default() -> Self {
-        SihksCfg { alpha: 2.0, t: [1.0, 20.0, 0.2], freqs: 50 }
+        SihksCfg {
+            alpha: 2.0,
+            t: [1.0, 20.0, 0.2],
+            freqs: 50,
+        }
     }
 }
 impl Default for HksCfg {
     fn default() -> Self {
-        HksCfg { t: [5.0, 16.0, 0.2] }
+        HksCfg {
+            t: [5.0, 16.0, 0.2],
+        }
     }
 }
 impl Default for PoolingCfg {
     fn default() -> Self {
-        PoolingCfg { combine: vec![Descriptor::Wks, Descriptor::Sihks] }
+        PoolingCfg {
+            combine: vec![Descriptor::Wks, Descriptor::Sihks],
+        }
     }
 }
 impl Default for LearnCfg {
     fn default() -> Self {
-        LearnCfg { method: LearnMethod::Lmnn, k: 2, outdim: 44, max_iter: 100, mu: 0.5 }
+        LearnCfg {
+            method: LearnMethod::Lmnn,
+            k: 2,
+            outdim: 44,
+            max_iter: 100,
+            mu: 0.5,
+        }
     }
 }
 impl Default for EvalCfg {
     fn default() -> Self {
-        EvalCfg { train_ratio: 0.4, splits: 5, seed: 0, knn: 1 }
+        EvalCfg {
+            train_ratio: 0.4,
+            splits: 5,
+            seed: 0,
+            knn: 1,
+        }
     }
 }
 
@@ -226,7 +255,11 @@ impl Pipeline {
 
     /// Dimension of the combined shape descriptor.
     pub fn combined_dim(&self) -> usize {
-        self.pooling.combine.iter().map(|&d| self.descriptor_dim(d)).sum()
+        self.pooling
+            .combine
+            .iter()
+            .map(|&d| self.descriptor_dim(d))
+            .sum()
     }
 
     /// Range checks of every key; `origin` names the file (or `--set`) in errors.
@@ -234,73 +267,134 @@ impl Pipeline {
         let bad = |key: &str, what: String| Err(err(origin, format!("{key} {what}")));
         let ds = &self.dataset;
         if ds.meshes.is_none() {
-            return bad("dataset.meshes", "is missing: name the folder of mesh files".into());
+            return bad(
+                "dataset.meshes",
+                "is missing: name the folder of mesh files".into(),
+            );
         }
         match (&ds.labels, &ds.label_regex) {
             (None, None) => {
-                return bad("dataset.labels", "is missing: give a .cla file or label_regex".into())
+                return bad(
+                    "dataset.labels",
+                    "is missing: give a .cla file or label_regex".into(),
+                )
             }
             (Some(_), Some(_)) => {
-                return bad("dataset.label_regex", "conflicts with dataset.labels: give one".into())
+                return bad(
+                    "dataset.label_regex",
+                    "conflicts with dataset.labels: give one".into(),
+                )
             }
             (None, Some(re)) => {
                 if let Err(e) = regex::Regex::new(re) {
-                    let first = e.to_string().lines().last().unwrap_or("").trim().to_string();
-                    return bad("dataset.label_regex", format!("is not a valid regex: {first}"));
+                    let first = e
+                        .to_string()
+                        .lines()
+                        .last()
+                        .unwrap_or("")
+                        .trim()
+                        .to_string();
+                    return bad(
+                        "dataset.label_regex",
+                        format!("is not a valid regex: {first}"),
+                    );
                 }
             }
             _ => {}
         }
         if ds.generate.is_some() && ds.labels.is_none() {
-            return bad("dataset.generate", "needs dataset.labels (where the .cla is written)".into());
+            return bad(
+                "dataset.generate",
+                "needs dataset.labels (where the .cla is written)".into(),
+            );
         }
         if let Some(g) = &ds.generate {
             if g.classes < 2 {
-                return bad("dataset.generate.classes", format!("must be >= 2, got {}", g.classes));
+                return bad(
+                    "dataset.generate.classes",
+                    format!("must be >= 2, got {}", g.classes),
+                );
             }
             if g.per_class < 2 {
-                return bad("dataset.generate.per_class", format!("must be >= 2, got {}", g.per_class));
+                return bad(
+                    "dataset.generate.per_class",
+                    format!("must be >= 2, got {}", g.per_class),
+                );
             }
             if !(16..=512).contains(&g.resolution) {
-                return bad("dataset.generate.resolution", format!("must be in 16..=512, got {}", g.resolution));
+                return bad(
+                    "dataset.generate.resolution",
+                    format!("must be in 16..=512, got {}", g.resolution),
+                );
             }
         }
         if !(ds.scale.is_finite() && ds.scale > 0.0) {
-            return bad("dataset.scale", format!("must be a finite number > 0, got {}", ds.scale));
+            return bad(
+                "dataset.scale",
+                format!("must be a finite number > 0, got {}", ds.scale),
+            );
         }
         let e = &self.eigen;
         if e.k < 3 {
-            return bad("eigen.k", format!("must be >= 3 (WKS starts at the second eigenvalue), got {}", e.k));
+            return bad(
+                "eigen.k",
+                format!(
+                    "must be >= 3 (WKS starts at the second eigenvalue), got {}",
+                    e.k
+                ),
+            );
         }
         if !e.shift.is_finite() || e.shift > 0.0 {
-            return bad("eigen.shift", format!("must be a finite number <= 0 (below the spectrum), got {}", e.shift));
+            return bad(
+                "eigen.shift",
+                format!(
+                    "must be a finite number <= 0 (below the spectrum), got {}",
+                    e.shift
+                ),
+            );
         }
         if !(e.tol > 0.0 && e.tol < 1e-2) {
             return bad("eigen.tol", format!("must be in (0, 0.01), got {}", e.tol));
         }
         let w = &self.descriptors.wks;
         if w.dim < 2 {
-            return bad("descriptors.wks.dim", format!("must be >= 2, got {}", w.dim));
+            return bad(
+                "descriptors.wks.dim",
+                format!("must be >= 2, got {}", w.dim),
+            );
         }
         if !(w.variance.is_finite() && w.variance > 0.0) {
-            return bad("descriptors.wks.variance", format!("must be > 0, got {}", w.variance));
+            return bad(
+                "descriptors.wks.variance",
+                format!("must be > 0, got {}", w.variance),
+            );
         }
         let s = &self.descriptors.sihks;
         if !(s.alpha.is_finite() && s.alpha > 1.0) {
-            return bad("descriptors.sihks.alpha", format!("must be > 1, got {}", s.alpha));
+            return bad(
+                "descriptors.sihks.alpha",
+                format!("must be > 1, got {}", s.alpha),
+            );
         }
         check_grid("descriptors.sihks.t", s.t, origin)?;
         let samples = grid_len(s.t);
         if s.freqs < 1 || s.freqs + 1 > samples {
             return bad(
                 "descriptors.sihks.freqs",
-                format!("must be in 1..={} for a grid of {samples} samples, got {}", samples - 1, s.freqs),
+                format!(
+                    "must be in 1..={} for a grid of {samples} samples, got {}",
+                    samples - 1,
+                    s.freqs
+                ),
             );
         }
         check_grid("descriptors.hks.t", self.descriptors.hks.t, origin)?;
         let c = &self.pooling.combine;
         if c.is_empty() {
-            return bad("pooling.combine", "must name at least one descriptor".into());
+            return bad(
+                "pooling.combine",
+                "must name at least one descriptor".into(),
+            );
         }
         for (i, d) in c.iter().enumerate() {
             if c[..i].contains(d) {
@@ -314,7 +408,13 @@ impl Pipeline {
             }
             let d = self.combined_dim();
             if l.outdim < 1 || l.outdim > d {
-                return bad("learn.outdim", format!("must be in 1..={d} (the descriptor dimension), got {}", l.outdim));
+                return bad(
+                    "learn.outdim",
+                    format!(
+                        "must be in 1..={d} (the descriptor dimension), got {}",
+                        l.outdim
+                    ),
+                );
             }
             if l.max_iter < 1 {
                 return bad("learn.max_iter", "must be >= 1".into());
@@ -325,7 +425,10 @@ impl Pipeline {
         }
         let v = &self.eval;
         if !(v.train_ratio > 0.0 && v.train_ratio < 1.0) {
-            return bad("eval.train_ratio", format!("must be in (0, 1), got {}", v.train_ratio));
+            return bad(
+                "eval.train_ratio",
+                format!("must be in (0, 1), got {}", v.train_ratio),
+            );
         }
         if v.splits < 1 {
             return bad("eval.splits", "must be >= 1".into());
@@ -340,7 +443,10 @@ impl Pipeline {
 fn check_grid(key: &str, t: [f64; 3], origin: &str) -> Result<(), ConfigError> {
     let [a, b, s] = t;
     if !(a.is_finite() && b.is_finite() && s.is_finite() && s > 0.0 && b > a) {
-        return Err(err(origin, format!("{key} must be [start, end, step] with end > start and step > 0, got {t:?}")));
+        return Err(err(
+            origin,
+            format!("{key} must be [start, end, step] with end > start and step > 0, got {t:?}"),
+        ));
     }
     if (b - a) / s > 1e5 {
         return Err(err(origin, format!("{key} has more than 100000 samples")));
@@ -361,20 +467,37 @@ pub struct LoadedPipeline {
 /// same way), and resolves relative dataset paths against the pipeline file's folder.
 pub fn load(path: &Path, sets: &[String]) -> Result<LoadedPipeline, ConfigError> {
     let origin = path.display().to_string();
-    let text = std::fs::read_to_string(path).map_err(|e| err(&origin, format!("cannot read: {e}")))?;
-    parse(&text, &origin, path.parent().unwrap_or(Path::new(".")), sets).map(|pipeline| {
+    let text =
+        std::fs::read_to_string(path).map_err(|e| err(&origin, format!("cannot read: {e}")))?;
+    parse(
+        &text,
+        &origin,
+        path.parent().unwrap_or(Path::new(".")),
+        sets,
+    )
+    .map(|pipeline| {
         let overrides = sets.iter().filter_map(|s| split_set(s).ok()).collect();
-        LoadedPipeline { pipeline, file: path.to_path_buf(), overrides }
+        LoadedPipeline {
+            pipeline,
+            file: path.to_path_buf(),
+            overrides,
+        }
     })
 }
 
 /// [`load`] on text already read; `base` resolves relative paths.
-pub fn parse(text: &str, origin: &str, base: &Path, sets: &[String]) -> Result<Pipeline, ConfigError> {
+pub fn parse(
+    text: &str,
+    origin: &str,
+    base: &Path,
+    sets: &[String],
+) -> Result<Pipeline, ConfigError> {
     // First the file alone, so that its errors carry line numbers.
     let mut p: Pipeline = toml::from_str(text).map_err(|e| err(origin, toml_message(&e, text)))?;
     p.validate(origin)?;
     if !sets.is_empty() {
-        let mut table: toml::Table = toml::from_str(text).map_err(|e| err(origin, toml_message(&e, text)))?;
+        let mut table: toml::Table =
+            toml::from_str(text).map_err(|e| err(origin, toml_message(&e, text)))?;
         for s in sets {
             let set_origin = format!("--set {s}");
             let (key, value) = split_set(s).map_err(|m| err(&set_origin, m))?;
@@ -385,7 +508,10 @@ pub fn parse(text: &str, origin: &str, base: &Path, sets: &[String]) -> Result<P
             p.validate(&set_origin)?;
         }
     }
-    for path in [&mut p.dataset.meshes, &mut p.dataset.labels].into_iter().flatten() {
+    for path in [&mut p.dataset.meshes, &mut p.dataset.labels]
+        .into_iter()
+        .flatten()
+    {
         if path.is_relative() {
             *path = base.join(&*path);
         }
@@ -421,7 +547,11 @@ pub fn parse_value(v: &str) -> toml::Value {
         }
     }
     if v.contains('|') {
-        return toml::Value::Array(v.split('|').map(|s| toml::Value::String(s.trim().into())).collect());
+        return toml::Value::Array(
+            v.split('|')
+                .map(|s| toml::Value::String(s.trim().into()))
+                .collect(),
+        );
     }
     toml::Value::String(v.to_string())
 }
@@ -431,13 +561,17 @@ fn apply_set(table: &mut toml::Table, key: &str, value: toml::Value) -> Result<(
     let mut cur = table;
     for (i, part) in parts.iter().enumerate() {
         if part.is_empty() {
-            return Err(format!("`{key}` is not a dotted key like descriptors.wks.variance"));
+            return Err(format!(
+                "`{key}` is not a dotted key like descriptors.wks.variance"
+            ));
         }
         if i + 1 == parts.len() {
             cur.insert(part.to_string(), value);
             return Ok(());
         }
-        let next = cur.entry(part.to_string()).or_insert_with(|| toml::Value::Table(Default::default()));
+        let next = cur
+            .entry(part.to_string())
+            .or_insert_with(|| toml::Value::Table(Default::default()));
         cur = match next {
             toml::Value::Table(t) => t,
             _ => return Err(format!("`{}` is not a table", parts[..=i].join("."))),
@@ -460,7 +594,13 @@ pub fn known_keys() -> BTreeMap<String, String> {
     let mut out = BTreeMap::new();
     let p = Pipeline {
         name: String::new(),
-        dataset: DatasetCfg { meshes: None, labels: None, label_regex: None, scale: 1.0, generate: None },
+        dataset: DatasetCfg {
+            meshes: None,
+            labels: None,
+            label_regex: None,
+            scale: 1.0,
+            generate: None,
+        },
         eigen: Default::default(),
         descriptors: Default::default(),
         pooling: Default::default(),
@@ -471,7 +611,11 @@ pub fn known_keys() -> BTreeMap<String, String> {
         match v {
             serde_json::Value::Object(m) => {
                 for (k, x) in m {
-                    let key = if prefix.is_empty() { k.clone() } else { format!("{prefix}.{k}") };
+                    let key = if prefix.is_empty() {
+                        k.clone()
+                    } else {
+                        format!("{prefix}.{k}")
+                    };
                     walk(&key, x, out);
                 }
             }
@@ -542,10 +686,16 @@ labels = "m/x.cla"
 
     #[test]
     fn set_overrides_with_the_same_validation() {
-        let x = p(MIN, &["descriptors.wks.variance=4.5", "pooling.combine=wks|hks"]).unwrap();
+        let x = p(
+            MIN,
+            &["descriptors.wks.variance=4.5", "pooling.combine=wks|hks"],
+        )
+        .unwrap();
         assert_eq!(x.descriptors.wks.variance, 4.5);
         assert_eq!(x.pooling.combine, vec![Descriptor::Wks, Descriptor::Hks]);
-        let e = p(MIN, &["descriptors.wks.varianc=4.5"]).unwrap_err().to_string();
+        let e = p(MIN, &["descriptors.wks.varianc=4.5"])
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("unknown field `varianc`"), "{e}");
         let e = p(MIN, &["novalue"]).unwrap_err().to_string();
         assert!(e.contains("KEY=VALUE"), "{e}");

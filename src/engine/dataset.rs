@@ -31,28 +31,39 @@ impl ResolvedDataset {
 
 /// Lists the mesh files of a folder, sorted by file name.
 pub fn list_meshes(dir: &Path) -> Result<Vec<PathBuf>, String> {
-    let rd = std::fs::read_dir(dir).map_err(|e| format!("{}: cannot list the mesh folder: {e}", dir.display()))?;
+    let rd = std::fs::read_dir(dir)
+        .map_err(|e| format!("{}: cannot list the mesh folder: {e}", dir.display()))?;
     let mut out: Vec<PathBuf> = rd
         .filter_map(|e| e.ok().map(|e| e.path()))
         .filter(|p| p.is_file() && MeshFormat::from_path(p).is_some())
         .collect();
     out.sort();
     if out.is_empty() {
-        return Err(format!("{}: no .obj, .off or .ply files in the mesh folder", dir.display()));
+        return Err(format!(
+            "{}: no .obj, .off or .ply files in the mesh folder",
+            dir.display()
+        ));
     }
     Ok(out)
 }
 
 fn stem(p: &Path) -> String {
-    p.file_stem().map(|s| s.to_string_lossy().to_string()).unwrap_or_default()
+    p.file_stem()
+        .map(|s| s.to_string_lossy().to_string())
+        .unwrap_or_default()
 }
 
 /// Matches the pipeline's mesh folder against its labels (a .cla file or a regex).
 pub fn resolve(p: &Pipeline) -> Result<ResolvedDataset, String> {
-    let dir = p.dataset.meshes.clone().ok_or("dataset.meshes is missing")?;
+    let dir = p
+        .dataset
+        .meshes
+        .clone()
+        .ok_or("dataset.meshes is missing")?;
     let files = list_meshes(&dir)?;
     if let Some(cla_path) = &p.dataset.labels {
-        let text = std::fs::read_to_string(cla_path).map_err(|e| format!("{}: cannot read: {e}", cla_path.display()))?;
+        let text = std::fs::read_to_string(cla_path)
+            .map_err(|e| format!("{}: cannot read: {e}", cla_path.display()))?;
         let cla = labels::parse_cla(&text).map_err(|e| format!("{}: {e}", cla_path.display()))?;
         let mut by_id: BTreeMap<u64, PathBuf> = BTreeMap::new();
         for f in &files {
@@ -88,9 +99,14 @@ pub fn resolve(p: &Pipeline) -> Result<ResolvedDataset, String> {
         check_classes(&out, cla_path.display().to_string())?;
         Ok(out)
     } else {
-        let re = p.dataset.label_regex.clone().ok_or("dataset.labels is missing")?;
+        let re = p
+            .dataset
+            .label_regex
+            .clone()
+            .ok_or("dataset.labels is missing")?;
         let stems: Vec<String> = files.iter().map(|f| stem(f)).collect();
-        let cla: ClassLabels = labels::labels_from_regex(&stems, &re).map_err(|e| format!("dataset.label_regex: {e}"))?;
+        let cla: ClassLabels = labels::labels_from_regex(&stems, &re)
+            .map_err(|e| format!("dataset.label_regex: {e}"))?;
         let mut out = ResolvedDataset {
             meshes_dir: dir.clone(),
             labels_file: format!("label_regex {re}"),
@@ -101,7 +117,9 @@ pub fn resolve(p: &Pipeline) -> Result<ResolvedDataset, String> {
             unlabelled: 0,
         };
         for &(id, class) in &cla.models {
-            let f = files.get(id as usize).ok_or_else(|| format!("dataset.label_regex: model {id} out of range"))?;
+            let f = files
+                .get(id as usize)
+                .ok_or_else(|| format!("dataset.label_regex: model {id} out of range"))?;
             out.files.push(f.clone());
             out.model_ids.push(id);
             out.labels.push(class);
@@ -113,11 +131,17 @@ pub fn resolve(p: &Pipeline) -> Result<ResolvedDataset, String> {
 
 fn check_classes(d: &ResolvedDataset, origin: String) -> Result<(), String> {
     if d.class_names.len() < 2 {
-        return Err(format!("{origin}: needs at least 2 classes, found {}", d.class_names.len()));
+        return Err(format!(
+            "{origin}: needs at least 2 classes, found {}",
+            d.class_names.len()
+        ));
     }
     for (c, &n) in d.class_counts().iter().enumerate() {
         if n < 2 {
-            return Err(format!("{origin}: class {} has {n} shape(s); every class needs at least 2", d.class_names[c]));
+            return Err(format!(
+                "{origin}: class {} has {n} shape(s); every class needs at least 2",
+                d.class_names[c]
+            ));
         }
     }
     Ok(())

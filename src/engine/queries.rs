@@ -50,7 +50,11 @@ pub struct StageError {
 
 impl StageError {
     fn new(origin: impl Into<String>, stage: &'static str, message: impl ToString) -> Self {
-        StageError { origin: origin.into(), stage, message: message.to_string() }
+        StageError {
+            origin: origin.into(),
+            stage,
+            message: message.to_string(),
+        }
     }
 }
 
@@ -78,8 +82,16 @@ pub struct Database {
 
 impl Database {
     pub fn new(store: Store, observer: Arc<dyn Observer>, dry_run: bool) -> Self {
-        let ctx = Arc::new(Context { store, log: BuildLog::default(), observer, dry_run });
-        Database { storage: salsa::Storage::default(), ctx }
+        let ctx = Arc::new(Context {
+            store,
+            log: BuildLog::default(),
+            observer,
+            dry_run,
+        });
+        Database {
+            storage: salsa::Storage::default(),
+            ctx,
+        }
     }
 }
 
@@ -202,7 +214,12 @@ pub struct MetricsArtifact {
 // Store access.
 
 /// Loads a verified artifact or computes, stores and records it.
-fn produce<T, F>(db: &dyn Db, stage: &'static str, key: Key, compute: F) -> Result<Arc<T>, StageError>
+fn produce<T, F>(
+    db: &dyn Db,
+    stage: &'static str,
+    key: Key,
+    compute: F,
+) -> Result<Arc<T>, StageError>
 where
     T: Serialize + DeserializeOwned + Send + Sync + 'static,
     F: FnOnce() -> Result<T, StageError>,
@@ -220,7 +237,9 @@ where
     }
     let t0 = Instant::now();
     let value = compute()?;
-    ctx.store.put(stage, &key, &value).map_err(|e| StageError::new("cache", stage, e))?;
+    ctx.store
+        .put(stage, &key, &value)
+        .map_err(|e| StageError::new("cache", stage, e))?;
     ctx.log.computed(stage, key, t0.elapsed());
     let value = Arc::new(value);
     ctx.store.remember(stage, &key, value.clone());
@@ -249,24 +268,47 @@ fn origin(db: &dyn Db, shape: ShapeInput) -> String {
 
 #[salsa::tracked(returns(clone))]
 pub fn mesh_key(db: &dyn Db, settings: Settings, shape: ShapeInput) -> Result<Key, StageError> {
-    let key = Key::derive("mesh", version::MESH, &settings.scale(db), &[shape.content(db)]);
+    let key = Key::derive(
+        "mesh",
+        version::MESH,
+        &settings.scale(db),
+        &[shape.content(db)],
+    );
     ensure(db, "mesh", key, || compute_mesh(db, settings, shape))
 }
 
-pub fn load_mesh(db: &dyn Db, settings: Settings, shape: ShapeInput) -> Result<Arc<MeshArtifact>, StageError> {
+pub fn load_mesh(
+    db: &dyn Db,
+    settings: Settings,
+    shape: ShapeInput,
+) -> Result<Arc<MeshArtifact>, StageError> {
     let key = mesh_key(db, settings, shape)?;
     produce(db, "mesh", key, || compute_mesh(db, settings, shape))
 }
 
-fn compute_mesh(db: &dyn Db, settings: Settings, shape: ShapeInput) -> Result<MeshArtifact, StageError> {
+fn compute_mesh(
+    db: &dyn Db,
+    settings: Settings,
+    shape: ShapeInput,
+) -> Result<MeshArtifact, StageError> {
     let path = shape.path(db);
     let at = origin(db, shape);
-    let bytes = std::fs::read(path).map_err(|e| StageError::new(&at, "mesh", format!("cannot read: {e}")))?;
+    let bytes = std::fs::read(path)
+        .map_err(|e| StageError::new(&at, "mesh", format!("cannot read: {e}")))?;
     if Key::of_bytes(&bytes) != shape.content(db) {
-        return Err(StageError::new(&at, "mesh", "the file changed during the build; run it again"));
+        return Err(StageError::new(
+            &at,
+            "mesh",
+            "the file changed during the build; run it again",
+        ));
     }
-    let format = MeshFormat::from_path(path)
-        .ok_or_else(|| StageError::new(&at, "mesh", "unknown mesh format (expected .obj, .off or .ply)"))?;
+    let format = MeshFormat::from_path(path).ok_or_else(|| {
+        StageError::new(
+            &at,
+            "mesh",
+            "unknown mesh format (expected .obj, .off or .ply)",
+        )
+    })?;
     let raw = mesh::parse_mesh(&bytes, format).map_err(|e| StageError::new(&at, "mesh", e))?;
     let (mut m, report) = mesh::repair::repair(raw).map_err(|e| StageError::new(&at, "mesh", e))?;
     let mut notes = Vec::new();
@@ -275,7 +317,9 @@ fn compute_mesh(db: &dyn Db, settings: Settings, shape: ShapeInput) -> Result<Me
     }
     let components = mesh::repair::connected_components(&m);
     if components > 1 {
-        notes.push(format!("{at}: note: {components} connected components (each adds a zero eigenvalue)"));
+        notes.push(format!(
+            "{at}: note: {components} connected components (each adds a zero eigenvalue)"
+        ));
     }
     let nm = mesh::repair::non_manifold_edges(&m);
     if nm > 0 {
@@ -290,20 +334,42 @@ fn compute_mesh(db: &dyn Db, settings: Settings, shape: ShapeInput) -> Result<Me
 }
 
 #[salsa::tracked(returns(clone))]
-pub fn laplacian_key(db: &dyn Db, settings: Settings, shape: ShapeInput) -> Result<Key, StageError> {
+pub fn laplacian_key(
+    db: &dyn Db,
+    settings: Settings,
+    shape: ShapeInput,
+) -> Result<Key, StageError> {
     let input = mesh_key(db, settings, shape)?;
-    let key = Key::derive("laplacian", version::LAPLACIAN, &"cotangent+lumped", &[input]);
-    ensure(db, "laplacian", key, || compute_laplacian(db, settings, shape))
+    let key = Key::derive(
+        "laplacian",
+        version::LAPLACIAN,
+        &"cotangent+lumped",
+        &[input],
+    );
+    ensure(db, "laplacian", key, || {
+        compute_laplacian(db, settings, shape)
+    })
 }
 
-pub fn load_laplacian(db: &dyn Db, settings: Settings, shape: ShapeInput) -> Result<Arc<Laplacian>, StageError> {
+pub fn load_laplacian(
+    db: &dyn Db,
+    settings: Settings,
+    shape: ShapeInput,
+) -> Result<Arc<Laplacian>, StageError> {
     let key = laplacian_key(db, settings, shape)?;
-    produce(db, "laplacian", key, || compute_laplacian(db, settings, shape))
+    produce(db, "laplacian", key, || {
+        compute_laplacian(db, settings, shape)
+    })
 }
 
-fn compute_laplacian(db: &dyn Db, settings: Settings, shape: ShapeInput) -> Result<Laplacian, StageError> {
+fn compute_laplacian(
+    db: &dyn Db,
+    settings: Settings,
+    shape: ShapeInput,
+) -> Result<Laplacian, StageError> {
     let m = load_mesh(db, settings, shape)?;
-    spectral::cotangent_laplacian(&m.mesh).map_err(|e| StageError::new(origin(db, shape), "laplacian", e))
+    spectral::cotangent_laplacian(&m.mesh)
+        .map_err(|e| StageError::new(origin(db, shape), "laplacian", e))
 }
 
 #[salsa::tracked(returns(clone))]
@@ -313,21 +379,38 @@ pub fn eigen_key(db: &dyn Db, settings: Settings, shape: ShapeInput) -> Result<K
     ensure(db, "eigen", key, || compute_eigen(db, settings, shape))
 }
 
-pub fn load_eigen(db: &dyn Db, settings: Settings, shape: ShapeInput) -> Result<Arc<StoredEigen>, StageError> {
+pub fn load_eigen(
+    db: &dyn Db,
+    settings: Settings,
+    shape: ShapeInput,
+) -> Result<Arc<StoredEigen>, StageError> {
     let key = eigen_key(db, settings, shape)?;
     produce(db, "eigen", key, || compute_eigen(db, settings, shape))
 }
 
-fn compute_eigen(db: &dyn Db, settings: Settings, shape: ShapeInput) -> Result<StoredEigen, StageError> {
+fn compute_eigen(
+    db: &dyn Db,
+    settings: Settings,
+    shape: ShapeInput,
+) -> Result<StoredEigen, StageError> {
     let lap = load_laplacian(db, settings, shape)?;
     let cfg = settings.eigen(db);
     let n = lap.mass.len();
     if cfg.k >= n {
-        let msg = format!("eigen.k = {} needs more than {} vertices; the mesh has {n}", cfg.k, cfg.k);
+        let msg = format!(
+            "eigen.k = {} needs more than {} vertices; the mesh has {n}",
+            cfg.k, cfg.k
+        );
         return Err(StageError::new(origin(db, shape), "eigen", msg));
     }
-    let params = EigenParams { k: cfg.k, shift: cfg.shift, tol: cfg.tol, ..EigenParams::default() };
-    let pairs = spectral::smallest_eigenpairs(&lap, &params).map_err(|e| StageError::new(origin(db, shape), "eigen", e))?;
+    let params = EigenParams {
+        k: cfg.k,
+        shift: cfg.shift,
+        tol: cfg.tol,
+        ..EigenParams::default()
+    };
+    let pairs = spectral::smallest_eigenpairs(&lap, &params)
+        .map_err(|e| StageError::new(origin(db, shape), "eigen", e))?;
     Ok(StoredEigen::from_pairs(&pairs))
 }
 
@@ -337,7 +420,12 @@ pub fn point_stage(d: Descriptor) -> &'static str {
 }
 
 #[salsa::tracked(returns(clone))]
-pub fn point_key(db: &dyn Db, settings: Settings, shape: ShapeInput, which: DescriptorId<'_>) -> Result<Key, StageError> {
+pub fn point_key(
+    db: &dyn Db,
+    settings: Settings,
+    shape: ShapeInput,
+    which: DescriptorId<'_>,
+) -> Result<Key, StageError> {
     let d = which.descriptor(db);
     let input = eigen_key(db, settings, shape)?;
     let key = match d {
@@ -345,7 +433,9 @@ pub fn point_key(db: &dyn Db, settings: Settings, shape: ShapeInput, which: Desc
         Descriptor::Sihks => Key::derive("sihks", version::SIHKS, settings.sihks(db), &[input]),
         Descriptor::Hks => Key::derive("hks", version::HKS, settings.hks(db), &[input]),
     };
-    ensure(db, point_stage(d), key, || compute_point(db, settings, shape, d))
+    ensure(db, point_stage(d), key, || {
+        compute_point(db, settings, shape, d)
+    })
 }
 
 /// Which point descriptor (interned so it can be a query argument).
@@ -362,22 +452,36 @@ pub fn load_point(
     d: Descriptor,
 ) -> Result<Arc<PointDescriptors>, StageError> {
     let key = point_key(db, settings, shape, DescriptorId::new(db, d))?;
-    produce(db, point_stage(d), key, || compute_point(db, settings, shape, d))
+    produce(db, point_stage(d), key, || {
+        compute_point(db, settings, shape, d)
+    })
 }
 
-fn compute_point(db: &dyn Db, settings: Settings, shape: ShapeInput, d: Descriptor) -> Result<PointDescriptors, StageError> {
+fn compute_point(
+    db: &dyn Db,
+    settings: Settings,
+    shape: ShapeInput,
+    d: Descriptor,
+) -> Result<PointDescriptors, StageError> {
     let e = load_eigen(db, settings, shape)?;
     let vectors = e.vectors_f64();
     let at = origin(db, shape);
     match d {
         Descriptor::Wks => {
             let c = settings.wks(db);
-            let p = descriptors::WksParams { dim: c.dim, variance: c.variance };
+            let p = descriptors::WksParams {
+                dim: c.dim,
+                variance: c.variance,
+            };
             descriptors::wks(&e.values, &vectors, e.n, &p)
         }
         Descriptor::Sihks => {
             let c = settings.sihks(db);
-            let p = descriptors::SihksParams { alpha: c.alpha, t: c.t, freqs: c.freqs };
+            let p = descriptors::SihksParams {
+                alpha: c.alpha,
+                t: c.t,
+                freqs: c.freqs,
+            };
             descriptors::sihks(&e.values, &vectors, e.n, &p)
         }
         Descriptor::Hks => {
@@ -391,31 +495,56 @@ fn compute_point(db: &dyn Db, settings: Settings, shape: ShapeInput, d: Descript
         if x.data.iter().all(|v| v.is_finite()) {
             Ok(x)
         } else {
-            Err(StageError::new(at, point_stage(d), "descriptor has non-finite values"))
+            Err(StageError::new(
+                at,
+                point_stage(d),
+                "descriptor has non-finite values",
+            ))
         }
     })
 }
 
 #[salsa::tracked(returns(clone))]
-pub fn pooled_key(db: &dyn Db, settings: Settings, shape: ShapeInput, which: DescriptorId<'_>) -> Result<Key, StageError> {
+pub fn pooled_key(
+    db: &dyn Db,
+    settings: Settings,
+    shape: ShapeInput,
+    which: DescriptorId<'_>,
+) -> Result<Key, StageError> {
     let d = which.descriptor(db);
     let point = point_key(db, settings, shape, which)?;
     let lap = laplacian_key(db, settings, shape)?;
     let normalise_points = d == Descriptor::Wks;
-    let key = Key::derive("pooled", version::POOLED, &(d, normalise_points), &[point, lap]);
+    let key = Key::derive(
+        "pooled",
+        version::POOLED,
+        &(d, normalise_points),
+        &[point, lap],
+    );
     ensure(db, "pooled", key, || compute_pooled(db, settings, shape, d))
 }
 
-pub fn load_pooled(db: &dyn Db, settings: Settings, shape: ShapeInput, d: Descriptor) -> Result<Arc<Vec<f64>>, StageError> {
+pub fn load_pooled(
+    db: &dyn Db,
+    settings: Settings,
+    shape: ShapeInput,
+    d: Descriptor,
+) -> Result<Arc<Vec<f64>>, StageError> {
     let key = pooled_key(db, settings, shape, DescriptorId::new(db, d))?;
     produce(db, "pooled", key, || compute_pooled(db, settings, shape, d))
 }
 
-fn compute_pooled(db: &dyn Db, settings: Settings, shape: ShapeInput, d: Descriptor) -> Result<Vec<f64>, StageError> {
+fn compute_pooled(
+    db: &dyn Db,
+    settings: Settings,
+    shape: ShapeInput,
+    d: Descriptor,
+) -> Result<Vec<f64>, StageError> {
     let point = load_point(db, settings, shape, d)?;
     let lap = load_laplacian(db, settings, shape)?;
     // PAPER.md §3: WKS point vectors are L2-normalised before pooling, siHKS (and HKS) not.
-    descriptors::pool(&point, &lap.mass, d == Descriptor::Wks).map_err(|e| StageError::new(origin(db, shape), "pooled", e))
+    descriptors::pool(&point, &lap.mass, d == Descriptor::Wks)
+        .map_err(|e| StageError::new(origin(db, shape), "pooled", e))
 }
 
 /// The keys of one shape's whole chain (what the build counts as needed).
@@ -429,7 +558,11 @@ pub struct ShapeKeys {
 }
 
 #[salsa::tracked(returns(clone))]
-pub fn shape_keys(db: &dyn Db, settings: Settings, shape: ShapeInput) -> Result<ShapeKeys, StageError> {
+pub fn shape_keys(
+    db: &dyn Db,
+    settings: Settings,
+    shape: ShapeInput,
+) -> Result<ShapeKeys, StageError> {
     let mut point = Vec::new();
     let mut pooled = Vec::new();
     for &d in settings.descriptors(db) {
@@ -475,7 +608,11 @@ pub fn matrix_key(db: &dyn Db, ds: DatasetInput) -> Result<Key, StageError> {
 }
 
 /// The combined descriptor of one shape (PAPER.md §3: concatenation, L2-normalised).
-pub fn shape_descriptor(db: &dyn Db, settings: Settings, shape: ShapeInput) -> Result<Vec<f64>, StageError> {
+pub fn shape_descriptor(
+    db: &dyn Db,
+    settings: Settings,
+    shape: ShapeInput,
+) -> Result<Vec<f64>, StageError> {
     let mut parts = Vec::new();
     for &d in settings.descriptors(db) {
         parts.push(load_pooled(db, settings, shape, d)?);
@@ -492,15 +629,25 @@ pub fn descriptor_matrix(db: &dyn Db, ds: DatasetInput) -> Result<DescriptorMatr
     for &shape in ds.shapes(db) {
         rows.push(shape_descriptor(db, settings, shape)?);
     }
-    let x = Matrix::from_rows(&rows).ok_or_else(|| StageError::new("dataset", "pooled", "pooled descriptors differ in length"))?;
-    Ok(DescriptorMatrix { key, x: Arc::new(x) })
+    let x = Matrix::from_rows(&rows).ok_or_else(|| {
+        StageError::new("dataset", "pooled", "pooled descriptors differ in length")
+    })?;
+    Ok(DescriptorMatrix {
+        key,
+        x: Arc::new(x),
+    })
 }
 
 /// Retrieval metrics among all shapes, no learning.
 #[salsa::tracked(returns(clone))]
 pub fn baseline_key(db: &dyn Db, ds: DatasetInput) -> Result<Key, StageError> {
     let m = matrix_key(db, ds)?;
-    let key = Key::derive("metrics", version::METRICS, &"baseline", &[m, labels_key(db, ds)]);
+    let key = Key::derive(
+        "metrics",
+        version::METRICS,
+        &"baseline",
+        &[m, labels_key(db, ds)],
+    );
     ensure(db, "metrics", key, || compute_baseline(db, ds))
 }
 
@@ -531,11 +678,16 @@ fn split_seed(ds_eval: &EvalCfg, s: u32) -> u64 {
 
 fn compute_split(db: &dyn Db, ds: DatasetInput, s: u32) -> Result<Split, StageError> {
     let e = ds.eval(db);
-    eval::stratified_split(ds.labels(db), e.train_ratio, split_seed(e, s)).map_err(|x| StageError::new("dataset", "lmnn", x))
+    eval::stratified_split(ds.labels(db), e.train_ratio, split_seed(e, s))
+        .map_err(|x| StageError::new("dataset", "lmnn", x))
 }
 
 #[salsa::tracked(returns(clone))]
-pub fn lmnn_key<'db>(db: &'db dyn Db, ds: DatasetInput, split: SplitId<'db>) -> Result<Key, StageError> {
+pub fn lmnn_key<'db>(
+    db: &'db dyn Db,
+    ds: DatasetInput,
+    split: SplitId<'db>,
+) -> Result<Key, StageError> {
     let m = matrix_key(db, ds)?;
     let e = ds.eval(db);
     let s = split.index(db);
@@ -556,30 +708,57 @@ fn compute_lmnn(db: &dyn Db, ds: DatasetInput, s: u32) -> Result<LmnnArtifact, S
     let x_train = m.x.select_rows(&split.train);
     let y_train: Vec<usize> = split.train.iter().map(|&i| labels[i]).collect();
     let c = ds.learn(db);
-    let params = LmnnParams { k: c.k, outdim: c.outdim, max_iter: c.max_iter, mu: c.mu, ..LmnnParams::default() };
-    let model = params.fit(&x_train, &y_train).map_err(|e| StageError::new("dataset", "lmnn", e))?;
+    let params = LmnnParams {
+        k: c.k,
+        outdim: c.outdim,
+        max_iter: c.max_iter,
+        mu: c.mu,
+        ..LmnnParams::default()
+    };
+    let model = params
+        .fit(&x_train, &y_train)
+        .map_err(|e| StageError::new("dataset", "lmnn", e))?;
     Ok(LmnnArtifact { split, model })
 }
 
 #[salsa::tracked(returns(clone))]
-pub fn split_metrics_key<'db>(db: &'db dyn Db, ds: DatasetInput, split: SplitId<'db>) -> Result<Key, StageError> {
+pub fn split_metrics_key<'db>(
+    db: &'db dyn Db,
+    ds: DatasetInput,
+    split: SplitId<'db>,
+) -> Result<Key, StageError> {
     let m = matrix_key(db, ds)?;
     let e = ds.eval(db);
     let s = split.index(db);
     let learned = match ds.learn(db).method {
         super::config::LearnMethod::Lmnn => lmnn_key(db, ds, split)?,
-        super::config::LearnMethod::None => Key::derive("identity", 1, &(e.train_ratio, split_seed(e, s)), &[]),
+        super::config::LearnMethod::None => {
+            Key::derive("identity", 1, &(e.train_ratio, split_seed(e, s)), &[])
+        }
     };
-    let key = Key::derive("metrics", version::METRICS, &("split", e.knn), &[learned, m, labels_key(db, ds)]);
+    let key = Key::derive(
+        "metrics",
+        version::METRICS,
+        &("split", e.knn),
+        &[learned, m, labels_key(db, ds)],
+    );
     ensure(db, "metrics", key, || compute_split_metrics(db, ds, s))
 }
 
-pub fn load_split_metrics(db: &dyn Db, ds: DatasetInput, s: u32) -> Result<Arc<MetricsArtifact>, StageError> {
+pub fn load_split_metrics(
+    db: &dyn Db,
+    ds: DatasetInput,
+    s: u32,
+) -> Result<Arc<MetricsArtifact>, StageError> {
     let key = split_metrics_key(db, ds, SplitId::new(db, s))?;
     produce(db, "metrics", key, || compute_split_metrics(db, ds, s))
 }
 
-fn compute_split_metrics(db: &dyn Db, ds: DatasetInput, s: u32) -> Result<MetricsArtifact, StageError> {
+fn compute_split_metrics(
+    db: &dyn Db,
+    ds: DatasetInput,
+    s: u32,
+) -> Result<MetricsArtifact, StageError> {
     let m = descriptor_matrix(db, ds)?;
     let labels = ds.labels(db);
     let knn = ds.eval(db).knn;

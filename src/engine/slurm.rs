@@ -35,12 +35,18 @@ fn header(spec: &SlurmSpec, job: &str, log: &str) -> String {
 }
 
 fn sets(spec: &SlurmSpec) -> String {
-    spec.sets.iter().map(|s| format!(" --set {}", sh_quote(s))).collect()
+    spec.sets
+        .iter()
+        .map(|s| format!(" --set {}", sh_quote(s)))
+        .collect()
 }
 
 /// The array script (one task per shard) and the final script.
 pub fn scripts(spec: &SlurmSpec) -> (String, String) {
-    let name = spec.name.replace(|c: char| !c.is_ascii_alphanumeric() && c != '-' && c != '_', "_");
+    let name = spec.name.replace(
+        |c: char| !c.is_ascii_alphanumeric() && c != '-' && c != '_',
+        "_",
+    );
     let common = format!(
         "CSD={}\nPIPELINE={}\nCACHE={}\nOUT={}\n",
         sh_quote(&spec.csd.display().to_string()),
@@ -87,15 +93,27 @@ pub fn write_scripts(spec: &SlurmSpec, dir: &Path) -> std::io::Result<(PathBuf, 
 /// Submits the array, then the final job with `--dependency=afterok:ARRAY`.
 pub fn submit(array: &Path, final_job: &Path) -> Result<(String, String), String> {
     let run = |args: &[&str]| -> Result<String, String> {
-        let o = Command::new("sbatch").args(args).output().map_err(|e| format!("cannot run sbatch: {e}"))?;
+        let o = Command::new("sbatch")
+            .args(args)
+            .output()
+            .map_err(|e| format!("cannot run sbatch: {e}"))?;
         if !o.status.success() {
             return Err(String::from_utf8_lossy(&o.stderr).trim().replace('\n', " "));
         }
-        let id = String::from_utf8_lossy(&o.stdout).trim().split(';').next().unwrap_or("").to_string();
+        let id = String::from_utf8_lossy(&o.stdout)
+            .trim()
+            .split(';')
+            .next()
+            .unwrap_or("")
+            .to_string();
         Ok(id)
     };
     let a = run(&["--parsable", &array.display().to_string()])?;
-    let f = run(&["--parsable", &format!("--dependency=afterok:{a}"), &final_job.display().to_string()])?;
+    let f = run(&[
+        "--parsable",
+        &format!("--dependency=afterok:{a}"),
+        &final_job.display().to_string(),
+    ])?;
     Ok((a, f))
 }
 

@@ -25,7 +25,9 @@ const RECENT_CAPACITY: usize = 24;
 
 #[derive(Debug, thiserror::Error)]
 pub enum StoreError {
-    #[error("cache folder {path}: {source}; pass --cache DIR (or set CSD_CACHE) to use another folder")]
+    #[error(
+        "cache folder {path}: {source}; pass --cache DIR (or set CSD_CACHE) to use another folder"
+    )]
     Unusable { path: PathBuf, source: io::Error },
     #[error("cache: cannot write {path}: {source}")]
     Write { path: PathBuf, source: io::Error },
@@ -59,11 +61,19 @@ pub struct Entry {
 impl Store {
     /// Opens (creating if needed) the cache folder and checks that it is writable.
     pub fn open(root: &Path) -> Result<Store, StoreError> {
-        let unusable = |source| StoreError::Unusable { path: root.to_path_buf(), source };
+        let unusable = |source| StoreError::Unusable {
+            path: root.to_path_buf(),
+            source,
+        };
         fs::create_dir_all(root).map_err(unusable)?;
-        let probe = tempfile::Builder::new().prefix(".tmp-probe-").tempfile_in(root);
+        let probe = tempfile::Builder::new()
+            .prefix(".tmp-probe-")
+            .tempfile_in(root);
         probe.map_err(unusable)?;
-        Ok(Store { root: root.to_path_buf(), recent: Mutex::new(VecDeque::new()) })
+        Ok(Store {
+            root: root.to_path_buf(),
+            recent: Mutex::new(VecDeque::new()),
+        })
     }
 
     pub fn root(&self) -> &Path {
@@ -72,7 +82,10 @@ impl Store {
 
     pub fn path_of(&self, stage: &str, key: &Key) -> PathBuf {
         let hex = key.hex();
-        self.root.join(stage).join(&hex[..2]).join(format!("{hex}.bin"))
+        self.root
+            .join(stage)
+            .join(&hex[..2])
+            .join(format!("{hex}.bin"))
     }
 
     /// Whether a complete file for the artifact exists (not verified: loads verify).
@@ -85,10 +98,16 @@ impl Store {
         let payload = bincode::serde::encode_to_vec(value, bincode::config::standard())
             .map_err(|e| StoreError::Encode(e.to_string()))?;
         let path = self.path_of(stage, key);
-        let werr = |source| StoreError::Write { path: path.clone(), source };
+        let werr = |source| StoreError::Write {
+            path: path.clone(),
+            source,
+        };
         let dir = path.parent().unwrap_or(&self.root);
         fs::create_dir_all(dir).map_err(werr)?;
-        let mut tmp = tempfile::Builder::new().prefix(".tmp-").tempfile_in(dir).map_err(werr)?;
+        let mut tmp = tempfile::Builder::new()
+            .prefix(".tmp-")
+            .tempfile_in(dir)
+            .map_err(werr)?;
         let mut header = Vec::with_capacity(HEADER);
         header.extend_from_slice(MAGIC);
         header.extend_from_slice(&FORMAT.to_le_bytes());
@@ -129,11 +148,17 @@ impl Store {
         };
         let (value, used): (T, usize) =
             bincode::serde::decode_from_slice(&payload, bincode::config::standard()).map_err(
-                |e| StoreError::Corrupt { path: self.path_of(stage, key), why: e.to_string() },
+                |e| StoreError::Corrupt {
+                    path: self.path_of(stage, key),
+                    why: e.to_string(),
+                },
             )?;
         if used != payload.len() {
             let why = format!("{} trailing bytes after the artifact", payload.len() - used);
-            return Err(StoreError::Corrupt { path: self.path_of(stage, key), why });
+            return Err(StoreError::Corrupt {
+                path: self.path_of(stage, key),
+                why,
+            });
         }
         let value = Arc::new(value);
         self.remember(stage, key, value.clone());
@@ -142,7 +167,9 @@ impl Store {
 
     /// Keeps a decoded artifact in the small in-memory cache of recent artifacts.
     pub fn remember<T: Send + Sync + 'static>(&self, stage: &str, key: &Key, value: Arc<T>) {
-        let Ok(mut recent) = self.recent.lock() else { return };
+        let Ok(mut recent) = self.recent.lock() else {
+            return;
+        };
         if recent.iter().any(|(s, k, _)| s == stage && k == key) {
             return;
         }
@@ -169,7 +196,9 @@ impl Store {
     /// Every file of the store, sorted by stage then path.
     pub fn list(&self) -> io::Result<Vec<Entry>> {
         let mut out = Vec::new();
-        let Ok(stages) = fs::read_dir(&self.root) else { return Ok(out) };
+        let Ok(stages) = fs::read_dir(&self.root) else {
+            return Ok(out);
+        };
         for stage in stages {
             let stage = stage?;
             if !stage.file_type()?.is_dir() {
@@ -187,7 +216,13 @@ impl Store {
                     let temporary = fname.starts_with(".tmp-");
                     let key = fname.strip_suffix(".bin").and_then(Key::from_hex);
                     let bytes = f.metadata().map(|m| m.len()).unwrap_or(0);
-                    out.push(Entry { stage: name.clone(), key, path: f.path(), bytes, temporary });
+                    out.push(Entry {
+                        stage: name.clone(),
+                        key,
+                        path: f.path(),
+                        bytes,
+                        temporary,
+                    });
                 }
             }
         }
@@ -204,7 +239,10 @@ impl Store {
 
 fn check_file(bytes: &[u8], key: Option<&Key>) -> Result<(), String> {
     if bytes.len() < HEADER {
-        return Err(format!("truncated: {} bytes, header needs {HEADER}", bytes.len()));
+        return Err(format!(
+            "truncated: {} bytes, header needs {HEADER}",
+            bytes.len()
+        ));
     }
     if &bytes[..4] != MAGIC {
         return Err("not a csd artifact (bad magic)".into());
@@ -223,7 +261,10 @@ fn check_file(bytes: &[u8], key: Option<&Key>) -> Result<(), String> {
     let len = u64::from_le_bytes(len);
     let payload = &bytes[HEADER..];
     if payload.len() as u64 != len {
-        return Err(format!("truncated: payload {} of {len} bytes", payload.len()));
+        return Err(format!(
+            "truncated: payload {} of {len} bytes",
+            payload.len()
+        ));
     }
     if blake3::hash(payload).as_bytes()[..] != bytes[40..72] {
         return Err("content hash mismatch".into());
@@ -249,7 +290,10 @@ mod tests {
         s.put("wks", &k, &vec![1.0f64, 2.5]).unwrap();
         assert!(s.contains("wks", &k));
         let fresh = Store::open(s.root()).unwrap();
-        assert_eq!(*fresh.get::<Vec<f64>>("wks", &k).unwrap().unwrap(), vec![1.0, 2.5]);
+        assert_eq!(
+            *fresh.get::<Vec<f64>>("wks", &k).unwrap().unwrap(),
+            vec![1.0, 2.5]
+        );
     }
 
     #[test]
@@ -263,9 +307,15 @@ mod tests {
         bytes[last] ^= 1;
         fs::write(&p, &bytes).unwrap();
         let fresh = Store::open(s.root()).unwrap();
-        assert!(matches!(fresh.get::<Vec<u32>>("eigen", &k), Err(StoreError::Corrupt { .. })));
+        assert!(matches!(
+            fresh.get::<Vec<u32>>("eigen", &k),
+            Err(StoreError::Corrupt { .. })
+        ));
         fs::write(&p, &bytes[..50]).unwrap();
-        assert!(matches!(fresh.get::<Vec<u32>>("eigen", &k), Err(StoreError::Corrupt { .. })));
+        assert!(matches!(
+            fresh.get::<Vec<u32>>("eigen", &k),
+            Err(StoreError::Corrupt { .. })
+        ));
         let entries = fresh.list().unwrap();
         assert_eq!(entries.len(), 1);
         assert!(fresh.verify_entry(&entries[0]).is_err());

@@ -6,7 +6,17 @@ use serde::{Deserialize, Serialize, Serializer};
 use std::collections::BTreeMap;
 
 /// Stages in dataflow order (the order of the `stages` object).
-pub const STAGE_ORDER: [&str; 9] = ["mesh", "laplacian", "eigen", "wks", "sihks", "hks", "pooled", "lmnn", "metrics"];
+pub const STAGE_ORDER: [&str; 9] = [
+    "mesh",
+    "laplacian",
+    "eigen",
+    "wks",
+    "sihks",
+    "hks",
+    "pooled",
+    "lmnn",
+    "metrics",
+];
 
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
 pub struct StageCount {
@@ -24,7 +34,12 @@ pub struct Stages(pub BTreeMap<String, StageCount>);
 impl Stages {
     pub fn ordered(&self) -> Vec<(&str, &StageCount)> {
         let mut v: Vec<(&str, &StageCount)> = self.0.iter().map(|(k, c)| (k.as_str(), c)).collect();
-        v.sort_by_key(|(k, _)| STAGE_ORDER.iter().position(|s| s == k).unwrap_or(usize::MAX));
+        v.sort_by_key(|(k, _)| {
+            STAGE_ORDER
+                .iter()
+                .position(|s| s == k)
+                .unwrap_or(usize::MAX)
+        });
         v
     }
 
@@ -64,7 +79,10 @@ impl MeanStd {
         let n = xs.len() as f64;
         let mean = xs.iter().sum::<f64>() / n;
         let var = xs.iter().map(|x| (x - mean) * (x - mean)).sum::<f64>() / n;
-        MeanStd { mean, std: var.sqrt() }
+        MeanStd {
+            mean,
+            std: var.sqrt(),
+        }
     }
 }
 
@@ -94,7 +112,9 @@ pub struct Learned {
 
 impl Learned {
     pub fn from_splits(method: &str, runs: &[(f64, f64, RetrievalMetrics)]) -> Learned {
-        let col = |f: &dyn Fn(&(f64, f64, RetrievalMetrics)) -> f64| MeanStd::of(&runs.iter().map(f).collect::<Vec<_>>());
+        let col = |f: &dyn Fn(&(f64, f64, RetrievalMetrics)) -> f64| {
+            MeanStd::of(&runs.iter().map(f).collect::<Vec<_>>())
+        };
         Learned {
             method: method.to_string(),
             splits: runs.len(),

@@ -333,13 +333,15 @@ fn payload_error(
         };
     }
     let text = e.to_string();
-    let text = text.strip_prefix(&format!("Line {}: ", e.line().unwrap_or(0))).unwrap_or(&text);
+    let text = text
+        .strip_prefix(&format!("Line {}: ", e.line().unwrap_or(0)))
+        .unwrap_or(&text);
     let first = text.split('\n').next().unwrap_or("").trim();
     let first = super::format::clip_to(first, 120);
     match e.line() {
-        Some(line) if header.encoding == Encoding::Ascii => {
-            MeshError::Ply(format!("line {line}: cannot read the {name} element: {first}"))
-        }
+        Some(line) if header.encoding == Encoding::Ascii => MeshError::Ply(format!(
+            "line {line}: cannot read the {name} element: {first}"
+        )),
         _ => MeshError::Ply(format!("cannot read the {name} elements: {first}")),
     }
 }
@@ -373,7 +375,12 @@ fn diagnose_ascii(bytes: &[u8], scan: &HeaderScan, header: &Header) -> Option<Me
 }
 
 /// Checks one ascii element line: every property in header order, with its type.
-fn check_ascii_line(text: &str, name: &str, def: &ElementDef, at: Location) -> Result<(), MeshError> {
+fn check_ascii_line(
+    text: &str,
+    name: &str,
+    def: &ElementDef,
+    at: Location,
+) -> Result<(), MeshError> {
     let what = match name {
         "vertex" => "vertex",
         "face" => "face",
@@ -416,7 +423,12 @@ fn check_ascii_line(text: &str, name: &str, def: &ElementDef, at: Location) -> R
 }
 
 /// Checks one ascii value against its declared type.
-fn check_ascii_value(token: &str, t: &ScalarType, at: Location, coordinate: bool) -> Result<(), MeshError> {
+fn check_ascii_value(
+    token: &str,
+    t: &ScalarType,
+    at: Location,
+    coordinate: bool,
+) -> Result<(), MeshError> {
     let bad = |expected: &'static str| MeshError::NotANumber {
         at,
         expected,
@@ -436,8 +448,14 @@ fn check_ascii_value(token: &str, t: &ScalarType, at: Location, coordinate: bool
                 Err(bad("a finite number"))
             }
         }
-        ScalarType::Char => token.parse::<i8>().map(drop).map_err(|_| bad("an integer in -128..=127")),
-        ScalarType::UChar => token.parse::<u8>().map(drop).map_err(|_| bad("an integer in 0..=255")),
+        ScalarType::Char => token
+            .parse::<i8>()
+            .map(drop)
+            .map_err(|_| bad("an integer in -128..=127")),
+        ScalarType::UChar => token
+            .parse::<u8>()
+            .map(drop)
+            .map_err(|_| bad("an integer in 0..=255")),
         ScalarType::Short => token
             .parse::<i16>()
             .map(drop)
@@ -446,7 +464,10 @@ fn check_ascii_value(token: &str, t: &ScalarType, at: Location, coordinate: bool
             .parse::<u16>()
             .map(drop)
             .map_err(|_| bad("an integer in 0..=65535")),
-        ScalarType::Int => token.parse::<i32>().map(drop).map_err(|_| bad("a 32-bit integer")),
+        ScalarType::Int => token
+            .parse::<i32>()
+            .map(drop)
+            .map_err(|_| bad("a 32-bit integer")),
         ScalarType::UInt => token
             .parse::<u32>()
             .map(drop)
@@ -763,7 +784,9 @@ mod tests {
             }
         );
         assert_eq!(
-            ascii("0 0 0\n1 0 0\n0 1 0\n3 0 1\n").unwrap_err().to_string(),
+            ascii("0 0 0\n1 0 0\n0 1 0\n3 0 1\n")
+                .unwrap_err()
+                .to_string(),
             "line 13: face has 3 values, expected at least 4"
         );
         // Ascii list lengths are read as plain counts (as ply-rs does), items by their type.

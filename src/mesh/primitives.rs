@@ -193,7 +193,7 @@ mod tests {
         let m = grid_square(3, 2);
         assert_eq!(m.vertices.len(), 12);
         assert_eq!(m.faces.len(), 12);
-        assert_eq!(m.vertices[5], [2.0 / 3.0, 0.5, 0.0]);
+        assert_eq!(m.vertices[6], [2.0 / 3.0, 0.5, 0.0]);
         assert_eq!(m.vertices[11], [1.0, 1.0, 0.0]);
         assert_eq!(grid_square(0, 0).faces.len(), 2);
     }

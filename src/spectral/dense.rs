@@ -52,7 +52,9 @@ pub(crate) fn symmetric_evd(a: &[f64], dim: usize) -> Result<(Vec<f64>, Vec<f64>
 pub fn dense_eigenpairs(lap: &Laplacian, k: usize) -> Result<Eigenpairs, SpectralError> {
     let n = check_laplacian(lap)?;
     if k == 0 {
-        return Err(SpectralError::InvalidParams("k must be at least 1".to_string()));
+        return Err(SpectralError::InvalidParams(
+            "k must be at least 1".to_string(),
+        ));
     }
     if k >= n {
         return Err(SpectralError::TooManyEigenpairs { k, n });
@@ -73,7 +75,12 @@ pub fn dense_eigenpairs(lap: &Laplacian, k: usize) -> Result<Eigenpairs, Spectra
     let mut max_residual = 0.0f64;
     for j in 0..k {
         let start = vectors.len();
-        vectors.extend(u[j * n..(j + 1) * n].iter().zip(&inv_sqrt).map(|(x, w)| x * w));
+        vectors.extend(
+            u[j * n..(j + 1) * n]
+                .iter()
+                .zip(&inv_sqrt)
+                .map(|(x, w)| x * w),
+        );
         let phi = &vectors[start..];
         a.mul(phi, &mut aphi);
         max_residual = max_residual.max(scaled_residual(&aphi, &lap.mass, phi, values[j], norm_a));

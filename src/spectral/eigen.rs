@@ -236,7 +236,13 @@ impl<'a> SymCsc<'a> {
 }
 
 /// Scaled residual ‖Aφ − λBφ‖₂ / ((|λ| + ‖A‖₁)·‖φ‖_B) given `a_phi` = Aφ.
-pub(crate) fn scaled_residual(a_phi: &[f64], mass: &[f64], phi: &[f64], lambda: f64, norm_a: f64) -> f64 {
+pub(crate) fn scaled_residual(
+    a_phi: &[f64],
+    mass: &[f64],
+    phi: &[f64],
+    lambda: f64,
+    norm_a: f64,
+) -> f64 {
     let mut r2 = 0.0;
     let mut b2 = 0.0;
     for ((&ap, &m), &p) in a_phi.iter().zip(mass).zip(phi) {
@@ -437,7 +443,14 @@ impl Ortho {
 
     /// Subtracts from `wj` its components along the columns `done` (n×j), twice, adding the
     /// coefficients to `r` if given.
-    fn mgs_inside(&self, done: &[f64], j: usize, wj: &mut [f64], mut r: Option<&mut [f64]>, passes: usize) {
+    fn mgs_inside(
+        &self,
+        done: &[f64],
+        j: usize,
+        wj: &mut [f64],
+        mut r: Option<&mut [f64]>,
+        passes: usize,
+    ) {
         let n = self.n;
         for _ in 0..passes {
             for i in 0..j {
@@ -630,10 +643,19 @@ pub(crate) fn lanczos_eigenpairs(
     if n < 2 * k + 4 {
         return dense::dense_eigenpairs(lap, k);
     }
-    let block = std::env::var("CSD_B").ok().and_then(|x| x.parse().ok()).unwrap_or(block);
-    let mf: f64 = std::env::var("CSD_M").ok().and_then(|x| x.parse().ok()).unwrap_or(2.0);
+    let block = std::env::var("CSD_B")
+        .ok()
+        .and_then(|x| x.parse().ok())
+        .unwrap_or(block);
+    let mf: f64 = std::env::var("CSD_M")
+        .ok()
+        .and_then(|x| x.parse().ok())
+        .unwrap_or(2.0);
     let b = block.clamp(1, ((n - 2 * k - 2) / 2).max(1));
-    let m_max = ((mf * k as f64) as usize).max(k + 4 * b).min(n - k - b).max(k + b);
+    let m_max = ((mf * k as f64) as usize)
+        .max(k + 4 * b)
+        .min(n - k - b)
+        .max(k + b);
     let a = SymCsc::new(lap);
     let norm_a = a.norm1();
     let mass = &lap.mass;
@@ -721,7 +743,10 @@ pub(crate) fn lanczos_eigenpairs(
         let lambda_cut = if round == 0 {
             f64::INFINITY
         } else {
-            locked.iter().map(|p| p.lambda).fold(f64::NEG_INFINITY, f64::max)
+            locked
+                .iter()
+                .map(|p| p.lambda)
+                .fold(f64::NEG_INFINITY, f64::max)
         };
         // Candidates: round 0 the k − nl best Ritz pairs; later rounds those above the cut
         // plus the first one below it (whose convergence ends the round).
@@ -734,7 +759,10 @@ pub(crate) fn lanczos_eigenpairs(
                 .count();
             (above + 1).min(ma)
         };
-        let kf: f64 = std::env::var("CSD_K").ok().and_then(|x| x.parse().ok()).unwrap_or(0.5);
+        let kf: f64 = std::env::var("CSD_K")
+            .ok()
+            .and_then(|x| x.parse().ok())
+            .unwrap_or(0.5);
         let extra = b.max(((m_max - b).saturating_sub(ncand) as f64 * kf) as usize);
         let keep = (ncand + extra).min(m_max - b).max(ncand).min(ma);
 
@@ -762,7 +790,11 @@ pub(crate) fn lanczos_eigenpairs(
         let mut all_before_locked = true;
         let mut consecutive_failures = 0usize;
         for j in 0..ncand.min(keep) {
-            for ((p, &xv), &w) in phi.iter_mut().zip(&x[j * n..(j + 1) * n]).zip(&op.sqrt_mass) {
+            for ((p, &xv), &w) in phi
+                .iter_mut()
+                .zip(&x[j * n..(j + 1) * n])
+                .zip(&op.sqrt_mass)
+            {
                 *p = xv / w;
             }
             a.mul(&phi, &mut aphi);
@@ -771,7 +803,14 @@ pub(crate) fn lanczos_eigenpairs(
             let converged = residual <= params.tol;
             let wanted = round == 0 || lambda < lambda_cut;
             if converged && wanted {
-                fresh.push((j, LockedPair { lambda, residual, round }));
+                fresh.push((
+                    j,
+                    LockedPair {
+                        lambda,
+                        residual,
+                        round,
+                    },
+                ));
                 consecutive_failures = 0;
                 continue;
             }
@@ -793,7 +832,13 @@ pub(crate) fn lanczos_eigenpairs(
         }
 
         prof[4] += tq.elapsed().as_secs_f64();
-        if std::env::var("CSD_PROF").is_ok() { eprintln!("cycle {cycle}: nl {nl} ma {ma} ncand {ncand} keep {keep} fresh {} prof {:?}", fresh.len(), prof); }
+        if std::env::var("CSD_PROF").is_ok() {
+            eprintln!(
+                "cycle {cycle}: nl {nl} ma {ma} ncand {ncand} keep {keep} fresh {} prof {:?}",
+                fresh.len(),
+                prof
+            );
+        }
         // The new locked set; beyond k (later rounds) only the k smallest λ stay.
         let mut members: Vec<(Source, LockedPair)> = locked
             .iter()
@@ -804,7 +849,11 @@ pub(crate) fn lanczos_eigenpairs(
         if members.len() > k {
             let mut idx: Vec<usize> = (0..members.len()).collect();
             idx.sort_by(|&i, &j| {
-                members[i].1.lambda.total_cmp(&members[j].1.lambda).then(i.cmp(&j))
+                members[i]
+                    .1
+                    .lambda
+                    .total_cmp(&members[j].1.lambda)
+                    .then(i.cmp(&j))
             });
             let mut retain = vec![false; members.len()];
             for &i in &idx[..k] {
@@ -827,7 +876,10 @@ pub(crate) fn lanczos_eigenpairs(
                 .filter(|(_, p)| p.round == round)
                 .map(|(_, p)| p.lambda)
                 .collect();
-            let scale = members.iter().map(|(_, p)| p.lambda.abs()).fold(0.0, f64::max);
+            let scale = members
+                .iter()
+                .map(|(_, p)| p.lambda.abs())
+                .fold(0.0, f64::max);
             if round > 0 && found.is_empty() {
                 done = true;
             } else if has_large_cluster(&found, b, scale) {
@@ -932,14 +984,24 @@ fn finish(
     mut stats: EigenStats,
 ) -> Eigenpairs {
     let mut idx: Vec<usize> = (0..locked.len()).collect();
-    idx.sort_by(|&i, &j| locked[i].lambda.total_cmp(&locked[j].lambda).then(i.cmp(&j)));
+    idx.sort_by(|&i, &j| {
+        locked[i]
+            .lambda
+            .total_cmp(&locked[j].lambda)
+            .then(i.cmp(&j))
+    });
     idx.truncate(k);
     let mut values = Vec::with_capacity(idx.len());
     let mut vectors = Vec::with_capacity(idx.len() * n);
     for &i in &idx {
         values.push(locked[i].lambda);
         stats.max_residual = stats.max_residual.max(locked[i].residual);
-        vectors.extend(v[i * n..(i + 1) * n].iter().zip(sqrt_mass).map(|(x, w)| x / w));
+        vectors.extend(
+            v[i * n..(i + 1) * n]
+                .iter()
+                .zip(sqrt_mass)
+                .map(|(x, w)| x / w),
+        );
     }
     Eigenpairs {
         values,

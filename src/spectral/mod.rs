@@ -17,9 +17,13 @@ pub enum SpectralError {
     EmptyMesh,
     #[error("vertex {vertex} has a non-finite coordinate")]
     NonFiniteVertex { vertex: usize },
-    #[error("triangle {face} refers to vertex {index}, but the mesh has only {n} vertices (0-based)")]
+    #[error(
+        "triangle {face} refers to vertex {index}, but the mesh has only {n} vertices (0-based)"
+    )]
     FaceIndexOutOfRange { face: usize, index: usize, n: usize },
-    #[error("triangle {face} (vertices {vertices:?}) has zero area, so its cotangents are infinite")]
+    #[error(
+        "triangle {face} (vertices {vertices:?}) has zero area, so its cotangents are infinite"
+    )]
     DegenerateTriangle { face: usize, vertices: [usize; 3] },
     #[error("vertex {vertex} belongs to no triangle: its lumped mass is zero")]
     IsolatedVertex { vertex: usize },

@@ -62,7 +62,10 @@ fn check_pairs(lap: &Laplacian, e: &Eigenpairs, tol: f64) {
             .map(|i| (ap[i] - lambda * lap.mass[i] * phi[i]).powi(2))
             .sum::<f64>()
             .sqrt();
-        let bn: f64 = (0..n).map(|i| lap.mass[i] * phi[i] * phi[i]).sum::<f64>().sqrt();
+        let bn: f64 = (0..n)
+            .map(|i| lap.mass[i] * phi[i] * phi[i])
+            .sum::<f64>()
+            .sqrt();
         assert!(
             r <= tol * (lambda.abs() + na) * bn,
             "pair {j}: residual {r:e} above {:e}",
@@ -110,7 +113,12 @@ fn laplacian_of_two_triangles_by_hand() {
     // Face (0,1,2): cot at 0, 1, 2 = 1, 1, 0; area 1.
     // Face (0,3,1): cot at 0, 3, 1 = 1/2, 3/4, 1/2; area 2.
     let mesh = Mesh {
-        vertices: vec![[0.0, 0.0, 0.0], [2.0, 0.0, 0.0], [1.0, 1.0, 0.0], [1.0, -2.0, 0.0]],
+        vertices: vec![
+            [0.0, 0.0, 0.0],
+            [2.0, 0.0, 0.0],
+            [1.0, 1.0, 0.0],
+            [1.0, -2.0, 0.0],
+        ],
         faces: vec![[0, 1, 2], [0, 3, 1]],
     };
     let lap = cotangent_laplacian(&mesh).unwrap();
@@ -123,7 +131,11 @@ fn laplacian_of_two_triangles_by_hand() {
     ];
     for i in 0..4 {
         for j in 0..4 {
-            assert!((a[i][j] - expect[i][j]).abs() < 1e-15, "A[{i}][{j}] = {}", a[i][j]);
+            assert!(
+                (a[i][j] - expect[i][j]).abs() < 1e-15,
+                "A[{i}][{j}] = {}",
+                a[i][j]
+            );
         }
     }
     // (2,3) is not an edge: not stored at all.
@@ -188,7 +200,11 @@ fn laplacian_structural_properties() {
             let row: f64 = a[i].iter().sum();
             assert!(row.abs() < 1e-13 * scale, "row {i} sums to {row:e}");
             for j in 0..n {
-                assert_eq!(a[i][j].to_bits(), a[j][i].to_bits(), "asymmetric at {i},{j}");
+                assert_eq!(
+                    a[i][j].to_bits(),
+                    a[j][i].to_bits(),
+                    "asymmetric at {i},{j}"
+                );
             }
         }
         // xᵀAx ≥ 0 for pseudo-random x (A is PSD).
@@ -196,7 +212,9 @@ fn laplacian_structural_properties() {
         for _ in 0..20 {
             let x: Vec<f64> = (0..n)
                 .map(|_| {
-                    seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                    seed = seed
+                        .wrapping_mul(6364136223846793005)
+                        .wrapping_add(1442695040888963407);
                     (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
                 })
                 .collect();
@@ -206,7 +224,10 @@ fn laplacian_structural_properties() {
         }
         let total: f64 = lap.mass.iter().sum();
         let area = surface_area(&mesh);
-        assert!((total - area).abs() < 1e-12 * area, "mass {total} vs area {area}");
+        assert!(
+            (total - area).abs() < 1e-12 * area,
+            "mass {total} vs area {area}"
+        );
     }
     let unit = cotangent_laplacian(&icosphere(5)).unwrap();
     let total: f64 = unit.mass.iter().sum();
@@ -223,7 +244,10 @@ fn laplacian_is_deterministic_and_round_trips() {
     let (back, used): (Laplacian, usize) =
         bincode::serde::decode_from_slice(&bytes, bincode::config::standard()).unwrap();
     assert_eq!(used, bytes.len());
-    assert!(back.stiffness == a.stiffness, "stiffness changed in the round trip");
+    assert!(
+        back.stiffness == a.stiffness,
+        "stiffness changed in the round trip"
+    );
     assert!(back.mass == a.mass, "mass changed in the round trip");
     assert!(back.stiffness.is_csc());
 }
@@ -243,11 +267,18 @@ fn laplacian_rejects_bad_meshes() {
     );
     assert_eq!(
         err(tri.clone(), vec![[0, 1, 3]]),
-        SpectralError::FaceIndexOutOfRange { face: 0, index: 3, n: 3 }
+        SpectralError::FaceIndexOutOfRange {
+            face: 0,
+            index: 3,
+            n: 3
+        }
     );
     assert_eq!(
         err(tri.clone(), vec![[0, 1, 2], [0, 1, 1]]),
-        SpectralError::DegenerateTriangle { face: 1, vertices: [0, 1, 1] }
+        SpectralError::DegenerateTriangle {
+            face: 1,
+            vertices: [0, 1, 1]
+        }
     );
     let collinear = vec![[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [2.0, 0.0, 0.0]];
     assert!(matches!(
@@ -256,9 +287,15 @@ fn laplacian_rejects_bad_meshes() {
     ));
     let mut nan = tri.clone();
     nan[1][2] = f64::NAN;
-    assert_eq!(err(nan, vec![[0, 1, 2]]), SpectralError::NonFiniteVertex { vertex: 1 });
+    assert_eq!(
+        err(nan, vec![[0, 1, 2]]),
+        SpectralError::NonFiniteVertex { vertex: 1 }
+    );
     let msg = err(tri, vec![[0, 1, 7]]).to_string();
-    assert!(msg.contains("vertex 7") && msg.contains("3 vertices"), "{msg}");
+    assert!(
+        msg.contains("vertex 7") && msg.contains("3 vertices"),
+        "{msg}"
+    );
 }
 
 // ---------------------------------------------------------------- eigenpairs --------
@@ -276,7 +313,10 @@ fn unit_sphere_spectrum() {
         let exact = (l * (l + 1)) as f64;
         for _ in 0..2 * l + 1 {
             let v = e.values[j];
-            assert!((v - exact).abs() < 0.01 * exact, "λ{j} = {v}, expected ≈ {exact}");
+            assert!(
+                (v - exact).abs() < 0.01 * exact,
+                "λ{j} = {v}, expected ≈ {exact}"
+            );
             j += 1;
         }
     }
@@ -317,7 +357,11 @@ fn disjoint_spheres_double_the_spectrum() {
     let e1 = smallest_eigenpairs(&lap1, &EigenParams::new(10)).unwrap();
     let e2 = smallest_eigenpairs(&lap2, &params).unwrap();
     assert!(e2.values[0].abs() < 1e-8 && e2.values[1].abs() < 1e-8);
-    assert!(e2.values[2] > 1.0, "only two zero eigenvalues: {:?}", &e2.values[..3]);
+    assert!(
+        e2.values[2] > 1.0,
+        "only two zero eigenvalues: {:?}",
+        &e2.values[..3]
+    );
     for j in 1..10 {
         for c in 0..2 {
             assert!(
@@ -418,7 +462,11 @@ fn eigenvalues_invariant_to_rigid_motion_and_reordering() {
     }
     let reordered = Mesh {
         vertices,
-        faces: mesh.faces.iter().map(|f| f.map(|i| perm[i as usize] as u32)).collect(),
+        faces: mesh
+            .faces
+            .iter()
+            .map(|f| f.map(|i| perm[i as usize] as u32))
+            .collect(),
     };
 
     for other in [moved, reordered] {
@@ -472,20 +520,42 @@ fn solver_reports_errors() {
     let lap = cotangent_laplacian(&icosphere(3)).unwrap();
     let n = lap.n();
     let run = |p: EigenParams| smallest_eigenpairs(&lap, &p).unwrap_err();
-    assert_eq!(run(EigenParams::new(n)), SpectralError::TooManyEigenpairs { k: n, n });
-    assert!(matches!(run(EigenParams::new(0)), SpectralError::InvalidParams(_)));
-    let bad_tol = EigenParams { tol: 0.5, ..EigenParams::new(5) };
+    assert_eq!(
+        run(EigenParams::new(n)),
+        SpectralError::TooManyEigenpairs { k: n, n }
+    );
+    assert!(matches!(
+        run(EigenParams::new(0)),
+        SpectralError::InvalidParams(_)
+    ));
+    let bad_tol = EigenParams {
+        tol: 0.5,
+        ..EigenParams::new(5)
+    };
     assert!(matches!(run(bad_tol), SpectralError::InvalidParams(_)));
-    let nan_shift = EigenParams { shift: f64::NAN, ..EigenParams::new(5) };
+    let nan_shift = EigenParams {
+        shift: f64::NAN,
+        ..EigenParams::new(5)
+    };
     assert!(matches!(run(nan_shift), SpectralError::InvalidParams(_)));
     // σ = 1 lies above λ0 = 0: A − σB is indefinite.
-    let big_shift = EigenParams { shift: 1.0, ..EigenParams::new(5) };
+    let big_shift = EigenParams {
+        shift: 1.0,
+        ..EigenParams::new(5)
+    };
     let e = run(big_shift);
     assert_eq!(e, SpectralError::NotPositiveDefinite { shift: 1.0 });
     assert!(e.to_string().contains("shift may be too large"));
     // An unreachable tolerance with no restarts cannot converge.
-    let strict = EigenParams { tol: 1e-17, max_restarts: 0, ..EigenParams::new(40) };
-    assert!(matches!(run(strict), SpectralError::NoConvergence { restarts: 0, .. }));
+    let strict = EigenParams {
+        tol: 1e-17,
+        max_restarts: 0,
+        ..EigenParams::new(40)
+    };
+    assert!(matches!(
+        run(strict),
+        SpectralError::NoConvergence { restarts: 0, .. }
+    ));
     // A malformed Laplacian is rejected, not trusted.
     let mut short = lap.clone();
     short.mass.pop();
