@@ -178,6 +178,7 @@ impl Engine {
             per_class: g.per_class,
             resolution: g.resolution,
             seed: g.seed,
+            twin_spread: g.twin_spread,
             ..crate::mesh::demo::DemoSpec::default()
         };
         self.pool

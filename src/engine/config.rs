@@ -66,6 +66,13 @@ pub struct GenerateCfg {
     pub resolution: usize,
     #[serde(default)]
     pub seed: u64,
+    /// Near-twin classes' largest relative difference in body proportions.
+    #[serde(default = "default_twin_spread")]
+    pub twin_spread: f64,
+}
+
+fn default_twin_spread() -> f64 {
+    crate::mesh::demo::TWIN_SPREAD
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

@@ -6,7 +6,8 @@
 //! deformations of each other, the invariance the Laplace–Beltrami spectrum has
 //! (PAPER.md §1) and what makes the classes separable. Every class `c` with `c % 3 == 2` is
 //! a near-twin of class `c − 1`: each of its proportions differs by at most
-//! ±[`TWIN_SPREAD`], so the task is not trivial.
+//! ±`twin_spread` (default [`TWIN_SPREAD`]), so Euclidean kNN confuses the twins and a
+//! learned metric is needed.
 //!
 //! The surface is the zero level set of the smooth union of 14 round cones (tapered
 //! capsules) along the bones, meshed by [`super::isosurface`] into a closed genus-0
@@ -41,6 +42,9 @@ pub struct DemoSpec {
     /// Scale of the joint-angle variation in [0, 1]: 0 gives every instance the rest pose
     /// (only the rigid motion differs), 1 the full natural ranges.
     pub pose_noise: f64,
+    /// Largest relative difference of a near-twin class's body proportions from its
+    /// sibling's, in (0, 1): smaller makes the twins harder to tell apart.
+    pub twin_spread: f64,
 }
 
 impl Default for DemoSpec {
@@ -52,6 +56,7 @@ impl Default for DemoSpec {
             resolution: 44,
             seed: 2016,
             pose_noise: 1.0,
+            twin_spread: TWIN_SPREAD,
         }
     }
 }
@@ -69,6 +74,8 @@ pub enum DemoError {
     Resolution(usize),
     #[error("demo pose_noise {0} is outside 0..=1")]
     PoseNoise(f64),
+    #[error("demo twin_spread {0} is outside (0, 1)")]
+    TwinSpread(f64),
 }
 
 /// Most models [`write_demo`] names with four digits (`0000.obj` … `9999.obj`).
@@ -78,8 +85,8 @@ pub const MAX_MODELS: usize = 10_000;
 pub const MIN_RESOLUTION: usize = 32;
 /// Finest grid accepted (roughly 75k vertices per shape).
 pub const MAX_RESOLUTION: usize = 256;
-/// Largest relative difference of a near-twin class's proportions from its sibling's.
-pub const TWIN_SPREAD: f64 = 0.07;
+/// Default largest relative difference of a near-twin class's proportions from its sibling's.
+pub const TWIN_SPREAD: f64 = 0.04;
 
 impl DemoSpec {
     /// Checks the ranges: at least one class and one instance, at most [`MAX_MODELS`]
@@ -100,6 +107,9 @@ impl DemoSpec {
         }
         if !(0.0..=1.0).contains(&self.pose_noise) {
             return Err(DemoError::PoseNoise(self.pose_noise));
+        }
+        if !(self.twin_spread > 0.0 && self.twin_spread < 1.0) {
+            return Err(DemoError::TwinSpread(self.twin_spread));
         }
         Ok(())
     }
@@ -294,20 +304,20 @@ impl Body {
     }
 
     /// A near-twin: every parameter scaled by a factor in [1 − TWIN_SPREAD, 1 + TWIN_SPREAD).
-    fn twin(&self, rng: &mut ChaCha8Rng) -> Body {
+    fn twin(&self, rng: &mut ChaCha8Rng, spread: f64) -> Body {
         let mut p = self.0;
         for x in &mut p {
-            *x *= 1.0 + TWIN_SPREAD * signed_unit(rng);
+            *x *= 1.0 + spread * signed_unit(rng);
         }
         Body(p)
     }
 
     /// The body of `class` (0-based): drawn from its own stream or, for a near-twin class
     /// (`class % 3 == 2`), the body of `class − 1` perturbed by its own stream.
-    fn of_class(seed: u64, class: usize) -> Body {
+    fn of_class(seed: u64, class: usize, spread: f64) -> Body {
         let mut rng = ChaCha8Rng::seed_from_u64(stream_seed(seed, TAG_BODY, class as u64, 0));
         if class % 3 == 2 {
-            Body::of_class(seed, class - 1).twin(&mut rng)
+            Body::of_class(seed, class - 1, spread).twin(&mut rng, spread)
         } else {
             Body::draw(&mut rng)
         }
@@ -624,7 +634,7 @@ enum Outcome {
 
 /// [`generate_shape`], also saying which pose was kept.
 fn generate(spec: &DemoSpec, class: usize, instance: usize) -> (Mesh, Outcome) {
-    let body = Body::of_class(spec.seed, class);
+    let body = Body::of_class(spec.seed, class, spec.twin_spread);
     let resolution = spec.resolution.clamp(MIN_RESOLUTION, MAX_RESOLUTION);
     let noise = if spec.pose_noise.is_nan() {
         0.0
@@ -716,6 +726,25 @@ pub fn write_demo(dir: &Path, spec: &DemoSpec) -> std::io::Result<DemoFiles> {
     let pairs = model_assignment(spec)
         .map_err(|e| std::io::Error::new(std::io::ErrorKind::InvalidInput, e))?;
     std::fs::create_dir_all(dir)?;
+    let labels: Vec<usize> = pairs.iter().map(|p| p.0).collect();
+    let meshes: Vec<PathBuf> = (0..pairs.len())
+        .map(|model| dir.join(format!("{model:04}.obj")))
+        .collect();
+    let cla = dir.join("demo.cla");
+    let stamp_path = dir.join(STAMP_FILE);
+    let stamp = stamp_of(spec);
+    // Regenerating is the slow part (an isosurface per shape): skip it when the stamp of
+    // the last write names this spec and every file still has the hash recorded then.
+    if let Ok(old) = std::fs::read_to_string(&stamp_path) {
+        if old == stamp_with_hashes(&stamp, &meshes, &cla).unwrap_or_default() {
+            return Ok(DemoFiles {
+                meshes,
+                cla,
+                labels,
+                rewritten: 0,
+            });
+        }
+    }
     let written: Vec<(PathBuf, bool)> = pairs
         .par_iter()
         .enumerate()
@@ -723,21 +752,45 @@ pub fn write_demo(dir: &Path, spec: &DemoSpec) -> std::io::Result<DemoFiles> {
             let mesh = generate_shape(spec, class, instance);
             let mut bytes = Vec::with_capacity(mesh.vertices.len() * 64 + mesh.faces.len() * 20);
             write_obj(&mesh, &mut bytes)?;
-            let path = dir.join(format!("{model:04}.obj"));
-            let changed = write_if_changed(dir, &path, &bytes)?;
-            Ok((path, changed))
+            let path = &meshes[model];
+            let changed = write_if_changed(dir, path, &bytes)?;
+            Ok((path.clone(), changed))
         })
         .collect::<std::io::Result<_>>()?;
-    let labels: Vec<usize> = pairs.iter().map(|p| p.0).collect();
-    let cla = dir.join("demo.cla");
     let cla_changed = write_if_changed(dir, &cla, cla_text(spec.classes, &labels).as_bytes())?;
     let rewritten = written.iter().filter(|w| w.1).count() + usize::from(cla_changed);
+    if let Ok(text) = stamp_with_hashes(&stamp, &meshes, &cla) {
+        write_if_changed(dir, &stamp_path, text.as_bytes())?;
+    }
     Ok(DemoFiles {
         meshes: written.into_iter().map(|w| w.0).collect(),
         cla,
         labels,
         rewritten,
     })
+}
+
+/// File in the demo folder recording the spec and the file hashes of the last write.
+const STAMP_FILE: &str = ".demo-stamp";
+/// Bump when the generator's output for a given spec changes.
+const GENERATOR_VERSION: u32 = 1;
+
+fn stamp_of(spec: &DemoSpec) -> String {
+    format!(
+        "csd demo generator v{GENERATOR_VERSION}\n{}\n",
+        serde_json::to_string(spec).unwrap_or_default()
+    )
+}
+
+/// The stamp followed by `blake3 name` of every file; an error if one is unreadable.
+fn stamp_with_hashes(stamp: &str, meshes: &[PathBuf], cla: &Path) -> std::io::Result<String> {
+    let mut text = stamp.to_string();
+    for path in meshes.iter().map(PathBuf::as_path).chain([cla]) {
+        let hash = blake3::hash(&std::fs::read(path)?);
+        let name = path.file_name().unwrap_or_default().to_string_lossy();
+        text.push_str(&format!("{hash} {name}\n"));
+    }
+    Ok(text)
 }
 
 /// PSB `.cla` text for `labels[model id] = class`.
@@ -846,7 +899,7 @@ mod tests {
                 sorted.windows(2).all(|w| w[0] != w[1]),
                 "{what}: duplicate vertices"
             );
-            let h = rest_height(&Body::of_class(spec.seed, *c)) / spec.resolution as f64;
+            let h = rest_height(&Body::of_class(spec.seed, *c, spec.twin_spread)) / spec.resolution as f64;
             let min_area = m
                 .faces
                 .iter()
@@ -925,6 +978,7 @@ mod tests {
             resolution: 32,
             seed: 7,
             pose_noise: 1.0,
+            twin_spread: TWIN_SPREAD,
         };
         let dir = tempfile::tempdir().expect("a temporary directory");
         let files = write_demo(dir.path(), &spec).expect("demo written");
@@ -967,8 +1021,9 @@ mod tests {
             1
         );
         assert_eq!(std::fs::read(&files.meshes[0]).expect("obj"), first);
-        // No temporary files are left behind.
-        assert_eq!(std::fs::read_dir(dir.path()).expect("listing").count(), 7);
+        // No temporary files are left behind: 6 meshes, the .cla and the stamp.
+        assert_eq!(std::fs::read_dir(dir.path()).expect("listing").count(), 8);
+        assert!(dir.path().join(STAMP_FILE).is_file());
     }
 
     #[test]
@@ -1028,7 +1083,7 @@ mod tests {
 
     #[test]
     fn a_hand_on_the_chest_is_rejected_and_would_add_a_handle() {
-        let body = Body::of_class(2016, 0);
+        let body = Body::of_class(2016, 0, TWIN_SPREAD);
         assert!(clears(&skeleton(&body, &Pose::rest())));
         let mut pose = Pose::rest();
         pose.0[SIDE[0] + SH_ABD] = 40.0;
@@ -1072,7 +1127,10 @@ mod tests {
         };
         for seed in [1, 7, 2016] {
             for twin in [2, 5, 8] {
-                let d = rel(&Body::of_class(seed, twin - 1), &Body::of_class(seed, twin));
+                let d = rel(
+                    &Body::of_class(seed, twin - 1, TWIN_SPREAD),
+                    &Body::of_class(seed, twin, TWIN_SPREAD),
+                );
                 assert!(
                     d > 0.0 && d <= TWIN_SPREAD * (1.0 + 1e-12),
                     "seed {seed} class {twin}: {d}"
@@ -1081,7 +1139,10 @@ mod tests {
         }
         // Independent classes of the default demo are further apart than twins.
         for (a, b) in [(0, 1), (0, 3), (1, 3), (1, 4), (3, 4)] {
-            let d = rel(&Body::of_class(2016, a), &Body::of_class(2016, b));
+            let d = rel(
+                &Body::of_class(2016, a, TWIN_SPREAD),
+                &Body::of_class(2016, b, TWIN_SPREAD),
+            );
             assert!(d > TWIN_SPREAD, "classes {a} and {b}: {d}");
         }
     }
