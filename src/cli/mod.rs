@@ -122,9 +122,12 @@ pub struct SlurmArgs {
     /// Cache folder shared by all jobs (default: $CSD_CACHE, else ./cache, made absolute).
     #[arg(long)]
     pub cache: Option<PathBuf>,
-    /// Where to write the script (default: out/NAME-slurm.sh).
+    /// Where to write the scripts shards.sh and final.sh (default: out/NAME-slurm).
     #[arg(long)]
     pub script: Option<PathBuf>,
+    /// Output folder of the final build: logs, final.json (default: out/NAME).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
     /// Submit with sbatch (array, then the final job with --dependency=afterok).
     #[arg(long)]
     pub submit: bool,
@@ -578,7 +581,10 @@ fn slurm(a: SlurmArgs) -> anyhow::Result<()> {
         csd: abs(&exe),
         pipeline: abs(&a.pipeline),
         cache: abs(&cache),
-        out: abs(&Path::new("out").join(&lp.pipeline.name)),
+        out: abs(&a
+            .out
+            .clone()
+            .unwrap_or_else(|| Path::new("out").join(&lp.pipeline.name))),
         shards: a.shards,
         partition: a.partition.clone(),
         time: a.time.clone(),
