@@ -54,7 +54,10 @@ impl Cluster {
         for f in ["log/ctld.log", "log/d.log"] {
             let text = std::fs::read_to_string(self.0.join(f)).unwrap_or_default();
             let tail: Vec<&str> = text.lines().rev().take(15).collect();
-            s.push_str(&format!("--- {f}\n{}\n", tail.into_iter().rev().collect::<Vec<_>>().join("\n")));
+            s.push_str(&format!(
+                "--- {f}\n{}\n",
+                tail.into_iter().rev().collect::<Vec<_>>().join("\n")
+            ));
         }
         s
     }
@@ -180,7 +183,11 @@ fn slurm_array_of_four_shards_and_final_job_match_a_one_process_build() {
         assert_eq!(stage(&fin, s), (0, shapes), "stage {s} in the final job");
     }
     assert!(stage(&fin, "lmnn").0 > 0);
-    assert_eq!(metrics(&fin), metrics(&reference), "Slurm build differs from one process");
+    assert_eq!(
+        metrics(&fin),
+        metrics(&reference),
+        "Slurm build differs from one process"
+    );
     let logs: Vec<_> = std::fs::read_dir(&out)
         .unwrap()
         .filter_map(|e| e.ok())
@@ -188,7 +195,11 @@ fn slurm_array_of_four_shards_and_final_job_match_a_one_process_build() {
         .collect();
     assert_eq!(logs.len(), 4, "one log per array task");
     let verify = csd(&["cache", "verify", "--cache", cache.to_str().unwrap()]);
-    assert!(verify.status.success(), "{}", String::from_utf8_lossy(&verify.stderr));
+    assert!(
+        verify.status.success(),
+        "{}",
+        String::from_utf8_lossy(&verify.stderr)
+    );
     eprintln!(
         "slurm: 4-shard array + final job on {shapes} shapes in {wall:.1} s wall (one-process build {:.1} s)",
         reference["seconds"].as_f64().unwrap_or(f64::NAN)

@@ -179,6 +179,7 @@ impl Engine {
             resolution: g.resolution,
             seed: g.seed,
             twin_spread: g.twin_spread,
+            kind: g.kind,
             ..crate::mesh::demo::DemoSpec::default()
         };
         self.pool

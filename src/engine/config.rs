@@ -69,6 +69,9 @@ pub struct GenerateCfg {
     /// Near-twin classes' largest relative difference in body proportions.
     #[serde(default = "default_twin_spread")]
     pub twin_spread: f64,
+    /// `humanoid` (default) or `blob` (cheap bumped spheres for scale tests).
+    #[serde(default)]
+    pub kind: crate::mesh::demo::DemoKind,
 }
 
 fn default_twin_spread() -> f64 {

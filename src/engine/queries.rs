@@ -660,12 +660,13 @@ fn compute_baseline(db: &dyn Db, ds: DatasetInput) -> Result<MetricsArtifact, St
     let m = descriptor_matrix(db, ds)?;
     let labels = ds.labels(db);
     let err = |e: eval::EvalError| StageError::new("dataset", "metrics", e);
-    let dist = eval::pairwise_distances(&m.x).map_err(err)?;
+    // Streamed per query: no n×n matrix, so memory stays O(n) at 10⁴+ shapes.
+    let (metrics, pr_curve) = eval::retrieval_evaluation(&m.x, labels, 11).map_err(err)?;
     Ok(MetricsArtifact {
-        metrics: eval::retrieval_metrics_from_distances(&dist, labels).map_err(err)?,
+        metrics,
         accuracy: None,
         euclidean_accuracy: None,
-        pr_curve: eval::precision_recall_curve(&dist, labels, 11).map_err(err)?,
+        pr_curve,
         predictions: Vec::new(),
         test: Vec::new(),
     })

@@ -75,19 +75,13 @@ fn rankings(dist: &Matrix, labels: &[usize]) -> Result<Vec<Ranking>, EvalError> 
             value: dist.data[p],
         });
     }
-    let mut sizes: BTreeMap<usize, usize> = BTreeMap::new();
-    for &l in labels {
-        *sizes.entry(l).or_default() += 1;
-    }
-    let mut out = Vec::with_capacity(n);
-    for (q, (row, &lq)) in dist.data.chunks_exact(n).zip(labels).enumerate() {
-        let mut order: Vec<usize> = (0..n).filter(|&j| j != q).collect();
-        order.sort_by(|&a, &b| row[a].total_cmp(&row[b]).then(a.cmp(&b)));
-        let rel = order.iter().map(|&j| labels[j] == lq).collect();
-        let relevant = sizes.get(&lq).map_or(0, |c| c.saturating_sub(1));
-        out.push(Ranking { relevant, rel });
-    }
-    Ok(out)
+    let sizes = class_sizes(labels);
+    Ok(dist
+        .data
+        .chunks_exact(n)
+        .enumerate()
+        .map(|(q, row)| ranking_of_row(q, row, labels, &sizes))
+        .collect())
 }
 
 fn hits(rel: &[bool], first: usize) -> usize {
@@ -151,63 +145,200 @@ pub fn retrieval_metrics_from_distances(
     labels: &[usize],
 ) -> Result<RetrievalMetrics, EvalError> {
     let ranks = rankings(dist, labels)?;
-    let n = ranks.len();
-    let cutoff = E_MEASURE_CUTOFF.min(n - 1);
-    let mut nn = 0.0;
-    let (mut ft, mut st, mut p_sum, mut r_sum, mut dcg, mut map) = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
-    let mut counted = 0usize;
-    for r in &ranks {
-        if r.rel.first() == Some(&true) {
-            nn += 1.0;
-        }
-        if r.relevant == 0 {
-            continue;
-        }
-        counted += 1;
-        let rel_n = r.relevant as f64;
-        ft += hits(&r.rel, r.relevant) as f64 / rel_n;
-        st += hits(&r.rel, 2 * r.relevant) as f64 / rel_n;
-        let h = hits(&r.rel, cutoff) as f64;
-        p_sum += h / cutoff as f64;
-        r_sum += h / rel_n;
-        let ideal: f64 = 1.0
-            + (2..=r.relevant)
-                .map(|j| 1.0 / (j as f64).log2())
-                .sum::<f64>();
-        let mut gain = 0.0;
-        let mut ap = 0.0;
-        let mut found = 0usize;
-        for (i, _) in r.rel.iter().enumerate().filter(|(_, &x)| x) {
-            let rank = i + 1;
-            found += 1;
-            gain += if rank == 1 {
-                1.0
-            } else {
-                1.0 / (rank as f64).log2()
-            };
-            ap += found as f64 / rank as f64;
-        }
-        dcg += gain / ideal;
-        map += ap / rel_n;
+    let cutoff = E_MEASURE_CUTOFF.min(ranks.len() - 1);
+    let scores: Vec<QueryScore> = ranks.iter().map(|r| score_query(r, cutoff, 2)).collect();
+    Ok(combine_scores(&scores)?.0)
+}
+
+/// One query's contribution to every metric (see [`retrieval_metrics_from_distances`]).
+struct QueryScore {
+    nn: bool,
+    /// False when the query has no relevant shape (C = 1): only NN counts it.
+    counted: bool,
+    ft: f64,
+    st: f64,
+    p: f64,
+    r: f64,
+    dcg: f64,
+    ap: f64,
+    /// Interpolated precision at recall j/(len − 1).
+    pr: Vec<f64>,
+}
+
+fn score_query(r: &Ranking, cutoff: usize, pr_points: usize) -> QueryScore {
+    let mut q = QueryScore {
+        nn: r.rel.first() == Some(&true),
+        counted: r.relevant > 0,
+        ft: 0.0,
+        st: 0.0,
+        p: 0.0,
+        r: 0.0,
+        dcg: 0.0,
+        ap: 0.0,
+        pr: Vec::new(),
+    };
+    if !q.counted {
+        return q;
     }
-    if counted == 0 {
+    let rel_n = r.relevant as f64;
+    q.ft = hits(&r.rel, r.relevant) as f64 / rel_n;
+    q.st = hits(&r.rel, 2 * r.relevant) as f64 / rel_n;
+    let h = hits(&r.rel, cutoff) as f64;
+    q.p = h / cutoff as f64;
+    q.r = h / rel_n;
+    let ideal: f64 = 1.0
+        + (2..=r.relevant)
+            .map(|j| 1.0 / (j as f64).log2())
+            .sum::<f64>();
+    let mut gain = 0.0;
+    let mut ap = 0.0;
+    // Precision at the h-th hit (h = 1..=R); the PR maxima occur at hits.
+    let mut prec: Vec<f64> = Vec::with_capacity(r.relevant);
+    for (i, _) in r.rel.iter().enumerate().filter(|(_, &x)| x) {
+        let rank = i + 1;
+        prec.push((prec.len() + 1) as f64 / rank as f64);
+        gain += if rank == 1 {
+            1.0
+        } else {
+            1.0 / (rank as f64).log2()
+        };
+        ap += prec.len() as f64 / rank as f64;
+    }
+    q.dcg = gain / ideal;
+    q.ap = ap / rel_n;
+    // Suffix maxima: best[h] = max precision over hits h.. (recall ≥ (h+1)/R).
+    for h in (0..prec.len().saturating_sub(1)).rev() {
+        prec[h] = prec[h].max(prec[h + 1]);
+    }
+    let steps = pr_points - 1;
+    q.pr = (0..pr_points)
+        .map(|j| {
+            // Smallest hit count h with h/R ≥ j/steps, in exact integer arithmetic.
+            let h = (j * r.relevant).div_ceil(steps).max(1);
+            prec.get(h - 1).copied().unwrap_or(0.0)
+        })
+        .collect();
+    q
+}
+
+/// Means over the queries, summed in query order (so independent of how they were
+/// computed), and the mean PR curve.
+fn combine_scores(scores: &[QueryScore]) -> Result<(RetrievalMetrics, Vec<(f64, f64)>), EvalError> {
+    let n = scores.len();
+    let counted: Vec<&QueryScore> = scores.iter().filter(|q| q.counted).collect();
+    if counted.is_empty() {
         return Err(EvalError::NoRelevantQueries);
     }
-    let c = counted as f64;
-    let (p, rec) = (p_sum / c, r_sum / c);
+    let c = counted.len() as f64;
+    let mean = |f: &dyn Fn(&QueryScore) -> f64| counted.iter().map(|q| f(q)).sum::<f64>() / c;
+    let (p, rec) = (mean(&|q| q.p), mean(&|q| q.r));
     let em = if p > 0.0 && rec > 0.0 {
         2.0 / (1.0 / p + 1.0 / rec)
     } else {
         0.0
     };
-    Ok(RetrievalMetrics {
-        nn: nn / n as f64,
-        ft: ft / c,
-        st: st / c,
+    let points = counted[0].pr.len();
+    let steps = points.saturating_sub(1).max(1);
+    let pr = (0..points)
+        .map(|j| {
+            let s: f64 = counted.iter().map(|q| q.pr[j]).sum();
+            (j as f64 / steps as f64, s / c)
+        })
+        .collect();
+    let metrics = RetrievalMetrics {
+        nn: scores.iter().filter(|q| q.nn).count() as f64 / n as f64,
+        ft: mean(&|q| q.ft),
+        st: mean(&|q| q.st),
         em,
-        dcg: dcg / c,
-        map: map / c,
-    })
+        dcg: mean(&|q| q.dcg),
+        map: mean(&|q| q.ap),
+    };
+    Ok((metrics, pr))
+}
+
+/// Retrieval metrics and the `pr_points`-point PR curve (as [`retrieval_metrics`] and
+/// [`precision_recall_curve`] on the Euclidean distances between the rows of `points`)
+/// without an n×n matrix: each query's distances are computed, ranked and scored on their
+/// own (in parallel), O(n) memory per thread and O(n²·d) time; results do not depend on
+/// the thread count. Beyond ~10⁵ shapes an approximate nearest-neighbour index would be
+/// needed for the time, not the memory.
+pub fn retrieval_evaluation(
+    points: &Matrix,
+    labels: &[usize],
+    pr_points: usize,
+) -> Result<(RetrievalMetrics, Vec<(f64, f64)>), EvalError> {
+    use rayon::prelude::*;
+    check_matrix(points)?;
+    let n = labels.len();
+    if points.rows != n {
+        return Err(EvalError::ShapeMismatch {
+            what: "point matrix",
+            rows: points.rows,
+            cols: points.cols,
+            expected: "one row per shape",
+            labels: n,
+        });
+    }
+    if n < 2 {
+        return Err(EvalError::TooFewShapes { got: n });
+    }
+    if pr_points < 2 {
+        return Err(EvalError::InvalidArgument {
+            name: "precision-recall points",
+            requirement: ">= 2",
+            value: pr_points,
+        });
+    }
+    if let Some(p) = points.data.iter().position(|d| !d.is_finite()) {
+        return Err(EvalError::NonFinite {
+            what: "coordinate",
+            row: p / points.cols.max(1),
+            col: p % points.cols.max(1),
+            value: points.data[p],
+        });
+    }
+    let sizes = class_sizes(labels);
+    let cutoff = E_MEASURE_CUTOFF.min(n - 1);
+    let c = points.cols;
+    let row = |i: usize| &points.data[i * c..(i + 1) * c];
+    let scores: Vec<QueryScore> = (0..n)
+        .into_par_iter()
+        .map(|q| {
+            let a = row(q);
+            let d: Vec<f64> = (0..n)
+                .map(|j| {
+                    let s: f64 = a.iter().zip(row(j)).map(|(x, y)| (x - y) * (x - y)).sum();
+                    s.sqrt()
+                })
+                .collect();
+            score_query(&ranking_of_row(q, &d, labels, &sizes), cutoff, pr_points)
+        })
+        .collect();
+    combine_scores(&scores)
+}
+
+fn class_sizes(labels: &[usize]) -> BTreeMap<usize, usize> {
+    let mut sizes: BTreeMap<usize, usize> = BTreeMap::new();
+    for &l in labels {
+        *sizes.entry(l).or_default() += 1;
+    }
+    sizes
+}
+
+/// Query q's ranking from its row of distances (module conventions).
+fn ranking_of_row(
+    q: usize,
+    row: &[f64],
+    labels: &[usize],
+    sizes: &BTreeMap<usize, usize>,
+) -> Ranking {
+    let n = labels.len();
+    let lq = labels[q];
+    let mut order: Vec<usize> = (0..n).filter(|&j| j != q).collect();
+    order.sort_by(|&a, &b| row[a].total_cmp(&row[b]).then(a.cmp(&b)));
+    let rel = order.iter().map(|&j| labels[j] == lq).collect();
+    let relevant = sizes.get(&lq).map_or(0, |c| c.saturating_sub(1));
+    Ranking { relevant, rel }
 }
 
 /// Mean interpolated precision–recall curve: `points` pairs (recall ρ_j, precision) at
@@ -228,35 +359,12 @@ pub fn precision_recall_curve(
         });
     }
     let ranks = rankings(dist, labels)?;
-    let steps = points - 1;
-    let mut sum = vec![0.0; points];
-    let mut counted = 0usize;
-    for r in ranks.iter().filter(|r| r.relevant > 0) {
-        counted += 1;
-        // Precision at the h-th hit (h = 1..=R); the maxima occur at hits.
-        let mut prec: Vec<f64> = Vec::with_capacity(r.relevant);
-        for (i, _) in r.rel.iter().enumerate().filter(|(_, &x)| x) {
-            prec.push((prec.len() + 1) as f64 / (i + 1) as f64);
-        }
-        // Suffix maxima: best[h] = max precision over hits h.. (recall ≥ (h+1)/R).
-        let mut best = prec.clone();
-        for h in (0..best.len().saturating_sub(1)).rev() {
-            best[h] = best[h].max(best[h + 1]);
-        }
-        for (j, s) in sum.iter_mut().enumerate() {
-            // Smallest hit count h with h/R ≥ j/steps, in exact integer arithmetic.
-            let h = (j * r.relevant).div_ceil(steps).max(1);
-            *s += best.get(h - 1).copied().unwrap_or(0.0);
-        }
-    }
-    if counted == 0 {
-        return Err(EvalError::NoRelevantQueries);
-    }
-    Ok(sum
+    let cutoff = E_MEASURE_CUTOFF.min(ranks.len() - 1);
+    let scores: Vec<QueryScore> = ranks
         .iter()
-        .enumerate()
-        .map(|(j, s)| (j as f64 / steps as f64, s / counted as f64))
-        .collect())
+        .map(|r| score_query(r, cutoff, points))
+        .collect();
+    Ok(combine_scores(&scores)?.1)
 }
 
 /// F-measure at a cutoff (SHREC'14 task 2 style): per counted query, with L = min(cutoff,
@@ -532,5 +640,42 @@ mod tests {
             // Interpolated precision is non-increasing in recall.
             prop_assert!(pr.windows(2).all(|w| w[1].1 <= w[0].1 + 1e-12));
         }
+    }
+
+    #[test]
+    fn streamed_evaluation_equals_the_matrix_path_exactly() {
+        // 40 points in 3-D with integer coordinates (many tied distances), 5 classes.
+        let mut x = 7u64;
+        let mut next = || {
+            x = x
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            ((x >> 33) % 5) as f64
+        };
+        let data: Vec<f64> = (0..120).map(|_| next()).collect();
+        let p = Matrix {
+            rows: 40,
+            cols: 3,
+            data,
+        };
+        let labels: Vec<usize> = (0..40).map(|i| (i * 7) % 5).collect();
+        let d = pairwise_distances(&p).unwrap();
+        let (m, pr) = retrieval_evaluation(&p, &labels, 11).unwrap();
+        assert_eq!(m, retrieval_metrics_from_distances(&d, &labels).unwrap());
+        assert_eq!(pr, precision_recall_curve(&d, &labels, 11).unwrap());
+        // And on more threads than one, the same bits.
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(3)
+            .build()
+            .unwrap();
+        assert_eq!(
+            pool.install(|| retrieval_evaluation(&p, &labels, 11))
+                .unwrap(),
+            (m, pr)
+        );
+        assert!(matches!(
+            retrieval_evaluation(&p, &labels[..39], 11),
+            Err(EvalError::ShapeMismatch { .. })
+        ));
     }
 }

@@ -6,7 +6,7 @@ pub mod metrics;
 pub mod splits;
 
 pub use metrics::{
-    f_measure, pairwise_distances, precision_recall_curve, retrieval_metrics,
+    f_measure, pairwise_distances, precision_recall_curve, retrieval_evaluation, retrieval_metrics,
     retrieval_metrics_from_distances, RetrievalMetrics,
 };
 pub use splits::{stratified_split, validation_split, Split};

@@ -45,6 +45,18 @@ pub struct DemoSpec {
     /// Largest relative difference of a near-twin class's body proportions from its
     /// sibling's, in (0, 1): smaller makes the twins harder to tell apart.
     pub twin_spread: f64,
+    /// Which shapes: the articulated humanoids, or cheap bumped spheres ([`super::blob`])
+    /// for throughput and memory tests at 10⁴+ meshes (`resolution` unused there).
+    pub kind: DemoKind,
+}
+
+/// The generator behind a [`DemoSpec`].
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum DemoKind {
+    #[default]
+    Humanoid,
+    Blob,
 }
 
 impl Default for DemoSpec {
@@ -57,6 +69,7 @@ impl Default for DemoSpec {
             seed: 2016,
             pose_noise: 1.0,
             twin_spread: TWIN_SPREAD,
+            kind: DemoKind::Humanoid,
         }
     }
 }
@@ -68,7 +81,7 @@ pub enum DemoError {
     NoClasses,
     #[error("demo per_class must be at least 1 (got 0)")]
     NoInstances,
-    #[error("demo has {0} models, more than the {MAX_MODELS} that four-digit file names allow")]
+    #[error("demo has {0} models, more than the {MAX_MODELS} allowed")]
     TooManyModels(usize),
     #[error("demo resolution {0} is outside {MIN_RESOLUTION}..={MAX_RESOLUTION} grid cells")]
     Resolution(usize),
@@ -78,8 +91,8 @@ pub enum DemoError {
     TwinSpread(f64),
 }
 
-/// Most models [`write_demo`] names with four digits (`0000.obj` … `9999.obj`).
-pub const MAX_MODELS: usize = 10_000;
+/// Most models [`write_demo`] writes (file names have at least four digits).
+pub const MAX_MODELS: usize = 1_000_000;
 /// Coarsest grid accepted: the thinnest wrist the body prior allows is still about 0.8 cell
 /// in radius there, and the rest pose of such bodies meshes (see the tests).
 pub const MIN_RESOLUTION: usize = 32;
@@ -620,6 +633,9 @@ const MAX_ATTEMPTS: usize = 256;
 /// rest height / `spec.resolution`. Sequential and bit-reproducible. `spec` should pass
 /// [`DemoSpec::validate`]; out-of-range resolution and pose_noise are clamped.
 pub fn generate_shape(spec: &DemoSpec, class: usize, instance: usize) -> Mesh {
+    if spec.kind == DemoKind::Blob {
+        return super::blob::blob_shape(spec.seed, class, instance, 0.1 * spec.pose_noise);
+    }
     generate(spec, class, instance).0
 }
 
@@ -728,7 +744,12 @@ pub fn write_demo(dir: &Path, spec: &DemoSpec) -> std::io::Result<DemoFiles> {
     std::fs::create_dir_all(dir)?;
     let labels: Vec<usize> = pairs.iter().map(|p| p.0).collect();
     let meshes: Vec<PathBuf> = (0..pairs.len())
-        .map(|model| dir.join(format!("{model:04}.obj")))
+        .map(|model| {
+            dir.join(format!(
+                "{model:0width$}.obj",
+                width = name_width(pairs.len())
+            ))
+        })
         .collect();
     let cla = dir.join("demo.cla");
     let stamp_path = dir.join(STAMP_FILE);
@@ -768,6 +789,11 @@ pub fn write_demo(dir: &Path, spec: &DemoSpec) -> std::io::Result<DemoFiles> {
         labels,
         rewritten,
     })
+}
+
+/// Digits of the zero-padded file names: 4, or more for 10⁴+ models.
+fn name_width(models: usize) -> usize {
+    models.saturating_sub(1).max(1).to_string().len().max(4)
 }
 
 /// File in the demo folder recording the spec and the file hashes of the last write.
@@ -899,7 +925,8 @@ mod tests {
                 sorted.windows(2).all(|w| w[0] != w[1]),
                 "{what}: duplicate vertices"
             );
-            let h = rest_height(&Body::of_class(spec.seed, *c, spec.twin_spread)) / spec.resolution as f64;
+            let h = rest_height(&Body::of_class(spec.seed, *c, spec.twin_spread))
+                / spec.resolution as f64;
             let min_area = m
                 .faces
                 .iter()
@@ -979,6 +1006,7 @@ mod tests {
             seed: 7,
             pose_noise: 1.0,
             twin_spread: TWIN_SPREAD,
+            kind: DemoKind::Humanoid,
         };
         let dir = tempfile::tempdir().expect("a temporary directory");
         let files = write_demo(dir.path(), &spec).expect("demo written");

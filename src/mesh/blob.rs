@@ -1,0 +1,136 @@
+//! Cheap procedural shapes for scale tests: a unit icosphere with smooth radial bumps.
+//!
+//! A class is a set of [`BUMPS`] bump directions and heights (drawn once per class); an
+//! instance jitters them slightly and applies a random rigid motion. About 1 ms per
+//! 642-vertex shape, so datasets of 10⁴–10⁵ meshes are quick to write; the humanoids of
+//! [`super::demo`] are the benchmark of retrieval quality, these of throughput and memory.
+use super::primitives::icosphere;
+use super::Mesh;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+/// Bumps per class.
+pub const BUMPS: usize = 6;
+/// Icosphere subdivisions: 642 vertices, 1280 faces.
+pub const SUBDIVISIONS: u32 = 3;
+
+fn unit(rng: &mut ChaCha8Rng) -> f64 {
+    (rng.next_u64() >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
+}
+
+fn random_direction(rng: &mut ChaCha8Rng) -> [f64; 3] {
+    loop {
+        let v = [0; 3].map(|_| 2.0 * unit(rng) - 1.0);
+        let n2 = v[0] * v[0] + v[1] * v[1] + v[2] * v[2];
+        if n2 > 1e-4 && n2 <= 1.0 {
+            let n = n2.sqrt();
+            return v.map(|x| x / n);
+        }
+    }
+}
+
+fn normalise(v: [f64; 3]) -> [f64; 3] {
+    let n = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+    v.map(|x| x / n)
+}
+
+/// Instance `instance` of class `class` from the streams of `seed`: r(p) = 1 + Σⱼ hⱼ
+/// exp((p·dⱼ − 1)/w²) on the unit sphere (w = 0.35), dⱼ and hⱼ ∈ [0.15, 0.6) per class,
+/// jittered per instance by `noise` (directions by up to `noise` radians-ish, heights by
+/// ±`noise`·50%), then rotated and translated at random.
+pub fn blob_shape(seed: u64, class: usize, instance: usize, noise: f64) -> Mesh {
+    let mut crng = ChaCha8Rng::seed_from_u64(seed ^ (0xb10b_u64 << 32) ^ class as u64);
+    let bumps: Vec<([f64; 3], f64)> = (0..BUMPS)
+        .map(|_| (random_direction(&mut crng), 0.15 + 0.45 * unit(&mut crng)))
+        .collect();
+    let mut irng = ChaCha8Rng::seed_from_u64(
+        seed ^ (0x1a57_u64 << 48) ^ ((class as u64) << 24) ^ instance as u64,
+    );
+    let bumps: Vec<([f64; 3], f64)> = bumps
+        .into_iter()
+        .map(|(d, h)| {
+            let j = random_direction(&mut irng);
+            let d = normalise([0, 1, 2].map(|i| d[i] + noise * j[i]));
+            (d, h * (1.0 + noise * (unit(&mut irng) - 0.5)))
+        })
+        .collect();
+    // Random rotation from a random unit quaternion (normalised Gaussian-free: rejection).
+    let q = loop {
+        let q = [0; 4].map(|_| 2.0 * unit(&mut irng) - 1.0);
+        let n2: f64 = q.iter().map(|x| x * x).sum();
+        if n2 > 1e-4 && n2 <= 1.0 {
+            break q.map(|x| x / n2.sqrt());
+        }
+    };
+    let [w, x, y, z] = q;
+    let rot = [
+        [
+            1.0 - 2.0 * (y * y + z * z),
+            2.0 * (x * y - z * w),
+            2.0 * (x * z + y * w),
+        ],
+        [
+            2.0 * (x * y + z * w),
+            1.0 - 2.0 * (x * x + z * z),
+            2.0 * (y * z - x * w),
+        ],
+        [
+            2.0 * (x * z - y * w),
+            2.0 * (y * z + x * w),
+            1.0 - 2.0 * (x * x + y * y),
+        ],
+    ];
+    let shift = [0; 3].map(|_| unit(&mut irng) - 0.5);
+    let mut mesh = icosphere(SUBDIVISIONS);
+    let w2 = 0.35f64 * 0.35;
+    for p in &mut mesh.vertices {
+        let r = 1.0
+            + bumps
+                .iter()
+                .map(|(d, h)| h * ((p[0] * d[0] + p[1] * d[1] + p[2] * d[2] - 1.0) / w2).exp())
+                .sum::<f64>();
+        let s = p.map(|c| c * r);
+        *p = [0, 1, 2].map(|i| rot[i][0] * s[0] + rot[i][1] * s[1] + rot[i][2] * s[2] + shift[i]);
+    }
+    mesh
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn blobs_are_deterministic_closed_and_differ_by_class() {
+        let a = blob_shape(1, 0, 0, 0.1);
+        assert_eq!(a, blob_shape(1, 0, 0, 0.1));
+        assert_eq!(a.vertices.len(), 642);
+        assert_eq!(a.faces.len(), 1280);
+        assert_ne!(a.vertices, blob_shape(1, 0, 1, 0.1).vertices);
+        // Radii (about the centroid) lie in [1, 1 + Σ heights).
+        let c: Vec<f64> = (0..3)
+            .map(|i| a.vertices.iter().map(|v| v[i]).sum::<f64>() / 642.0)
+            .collect();
+        for v in &a.vertices {
+            let r = ((v[0] - c[0]).powi(2) + (v[1] - c[1]).powi(2) + (v[2] - c[2]).powi(2)).sqrt();
+            assert!(r > 0.8 && r < 1.0 + 0.6 * 1.1 * BUMPS as f64, "{r}");
+        }
+        // Same instance index, other class: other bumps, so other surface area.
+        let area = |m: &Mesh| -> f64 {
+            m.faces
+                .iter()
+                .map(|f| {
+                    let [a, b, c] = f.map(|i| m.vertices[i as usize]);
+                    let u = [b[0] - a[0], b[1] - a[1], b[2] - a[2]];
+                    let v = [c[0] - a[0], c[1] - a[1], c[2] - a[2]];
+                    let n = [
+                        u[1] * v[2] - u[2] * v[1],
+                        u[2] * v[0] - u[0] * v[2],
+                        u[0] * v[1] - u[1] * v[0],
+                    ];
+                    0.5 * (n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt()
+                })
+                .sum()
+        };
+        assert!((area(&a) - area(&blob_shape(1, 1, 0, 0.1))).abs() > 1e-3);
+    }
+}
