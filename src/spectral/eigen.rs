@@ -470,43 +470,33 @@ impl Ortho {
     /// within itself, so that w_in = q·coef + w_out·r with r (c×c, column-major) upper
     /// triangular; `self.coef` (m×c) holds the coefficients afterwards.
     ///
-    /// Against the active columns q[skip..]: two full passes as matrix products ("twice is
-    /// enough"), a third for any column that still lost half its norm. The first `skip`
-    /// columns (locked, converged eigenvectors) join the first pass only: a vector already
-    /// orthogonal to an invariant direction keeps a component of rounding size along it
-    /// after one application of the operator, which one pass removes. Inside the block,
-    /// modified Gram–Schmidt twice. A column numerically in the span (norm below DROP_TOL of
-    /// its input norm) gets r_jj = 0 and is replaced by a random direction orthogonal to
-    /// everything. Returns the number of replaced columns.
-    fn block(
-        &mut self,
-        q: &[f64],
-        m: usize,
-        skip: usize,
-        w: &mut [f64],
-        c: usize,
-        r: &mut [f64],
-    ) -> usize {
+    /// Against q: two full passes as matrix products ("twice is enough"), a third for any
+    /// column that still lost half its norm. Locked (converged) columns take part in every
+    /// pass: they are eigenvectors only to the residual tolerance, so the operator regrows
+    /// components along them far above rounding (θ = 1/(λ − σ) is 10⁵ for λ = 0), and a
+    /// single pass leaves B-orthogonality errors of 1e−9 between copies of a repeated
+    /// eigenvalue found in different rounds. Inside the block, modified Gram–Schmidt twice.
+    /// A column numerically in the span (norm below DROP_TOL of its input norm) gets
+    /// r_jj = 0 and is replaced by a random direction orthogonal to everything. Returns the
+    /// number of replaced columns.
+    fn block(&mut self, q: &[f64], m: usize, w: &mut [f64], c: usize, r: &mut [f64]) -> usize {
         let n = self.n;
-        let skip = skip.min(m);
-        let qa = &q[skip * n..];
-        let ma = m - skip;
         self.coef[..m * c].fill(0.0);
         r[..c * c].fill(0.0);
         let orig: Vec<f64> = (0..c).map(|j| norm(&w[j * n..(j + 1) * n])).collect();
         project_out(q, m, w, c, n, &mut self.coef, m, &mut self.tmp);
         let after1: Vec<f64> = (0..c).map(|j| norm(&w[j * n..(j + 1) * n])).collect();
-        project_out(qa, ma, w, c, n, &mut self.coef[skip..], m, &mut self.tmp);
+        project_out(q, m, w, c, n, &mut self.coef, m, &mut self.tmp);
         for j in 0..c {
             let nj = norm(&w[j * n..(j + 1) * n]);
             if nj < 0.5 * after1[j] && nj > DROP_TOL * orig[j] {
                 project_out(
-                    qa,
-                    ma,
+                    q,
+                    m,
                     &mut w[j * n..(j + 1) * n],
                     1,
                     n,
-                    &mut self.coef[j * m + skip..(j + 1) * m],
+                    &mut self.coef[j * m..(j + 1) * m],
                     m,
                     &mut self.tmp,
                 );
@@ -523,12 +513,12 @@ impl Ortho {
                 // Heavy cancellation inside the block: one more pass against q and the
                 // earlier block columns restores orthogonality.
                 project_out(
-                    qa,
-                    ma,
+                    q,
+                    m,
                     wj,
                     1,
                     n,
-                    &mut self.coef[j * m + skip..(j + 1) * m],
+                    &mut self.coef[j * m..(j + 1) * m],
                     m,
                     &mut self.tmp,
                 );
@@ -682,7 +672,7 @@ pub(crate) fn lanczos_eigenpairs(
         let (prev, rest) = v.split_at_mut(nl * n);
         let blk = &mut rest[..b * n];
         random_fill(&mut ortho.rng, blk);
-        ortho.block(prev, nl, nl, blk, b, rblk);
+        ortho.block(prev, nl, blk, b, rblk);
     };
     fresh_start(&mut v, 0, &mut ortho, &mut rblk);
     let mut ma = 0usize; // complete active columns; the pending block follows them
@@ -701,7 +691,7 @@ pub(crate) fn lanczos_eigenpairs(
             iterations += 1;
             applications += b;
             let mq = nl + ma + b;
-            ortho.block(&v[..mq * n], mq, nl, &mut wbuf, b, &mut rblk);
+            ortho.block(&v[..mq * n], mq, &mut wbuf, b, &mut rblk);
             prof[1] += tq.elapsed().as_secs_f64();
             let coef = &ortho.coef;
             for jj in 0..b {
