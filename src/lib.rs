@@ -10,6 +10,7 @@
 //! - [`eval`]: stratified splits and SHREC'14 retrieval metrics.
 //! - [`engine`]: pipeline config, content-addressed store, salsa queries, builds.
 //! - [`cli`]: argument parsing and printing only.
+pub mod bench;
 pub mod cli;
 pub mod descriptors;
 pub mod engine;

@@ -1,4 +1,5 @@
 //! The command line: parses arguments, calls the engine, prints. Nothing else.
+mod bench;
 mod progress;
 mod table;
 
@@ -32,6 +33,8 @@ pub enum Command {
     Spectrum(SpectrumArgs),
     /// Inspect, verify or clean the artifact cache.
     Cache(CacheArgs),
+    /// Time the per-shape stages on meshes (no cache): medians per size class, peak memory.
+    Bench(bench::BenchArgs),
 }
 
 #[derive(Args, Debug, Clone)]
@@ -194,6 +197,7 @@ pub fn run(cli: Cli) -> i32 {
         Command::Slurm(a) => slurm(a),
         Command::Spectrum(a) => spectrum(a),
         Command::Cache(a) => cache(a),
+        Command::Bench(a) => bench::run(a),
     };
     match r {
         Ok(()) => 0,

@@ -651,7 +651,11 @@ pub(crate) fn lanczos_eigenpairs(
     let mass = &lap.mass;
 
     let t0 = Instant::now();
-    let mut op = ShiftInvert::new(&a, mass, params.shift, b)?;
+    let shift: f64 = std::env::var("CSD_SHIFT")
+        .ok()
+        .and_then(|x| x.parse().ok())
+        .unwrap_or(params.shift);
+    let mut op = ShiftInvert::new(&a, mass, shift, b)?;
     let factor_seconds = t0.elapsed().as_secs_f64();
 
     let ld = m_max + b;
@@ -745,7 +749,7 @@ pub(crate) fn lanczos_eigenpairs(
         } else {
             let above = theta
                 .iter()
-                .filter(|&&t| params.shift + 1.0 / t < lambda_cut)
+                .filter(|&&t| shift + 1.0 / t < lambda_cut)
                 .count();
             (above + 1).min(ma)
         };
@@ -824,8 +828,8 @@ pub(crate) fn lanczos_eigenpairs(
         prof[4] += tq.elapsed().as_secs_f64();
         if std::env::var("CSD_PROF").is_ok() {
             eprintln!(
-                "cycle {cycle}: nl {nl} ma {ma} ncand {ncand} keep {keep} fresh {} prof {:?}",
-                fresh.len(),
+                "cycle {cycle}: nl {nl} ma {ma} ncand {ncand} keep {keep} fresh {} res {:?} round {round} prof {:?}",
+                fresh.len(), first_unconverged,
                 prof
             );
         }
