@@ -5,10 +5,14 @@ use super::dataset::{self, ResolvedDataset};
 use super::key::Key;
 use super::log::Observer;
 use super::queries::{
-    self as q, Database, DatasetInput, Db, Settings, ShapeInput, ShapeKeys, SplitId, StageError,
+    self as q, Database, DatasetInput, Db, ImportInput, SearchArtifact, Settings, ShapeInput,
+    ShapeKeys, SplitId, StageError, View,
 };
 use super::store::Store;
-use super::summary::{DatasetPaths, Learned, Skipped, StageCount, Stages, Summary};
+use super::summary::{
+    AblationRow, DatasetPaths, Learned, Skipped, SplitChoice, StageCount, Stages,
+    Summary,
+};
 use rayon::prelude::*;
 use salsa::Setter;
 use std::collections::{BTreeMap, BTreeSet};
@@ -109,6 +113,7 @@ pub struct Engine {
     /// The last build's dataset, restricted to the shapes that were kept.
     last: Option<ResolvedDataset>,
     shapes: BTreeMap<PathBuf, ShapeInput>,
+    imports: BTreeMap<(Descriptor, PathBuf), ImportInput>,
     settings: Option<Settings>,
     dataset: Option<DatasetInput>,
     pool: rayon::ThreadPool,
@@ -145,6 +150,7 @@ impl Engine {
             db: Database::new(store, observer.clone(), dry),
             last: None,
             shapes: BTreeMap::new(),
+            imports: BTreeMap::new(),
             settings: None,
             dataset: None,
             pool,
@@ -197,6 +203,12 @@ impl Engine {
         p: &Pipeline,
         origin: &str,
     ) -> Result<(ResolvedDataset, Settings, Vec<ShapeInput>), BuildError> {
+        if p.dataset.descriptors.is_some() {
+            let ds = dataset::resolve_labels_only(p).map_err(BuildError::Dataset)?;
+            dataset::check_protocol(p, &ds, origin).map_err(BuildError::Dataset)?;
+            let settings = self.sync_settings(p);
+            return Ok((ds, settings, Vec::new()));
+        }
         self.generate_if_asked(p)?;
         let ds = dataset::resolve(p).map_err(BuildError::Dataset)?;
         dataset::check_protocol(p, &ds, origin).map_err(BuildError::Dataset)?;
@@ -232,9 +244,75 @@ impl Engine {
         Ok((ds, settings, shapes))
     }
 
+    /// Reads and checks the precomputed descriptor files (`dataset.descriptors`): each must
+    /// have one row per labelled model, and a fixed `learn.outdim` must not exceed the
+    /// combined dimension. Returns their salsa inputs (keyed by content), in name order.
+    fn prepare_imports(
+        &mut self,
+        p: &Pipeline,
+        ds: &ResolvedDataset,
+        origin: &str,
+    ) -> Result<Vec<ImportInput>, BuildError> {
+        let Some(files) = &p.dataset.descriptors else {
+            return Ok(Vec::new());
+        };
+        let labels_file = p.dataset.labels.clone().unwrap_or_default();
+        let mut out = Vec::new();
+        let mut dims = BTreeMap::new();
+        for (&d, path) in files {
+            let bytes = std::fs::read(path)
+                .map_err(|e| BuildError::Dataset(format!("{}: cannot read: {e}", path.display())))?;
+            let m = super::import::parse_bytes(
+                &bytes,
+                &path.display().to_string(),
+                ds.labels.len(),
+                &labels_file.display().to_string(),
+            )
+            .map_err(BuildError::Dataset)?;
+            dims.insert(d, m.cols);
+            let h = Key::of_bytes(&bytes);
+            let input = match self.imports.get(&(d, path.clone())) {
+                Some(&i) => {
+                    if i.content(&self.db) != h {
+                        i.set_content(&mut self.db).to(h);
+                    }
+                    if *i.labels_file(&self.db) != labels_file {
+                        i.set_labels_file(&mut self.db).to(labels_file.clone());
+                    }
+                    i
+                }
+                None => {
+                    let i = ImportInput::new(&self.db, d, path.clone(), h, labels_file.clone());
+                    self.imports.insert((d, path.clone()), i);
+                    i
+                }
+            };
+            out.push(input);
+        }
+        let combined: usize = p.pooling.combine.iter().filter_map(|d| dims.get(d)).sum();
+        if p.learn.method == LearnMethod::Lmnn {
+            if let Some(outdim) = p.learn.outdim.fixed() {
+                if outdim > combined {
+                    return Err(BuildError::Dataset(format!(
+                        "{origin}: learn.outdim = {outdim} exceeds the dimension {combined} of the imported descriptors"
+                    )));
+                }
+            }
+        }
+        Ok(out)
+    }
+
     fn sync_settings(&mut self, p: &Pipeline) -> Settings {
         let d = &p.descriptors;
-        let wanted = p.pooling.combine.clone();
+        // Per-shape descriptors: the combination, plus WKS and siHKS for the ablation.
+        let mut wanted = p.pooling.combine.clone();
+        if p.learn.ablation {
+            for x in [Descriptor::Wks, Descriptor::Sihks] {
+                if !wanted.contains(&x) {
+                    wanted.push(x);
+                }
+            }
+        }
         let Some(s) = self.settings else {
             let s = Settings::new(
                 &self.db,
@@ -276,6 +354,7 @@ impl Engine {
         settings: Settings,
         shapes: Vec<ShapeInput>,
         labels: Vec<usize>,
+        imported: Vec<ImportInput>,
     ) -> DatasetInput {
         let Some(d) = self.dataset else {
             let d = DatasetInput::new(
@@ -285,6 +364,8 @@ impl Engine {
                 labels,
                 p.learn.clone(),
                 p.eval.clone(),
+                p.pooling.combine.clone(),
+                imported,
             );
             self.dataset = Some(d);
             return d;
@@ -304,6 +385,12 @@ impl Engine {
         }
         if *d.eval(db) != p.eval {
             d.set_eval(db).to(p.eval.clone());
+        }
+        if *d.combine(db) != p.pooling.combine {
+            d.set_combine(db).to(p.pooling.combine.clone());
+        }
+        if *d.imported(db) != imported {
+            d.set_imported(db).to(imported);
         }
         d
     }
@@ -418,49 +505,68 @@ impl Engine {
             labels: good.iter().map(|&i| ds.labels[i]).collect(),
             ..ds.clone()
         };
+        let imported = self.prepare_imports(p, &ds, &origin)?;
+        let (good_labels, kept) = if imported.is_empty() {
+            (good_labels, kept)
+        } else {
+            (ds.labels.clone(), ds.clone())
+        };
         self.last = Some(kept);
-        let dsi = self.sync_dataset(p, settings, good_shapes.clone(), good_labels.clone());
+        let dsi = self.sync_dataset(
+            p,
+            settings,
+            good_shapes.clone(),
+            good_labels.clone(),
+            imported,
+        );
         let stage = BuildError::Stage;
         let splits = p.eval.splits as u32;
-        if p.learn.method == LearnMethod::Lmnn {
-            self.observer.stage_started("lmnn", splits as u64);
-        }
-        self.observer.stage_started("metrics", splits as u64 + 1);
+        let views = dataset_views(p);
         let db = self.db.clone();
-        let baseline = q::load_baseline(&db, dsi).map_err(stage)?;
-        needed
-            .entry("metrics")
-            .or_default()
-            .insert(q::baseline_key(&db, dsi).map_err(stage)?);
+        for &imp in dsi.imported(&db) {
+            let id = q::DescriptorId::new(&db, imp.descriptor(&db));
+            needed
+                .entry("pooled")
+                .or_default()
+                .insert(q::pooled_matrix_key(&db, dsi, id).map_err(stage)?);
+        }
+        let any_lmnn = views.iter().any(|v| v.1);
+        if any_lmnn {
+            self.observer
+                .stage_started("lmnn", splits as u64 * views.iter().filter(|v| v.1).count() as u64);
+        }
+        self.observer
+            .stage_started("metrics", (splits as u64 + 1) * views.len() as u64);
+        // Baselines (all shapes, no learning) of every combination.
+        let mut baselines = Vec::new();
+        for (combine, lmnn) in &views {
+            let view = View::new(&db, combine.clone(), *lmnn);
+            baselines.push(q::load_view_baseline(&db, dsi, view).map_err(stage)?);
+            needed
+                .entry("metrics")
+                .or_default()
+                .insert(q::view_baseline_key(&db, dsi, view).map_err(stage)?);
+        }
+        let baseline = baselines[0].clone();
+        let tasks: Vec<(usize, u32)> = (0..views.len())
+            .flat_map(|v| (0..splits).map(move |s| (v, s)))
+            .collect();
         let worker_db = db.clone();
-        let method = p.learn.method;
-        let per_split: Vec<Result<_, StageError>> = self.pool.install(move || {
-            (0..splits)
+        let task_views = views.clone();
+        let per_task: Vec<Result<SplitOutcome, StageError>> = self.pool.install(move || {
+            tasks
                 .into_par_iter()
-                .map_with(worker_db, move |db, s| {
-                    let m = q::load_split_metrics(db, dsi, s)?;
-                    let id = SplitId::new(db, s);
-                    let mk = q::split_metrics_key(db, dsi, id)?;
-                    let lk = match method {
-                        LearnMethod::Lmnn => Some(q::lmnn_key(db, dsi, id)?),
-                        LearnMethod::None => None,
-                    };
-                    Ok((m, mk, lk))
+                .map_with(worker_db, move |db, (v, s)| {
+                    let (combine, lmnn) = &task_views[v];
+                    split_outcome(db, dsi, combine, *lmnn, s)
                 })
                 .collect()
         });
-        let mut runs = Vec::new();
-        for r in per_split {
-            let (m, mk, lk) = r.map_err(stage)?;
-            needed.entry("metrics").or_default().insert(mk);
-            if let Some(lk) = lk {
-                needed.entry("lmnn").or_default().insert(lk);
-            }
-            runs.push((
-                m.accuracy.unwrap_or(0.0),
-                m.euclidean_accuracy.unwrap_or(0.0),
-                m.metrics.clone(),
-            ));
+        let mut outcomes: Vec<Vec<SplitOutcome>> = vec![Vec::new(); views.len()];
+        for (i, r) in per_task.into_iter().enumerate() {
+            let o = r.map_err(stage)?;
+            o.add_keys(&mut needed);
+            outcomes[i / splits as usize].push(o);
         }
         for s in ["lmnn", "metrics"] {
             self.observer.stage_finished(s);
@@ -471,6 +577,32 @@ impl Engine {
             LearnMethod::Lmnn => "lmnn",
             LearnMethod::None => "none",
         };
+        let mut learned = Learned::from_splits(method, &runs_of(&outcomes[0]));
+        learned.search = choices(&outcomes[0]);
+        let ablation = p.learn.ablation.then(|| {
+            views
+                .iter()
+                .zip(&outcomes)
+                .zip(&baselines)
+                .skip(1)
+                .map(|(((combine, lmnn), o), b)| {
+                    let l = Learned::from_splits("", &runs_of(o));
+                    AblationRow {
+                        descriptor: view_name(combine),
+                        learning: if *lmnn { "lmnn" } else { "none" }.to_string(),
+                        accuracy: l.accuracy,
+                        nn: l.nn,
+                        ft: l.ft,
+                        st: l.st,
+                        em: l.em,
+                        dcg: l.dcg,
+                        map: l.map,
+                        all_shapes_nn: b.metrics.nn,
+                        search: choices(o),
+                    }
+                })
+                .collect()
+        });
         let mut notes = self.db.ctx().log.notes();
         if ds.unlabelled > 0 {
             notes.push(format!(
@@ -482,20 +614,31 @@ impl Engine {
         let classes = good_labels.iter().collect::<BTreeSet<_>>().len();
         Ok(Summary {
             pipeline: p.name.clone(),
-            shapes: good_shapes.len(),
+            shapes: good_labels.len(),
             classes,
             dataset: DatasetPaths {
-                meshes: absolute(&ds.meshes_dir),
+                meshes: if p.dataset.descriptors.is_some() {
+                    String::new()
+                } else {
+                    absolute(&ds.meshes_dir)
+                },
                 labels: p
                     .dataset
                     .labels
                     .as_deref()
                     .map(absolute)
                     .unwrap_or(ds.labels_file.clone()),
+                descriptors: p
+                    .dataset
+                    .descriptors
+                    .iter()
+                    .flatten()
+                    .map(|(d, f)| (d.name().to_string(), absolute(f)))
+                    .collect(),
             },
             stages,
             baseline: baseline.metrics.clone(),
-            learned: Learned::from_splits(method, &runs),
+            learned,
             seconds: t0.elapsed().as_secs_f64(),
             shapes_per_second: if shape_seconds > 0.0 {
                 shapes.len() as f64 / shape_seconds
@@ -509,6 +652,7 @@ impl Engine {
                 .collect(),
             skipped,
             notes,
+            ablation,
         })
     }
 
@@ -608,6 +752,12 @@ impl Engine {
         mesh: &Path,
         top: usize,
     ) -> Result<QueryResult, BuildError> {
+        if lp.pipeline.dataset.descriptors.is_some() {
+            return Err(BuildError::Dataset(format!(
+                "{}: csd query needs a pipeline that starts from meshes; this one imports precomputed descriptors (dataset.descriptors)",
+                lp.file.display()
+            )));
+        }
         self.build(lp, opts)?;
         let stage = BuildError::Stage;
         let shape = self.shape_input(mesh)?;
@@ -618,7 +768,8 @@ impl Engine {
         };
         let db = &self.db;
         q::shape_keys(db, settings, shape).map_err(stage)?;
-        let x = q::shape_descriptor(db, settings, shape).map_err(stage)?;
+        let x = q::shape_descriptor(db, settings, shape, &lp.pipeline.pooling.combine)
+            .map_err(stage)?;
         let m = q::descriptor_matrix(db, dsi).map_err(stage)?;
         let xq = crate::linalg::Matrix {
             rows: 1,
@@ -644,7 +795,15 @@ impl Engine {
             })
             .collect();
         hits.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
-        let predicted = crate::learn::knn_classify(&z, &ds.labels, &zq, lp.pipeline.eval.knn)
+        // A searched knn: the choice of the first split, whose model maps the query.
+        let knn = match lp.pipeline.eval.knn.fixed() {
+            Some(k) => k,
+            None => q::load_search(db, dsi, q::main_view(db, dsi), 0)
+                .map_err(stage)?
+                .map(|a| a.best().knn)
+                .unwrap_or(1),
+        };
+        let predicted = crate::learn::knn_classify(&z, &ds.labels, &zq, knn)
             .map_err(|e| {
                 BuildError::Stage(StageError {
                     origin: mesh.display().to_string(),
@@ -695,24 +854,49 @@ impl Engine {
                 labels.push(ds.labels[i]);
             }
         }
-        let dsi = self.sync_dataset(p, settings, good, labels);
+        let (labels, imported) = if p.dataset.descriptors.is_some() {
+            (ds.labels.clone(), self.prepare_imports(p, &ds, &origin)?)
+        } else {
+            (labels, Vec::new())
+        };
+        let dsi = self.sync_dataset(p, settings, good, labels, imported);
         let db = &self.db;
         let stage = BuildError::Stage;
-        needed
-            .entry("metrics")
-            .or_default()
-            .insert(q::baseline_key(db, dsi).map_err(stage)?);
-        for s in 0..p.eval.splits as u32 {
-            let id = SplitId::new(db, s);
+        for &imp in dsi.imported(db) {
+            let id = q::DescriptorId::new(db, imp.descriptor(db));
+            needed
+                .entry("pooled")
+                .or_default()
+                .insert(q::pooled_matrix_key(db, dsi, id).map_err(stage)?);
+        }
+        for (combine, lmnn) in dataset_views(p) {
+            let view = View::new(db, combine, lmnn);
             needed
                 .entry("metrics")
                 .or_default()
-                .insert(q::split_metrics_key(db, dsi, id).map_err(stage)?);
-            if p.learn.method == LearnMethod::Lmnn {
+                .insert(q::view_baseline_key(db, dsi, view).map_err(stage)?);
+            for s in 0..p.eval.splits as u32 {
+                let id = SplitId::new(db, s);
                 needed
-                    .entry("lmnn")
+                    .entry("metrics")
                     .or_default()
-                    .insert(q::lmnn_key(db, dsi, id).map_err(stage)?);
+                    .insert(q::view_split_metrics_key(db, dsi, view, id).map_err(stage)?);
+                if lmnn {
+                    needed
+                        .entry("lmnn")
+                        .or_default()
+                        .insert(q::view_lmnn_key(db, dsi, view, id).map_err(stage)?);
+                }
+                if let Some(k) = q::search_key(db, dsi, view, id).map_err(stage)? {
+                    needed.entry("search").or_default().insert(k);
+                    // Trial keys depend on earlier trials' scores: known only from a stored
+                    // search, whose trials are then live too.
+                    if let Ok(Some(a)) = db.ctx().store.get::<SearchArtifact>("search", &k) {
+                        for t in &a.trials {
+                            needed.entry("trial").or_default().insert(t.key);
+                        }
+                    }
+                }
             }
         }
         Ok(needed
@@ -763,6 +947,122 @@ impl Engine {
     pub fn descriptors_of(&self, p: &Pipeline) -> Vec<Descriptor> {
         p.pooling.combine.clone()
     }
+}
+
+/// The dataset views a build evaluates: the pipeline's own first, then (with
+/// `learn.ablation`) WKS, siHKS and CSD, each without and with LMNN, as in Table 3.
+fn dataset_views(p: &Pipeline) -> Vec<(Vec<Descriptor>, bool)> {
+    let mut v = vec![(p.pooling.combine.clone(), p.learn.method == LearnMethod::Lmnn)];
+    if p.learn.ablation {
+        for combine in [
+            vec![Descriptor::Wks],
+            vec![Descriptor::Sihks],
+            vec![Descriptor::Wks, Descriptor::Sihks],
+        ] {
+            for lmnn in [false, true] {
+                v.push((combine.clone(), lmnn));
+            }
+        }
+    }
+    v
+}
+
+/// Table 3's name of a combination: "csd" for WKS + siHKS, else the names joined by "+".
+fn view_name(combine: &[Descriptor]) -> String {
+    if combine == [Descriptor::Wks, Descriptor::Sihks] {
+        "csd".to_string()
+    } else {
+        combine
+            .iter()
+            .map(|d| d.name())
+            .collect::<Vec<_>>()
+            .join("+")
+    }
+}
+
+/// What one (view, split) evaluation produced, with the keys it needed.
+#[derive(Clone)]
+struct SplitOutcome {
+    split: u32,
+    lmnn: bool,
+    metrics: Arc<q::MetricsArtifact>,
+    metrics_key: Key,
+    lmnn_key: Option<Key>,
+    search_key: Option<Key>,
+    search: Option<Arc<SearchArtifact>>,
+}
+
+impl SplitOutcome {
+    fn add_keys(&self, needed: &mut BTreeMap<&'static str, BTreeSet<Key>>) {
+        needed.entry("metrics").or_default().insert(self.metrics_key);
+        if let Some(k) = self.lmnn_key {
+            needed.entry("lmnn").or_default().insert(k);
+        }
+        if let Some(k) = self.search_key {
+            needed.entry("search").or_default().insert(k);
+        }
+        if let Some(a) = &self.search {
+            for t in &a.trials {
+                needed.entry("trial").or_default().insert(t.key);
+            }
+        }
+    }
+}
+
+fn split_outcome(
+    db: &dyn Db,
+    dsi: DatasetInput,
+    combine: &[Descriptor],
+    lmnn: bool,
+    s: u32,
+) -> Result<SplitOutcome, StageError> {
+    let view = View::new(db, combine.to_vec(), lmnn);
+    let id = SplitId::new(db, s);
+    let metrics = q::load_view_split_metrics(db, dsi, view, s)?;
+    Ok(SplitOutcome {
+        split: s,
+        lmnn,
+        metrics,
+        metrics_key: q::view_split_metrics_key(db, dsi, view, id)?,
+        lmnn_key: if lmnn {
+            Some(q::view_lmnn_key(db, dsi, view, id)?)
+        } else {
+            None
+        },
+        search_key: q::search_key(db, dsi, view, id)?,
+        search: q::load_search(db, dsi, view, s)?,
+    })
+}
+
+fn runs_of(o: &[SplitOutcome]) -> Vec<(f64, f64, crate::eval::RetrievalMetrics)> {
+    o.iter()
+        .map(|x| {
+            (
+                x.metrics.accuracy.unwrap_or(0.0),
+                x.metrics.euclidean_accuracy.unwrap_or(0.0),
+                x.metrics.metrics.clone(),
+            )
+        })
+        .collect()
+}
+
+fn choices(o: &[SplitOutcome]) -> Vec<SplitChoice> {
+    o.iter()
+        .filter_map(|x| {
+            let a = x.search.as_ref()?;
+            let b = a.best();
+            Some(SplitChoice {
+                split: x.split as usize,
+                k: x.lmnn.then_some(b.k),
+                outdim: x.lmnn.then_some(b.outdim),
+                max_iter: x.lmnn.then_some(b.max_iter),
+                knn: b.knn,
+                validation_accuracy: b.score.accuracy,
+                validation_map: b.score.map,
+                trials: a.trials.len(),
+            })
+        })
+        .collect()
 }
 
 fn add_shape_keys(needed: &mut BTreeMap<&'static str, BTreeSet<Key>>, k: &ShapeKeys) {

@@ -54,6 +54,10 @@ pub struct DatasetCfg {
     pub scale: f64,
     /// Write the built-in procedural dataset into `meshes` (and `labels`) before building.
     pub generate: Option<GenerateCfg>,
+    /// Alternative start: precomputed pooled descriptors per kind, CSV files without header,
+    /// one row per shape in model-id order of the `.cla` (see `engine::import`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub descriptors: Option<BTreeMap<Descriptor, PathBuf>>,
 }
 
 /// Parameters of the built-in procedural dataset (see `mesh::demo`).
@@ -141,6 +145,85 @@ pub struct PoolingCfg {
     pub combine: Vec<Descriptor>,
 }
 
+/// A hyperparameter that is fixed or left to the search (`"auto"`, PAPER.md §4).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Tunable {
+    Auto,
+    Fixed(usize),
+}
+
+impl Tunable {
+    /// The fixed value, `None` for `"auto"`.
+    pub fn fixed(self) -> Option<usize> {
+        match self {
+            Tunable::Auto => None,
+            Tunable::Fixed(v) => Some(v),
+        }
+    }
+    pub fn is_auto(self) -> bool {
+        self == Tunable::Auto
+    }
+}
+
+impl fmt::Display for Tunable {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Tunable::Auto => f.write_str("auto"),
+            Tunable::Fixed(v) => write!(f, "{v}"),
+        }
+    }
+}
+
+impl From<usize> for Tunable {
+    fn from(v: usize) -> Self {
+        Tunable::Fixed(v)
+    }
+}
+
+impl Serialize for Tunable {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        match self {
+            Tunable::Auto => s.serialize_str("auto"),
+            Tunable::Fixed(v) => s.serialize_u64(*v as u64),
+        }
+    }
+}
+
+impl<'de> Deserialize<'de> for Tunable {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct V;
+        impl serde::de::Visitor<'_> for V {
+            type Value = Tunable;
+            fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+                f.write_str("a non-negative integer or \"auto\"")
+            }
+            fn visit_u64<E: serde::de::Error>(self, v: u64) -> Result<Tunable, E> {
+                usize::try_from(v)
+                    .map(Tunable::Fixed)
+                    .map_err(|_| E::custom(format!("{v} is too large")))
+            }
+            fn visit_i64<E: serde::de::Error>(self, v: i64) -> Result<Tunable, E> {
+                if v < 0 {
+                    return Err(E::custom(format!(
+                        "expected a non-negative integer or \"auto\", got {v}"
+                    )));
+                }
+                self.visit_u64(v as u64)
+            }
+            fn visit_str<E: serde::de::Error>(self, v: &str) -> Result<Tunable, E> {
+                if v == "auto" {
+                    Ok(Tunable::Auto)
+                } else {
+                    Err(E::custom(format!(
+                        "expected a non-negative integer or \"auto\", got \"{v}\""
+                    )))
+                }
+            }
+        }
+        d.deserialize_any(V)
+    }
+}
+
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum LearnMethod {
@@ -152,11 +235,13 @@ pub enum LearnMethod {
 #[serde(deny_unknown_fields, default)]
 pub struct LearnCfg {
     pub method: LearnMethod,
-    /// Target neighbours per training shape.
-    pub k: usize,
-    pub outdim: usize,
-    pub max_iter: usize,
+    /// Target neighbours per training shape (or "auto": chosen by the search).
+    pub k: Tunable,
+    pub outdim: Tunable,
+    pub max_iter: Tunable,
     pub mu: f64,
+    /// Also evaluate WKS alone, siHKS alone and CSD, each without and with LMNN (Table 3).
+    pub ablation: bool,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -165,8 +250,8 @@ pub struct EvalCfg {
     pub train_ratio: f64,
     pub splits: usize,
     pub seed: u64,
-    /// k of the kNN classifier at test time.
-    pub knn: usize,
+    /// k of the kNN classifier at test time (or "auto": chosen by the search).
+    pub knn: Tunable,
 }
 
 fn one() -> f64 {
@@ -220,10 +305,11 @@ impl Default for LearnCfg {
     fn default() -> Self {
         LearnCfg {
             method: LearnMethod::Lmnn,
-            k: 2,
-            outdim: 44,
-            max_iter: 100,
+            k: Tunable::Fixed(2),
+            outdim: Tunable::Fixed(44),
+            max_iter: Tunable::Fixed(100),
             mu: 0.5,
+            ablation: false,
         }
     }
 }
@@ -233,7 +319,7 @@ impl Default for EvalCfg {
             train_ratio: 0.4,
             splits: 5,
             seed: 0,
-            knn: 1,
+            knn: Tunable::Fixed(1),
         }
     }
 }
@@ -266,7 +352,40 @@ impl Pipeline {
     pub fn validate(&self, origin: &str) -> Result<(), ConfigError> {
         let bad = |key: &str, what: String| Err(err(origin, format!("{key} {what}")));
         let ds = &self.dataset;
-        if ds.meshes.is_none() {
+        if let Some(files) = &ds.descriptors {
+            // Precomputed pooled descriptors: labels from a .cla, no meshes.
+            if files.is_empty() {
+                return bad(
+                    "dataset.descriptors",
+                    "must name at least one CSV file, e.g. { wks = \"wks.csv\" }".into(),
+                );
+            }
+            if ds.labels.is_none() {
+                return bad(
+                    "dataset.labels",
+                    "is missing: precomputed descriptors take their labels from a .cla file"
+                        .into(),
+                );
+            }
+            if ds.label_regex.is_some() || ds.generate.is_some() || ds.meshes.is_some() {
+                return bad(
+                    "dataset.descriptors",
+                    "conflicts with dataset.meshes, label_regex and generate: give one start"
+                        .into(),
+                );
+            }
+            let wanted: Vec<Descriptor> = if self.learn.ablation {
+                vec![Descriptor::Wks, Descriptor::Sihks]
+            } else {
+                self.pooling.combine.clone()
+            };
+            if let Some(d) = wanted.iter().find(|d| !files.contains_key(d)) {
+                return bad(
+                    "dataset.descriptors",
+                    format!("has no {d} file, which pooling.combine or learn.ablation needs"),
+                );
+            }
+        } else if ds.meshes.is_none() {
             return bad(
                 "dataset.meshes",
                 "is missing: name the folder of mesh files".into(),
@@ -403,25 +522,34 @@ impl Pipeline {
         }
         let l = &self.learn;
         if l.method == LearnMethod::Lmnn {
-            if l.k < 1 {
-                return bad("learn.k", "must be >= 1".into());
+            if l.k == Tunable::Fixed(0) {
+                return bad("learn.k", "must be >= 1 or \"auto\"".into());
             }
+            // With imported descriptors the dimension is known only once the CSVs are read
+            // (checked then, see `engine::import`).
             let d = self.combined_dim();
-            if l.outdim < 1 || l.outdim > d {
-                return bad(
-                    "learn.outdim",
-                    format!(
-                        "must be in 1..={d} (the descriptor dimension), got {}",
-                        l.outdim
-                    ),
-                );
+            if let Some(outdim) = l.outdim.fixed() {
+                if outdim < 1 || (self.dataset.descriptors.is_none() && outdim > d) {
+                    return bad(
+                        "learn.outdim",
+                        format!(
+                            "must be in 1..={d} (the descriptor dimension) or \"auto\", got {outdim}"
+                        ),
+                    );
+                }
             }
-            if l.max_iter < 1 {
-                return bad("learn.max_iter", "must be >= 1".into());
+            if l.max_iter == Tunable::Fixed(0) {
+                return bad("learn.max_iter", "must be >= 1 or \"auto\"".into());
             }
             if !(0.0..=1.0).contains(&l.mu) {
                 return bad("learn.mu", format!("must be in [0, 1], got {}", l.mu));
             }
+        }
+        if l.ablation && l.method != LearnMethod::Lmnn {
+            return bad(
+                "learn.ablation",
+                "needs learn.method = \"lmnn\" (it compares rows without and with LMNN)".into(),
+            );
         }
         let v = &self.eval;
         if !(v.train_ratio > 0.0 && v.train_ratio < 1.0) {
@@ -433,8 +561,8 @@ impl Pipeline {
         if v.splits < 1 {
             return bad("eval.splits", "must be >= 1".into());
         }
-        if v.knn < 1 {
-            return bad("eval.knn", "must be >= 1".into());
+        if v.knn == Tunable::Fixed(0) {
+            return bad("eval.knn", "must be >= 1 or \"auto\"".into());
         }
         Ok(())
     }
@@ -508,9 +636,15 @@ pub fn parse(
             p.validate(&set_origin)?;
         }
     }
+    let imported = p
+        .dataset
+        .descriptors
+        .iter_mut()
+        .flat_map(|m| m.values_mut());
     for path in [&mut p.dataset.meshes, &mut p.dataset.labels]
         .into_iter()
         .flatten()
+        .chain(imported)
     {
         if path.is_relative() {
             *path = base.join(&*path);
@@ -600,6 +734,7 @@ pub fn known_keys() -> BTreeMap<String, String> {
             label_regex: None,
             scale: 1.0,
             generate: None,
+            descriptors: None,
         },
         eigen: Default::default(),
         descriptors: Default::default(),

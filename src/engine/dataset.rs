@@ -53,6 +53,26 @@ fn stem(p: &Path) -> String {
         .unwrap_or_default()
 }
 
+/// The labels of a pipeline that starts from precomputed descriptors: the models of the
+/// `.cla` in model-id order (row i of every CSV is the i-th), no mesh files.
+pub fn resolve_labels_only(p: &Pipeline) -> Result<ResolvedDataset, String> {
+    let cla_path = p.dataset.labels.clone().ok_or("dataset.labels is missing")?;
+    let text = std::fs::read_to_string(&cla_path)
+        .map_err(|e| format!("{}: cannot read: {e}", cla_path.display()))?;
+    let cla = labels::parse_cla(&text).map_err(|e| format!("{}: {e}", cla_path.display()))?;
+    let out = ResolvedDataset {
+        meshes_dir: PathBuf::new(),
+        labels_file: cla_path.display().to_string(),
+        files: Vec::new(),
+        model_ids: cla.models.iter().map(|m| m.0).collect(),
+        labels: cla.models.iter().map(|m| m.1).collect(),
+        class_names: cla.class_names.clone(),
+        unlabelled: 0,
+    };
+    check_classes(&out, cla_path.display().to_string())?;
+    Ok(out)
+}
+
 /// Matches the pipeline's mesh folder against its labels (a .cla file or a regex).
 pub fn resolve(p: &Pipeline) -> Result<ResolvedDataset, String> {
     let dir = p
@@ -165,19 +185,22 @@ pub fn check_protocol(p: &Pipeline, d: &ResolvedDataset, origin: &str) -> Result
             min_class = c;
         }
     }
-    if p.eval.knn > min_train {
-        return Err(format!(
-            "{origin}: eval.knn = {} is larger than the smallest training class ({}: {min_train} training shapes)",
-            p.eval.knn, d.class_names[min_class]
-        ));
+    if let Some(knn) = p.eval.knn.fixed() {
+        if knn > min_train {
+            return Err(format!(
+                "{origin}: eval.knn = {knn} is larger than the smallest training class ({}: {min_train} training shapes)",
+                d.class_names[min_class]
+            ));
+        }
     }
-    if p.learn.method == super::config::LearnMethod::Lmnn && p.learn.k + 1 > min_train {
-        return Err(format!(
-            "{origin}: learn.k = {} needs {} training shapes per class, but class {} has {min_train}",
-            p.learn.k,
-            p.learn.k + 1,
-            d.class_names[min_class]
-        ));
+    if let Some(k) = p.learn.k.fixed() {
+        if p.learn.method == super::config::LearnMethod::Lmnn && k + 1 > min_train {
+            return Err(format!(
+                "{origin}: learn.k = {k} needs {} training shapes per class, but class {} has {min_train}",
+                k + 1,
+                d.class_names[min_class]
+            ));
+        }
     }
     Ok(())
 }

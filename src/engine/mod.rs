@@ -4,6 +4,7 @@
 pub mod build;
 pub mod config;
 pub mod dataset;
+pub mod import;
 pub mod key;
 pub mod log;
 pub mod queries;

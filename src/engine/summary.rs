@@ -6,7 +6,7 @@ use serde::{Deserialize, Serialize, Serializer};
 use std::collections::BTreeMap;
 
 /// Stages in dataflow order (the order of the `stages` object).
-pub const STAGE_ORDER: [&str; 9] = [
+pub const STAGE_ORDER: [&str; 11] = [
     "mesh",
     "laplacian",
     "eigen",
@@ -14,6 +14,8 @@ pub const STAGE_ORDER: [&str; 9] = [
     "sihks",
     "hks",
     "pooled",
+    "trial",
+    "search",
     "lmnn",
     "metrics",
 ];
@@ -88,8 +90,54 @@ impl MeanStd {
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct DatasetPaths {
+    /// The mesh folder; empty when the pipeline starts from precomputed descriptors.
     pub meshes: String,
     pub labels: String,
+    /// `dataset.descriptors`: descriptor name → absolute CSV path (imported pipelines only).
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub descriptors: BTreeMap<String, String>,
+}
+
+/// The hyperparameters the search chose for one split (only those that were "auto" are
+/// chosen; the others are reported as configured).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SplitChoice {
+    pub split: usize,
+    /// LMNN parameters (absent without learning).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub k: Option<usize>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub outdim: Option<usize>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_iter: Option<usize>,
+    pub knn: usize,
+    /// Validation kNN accuracy and mAP of the chosen trial.
+    pub validation_accuracy: f64,
+    pub validation_map: f64,
+    pub trials: usize,
+}
+
+/// One row of the ablation table (PAPER.md Table 3): a descriptor without or with LMNN.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct AblationRow {
+    /// "wks", "sihks" or "csd".
+    pub descriptor: String,
+    /// "none" or "lmnn".
+    pub learning: String,
+    /// kNN accuracy of the test parts against the training parts, over the splits.
+    pub accuracy: MeanStd,
+    /// Retrieval metrics among the test shapes (in the learned space for "lmnn").
+    pub nn: MeanStd,
+    pub ft: MeanStd,
+    pub st: MeanStd,
+    pub em: MeanStd,
+    pub dcg: MeanStd,
+    pub map: MeanStd,
+    /// NN among all shapes without learning (the paper's no-learning figure of Table 3).
+    pub all_shapes_nn: f64,
+    /// Search choices per split (when some parameter is "auto").
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub search: Vec<SplitChoice>,
 }
 
 /// Results on the test parts of the splits, mean ± std.
@@ -108,6 +156,9 @@ pub struct Learned {
     pub euclidean_accuracy: MeanStd,
     /// Per-split accuracies, in split order.
     pub per_split_accuracy: Vec<f64>,
+    /// Hyperparameters chosen by the search per split (when some are "auto").
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub search: Vec<SplitChoice>,
 }
 
 impl Learned {
@@ -127,6 +178,7 @@ impl Learned {
             map: col(&|r| r.2.map),
             euclidean_accuracy: col(&|r| r.1),
             per_split_accuracy: runs.iter().map(|r| r.0).collect(),
+            search: Vec::new(),
         }
     }
 }
@@ -157,4 +209,7 @@ pub struct Summary {
     pub skipped: Vec<Skipped>,
     /// Build-log lines: repairs, recomputed corrupt artifacts.
     pub notes: Vec<String>,
+    /// `learn.ablation = true`: WKS, siHKS and CSD, each without and with LMNN (Table 3).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub ablation: Option<Vec<AblationRow>>,
 }

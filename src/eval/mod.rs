@@ -4,6 +4,7 @@ use thiserror::Error;
 
 pub mod metrics;
 pub mod splits;
+pub mod tuning;
 
 pub use metrics::{
     f_measure, pairwise_distances, precision_recall_curve, retrieval_metrics,

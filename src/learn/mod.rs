@@ -16,6 +16,7 @@ mod lbfgs;
 pub mod lmnn;
 mod objective;
 pub mod pca;
+pub mod search;
 
 pub use knn::{accuracy, knn_classify};
 pub use lmnn::{LmnnModel, LmnnParams};
