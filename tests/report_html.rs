@@ -43,6 +43,7 @@ fn summary(acc: f64, shapes: usize, classes: usize) -> Summary {
         dataset: DatasetPaths {
             meshes: "data/meshes".to_string(),
             labels: "data/labels.cla".to_string(),
+            descriptors: Default::default(),
         },
         stages: Stages(stages),
         baseline: RetrievalMetrics {
@@ -65,6 +66,7 @@ fn summary(acc: f64, shapes: usize, classes: usize) -> Summary {
             map: ms(0.9512, 0.006),
             euclidean_accuracy: ms(0.5111, 0.03),
             per_split_accuracy: vec![acc; 5],
+            search: Vec::new(),
         },
         seconds: 12.5,
         shapes_per_second: 4.8,
@@ -75,6 +77,7 @@ fn summary(acc: f64, shapes: usize, classes: usize) -> Summary {
             error: "line 3: x & y".to_string(),
         }],
         notes: vec!["repaired 2 degenerate faces in 7".to_string()],
+        ablation: None,
     }
 }
 

@@ -1,5 +1,5 @@
 //! Human-readable tables for build summaries and spectra.
-use crate::engine::summary::{MeanStd, Summary};
+use crate::engine::summary::{AblationRow, MeanStd, SplitChoice, Summary};
 use std::fmt::Write;
 
 fn pm(m: &MeanStd) -> String {
@@ -63,6 +63,12 @@ pub fn summary_table(s: &Summary) -> String {
         o,
         "(baseline accuracy: kNN in the descriptor space on the same splits)"
     );
+    if !l.search.is_empty() {
+        o.push_str(&search_table(&l.search));
+    }
+    if let Some(rows) = &s.ablation {
+        o.push_str(&ablation_table(rows));
+    }
     if !s.skipped.is_empty() {
         let _ = writeln!(o, "\nskipped {} shapes:", s.skipped.len());
         for k in &s.skipped {
@@ -115,5 +121,72 @@ pub fn sweep_table(
             name, c.computed, c.reused
         );
     }
+    o
+}
+
+/// The hyperparameters the search chose, one line per split ("-" where not searched).
+pub fn search_table(choices: &[SplitChoice]) -> String {
+    let mut o = String::new();
+    let opt = |v: Option<usize>| v.map_or("-".to_string(), |v| v.to_string());
+    let _ = writeln!(
+        o,
+        "\nsearch (validation = 25% of each training split)\n{:<6} {:>4} {:>7} {:>9} {:>4} {:>9} {:>8} {:>7}",
+        "split", "k", "outdim", "max_iter", "knn", "val acc", "val map", "trials"
+    );
+    for c in choices {
+        let _ = writeln!(
+            o,
+            "{:<6} {:>4} {:>7} {:>9} {:>4} {:>9.4} {:>8.4} {:>7}",
+            c.split,
+            opt(c.k),
+            opt(c.outdim),
+            opt(c.max_iter),
+            c.knn,
+            c.validation_accuracy,
+            c.validation_map,
+            c.trials
+        );
+    }
+    o
+}
+
+/// The ablation (like the paper's Table 3): kNN accuracy on the test parts, and the
+/// retrieval metrics, per descriptor without and with LMNN.
+pub fn ablation_table(rows: &[AblationRow]) -> String {
+    let mut o = String::new();
+    let _ = writeln!(
+        o,
+        "\nablation (Table 3; test parts, mean ± std over the splits)\n{:<14} {:>17} {:>17} {:>17} {:>17} {:>10}",
+        "descriptor", "accuracy", "nn", "ft", "map", "nn (all)"
+    );
+    for r in rows {
+        let name = if r.learning == "none" {
+            r.descriptor.to_uppercase().replace("SIHKS", "siHKS")
+        } else {
+            format!(
+                "{}+LMNN",
+                r.descriptor.to_uppercase().replace("SIHKS", "siHKS")
+            )
+        };
+        let nn_all = if r.learning == "none" {
+            format!("{:.4}", r.all_shapes_nn)
+        } else {
+            "-".to_string()
+        };
+        let _ = writeln!(
+            o,
+            "{:<14} {:>17} {:>17} {:>17} {:>17} {:>10}",
+            name,
+            pm(&r.accuracy),
+            pm(&r.nn),
+            pm(&r.ft),
+            pm(&r.map),
+            nn_all
+        );
+    }
+    let _ = writeln!(
+        o,
+        "(nn (all): nearest neighbour among all shapes without learning, the paper's no-learning figure)"
+    );
     o
 }
