@@ -36,7 +36,10 @@ fn thread_cpu() -> f64 {
 }
 
 fn main() {
-    let args: Vec<String> = std::env::args().skip(1).filter(|a| a != "--bench").collect();
+    let args: Vec<String> = std::env::args()
+        .skip(1)
+        .filter(|a| a != "--bench")
+        .collect();
     if args.len() < 3 {
         eprintln!("usage: cargo bench --bench lmnn_bench -- PIPELINE.toml CACHE OUT [JOBS]");
         std::process::exit(2);
@@ -55,7 +58,11 @@ fn main() {
     let t = Instant::now();
     eng.build(&lp, &BuildOptions::default())
         .unwrap_or_else(|e| panic!("{e}"));
-    eprintln!("warm build of {}: {:.2} s", pipeline.display(), t.elapsed().as_secs_f64());
+    eprintln!(
+        "warm build of {}: {:.2} s",
+        pipeline.display(),
+        t.elapsed().as_secs_f64()
+    );
     let ds = eng.last_dataset().expect("dataset").clone();
     let dsi = eng.dataset_input().expect("dataset input");
     let db = eng.db();
@@ -63,12 +70,16 @@ fn main() {
         let m = q::load_pooled_matrix(db, dsi, d).unwrap_or_else(|e| panic!("{e}"));
         write_csv(&out.join(format!("{}.csv", d.name())), &m);
     }
-    let csd = q::descriptor_matrix(db, dsi).unwrap_or_else(|e| panic!("{e}")).x;
+    let csd = q::descriptor_matrix(db, dsi)
+        .unwrap_or_else(|e| panic!("{e}"))
+        .x;
     write_csv(&out.join("csd.csv"), &csd);
     let labels = ds.labels.clone();
     let p = &lp.pipeline;
     let splits: Vec<eval::Split> = (0..p.eval.splits as u64)
-        .map(|s| eval::stratified_split(&labels, p.eval.train_ratio, p.eval.seed + s).expect("split"))
+        .map(|s| {
+            eval::stratified_split(&labels, p.eval.train_ratio, p.eval.seed + s).expect("split")
+        })
         .collect();
     // A .cla for the imported pipeline (model ids 0..n in row order).
     let classes = ds.class_names.len();
@@ -123,7 +134,11 @@ fn main() {
     );
     std::fs::write(
         out.join("fit_rows.txt"),
-        fit_rows.iter().map(|i| i.to_string()).collect::<Vec<_>>().join("\n"),
+        fit_rows
+            .iter()
+            .map(|i| i.to_string())
+            .collect::<Vec<_>>()
+            .join("\n"),
     )
     .expect("rows");
 
@@ -133,8 +148,13 @@ fn main() {
         let xt = csd.select_rows(&s.train);
         let yt: Vec<usize> = s.train.iter().map(|&i| labels[i]).collect();
         let m = params.fit(&xt, &yt).expect("fit");
-        let pred = knn_classify(&m.transform(&xt), &yt, &m.transform(&csd.select_rows(&s.test)), 1)
-            .expect("knn");
+        let pred = knn_classify(
+            &m.transform(&xt),
+            &yt,
+            &m.transform(&csd.select_rows(&s.test)),
+            1,
+        )
+        .expect("knn");
         let yv: Vec<usize> = s.test.iter().map(|&i| labels[i]).collect();
         split_acc.push(csd::learn::accuracy(&pred, &yv));
     }
@@ -158,10 +178,16 @@ fn main() {
         let pf = dir.path().join("bench.toml");
         std::fs::write(&pf, text).expect("pipeline");
         let lp = engine::load(&pf, &[]).unwrap_or_else(|e| panic!("{e}"));
-        let mut e = Engine::new(&dir.path().join("cache"), Some(jobs), Arc::new(engine::log::Silent))
-            .expect("engine");
+        let mut e = Engine::new(
+            &dir.path().join("cache"),
+            Some(jobs),
+            Arc::new(engine::log::Silent),
+        )
+        .expect("engine");
         let t = Instant::now();
-        let s = e.build(&lp, &BuildOptions::default()).unwrap_or_else(|e| panic!("{e}"));
+        let s = e
+            .build(&lp, &BuildOptions::default())
+            .unwrap_or_else(|e| panic!("{e}"));
         (t.elapsed().as_secs_f64(), s)
     };
     let (fixed_s, fixed) = stage(false);
@@ -194,7 +220,10 @@ fn main() {
                         "search": auto.learned.search},
         "jobs": jobs,
     });
-    std::fs::write(out.join("csd_bench.json"), serde_json::to_string_pretty(&report).expect("json"))
-        .expect("write");
+    std::fs::write(
+        out.join("csd_bench.json"),
+        serde_json::to_string_pretty(&report).expect("json"),
+    )
+    .expect("write");
     println!("{}", serde_json::to_string(&report).expect("json"));
 }

@@ -10,8 +10,7 @@ use super::queries::{
 };
 use super::store::Store;
 use super::summary::{
-    AblationRow, DatasetPaths, Learned, Skipped, SplitChoice, StageCount, Stages,
-    Summary,
+    AblationRow, DatasetPaths, Learned, Skipped, SplitChoice, StageCount, Stages, Summary,
 };
 use rayon::prelude::*;
 use salsa::Setter;
@@ -260,8 +259,9 @@ impl Engine {
         let mut out = Vec::new();
         let mut dims = BTreeMap::new();
         for (&d, path) in files {
-            let bytes = std::fs::read(path)
-                .map_err(|e| BuildError::Dataset(format!("{}: cannot read: {e}", path.display())))?;
+            let bytes = std::fs::read(path).map_err(|e| {
+                BuildError::Dataset(format!("{}: cannot read: {e}", path.display()))
+            })?;
             let m = super::import::parse_bytes(
                 &bytes,
                 &path.display().to_string(),
@@ -532,8 +532,10 @@ impl Engine {
         }
         let any_lmnn = views.iter().any(|v| v.1);
         if any_lmnn {
-            self.observer
-                .stage_started("lmnn", splits as u64 * views.iter().filter(|v| v.1).count() as u64);
+            self.observer.stage_started(
+                "lmnn",
+                splits as u64 * views.iter().filter(|v| v.1).count() as u64,
+            );
         }
         self.observer
             .stage_started("metrics", (splits as u64 + 1) * views.len() as u64);
@@ -803,14 +805,13 @@ impl Engine {
                 .map(|a| a.best().knn)
                 .unwrap_or(1),
         };
-        let predicted = crate::learn::knn_classify(&z, &ds.labels, &zq, knn)
-            .map_err(|e| {
-                BuildError::Stage(StageError {
-                    origin: mesh.display().to_string(),
-                    stage: "metrics",
-                    message: e.to_string(),
-                })
-            })?;
+        let predicted = crate::learn::knn_classify(&z, &ds.labels, &zq, knn).map_err(|e| {
+            BuildError::Stage(StageError {
+                origin: mesh.display().to_string(),
+                stage: "metrics",
+                message: e.to_string(),
+            })
+        })?;
         let name = |i: usize| {
             ds.files[i]
                 .file_stem()
@@ -952,7 +953,10 @@ impl Engine {
 /// The dataset views a build evaluates: the pipeline's own first, then (with
 /// `learn.ablation`) WKS, siHKS and CSD, each without and with LMNN, as in Table 3.
 fn dataset_views(p: &Pipeline) -> Vec<(Vec<Descriptor>, bool)> {
-    let mut v = vec![(p.pooling.combine.clone(), p.learn.method == LearnMethod::Lmnn)];
+    let mut v = vec![(
+        p.pooling.combine.clone(),
+        p.learn.method == LearnMethod::Lmnn,
+    )];
     if p.learn.ablation {
         for combine in [
             vec![Descriptor::Wks],
@@ -994,7 +998,10 @@ struct SplitOutcome {
 
 impl SplitOutcome {
     fn add_keys(&self, needed: &mut BTreeMap<&'static str, BTreeSet<Key>>) {
-        needed.entry("metrics").or_default().insert(self.metrics_key);
+        needed
+            .entry("metrics")
+            .or_default()
+            .insert(self.metrics_key);
         if let Some(k) = self.lmnn_key {
             needed.entry("lmnn").or_default().insert(k);
         }

@@ -363,8 +363,7 @@ impl Pipeline {
             if ds.labels.is_none() {
                 return bad(
                     "dataset.labels",
-                    "is missing: precomputed descriptors take their labels from a .cla file"
-                        .into(),
+                    "is missing: precomputed descriptors take their labels from a .cla file".into(),
                 );
             }
             if ds.label_regex.is_some() || ds.generate.is_some() || ds.meshes.is_some() {
@@ -834,6 +833,53 @@ labels = "m/x.cla"
         assert!(e.contains("unknown field `varianc`"), "{e}");
         let e = p(MIN, &["novalue"]).unwrap_err().to_string();
         assert!(e.contains("KEY=VALUE"), "{e}");
+    }
+
+    #[test]
+    fn tunables_accept_auto_in_file_and_set() {
+        let x = p(
+            &format!("{MIN}\n[learn]\nk = \"auto\"\nmax_iter = 7\n"),
+            &["learn.outdim=auto", "eval.knn=auto"],
+        )
+        .unwrap();
+        assert_eq!(x.learn.k, Tunable::Auto);
+        assert_eq!(x.learn.outdim, Tunable::Auto);
+        assert_eq!(x.learn.max_iter, Tunable::Fixed(7));
+        assert_eq!(x.eval.knn, Tunable::Auto);
+        assert_eq!(flat_value(&x, "learn.k"), Some(serde_json::json!("auto")));
+        assert_eq!(flat_value(&x, "learn.max_iter"), Some(serde_json::json!(7)));
+        let e = p(&format!("{MIN}\n[learn]\nk = \"many\"\n"), &[])
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("line 8") && e.contains("\"auto\""), "{e}");
+        let e = p(MIN, &["eval.knn=0"]).unwrap_err().to_string();
+        assert!(
+            e.starts_with("--set eval.knn=0: eval.knn must be >= 1"),
+            "{e}"
+        );
+        let e = p(MIN, &["learn.k=-2"]).unwrap_err().to_string();
+        assert!(e.contains("non-negative"), "{e}");
+    }
+
+    #[test]
+    fn imported_descriptors_replace_meshes() {
+        let text = "name = \"t\"\n[dataset]\nlabels = \"x.cla\"\ndescriptors = { wks = \"w.csv\", sihks = \"s.csv\" }\n";
+        let x = p(text, &["learn.outdim=400"]).unwrap();
+        let files = x.dataset.descriptors.unwrap();
+        assert_eq!(files[&Descriptor::Wks], Path::new("/base/w.csv"));
+        // outdim is checked against the CSVs' dimension once they are read.
+        assert_eq!(x.learn.outdim, Tunable::Fixed(400));
+        let e = p(&format!("{text}meshes = \"m\"\n"), &[]).unwrap_err();
+        assert!(
+            e.to_string().contains("dataset.descriptors conflicts"),
+            "{e}"
+        );
+        let e = p(&text.replace("labels = \"x.cla\"\n", ""), &[]).unwrap_err();
+        assert!(e.to_string().contains("dataset.labels is missing"), "{e}");
+        let e = p(text, &["pooling.combine=wks|hks"]).unwrap_err();
+        assert!(e.to_string().contains("has no hks file"), "{e}");
+        let e = p(MIN, &["learn.ablation=true", "learn.method=none"]).unwrap_err();
+        assert!(e.to_string().contains("learn.ablation needs"), "{e}");
     }
 
     #[test]

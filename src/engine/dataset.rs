@@ -56,7 +56,11 @@ fn stem(p: &Path) -> String {
 /// The labels of a pipeline that starts from precomputed descriptors: the models of the
 /// `.cla` in model-id order (row i of every CSV is the i-th), no mesh files.
 pub fn resolve_labels_only(p: &Pipeline) -> Result<ResolvedDataset, String> {
-    let cla_path = p.dataset.labels.clone().ok_or("dataset.labels is missing")?;
+    let cla_path = p
+        .dataset
+        .labels
+        .clone()
+        .ok_or("dataset.labels is missing")?;
     let text = std::fs::read_to_string(&cla_path)
         .map_err(|e| format!("{}: cannot read: {e}", cla_path.display()))?;
     let cla = labels::parse_cla(&text).map_err(|e| format!("{}: {e}", cla_path.display()))?;

@@ -735,8 +735,13 @@ fn compute_import(db: &dyn Db, imp: ImportInput, n: usize) -> Result<Matrix, Sta
         ));
     }
     let labels = imp.labels_file(db).display().to_string();
-    super::import::parse_bytes(&bytes, &at, n, &labels)
-        .map_err(|e| StageError::new(&at, "pooled", e.strip_prefix(&format!("{at}: ")).unwrap_or(&e)))
+    super::import::parse_bytes(&bytes, &at, n, &labels).map_err(|e| {
+        StageError::new(
+            &at,
+            "pooled",
+            e.strip_prefix(&format!("{at}: ")).unwrap_or(&e),
+        )
+    })
 }
 
 /// The pooled matrix of one descriptor (rows in model-id order).
@@ -988,15 +993,15 @@ fn search_box(
                 "learn.k = \"auto\" needs 2 shapes per class in the fitting part of the validation split",
             ));
         }
-        let o = range(
-            l.outdim,
-            search_space::OUTDIM_MIN.min(d),
-            d,
-        );
+        let o = range(l.outdim, search_space::OUTDIM_MIN.min(d), d);
         (
             range(l.k, 1, search_space::K_MAX.min(min_class.saturating_sub(1))),
             (o.0.min(d), o.1.min(d)),
-            range(l.max_iter, search_space::MAX_ITER.0, search_space::MAX_ITER.1),
+            range(
+                l.max_iter,
+                search_space::MAX_ITER.0,
+                search_space::MAX_ITER.1,
+            ),
         )
     } else {
         ((0, 0), (0, 0), (0, 0))
@@ -1095,7 +1100,10 @@ fn compute_trial(
         StageError::new(
             "dataset",
             "trial",
-            format!("trial k={} outdim={} max_iter={} knn={}: {e}", p[0], p[1], p[2], p[3]),
+            format!(
+                "trial k={} outdim={} max_iter={} knn={}: {e}",
+                p[0], p[1], p[2], p[3]
+            ),
         )
     })
 }
@@ -1133,7 +1141,12 @@ pub fn view_lmnn_key<'db>(
     let s = split.index(db);
     let mut inputs = vec![view_matrix_key(db, ds, view)?, labels_key(db, ds)];
     inputs.extend(search_key(db, ds, view, split)?);
-    let key = Key::derive("lmnn", version::LMNN, &learn_params(db, ds, view, s), &inputs);
+    let key = Key::derive(
+        "lmnn",
+        version::LMNN,
+        &learn_params(db, ds, view, s),
+        &inputs,
+    );
     ensure(db, "lmnn", key, || compute_lmnn(db, ds, view, s))
 }
 
@@ -1199,7 +1212,9 @@ pub fn view_split_metrics_key<'db>(
     let mut inputs = vec![learned, m, labels_key(db, ds)];
     inputs.extend(search_key(db, ds, view, split)?);
     let key = Key::derive("metrics", version::METRICS, &("split", e.knn), &inputs);
-    ensure(db, "metrics", key, || compute_split_metrics(db, ds, view, s))
+    ensure(db, "metrics", key, || {
+        compute_split_metrics(db, ds, view, s)
+    })
 }
 
 pub fn load_view_split_metrics<'db>(
@@ -1209,7 +1224,9 @@ pub fn load_view_split_metrics<'db>(
     s: u32,
 ) -> Result<Arc<MetricsArtifact>, StageError> {
     let key = view_split_metrics_key(db, ds, view, SplitId::new(db, s))?;
-    produce(db, "metrics", key, || compute_split_metrics(db, ds, view, s))
+    produce(db, "metrics", key, || {
+        compute_split_metrics(db, ds, view, s)
+    })
 }
 
 pub fn split_metrics_key<'db>(

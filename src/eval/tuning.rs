@@ -86,20 +86,14 @@ mod tests {
         };
         // Euclidean 1-NN: row 6 (0.05, 0) is nearest to row 2 (0.2, 1) → 0 ✓; row 7
         // (1.05, 0.5) nearest row 5 (1.2, 0) → 1 ✓.
-        let p = TrialParams {
-            lmnn: None,
-            knn: 1,
-        };
+        let p = TrialParams { lmnn: None, knn: 1 };
         let s = run_trial(&x, &labels, &split, &p).unwrap();
         assert_eq!(s.accuracy, 1.0);
         // One validation shape per class: mAP is undefined and counts 0.
         assert_eq!(s.map, 0.0);
         assert_eq!(s.score, 1.0);
         // knn = 7 exceeds the 6 fitting rows.
-        let bad = TrialParams {
-            lmnn: None,
-            knn: 7,
-        };
+        let bad = TrialParams { lmnn: None, knn: 7 };
         assert!(run_trial(&x, &labels, &split, &bad)
             .unwrap_err()
             .contains("exceeds"));

@@ -350,9 +350,7 @@ fn enumerate(space: &IntBox, out: &mut Vec<Vec<usize>>) {
             j -= 1;
             if cur[j] < space.hi[j] {
                 cur[j] += 1;
-                for t in j + 1..cur.len() {
-                    cur[t] = space.lo[t];
-                }
+                cur[j + 1..].copy_from_slice(&space.lo[j + 1..]);
                 break;
             }
         }
@@ -383,7 +381,9 @@ mod tests {
         assert!((expected_improvement(10.0, 1.0, 0.0, 0.0) - 10.0).abs() < 1e-9);
         assert_eq!(expected_improvement(-1.0, 0.0, 0.0, 0.0), 0.0);
         // EI grows with σ at fixed mean.
-        assert!(expected_improvement(0.0, 2.0, 0.5, 0.0) > expected_improvement(0.0, 1.0, 0.5, 0.0));
+        assert!(
+            expected_improvement(0.0, 2.0, 0.5, 0.0) > expected_improvement(0.0, 1.0, 0.5, 0.0)
+        );
         // Φ(1.96) ≈ 0.975.
         assert!((big_phi(1.96) - 0.975_002_104_851_780).abs() < 1e-9);
     }
@@ -430,8 +430,8 @@ mod tests {
         let distinct: HashSet<&Vec<usize>> = h.iter().map(|(p, _)| p).collect();
         assert_eq!(distinct.len(), 12);
         for (p, _) in &h {
-            for j in 0..3 {
-                assert!(space.lo[j] <= p[j] && p[j] <= space.hi[j]);
+            for ((v, lo), hi) in p.iter().zip(&space.lo).zip(&space.hi) {
+                assert!(lo <= v && v <= hi);
             }
         }
         let best = h[best_trial(&h).unwrap()].1;
