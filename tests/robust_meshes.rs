@@ -54,11 +54,14 @@ fn garbage(len: usize, seed: u64) -> Vec<u8> {
         .collect()
 }
 
-/// Replaces the first occurrence of `from` by `to` in the bytes.
+/// Replaces the first occurrence of `from` by `to` in the bytes (binary files included).
 fn replace_once(bytes: &[u8], from: &str, to: &str) -> Vec<u8> {
-    let text = String::from_utf8(bytes.to_vec()).unwrap();
-    assert!(text.contains(from), "{from:?} not in the file");
-    text.replacen(from, to, 1).into_bytes()
+    let from = from.as_bytes();
+    let at = bytes
+        .windows(from.len())
+        .position(|w| w == from)
+        .unwrap_or_else(|| panic!("{:?} not in the file", String::from_utf8_lossy(from)));
+    [&bytes[..at], to.as_bytes(), &bytes[at + from.len()..]].concat()
 }
 
 /// `csd spectrum FILE --k 12`.
@@ -199,13 +202,27 @@ fn empty_files() {
 #[test]
 fn truncated_obj() {
     let full = obj_bytes(&base());
-    // In the vertex block: no face survives.
+    // In the vertex block at a line end: no face survives.
+    let third = full[..full.len() / 3]
+        .iter()
+        .rposition(|&b| b == b'\n')
+        .unwrap()
+        + 1;
     rejected(
         "obj cut in the vertices",
         "obj",
-        &full[..full.len() / 3],
+        &full[..third],
         &["no faces"],
     );
+    // Inside a vertex line, after its first coordinate.
+    let cut = third + full[third..].iter().position(|&b| b == b' ').unwrap() + 3;
+    let line = rejected(
+        "obj cut inside a vertex",
+        "obj",
+        &full[..cut],
+        &["vertex has", "truncated"],
+    );
+    assert!(line.contains("expected at least 3"), "{line}");
     // In the last face, after its first index.
     let last_f = full[..full.len() - 1]
         .iter()

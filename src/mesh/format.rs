@@ -157,6 +157,49 @@ pub enum MeshError {
     /// Repair removed every face.
     #[error("no faces remain after removing degenerate, zero-area and duplicate faces")]
     NoFacesAfterRepair,
+    /// A short or malformed record on the last line of a text file that has no final line
+    /// ending: the classic sign of a file cut off in transfer.
+    #[error("{0} (the file ends inside this line: truncated file?)")]
+    CutLastLine(Box<MeshError>),
+}
+
+impl MeshError {
+    /// The line a text-format error points at, if any.
+    fn line(&self) -> Option<usize> {
+        match self {
+            MeshError::NotANumber {
+                at: Location::Line(n),
+                ..
+            }
+            | MeshError::TooFewValues {
+                at: Location::Line(n),
+                ..
+            }
+            | MeshError::CountMismatch {
+                at: Location::Line(n),
+                ..
+            }
+            | MeshError::DegeneratePolygon {
+                at: Location::Line(n),
+                ..
+            } => Some(*n),
+            _ => None,
+        }
+    }
+}
+
+/// Marks an error a cut-off last line can cause (too few values, a half-written number) as a
+/// probable truncation when it sits on the last line and the file has no final line ending.
+fn flag_cut_last_line(bytes: &[u8], err: MeshError) -> MeshError {
+    if bytes.is_empty() || bytes.ends_with(b"\n") {
+        return err;
+    }
+    let body = bytes.strip_prefix(b"\xEF\xBB\xBF").unwrap_or(bytes);
+    let last = body.iter().filter(|&&b| b == b'\n').count() + 1;
+    match err.line() {
+        Some(n) if n == last => MeshError::CutLastLine(Box::new(err)),
+        _ => err,
+    }
 }
 
 impl From<std::io::Error> for MeshError {
@@ -178,6 +221,7 @@ pub fn parse_mesh(bytes: &[u8], format: MeshFormat) -> Result<Mesh, MeshError> {
         MeshFormat::Off => super::off::parse_off(bytes),
         MeshFormat::Ply => super::ply::parse_ply(bytes),
     }
+    .map_err(|e| flag_cut_last_line(bytes, e))
 }
 
 /// Reads the file at `path` and parses it with the format its extension names
