@@ -369,7 +369,7 @@ fn cache(a: CacheArgs) -> anyhow::Result<()> {
             out!("{n} artifacts checked, {bad} corrupt");
             if bad > 0 {
                 anyhow::bail!(
-                    "{}: {bad} corrupt artifacts (a build recomputes them)",
+                    "{}: {bad} corrupt artifacts (a build that needs one recomputes it)",
                     dir.display()
                 );
             }

@@ -29,9 +29,9 @@ pub enum StoreError {
         "cache folder {path}: {source}; pass --cache DIR (or set CSD_CACHE) to use another folder"
     )]
     Unusable { path: PathBuf, source: io::Error },
-    #[error("cache: cannot write {path}: {source}")]
+    #[error("cannot write cache artifact {path}: {source}")]
     Write { path: PathBuf, source: io::Error },
-    #[error("cache: cannot read {path}: {source}")]
+    #[error("cannot read cache artifact {path}: {source}")]
     Read { path: PathBuf, source: io::Error },
     #[error("cache: {path} is corrupt ({why})")]
     Corrupt { path: PathBuf, why: String },
@@ -127,7 +127,16 @@ impl Store {
         let path = self.path_of(stage, key);
         let bytes = match fs::read(&path) {
             Ok(b) => b,
-            Err(e) if e.kind() == io::ErrorKind::NotFound => return Ok(None),
+            // A missing file, or a missing folder on its path (something else in its place, which
+            // the write then reports), means the artifact is absent.
+            Err(e)
+                if matches!(
+                    e.kind(),
+                    io::ErrorKind::NotFound | io::ErrorKind::NotADirectory
+                ) =>
+            {
+                return Ok(None)
+            }
             Err(source) => return Err(StoreError::Read { path, source }),
         };
         check_file(&bytes, Some(key)).map_err(|why| StoreError::Corrupt { path, why })?;
