@@ -338,4 +338,58 @@ mod tests {
         let err = Store::open(&file.join("cache")).err().unwrap().to_string();
         assert!(err.contains("--cache"), "{err}");
     }
+
+    mod properties {
+        use super::*;
+        use proptest::prelude::*;
+
+        proptest! {
+            #![proptest_config(ProptestConfig::with_cases(64))]
+
+            /// What is put is what a fresh handle gets back, and the file verifies.
+            #[test]
+            fn round_trip(values in proptest::collection::vec(any::<f64>(), 0..200), text in ".{0,40}") {
+                let (_d, s) = store();
+                let k = Key::of_bytes(text.as_bytes());
+                let value = (values.clone(), text.clone());
+                s.put("wks", &k, &value).unwrap();
+                let fresh = Store::open(s.root()).unwrap();
+                let back = fresh.get::<(Vec<f64>, String)>("wks", &k).unwrap().unwrap();
+                let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+                prop_assert_eq!(bits(&back.0), bits(&values));
+                prop_assert_eq!(&back.1, &text);
+                let entries = fresh.list().unwrap();
+                prop_assert_eq!(entries.len(), 1);
+                prop_assert!(fresh.verify_entry(&entries[0]).is_ok());
+            }
+
+            /// Any changed byte anywhere in the file, and any truncation, is detected both by
+            /// a load (never a wrong value) and by verify.
+            #[test]
+            fn corruption_anywhere_is_detected(
+                values in proptest::collection::vec(any::<u32>(), 1..100),
+                at in any::<prop::sample::Index>(),
+                flip in 1u8..=255,
+                cut in any::<prop::sample::Index>(),
+            ) {
+                let (_d, s) = store();
+                let k = Key::of_bytes(b"p");
+                s.put("eigen", &k, &values).unwrap();
+                let p = s.path_of("eigen", &k);
+                let good = fs::read(&p).unwrap();
+                let mut bad = good.clone();
+                let i = at.index(bad.len());
+                bad[i] ^= flip;
+                let short = &good[..cut.index(good.len())];
+                for (what, bytes) in [("flipped byte", &bad[..]), ("truncated", short)] {
+                    fs::write(&p, bytes).unwrap();
+                    let fresh = Store::open(s.root()).unwrap();
+                    let got = fresh.get::<Vec<u32>>("eigen", &k);
+                    prop_assert!(matches!(got, Err(StoreError::Corrupt { .. })), "{}: {:?}", what, got);
+                    let entries = fresh.list().unwrap();
+                    prop_assert!(fresh.verify_entry(&entries[0]).is_err(), "{}", what);
+                }
+            }
+        }
+    }
 }

@@ -1,0 +1,21 @@
+//! Shared by the mesh targets: parse, and when the parse succeeds check the mesh is
+//! well-formed and that repair and the checks run on it without panicking.
+use csd::mesh::{connected_components, non_manifold_edges, parse_mesh, repair, MeshFormat};
+
+pub fn check(data: &[u8], format: MeshFormat) {
+    let Ok(mesh) = parse_mesh(data, format) else {
+        return;
+    };
+    assert!(!mesh.faces.is_empty(), "a parsed mesh has faces");
+    assert!(mesh.vertices.iter().flatten().all(|c| c.is_finite()));
+    let n = mesh.vertices.len();
+    assert!(mesh.faces.iter().flatten().all(|&k| (k as usize) < n));
+    let _ = connected_components(&mesh);
+    let _ = non_manifold_edges(&mesh);
+    if let Ok((fixed, _report)) = repair(mesh) {
+        let n = fixed.vertices.len();
+        assert!(!fixed.faces.is_empty());
+        assert!(fixed.faces.iter().flatten().all(|&k| (k as usize) < n));
+        assert!(fixed.faces.iter().all(|f| f[0] != f[1] && f[1] != f[2] && f[0] != f[2]));
+    }
+}
