@@ -239,6 +239,7 @@ impl Engine {
             let s = Settings::new(
                 &self.db,
                 p.dataset.scale,
+                p.mesh.clone(),
                 p.eigen.clone(),
                 d.wks.clone(),
                 d.sihks.clone(),
@@ -251,6 +252,9 @@ impl Engine {
         let db = &mut self.db;
         if s.scale(db) != p.dataset.scale {
             s.set_scale(db).to(p.dataset.scale);
+        }
+        if *s.mesh(db) != p.mesh {
+            s.set_mesh(db).to(p.mesh.clone());
         }
         if *s.eigen(db) != p.eigen {
             s.set_eigen(db).to(p.eigen.clone());

@@ -29,6 +29,8 @@ pub struct Pipeline {
     pub name: String,
     pub dataset: DatasetCfg,
     #[serde(default)]
+    pub mesh: MeshCfg,
+    #[serde(default)]
     pub eigen: EigenCfg,
     #[serde(default)]
     pub descriptors: DescriptorsCfg,
@@ -66,6 +68,15 @@ pub struct GenerateCfg {
     pub resolution: usize,
     #[serde(default)]
     pub seed: u64,
+}
+
+/// Mesh preprocessing after the standard repairs.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields, default)]
+pub struct MeshCfg {
+    /// Decimate to about this many faces (quadric edge collapse, as the paper's Meshlab
+    /// step to 20k), then keep the largest connected component. Absent: no decimation.
+    pub target_faces: Option<usize>,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -265,6 +276,14 @@ impl Pipeline {
     /// Range checks of every key; `origin` names the file (or `--set`) in errors.
     pub fn validate(&self, origin: &str) -> Result<(), ConfigError> {
         let bad = |key: &str, what: String| Err(err(origin, format!("{key} {what}")));
+        if let Some(n) = self.mesh.target_faces {
+            if n < 4 {
+                return bad(
+                    "mesh.target_faces",
+                    format!("must be at least 4 (a closed surface), got {n}"),
+                );
+            }
+        }
         let ds = &self.dataset;
         if ds.meshes.is_none() {
             return bad(
@@ -601,6 +620,7 @@ pub fn known_keys() -> BTreeMap<String, String> {
             scale: 1.0,
             generate: None,
         },
+        mesh: Default::default(),
         eigen: Default::default(),
         descriptors: Default::default(),
         pooling: Default::default(),

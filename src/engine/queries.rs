@@ -10,7 +10,7 @@
 //!
 //! `load_*` functions fetch a stage's value (verified by its content hash) and recompute it
 //! when the stored file is missing or corrupt.
-use super::config::{Descriptor, EigenCfg, EvalCfg, HksCfg, LearnCfg, SihksCfg, WksCfg};
+use super::config::{Descriptor, EigenCfg, EvalCfg, HksCfg, LearnCfg, MeshCfg, SihksCfg, WksCfg};
 use super::key::Key;
 use super::log::{BuildLog, Observer};
 use super::store::{Store, StoreError};
@@ -120,6 +120,8 @@ pub struct ShapeInput {
 pub struct Settings {
     #[returns(copy)]
     pub scale: f64,
+    #[returns(ref)]
+    pub mesh: MeshCfg,
     #[returns(ref)]
     pub eigen: EigenCfg,
     #[returns(ref)]
@@ -268,12 +270,18 @@ fn origin(db: &dyn Db, shape: ShapeInput) -> String {
 
 #[salsa::tracked(returns(clone))]
 pub fn mesh_key(db: &dyn Db, settings: Settings, shape: ShapeInput) -> Result<Key, StageError> {
-    let key = Key::derive(
-        "mesh",
-        version::MESH,
-        &settings.scale(db),
-        &[shape.content(db)],
-    );
+    let content = [shape.content(db)];
+    // Without decimation the parameters are the scale alone, as before `mesh.target_faces`
+    // existed, so existing caches stay valid; with it, the target is part of the key.
+    let key = match settings.mesh(db).target_faces {
+        None => Key::derive("mesh", version::MESH, &settings.scale(db), &content),
+        Some(n) => Key::derive(
+            "mesh",
+            version::MESH,
+            &(settings.scale(db), "decimate", n),
+            &content,
+        ),
+    };
     ensure(db, "mesh", key, || compute_mesh(db, settings, shape))
 }
 
@@ -315,6 +323,9 @@ fn compute_mesh(
     if !report.is_empty() {
         notes.push(format!("{at}: repaired: {report}"));
     }
+    if let Some(target) = settings.mesh(db).target_faces {
+        m = decimate_mesh(m, target, &at, &mut notes)?;
+    }
     let components = mesh::repair::connected_components(&m);
     if components > 1 {
         notes.push(format!(
@@ -331,6 +342,34 @@ fn compute_mesh(
         db.ctx().observer.note(n);
     }
     Ok(MeshArtifact { mesh: m, notes })
+}
+
+/// `mesh.target_faces`: quadric edge collapse, then the largest component, then the
+/// standard repairs again (a collapse can leave a degenerate or duplicate face).
+fn decimate_mesh(
+    m: Mesh,
+    target: usize,
+    at: &str,
+    notes: &mut Vec<String>,
+) -> Result<Mesh, StageError> {
+    let (d, r) = mesh::decimate::decimate(&m, target);
+    if r.faces_after != r.faces_before {
+        notes.push(format!(
+            "{at}: decimated {} → {} faces (target {target})",
+            r.faces_before, r.faces_after
+        ));
+    }
+    let (d, dropped) = mesh::decimate::largest_component(&d);
+    if dropped > 0 {
+        notes.push(format!(
+            "{at}: kept the largest component, dropped {dropped} other(s)"
+        ));
+    }
+    let (d, report) = mesh::repair::repair(d).map_err(|e| StageError::new(at, "mesh", e))?;
+    if !report.is_empty() {
+        notes.push(format!("{at}: repaired after decimation: {report}"));
+    }
+    Ok(d)
 }
 
 #[salsa::tracked(returns(clone))]

@@ -2,6 +2,7 @@
 //! and the procedural demo dataset. No numerics beyond what checks need.
 use serde::{Deserialize, Serialize};
 
+pub mod decimate;
 pub mod demo;
 pub mod format;
 mod isosurface;

@@ -1,0 +1,141 @@
+//! Decimation as the paper's preprocessing (PAPER.md: Meshlab quadric edge collapse to 20k
+//! faces), through meshoptimizer's simplifier (quadric error metric, edge collapse), and
+//! the largest-component filter applied after it. Deterministic for a given input.
+use super::Mesh;
+
+/// What [`decimate`] and [`largest_component`] did, for the build log.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Decimation {
+    pub faces_before: usize,
+    pub faces_after: usize,
+}
+
+/// Collapses edges (quadric error) until about `target_faces` faces remain; a mesh with at
+/// most `target_faces` faces is returned unchanged. The simplifier only moves a vertex onto
+/// another existing one, so the kept vertices keep their exact f64 coordinates (meshopt sees
+/// f32 copies, used only to rank collapses). Vertices no face uses any more are dropped,
+/// the others keep their relative order. The error bound is 1 (relative to the mesh
+/// extent), i.e. the face count alone stops it; it may stop above the target when no
+/// collapse keeps the topology valid.
+pub fn decimate(mesh: &Mesh, target_faces: usize) -> (Mesh, Decimation) {
+    let before = mesh.faces.len();
+    if before <= target_faces {
+        let d = Decimation {
+            faces_before: before,
+            faces_after: before,
+        };
+        return (mesh.clone(), d);
+    }
+    let positions: Vec<[f32; 3]> = mesh.vertices.iter().map(|v| v.map(|c| c as f32)).collect();
+    let indices: Vec<u32> = mesh.faces.iter().flatten().copied().collect();
+    let out = meshopt::simplify_decoder(
+        &indices,
+        &positions,
+        3 * target_faces,
+        1.0,
+        meshopt::SimplifyOptions::None,
+        None,
+    );
+    let faces: Vec<[u32; 3]> = out.chunks_exact(3).map(|t| [t[0], t[1], t[2]]).collect();
+    let m = compact(&mesh.vertices, faces);
+    let d = Decimation {
+        faces_before: before,
+        faces_after: m.faces.len(),
+    };
+    (m, d)
+}
+
+/// Keeps the connected component (faces linked through shared vertices) with the most
+/// faces (the lowest-numbered one on ties); returns it and how many components were
+/// dropped. Face order and relative vertex order are kept.
+pub fn largest_component(mesh: &Mesh) -> (Mesh, usize) {
+    let n = mesh.vertices.len();
+    let mut parent: Vec<usize> = (0..n).collect();
+    fn find(parent: &mut [usize], mut x: usize) -> usize {
+        while parent[x] != x {
+            parent[x] = parent[parent[x]];
+            x = parent[x];
+        }
+        x
+    }
+    let valid = |f: &[u32; 3]| f.iter().all(|&k| (k as usize) < n);
+    for f in mesh.faces.iter().filter(|f| valid(f)) {
+        let [a, b, c] = f.map(|k| k as usize);
+        for o in [b, c] {
+            let (ra, ro) = (find(&mut parent, a), find(&mut parent, o));
+            if ra != ro {
+                parent[ra.max(ro)] = ra.min(ro);
+            }
+        }
+    }
+    let mut faces_of = vec![0usize; n];
+    for f in mesh.faces.iter().filter(|f| valid(f)) {
+        let r = find(&mut parent, f[0] as usize);
+        faces_of[r] += 1;
+    }
+    let components = faces_of.iter().filter(|&&c| c > 0).count();
+    // max_by_key keeps the last maximum; iterate in reverse so ties go to the lowest root.
+    let Some(best) = (0..n).rev().max_by_key(|&r| faces_of[r]) else {
+        return (mesh.clone(), 0);
+    };
+    if components <= 1 {
+        return (mesh.clone(), 0);
+    }
+    let faces: Vec<[u32; 3]> = mesh
+        .faces
+        .iter()
+        .filter(|f| valid(f) && find(&mut parent, f[0] as usize) == best)
+        .copied()
+        .collect();
+    (compact(&mesh.vertices, faces), components - 1)
+}
+
+/// The mesh of `faces` over the vertices they use, renumbered in their original order.
+fn compact(vertices: &[[f64; 3]], faces: Vec<[u32; 3]>) -> Mesh {
+    let mut used = vec![false; vertices.len()];
+    for &k in faces.iter().flatten() {
+        used[k as usize] = true;
+    }
+    let mut new_index = vec![0u32; vertices.len()];
+    let mut out = Vec::new();
+    for (i, v) in vertices.iter().enumerate() {
+        if used[i] {
+            new_index[i] = out.len() as u32;
+            out.push(*v);
+        }
+    }
+    let faces = faces
+        .into_iter()
+        .map(|f| f.map(|k| new_index[k as usize]))
+        .collect();
+    Mesh {
+        vertices: out,
+        faces,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::mesh::primitives::{disjoint_union, icosphere, translate_mesh};
+
+    #[test]
+    fn largest_component_keeps_the_biggest_part() {
+        let big = icosphere(2);
+        let small = translate_mesh(&icosphere(0), [5.0, 0.0, 0.0]);
+        let both = disjoint_union(&[small.clone(), big.clone()]).unwrap();
+        let (m, dropped) = largest_component(&both);
+        assert_eq!(dropped, 1);
+        assert_eq!(m, big);
+        let (same, none) = largest_component(&big);
+        assert_eq!((same, none), (big, 0));
+    }
+
+    #[test]
+    fn small_meshes_are_left_alone() {
+        let m = icosphere(1);
+        let (d, r) = decimate(&m, 1000);
+        assert_eq!(d, m);
+        assert_eq!(r.faces_after, m.faces.len());
+    }
+}
