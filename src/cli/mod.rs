@@ -68,6 +68,9 @@ pub struct BuildArgs {
     /// Compute only the per-shape artifacts of shard I of N (0-based), no dataset stages.
     #[arg(long, value_name = "I/N")]
     pub shard: Option<engine::build::Shard>,
+    /// Also write OUT/report.html (tables and figures, one self-contained file).
+    #[arg(long)]
+    pub report: bool,
 }
 
 #[derive(Args, Debug)]
@@ -88,6 +91,9 @@ pub struct SweepArgs {
     /// Output folder for sweep.json (default: out/NAME-sweep).
     #[arg(long)]
     pub out: Option<PathBuf>,
+    /// Also write OUT/report.html (runs table, each metric against each swept key).
+    #[arg(long)]
+    pub report: bool,
 }
 
 #[derive(Args, Debug)]
@@ -266,12 +272,21 @@ fn build(a: BuildArgs) -> anyhow::Result<()> {
         return Ok(());
     }
     let summary = eng.build(&lp, &opts)?;
+    let report = if a.report {
+        let data = crate::report::build_report_data(&eng, &lp, &summary)?;
+        Some(crate::report::render_build_report(&data))
+    } else {
+        None
+    };
     drop(eng);
     drop(bars);
     let out = a
         .out
         .unwrap_or_else(|| Path::new("out").join(&lp.pipeline.name));
     write_json(&out.join("summary.json"), &summary)?;
+    if let Some(html) = report {
+        write_report(&out.join("report.html"), &html, a.common.quiet)?;
+    }
     if a.json {
         out!("{}", serde_json::to_string_pretty(&summary)?);
     } else {
@@ -279,6 +294,23 @@ fn build(a: BuildArgs) -> anyhow::Result<()> {
         if !a.common.quiet {
             eprintln!("summary written to {}", out.join("summary.json").display());
         }
+    }
+    Ok(())
+}
+
+/// Writes the HTML report atomically and says where it is.
+fn write_report(path: &Path, html: &str, quiet: bool) -> anyhow::Result<()> {
+    let dir = path.parent().unwrap_or(Path::new("."));
+    std::fs::create_dir_all(dir)
+        .map_err(|e| anyhow::anyhow!("{}: cannot create: {e}", dir.display()))?;
+    let mut tmp = tempfile::NamedTempFile::new_in(dir)
+        .map_err(|e| anyhow::anyhow!("{}: {e}", dir.display()))?;
+    std::io::Write::write_all(&mut tmp, html.as_bytes())
+        .map_err(|e| anyhow::anyhow!("{}: cannot write: {e}", path.display()))?;
+    tmp.persist(path)
+        .map_err(|e| anyhow::anyhow!("{}: cannot write: {}", path.display(), e.error))?;
+    if !quiet {
+        eprintln!("report written to {}", path.display());
     }
     Ok(())
 }
@@ -498,6 +530,18 @@ fn sweep(a: SweepArgs) -> anyhow::Result<()> {
         .clone()
         .unwrap_or_else(|| Path::new("out").join(format!("{name}-sweep")));
     write_json(&out_dir.join("sweep.json"), &doc)?;
+    if a.report {
+        let data = crate::report::SweepData {
+            keys: axes.iter().map(|(k, _)| k.clone()).collect(),
+            runs: runs
+                .iter()
+                .map(|(c, _, s)| (c.clone(), s.clone()))
+                .collect(),
+        };
+        let title = format!("csd sweep report: {name}");
+        let html = crate::report::render_sweep_report(&title, &data);
+        write_report(&out_dir.join("report.html"), &html, a.common.quiet)?;
+    }
     if a.json {
         out!("{}", serde_json::to_string_pretty(&doc)?);
         return Ok(());

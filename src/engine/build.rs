@@ -113,6 +113,8 @@ pub struct Engine {
     dataset: Option<DatasetInput>,
     pool: rayon::ThreadPool,
     observer: Arc<dyn Observer>,
+    /// Procedural datasets already written by this engine (a sweep writes each once).
+    generated: Vec<(PathBuf, super::config::GenerateCfg)>,
 }
 
 impl Engine {
@@ -149,6 +151,7 @@ impl Engine {
             dataset: None,
             pool,
             observer,
+            generated: Vec::new(),
         })
     }
 
@@ -157,7 +160,7 @@ impl Engine {
     }
 
     /// Writes the procedural dataset if the pipeline asks for it (idempotent).
-    pub fn generate_if_asked(&self, p: &Pipeline) -> Result<(), BuildError> {
+    pub fn generate_if_asked(&mut self, p: &Pipeline) -> Result<(), BuildError> {
         let Some(g) = &p.dataset.generate else {
             return Ok(());
         };
@@ -166,6 +169,9 @@ impl Engine {
             .meshes
             .clone()
             .ok_or_else(|| BuildError::Dataset("dataset.meshes is missing".into()))?;
+        if self.generated.iter().any(|(d, c)| *d == dir && c == g) {
+            return Ok(());
+        }
         let cla = dir.join("demo.cla");
         if p.dataset.labels.as_deref() != Some(cla.as_path()) {
             return Err(BuildError::Dataset(format!(
@@ -188,6 +194,7 @@ impl Engine {
                     dir.display()
                 ))
             })?;
+        self.generated.push((dir, g.clone()));
         Ok(())
     }
 

@@ -118,7 +118,7 @@ pub fn swatch(marker: Marker, color: Rgb) -> String {
 
 /// Inline style sheet of both reports (no external CSS or fonts).
 const STYLE: &str = "\
-body{font-family:sans-serif;margin:24px auto;max-width:1360px;color:#222;line-height:1.4}
+body{font-family:sans-serif;margin:24px auto;padding:0 24px;max-width:1360px;color:#222;line-height:1.4}
 h1{font-size:26px;margin-bottom:4px}
 h2{font-size:20px;border-bottom:1px solid #ccc;padding-bottom:4px;margin-top:32px}
 h3{font-size:16px;margin-bottom:6px}
@@ -129,7 +129,7 @@ td.l,th.l{text-align:left}
 tr.best td{font-weight:bold}
 .meta{color:#555;font-size:14px}
 .figs{display:flex;flex-wrap:wrap;gap:16px;align-items:flex-start}
-figure{margin:0}
+figure{margin:0;width:min-content}
 figcaption{font-size:13px;color:#444;max-width:640px}
 .legend{display:grid;grid-template-columns:repeat(auto-fill,minmax(170px,1fr));gap:2px 12px;\
 font-size:13px;margin:8px 0;max-width:1300px}

@@ -7,6 +7,7 @@
 //! deterministic (same data ⇒ same bytes). Inconsistent input (lengths that disagree, labels
 //! out of range, non-finite values) never panics: what cannot be drawn is left out and listed
 //! under "Data notes" in the document.
+mod collect;
 mod html;
 mod plots;
 mod projection;
@@ -18,6 +19,7 @@ use crate::linalg::Matrix;
 use html::{escape, header, mean_std, num, row, secs, series_color, series_marker, swatch, Marker};
 use plots::{Bars, Curve, ScatterPoint};
 
+pub use collect::{build_report_data, mean_curve};
 pub use plots::PlotError;
 pub use projection::project_2d;
 
@@ -165,9 +167,16 @@ const MAIN_METRICS: [(&str, MetricFn); 6] = [
 ];
 
 fn summary_meta(s: &Summary) -> String {
+    // Shapes per second only mean something when shapes were computed.
+    let computed: usize = s.stages.0.values().map(|c| c.computed).sum();
+    let rate = if computed > 0 {
+        format!("{} shapes/s", secs(s.shapes_per_second))
+    } else {
+        "everything reused from the cache".to_string()
+    };
     let mut out = format!(
         "<p class=\"meta\">pipeline <b>{}</b> · {} shapes · {} classes · meshes {} · labels {}<br>\
-         learning: {} over {} split(s) · build {} s wall, {} shapes/s</p>\n",
+         learning: {} over {} split(s) · build {} s wall, {}</p>\n",
         escape(&s.pipeline),
         s.shapes,
         s.classes,
@@ -176,7 +185,7 @@ fn summary_meta(s: &Summary) -> String {
         escape(&s.learned.method),
         s.learned.splits,
         secs(s.seconds),
-        secs(s.shapes_per_second)
+        rate
     );
     if !s.overrides.is_empty() {
         let o: Vec<String> = s

@@ -116,6 +116,9 @@ fn metric_range(xs: impl Iterator<Item = f64>) -> (f64, f64) {
 /// appends `extra` (already-escaped SVG) before its closing tag.
 fn finish(svg: String, title: &str, extra: &str) -> String {
     let label = escape(title);
+    // Inline SVG in HTML needs no namespace declaration; dropping it leaves the document
+    // without a single URL.
+    let svg = svg.replace(" xmlns=\"http://www.w3.org/2000/svg\"", "");
     let mut out = svg.replacen(
         "<svg ",
         &format!("<svg class=\"plot\" role=\"img\" aria-label=\"{label}\" "),
@@ -233,7 +236,7 @@ pub fn scatter_plot(
     let mut tips = String::new();
     let mut buf = String::new();
     {
-        let root = SVGBackend::with_string(&mut buf, (620, 600)).into_drawing_area();
+        let root = SVGBackend::with_string(&mut buf, (560, 540)).into_drawing_area();
         root.fill(&WHITE).map_err(&e)?;
         let mut chart = ChartBuilder::on(&root)
             .caption(title, (FONT, 18))
@@ -279,7 +282,7 @@ pub fn scatter_plot(
         if finite.is_empty() {
             root.draw(&Text::new(
                 "no finite points to draw",
-                (230, 290),
+                (200, 260),
                 (FONT, 16),
             ))
             .map_err(&e)?;
