@@ -79,15 +79,21 @@ fn dense_ellipsoid_decimates_to_the_target_and_keeps_its_spectrum() {
     let a = spectrum(&dense, 12);
     let b = spectrum(&m, 12);
     assert!(a[0].abs() < 1e-6 && b[0].abs() < 1e-6, "{a:?} {b:?}");
+    let mut worst = 0f64;
     for i in 1..12 {
         let rel = (a[i] - b[i]).abs() / a[i];
         assert!(
-            rel < 0.03,
+            rel < 0.015,
             "eigenvalue {i}: {} vs {} ({rel:.4})",
             a[i],
             b[i]
         );
+        worst = worst.max(rel);
     }
+    eprintln!(
+        "20480 -> {} faces: largest relative change of eigenvalues 1..11: {worst:.5}",
+        m.faces.len()
+    );
     // Deterministic.
     assert_eq!(decimate(&dense, target).0, m);
 }

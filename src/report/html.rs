@@ -82,7 +82,7 @@ pub fn hsl(h: f64, s: f64, l: f64) -> Rgb {
 pub fn series_color(i: usize, k: usize) -> Rgb {
     let k = k.max(1);
     let hue = 360.0 * (i % k) as f64 / k as f64;
-    let light = if i % 2 == 0 { 0.40 } else { 0.60 };
+    let light = if i.is_multiple_of(2) { 0.40 } else { 0.60 };
     hsl(hue, 0.75, light)
 }
 

@@ -273,9 +273,9 @@ pub fn scatter_plot(
             }
             .map_err(&e)?;
             let (px, py) = chart.backend_coord(&at);
-            let _ = write!(
+            let _ = writeln!(
                 tips,
-                "<circle cx=\"{px}\" cy=\"{py}\" r=\"6\" fill=\"#000\" fill-opacity=\"0\"><title>{}</title></circle>\n",
+                "<circle cx=\"{px}\" cy=\"{py}\" r=\"6\" fill=\"#000\" fill-opacity=\"0\"><title>{}</title></circle>",
                 escape(p.tip)
             );
         }
