@@ -117,6 +117,8 @@ pub struct Engine {
     dataset: Option<DatasetInput>,
     pool: rayon::ThreadPool,
     observer: Arc<dyn Observer>,
+    /// Procedural datasets already written by this engine (a sweep writes each once).
+    generated: Vec<(PathBuf, super::config::GenerateCfg)>,
 }
 
 impl Engine {
@@ -154,6 +156,7 @@ impl Engine {
             dataset: None,
             pool,
             observer,
+            generated: Vec::new(),
         })
     }
 
@@ -162,7 +165,7 @@ impl Engine {
     }
 
     /// Writes the procedural dataset if the pipeline asks for it (idempotent).
-    pub fn generate_if_asked(&self, p: &Pipeline) -> Result<(), BuildError> {
+    pub fn generate_if_asked(&mut self, p: &Pipeline) -> Result<(), BuildError> {
         let Some(g) = &p.dataset.generate else {
             return Ok(());
         };
@@ -171,6 +174,9 @@ impl Engine {
             .meshes
             .clone()
             .ok_or_else(|| BuildError::Dataset("dataset.meshes is missing".into()))?;
+        if self.generated.iter().any(|(d, c)| *d == dir && c == g) {
+            return Ok(());
+        }
         let cla = dir.join("demo.cla");
         if p.dataset.labels.as_deref() != Some(cla.as_path()) {
             return Err(BuildError::Dataset(format!(
@@ -195,6 +201,7 @@ impl Engine {
                     dir.display()
                 ))
             })?;
+        self.generated.push((dir, g.clone()));
         Ok(())
     }
 
@@ -319,6 +326,7 @@ impl Engine {
             let s = Settings::new(
                 &self.db,
                 p.dataset.scale,
+                p.mesh.clone(),
                 p.eigen.clone(),
                 d.wks.clone(),
                 d.sihks.clone(),
@@ -331,6 +339,9 @@ impl Engine {
         let db = &mut self.db;
         if s.scale(db) != p.dataset.scale {
             s.set_scale(db).to(p.dataset.scale);
+        }
+        if *s.mesh(db) != p.mesh {
+            s.set_mesh(db).to(p.mesh.clone());
         }
         if *s.eigen(db) != p.eigen {
             s.set_eigen(db).to(p.eigen.clone());

@@ -3,6 +3,7 @@
 use serde::{Deserialize, Serialize};
 
 pub mod blob;
+pub mod decimate;
 pub mod demo;
 pub mod format;
 mod isosurface;

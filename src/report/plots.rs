@@ -116,6 +116,9 @@ fn metric_range(xs: impl Iterator<Item = f64>) -> (f64, f64) {
 /// appends `extra` (already-escaped SVG) before its closing tag.
 fn finish(svg: String, title: &str, extra: &str) -> String {
     let label = escape(title);
+    // Inline SVG in HTML needs no namespace declaration; dropping it leaves the document
+    // without a single URL.
+    let svg = svg.replace(" xmlns=\"http://www.w3.org/2000/svg\"", "");
     let mut out = svg.replacen(
         "<svg ",
         &format!("<svg class=\"plot\" role=\"img\" aria-label=\"{label}\" "),
@@ -233,7 +236,7 @@ pub fn scatter_plot(
     let mut tips = String::new();
     let mut buf = String::new();
     {
-        let root = SVGBackend::with_string(&mut buf, (620, 600)).into_drawing_area();
+        let root = SVGBackend::with_string(&mut buf, (560, 540)).into_drawing_area();
         root.fill(&WHITE).map_err(&e)?;
         let mut chart = ChartBuilder::on(&root)
             .caption(title, (FONT, 18))
@@ -270,16 +273,16 @@ pub fn scatter_plot(
             }
             .map_err(&e)?;
             let (px, py) = chart.backend_coord(&at);
-            let _ = write!(
+            let _ = writeln!(
                 tips,
-                "<circle cx=\"{px}\" cy=\"{py}\" r=\"6\" fill=\"#000\" fill-opacity=\"0\"><title>{}</title></circle>\n",
+                "<circle cx=\"{px}\" cy=\"{py}\" r=\"6\" fill=\"#000\" fill-opacity=\"0\"><title>{}</title></circle>",
                 escape(p.tip)
             );
         }
         if finite.is_empty() {
             root.draw(&Text::new(
                 "no finite points to draw",
-                (230, 290),
+                (200, 260),
                 (FONT, 16),
             ))
             .map_err(&e)?;
