@@ -180,6 +180,10 @@ fn fixed_parameters_need_no_search() {
     assert!(s["learned"].get("search").is_none());
     assert!(s.get("ablation").is_none());
     assert_eq!(stage(&s, "lmnn"), (3, 0));
+    // A different test-time knn reuses the models and recomputes the split metrics only.
+    let t = build(&p, &dir.path().join("c"), &["--set", "eval.knn=3"]);
+    assert_eq!(stage(&t, "lmnn"), (0, 3));
+    assert_eq!(stage(&t, "metrics"), (3, 1));
 }
 
 fn error_of(p: &Path, dir: &Path) -> String {

@@ -905,14 +905,26 @@ fn searches(db: &dyn Db, ds: DatasetInput, view: View<'_>) -> bool {
         || (view.lmnn(db) && (l.k.is_auto() || l.outdim.is_auto() || l.max_iter.is_auto()))
 }
 
-/// The parameters the search and the final fit depend on (tunables as configured).
-fn learn_params(db: &dyn Db, ds: DatasetInput, view: View<'_>, s: u32) -> serde_json::Value {
+/// The parameters the search and the final fit depend on (tunables as configured). The fit
+/// does not read a fixed test-time knn (`with_knn = false`): changing it recomputes only the
+/// metrics; a searched knn reaches the fit through the search key.
+fn learn_params(
+    db: &dyn Db,
+    ds: DatasetInput,
+    view: View<'_>,
+    s: u32,
+    with_knn: bool,
+) -> serde_json::Value {
     let (l, e) = (ds.learn(db), ds.eval(db));
-    serde_json::json!({
+    let mut v = serde_json::json!({
         "lmnn": view.lmnn(db),
         "k": l.k, "outdim": l.outdim, "max_iter": l.max_iter, "mu": l.mu,
-        "knn": e.knn, "train_ratio": e.train_ratio, "seed": split_seed(e, s),
-    })
+        "train_ratio": e.train_ratio, "seed": split_seed(e, s),
+    });
+    if with_knn {
+        v["knn"] = serde_json::json!(e.knn);
+    }
+    v
 }
 
 /// Key of split `s`'s search for `view`, `None` when every parameter is fixed.
@@ -929,7 +941,7 @@ pub fn search_key<'db>(
     let s = split.index(db);
     let m = view_matrix_key(db, ds, view)?;
     let params = (
-        learn_params(db, ds, view, s),
+        learn_params(db, ds, view, s, true),
         search_space::VALIDATION_RATIO,
         search_space::TRIALS,
         (search_space::K_MAX, search_space::KNN_MAX),
@@ -1144,7 +1156,7 @@ pub fn view_lmnn_key<'db>(
     let key = Key::derive(
         "lmnn",
         version::LMNN,
-        &learn_params(db, ds, view, s),
+        &learn_params(db, ds, view, s, false),
         &inputs,
     );
     ensure(db, "lmnn", key, || compute_lmnn(db, ds, view, s))
