@@ -1,4 +1,5 @@
 //! The command line: parses arguments, calls the engine, prints. Nothing else.
+mod bench;
 mod progress;
 mod table;
 
@@ -32,6 +33,8 @@ pub enum Command {
     Spectrum(SpectrumArgs),
     /// Inspect, verify or clean the artifact cache.
     Cache(CacheArgs),
+    /// Time the per-shape stages on meshes (no cache): medians per size class, peak memory.
+    Bench(bench::BenchArgs),
 }
 
 #[derive(Args, Debug, Clone)]
@@ -128,9 +131,12 @@ pub struct SlurmArgs {
     /// Cache folder shared by all jobs (default: $CSD_CACHE, else ./cache, made absolute).
     #[arg(long)]
     pub cache: Option<PathBuf>,
-    /// Where to write the script (default: out/NAME-slurm.sh).
+    /// Where to write the scripts shards.sh and final.sh (default: out/NAME-slurm).
     #[arg(long)]
     pub script: Option<PathBuf>,
+    /// Output folder of the final build: logs, final.json (default: out/NAME).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
     /// Submit with sbatch (array, then the final job with --dependency=afterok).
     #[arg(long)]
     pub submit: bool,
@@ -200,6 +206,7 @@ pub fn run(cli: Cli) -> i32 {
         Command::Slurm(a) => slurm(a),
         Command::Spectrum(a) => spectrum(a),
         Command::Cache(a) => cache(a),
+        Command::Bench(a) => bench::run(a),
     };
     match r {
         Ok(()) => 0,
@@ -401,7 +408,7 @@ fn cache(a: CacheArgs) -> anyhow::Result<()> {
             out!("{n} artifacts checked, {bad} corrupt");
             if bad > 0 {
                 anyhow::bail!(
-                    "{}: {bad} corrupt artifacts (a build recomputes them)",
+                    "{}: {bad} corrupt artifacts (a build that needs one recomputes it)",
                     dir.display()
                 );
             }
@@ -622,7 +629,10 @@ fn slurm(a: SlurmArgs) -> anyhow::Result<()> {
         csd: abs(&exe),
         pipeline: abs(&a.pipeline),
         cache: abs(&cache),
-        out: abs(&Path::new("out").join(&lp.pipeline.name)),
+        out: abs(&a
+            .out
+            .clone()
+            .unwrap_or_else(|| Path::new("out").join(&lp.pipeline.name))),
         shards: a.shards,
         partition: a.partition.clone(),
         time: a.time.clone(),
