@@ -1089,7 +1089,10 @@ mod tests {
             bad(|s| s.per_class = 200_000),
             Err(DemoError::TooManyModels(1_200_000))
         );
-        assert_eq!(bad(|s| s.twin_spread = 0.0), Err(DemoError::TwinSpread(0.0)));
+        assert_eq!(
+            bad(|s| s.twin_spread = 0.0),
+            Err(DemoError::TwinSpread(0.0))
+        );
         assert_eq!(bad(|s| s.resolution = 31), Err(DemoError::Resolution(31)));
         assert_eq!(bad(|s| s.resolution = 257), Err(DemoError::Resolution(257)));
         assert_eq!(bad(|s| s.pose_noise = 1.5), Err(DemoError::PoseNoise(1.5)));

@@ -138,6 +138,7 @@ font-size:13px;margin:8px 0;max-width:1300px}
 .legend.wide span{overflow:visible}
 .swatch{vertical-align:middle;margin-right:4px}
 table.conf{font-size:11px}
+table.runs td,table.grouped td{white-space:nowrap}
 table.conf td,table.conf th{padding:1px 4px;min-width:16px}
 table.conf td.diag{outline:2px solid #1a7f37;outline-offset:-2px;font-weight:bold}
 .note{color:#8a4b00;font-size:13px}
