@@ -458,12 +458,14 @@ impl Engine {
         let mut needed: BTreeMap<&'static str, BTreeSet<Key>> = BTreeMap::new();
         let mut skipped = Vec::new();
         let mut good_shapes = Vec::new();
+        let mut good: BTreeSet<usize> = BTreeSet::new();
         let mut good_labels = Vec::new();
         let mut failures = Vec::new();
         for (i, r) in results.into_iter().enumerate() {
             match r {
                 Ok(k) => {
                     add_shape_keys(&mut needed, &k);
+                    good.insert(i);
                     good_shapes.push(shapes[i]);
                     good_labels.push(ds.labels[i]);
                 }
@@ -508,10 +510,6 @@ impl Engine {
             })?;
         }
 
-        let good: BTreeSet<usize> = good_shapes
-            .iter()
-            .filter_map(|s| shapes.iter().position(|x| x == s))
-            .collect();
         let kept = ResolvedDataset {
             files: good.iter().map(|&i| ds.files[i].clone()).collect(),
             model_ids: good.iter().map(|&i| ds.model_ids[i]).collect(),

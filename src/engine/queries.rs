@@ -1324,12 +1324,13 @@ fn compute_split_metrics(
     let x_test = m.x.select_rows(&split.test);
     let euclid = learn::knn_classify(&x_train, &y_train, &x_test, knn).map_err(err)?;
     let everr = |e: eval::EvalError| StageError::new("dataset", "metrics", e);
-    let dist = eval::pairwise_distances(&z_test).map_err(everr)?;
+    // Streamed per query (no n×n matrix): O(n) memory for large test sets.
+    let (metrics, pr_curve) = eval::retrieval_evaluation(&z_test, &y_test, 11).map_err(everr)?;
     Ok(MetricsArtifact {
-        metrics: eval::retrieval_metrics_from_distances(&dist, &y_test).map_err(everr)?,
+        metrics,
         accuracy: Some(accuracy),
         euclidean_accuracy: Some(learn::accuracy(&euclid, &y_test)),
-        pr_curve: eval::precision_recall_curve(&dist, &y_test, 11).map_err(everr)?,
+        pr_curve,
         predictions,
         test: split.test.clone(),
     })

@@ -45,43 +45,56 @@ pub fn knn_classify(
         });
     }
 
-    let mut dist: Vec<(f64, usize)> = Vec::with_capacity(train.rows);
-    // (label, votes, summed distance), in order of first appearance among the neighbours.
-    let mut votes: Vec<(usize, usize, f64)> = Vec::with_capacity(k);
-    let mut out = Vec::with_capacity(test.rows);
-    for t in 0..test.rows {
-        let q = test.row(t);
-        dist.clear();
-        dist.extend((0..train.rows).map(|i| (sq_dist(q, train.row(i)), i)));
-        let order = |a: &(f64, usize), b: &(f64, usize)| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1));
-        if k < dist.len() {
-            dist.select_nth_unstable_by(k - 1, order);
-            dist.truncate(k);
-        }
-        dist.sort_by(order);
+    // Each test row is independent: parallel over rows, collected in order, so the result
+    // does not depend on the thread count.
+    use rayon::prelude::*;
+    Ok((0..test.rows)
+        .into_par_iter()
+        .map_init(
+            || (Vec::with_capacity(train.rows), Vec::with_capacity(k)),
+            |(dist, votes), t| vote(train, train_labels, test.row(t), k, dist, votes),
+        )
+        .collect())
+}
 
-        votes.clear();
-        for &(d2, i) in &dist {
-            let y = train_labels[i];
-            match votes.iter_mut().find(|v| v.0 == y) {
-                Some(v) => {
-                    v.1 += 1;
-                    v.2 += d2.sqrt();
-                }
-                None => votes.push((y, 1, d2.sqrt())),
-            }
-        }
-        let mut best = votes[0];
-        for &v in &votes[1..] {
-            let better = v.1 > best.1
-                || (v.1 == best.1 && (v.2 < best.2 || (v.2 == best.2 && v.0 < best.0)));
-            if better {
-                best = v;
-            }
-        }
-        out.push(best.0);
+/// The majority vote of [`knn_classify`] for one query row; `dist` and `votes` are scratch.
+fn vote(
+    train: &Matrix,
+    train_labels: &[usize],
+    q: &[f64],
+    k: usize,
+    dist: &mut Vec<(f64, usize)>,
+    votes: &mut Vec<(usize, usize, f64)>,
+) -> usize {
+    dist.clear();
+    dist.extend((0..train.rows).map(|i| (sq_dist(q, train.row(i)), i)));
+    let order = |a: &(f64, usize), b: &(f64, usize)| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1));
+    if k < dist.len() {
+        dist.select_nth_unstable_by(k - 1, order);
+        dist.truncate(k);
     }
-    Ok(out)
+    dist.sort_by(order);
+    // (label, votes, summed distance), in order of first appearance among the neighbours.
+    votes.clear();
+    for &(d2, i) in dist.iter() {
+        let y = train_labels[i];
+        match votes.iter_mut().find(|v| v.0 == y) {
+            Some(v) => {
+                v.1 += 1;
+                v.2 += d2.sqrt();
+            }
+            None => votes.push((y, 1, d2.sqrt())),
+        }
+    }
+    let mut best = votes[0];
+    for &v in &votes[1..] {
+        let better =
+            v.1 > best.1 || (v.1 == best.1 && (v.2 < best.2 || (v.2 == best.2 && v.0 < best.0)));
+        if better {
+            best = v;
+        }
+    }
+    best.0
 }
 
 /// Fraction of positions where `pred` and `truth` agree. Positions present in only one of
