@@ -28,7 +28,9 @@ pub struct EigenParams {
     /// Number of eigenpairs wanted (the k smallest), 1 ≤ k < n.
     pub k: usize,
     /// Shift σ of the factorised K = A − σB; must lie below the smallest eigenvalue (0),
-    /// tiny next to λ₁. The reference uses −1e−5 (PAPER.md §1).
+    /// tiny next to λ₁. The reference uses −1e−5 (PAPER.md §1). A negative shift closer
+    /// to 0 than 10⁻²·4π/area is moved down to that value before factorising (same
+    /// eigenpairs, better conditioned; see `effective_shift`).
     pub shift: f64,
     /// Residual tolerance: pair (λ, φ) is accepted when
     /// ‖Aφ − λBφ‖₂ ≤ tol·(|λ| + ‖A‖₁)·‖φ‖_B. Must lie in (0, 1e−2).
@@ -128,14 +130,36 @@ impl Eigenpairs {
     }
 }
 
-/// Default block width of the Lanczos iteration.
-pub const DEFAULT_BLOCK: usize = 16;
+/// Default block width of the Lanczos iteration. Measured on the 5k-vertex humans at k = 100
+/// (`csd bench`): 8 needs 392 operator applications and the least CPU; 16 needs 544 and
+/// ~30% more, 24 more still (orthogonalisation against the basis dominates the cost and
+/// grows with the basis the wider blocks need).
+pub const DEFAULT_BLOCK: usize = 8;
+/// Active basis size m_max = BASIS_FACTOR · k (at least k + 4 blocks).
+const BASIS_FACTOR: f64 = 2.5;
+/// At a thick restart, beyond the candidates, this fraction of the remaining room is kept.
+const KEEP_FACTOR: f64 = 0.4;
+
+/// The shift actually factorised: σ itself, or, for a tiny negative σ, −10⁻² · 4π/area
+/// (4π/area is Weyl's estimate of λ₁, exact for a round sphere). A shift of −1e−5 on a
+/// metre-sized mesh makes θ = 1/(λ − σ) of the null space 10⁵ times the others: rounding
+/// at that scale then floors the residuals of the higher pairs near the tolerance and
+/// the iteration can stagnate. Any σ below λ₀ = 0 gives the same eigenpairs; a σ ≥ 0 is
+/// kept as given (and rejected by the factorisation).
+fn effective_shift(shift: f64, mass: &[f64]) -> f64 {
+    let area: f64 = mass.iter().sum();
+    if shift < 0.0 && area > 0.0 && area.is_finite() {
+        shift.min(-1e-2 * 4.0 * std::f64::consts::PI / area)
+    } else {
+        shift
+    }
+}
 
 /// The `params.k` smallest eigenpairs of A φ = λ B φ for the cotangent Laplacian (A =
 /// `lap.stiffness`, B = diag(`lap.mass`), PAPER.md §1), φ B-orthonormal, λ ascending.
 ///
 /// Method: shift-invert block Lanczos. K = A − σB (σ = `params.shift`) is factorised once
-/// by sparse Cholesky (AMD ordering); Op = K⁻¹B is applied to blocks of 16 vectors; every
+/// by sparse Cholesky (AMD ordering); Op = K⁻¹B is applied to blocks of [`DEFAULT_BLOCK`] vectors; every
 /// new block is B-orthogonalised against the whole basis twice as dense matrix products
 /// ("twice is enough"); Rayleigh–Ritz with a dense symmetric EVD; thick restart keeps the
 /// best Ritz vectors; pairs passing the residual test ‖Aφ − λBφ‖₂ ≤ tol·(|λ| + ‖A‖₁)·‖φ‖_B
@@ -633,16 +657,8 @@ pub(crate) fn lanczos_eigenpairs(
     if n < 2 * k + 4 {
         return dense::dense_eigenpairs(lap, k);
     }
-    let block = std::env::var("CSD_B")
-        .ok()
-        .and_then(|x| x.parse().ok())
-        .unwrap_or(block);
-    let mf: f64 = std::env::var("CSD_M")
-        .ok()
-        .and_then(|x| x.parse().ok())
-        .unwrap_or(2.0);
     let b = block.clamp(1, ((n - 2 * k - 2) / 2).max(1));
-    let m_max = ((mf * k as f64) as usize)
+    let m_max = ((BASIS_FACTOR * k as f64) as usize)
         .max(k + 4 * b)
         .min(n - k - b)
         .max(k + b);
@@ -651,10 +667,7 @@ pub(crate) fn lanczos_eigenpairs(
     let mass = &lap.mass;
 
     let t0 = Instant::now();
-    let shift: f64 = std::env::var("CSD_SHIFT")
-        .ok()
-        .and_then(|x| x.parse().ok())
-        .unwrap_or(params.shift);
+    let shift = effective_shift(params.shift, mass);
     let mut op = ShiftInvert::new(&a, mass, shift, b)?;
     let factor_seconds = t0.elapsed().as_secs_f64();
 
@@ -681,22 +694,17 @@ pub(crate) fn lanczos_eigenpairs(
     fresh_start(&mut v, 0, &mut ortho, &mut rblk);
     let mut ma = 0usize; // complete active columns; the pending block follows them
     let mut cycle = 0usize;
-    let mut prof = [0.0f64; 5];
 
     loop {
         let nl = locked.len();
         // Expand: apply C to the pending block, orthogonalise, append the next block.
         while ma + b <= m_max {
             let p0 = (nl + ma) * n;
-            let tq = Instant::now();
             op.apply(&v[p0..p0 + b * n], &mut wbuf, b);
-            prof[0] += tq.elapsed().as_secs_f64();
-            let tq = Instant::now();
             iterations += 1;
             applications += b;
             let mq = nl + ma + b;
             ortho.block(&v[..mq * n], mq, &mut wbuf, b, &mut rblk);
-            prof[1] += tq.elapsed().as_secs_f64();
             let coef = &ortho.coef;
             for jj in 0..b {
                 let col = ma + jj;
@@ -721,10 +729,7 @@ pub(crate) fn lanczos_eigenpairs(
         }
 
         // Rayleigh–Ritz on the complete active part, Ritz values descending.
-        let tq = Instant::now();
         let evd = ProjectedEvd::compute(&h, ld, ma)?;
-        prof[2] += tq.elapsed().as_secs_f64();
-        let tq = Instant::now();
         let order = evd.descending();
         let theta: Vec<f64> = order.iter().map(|&i| evd.values[i]).collect();
         // Coupling of the pending block to the last complete block (C V = V H + P R_last Eᵀ).
@@ -753,11 +758,7 @@ pub(crate) fn lanczos_eigenpairs(
                 .count();
             (above + 1).min(ma)
         };
-        let kf: f64 = std::env::var("CSD_K")
-            .ok()
-            .and_then(|x| x.parse().ok())
-            .unwrap_or(0.5);
-        let extra = b.max(((m_max - b).saturating_sub(ncand) as f64 * kf) as usize);
+        let extra = b.max(((m_max - b).saturating_sub(ncand) as f64 * KEEP_FACTOR) as usize);
         let keep = (ncand + extra).min(m_max - b).max(ncand).min(ma);
 
         // Ritz vectors X = V_active · Y[:, order[..keep]].
@@ -775,8 +776,6 @@ pub(crate) fn lanczos_eigenpairs(
             Par::Seq,
         );
 
-        prof[3] += tq.elapsed().as_secs_f64();
-        let tq = Instant::now();
         // Explicit residual test of the candidates.
         let mut fresh: Vec<(usize, LockedPair)> = Vec::new();
         let mut first_unconverged: Option<f64> = None;
@@ -825,14 +824,6 @@ pub(crate) fn lanczos_eigenpairs(
             }
         }
 
-        prof[4] += tq.elapsed().as_secs_f64();
-        if std::env::var("CSD_PROF").is_ok() {
-            eprintln!(
-                "cycle {cycle}: nl {nl} ma {ma} ncand {ncand} keep {keep} fresh {} res {:?} round {round} prof {:?}",
-                fresh.len(), first_unconverged,
-                prof
-            );
-        }
         // The new locked set; beyond k (later rounds) only the k smallest λ stay.
         let mut members: Vec<(Source, LockedPair)> = locked
             .iter()

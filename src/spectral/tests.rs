@@ -631,3 +631,28 @@ fn human_benchmark() {
         check_pairs(&lap, &e, params.tol);
     }
 }
+
+#[test]
+fn eigenpairs_do_not_depend_on_the_shift() {
+    // Any σ below λ₀ = 0 defines the same problem; only the conditioning differs. The tiny
+    // reference shift is moved to −10⁻²·4π/area (= −0.01 on the unit sphere) internally.
+    let lap = cotangent_laplacian(&bumpy_sphere(3)).unwrap();
+    let at = |shift: f64| {
+        let p = EigenParams {
+            shift,
+            ..EigenParams::new(30)
+        };
+        let e = smallest_eigenpairs(&lap, &p).unwrap();
+        check_pairs(&lap, &e, p.tol);
+        e.values
+    };
+    let (tiny, far) = (at(-1e-5), at(-0.7));
+    for j in 0..30 {
+        assert!(
+            rel_close(tiny[j], far[j], 1e-10, far[1]),
+            "λ{j}: σ = −1e−5 gives {}, σ = −0.7 gives {}",
+            tiny[j],
+            far[j]
+        );
+    }
+}
