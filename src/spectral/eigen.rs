@@ -298,6 +298,7 @@ struct ShiftInvert {
 
 impl ShiftInvert {
     /// Factorises K = A − σB (lower triangle only) for blocks of up to `ncols` vectors.
+    #[allow(clippy::needless_range_loop)]
     fn new(a: &SymCsc, mass: &[f64], shift: f64, ncols: usize) -> Result<Self, SpectralError> {
         let n = a.n;
         let mut colptr = Vec::with_capacity(n + 1);

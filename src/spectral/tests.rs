@@ -1,5 +1,6 @@
 //! Tests of the spectral layer against analytic spectra, hand-computed cotangents,
 //! invariances and the dense reference path.
+#![allow(clippy::needless_range_loop)] // index loops mirror the formulas
 use super::dense::dense_eigenpairs;
 use super::eigen::lanczos_eigenpairs;
 use super::*;
