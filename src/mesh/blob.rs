@@ -115,22 +115,7 @@ mod tests {
             assert!(r > 0.8 && r < 1.0 + 0.6 * 1.1 * BUMPS as f64, "{r}");
         }
         // Same instance index, other class: other bumps, so other surface area.
-        let area = |m: &Mesh| -> f64 {
-            m.faces
-                .iter()
-                .map(|f| {
-                    let [a, b, c] = f.map(|i| m.vertices[i as usize]);
-                    let u = [b[0] - a[0], b[1] - a[1], b[2] - a[2]];
-                    let v = [c[0] - a[0], c[1] - a[1], c[2] - a[2]];
-                    let n = [
-                        u[1] * v[2] - u[2] * v[1],
-                        u[2] * v[0] - u[0] * v[2],
-                        u[0] * v[1] - u[1] * v[0],
-                    ];
-                    0.5 * (n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt()
-                })
-                .sum()
-        };
+        let area = crate::mesh::repair::surface_area;
         assert!((area(&a) - area(&blob_shape(1, 1, 0, 0.1))).abs() > 1e-3);
     }
 }

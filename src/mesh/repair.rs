@@ -155,7 +155,7 @@ pub fn repair(mesh: Mesh) -> Result<(Mesh, RepairReport), MeshError> {
 }
 
 /// Area of the triangle `abc`: `|(b - a) x (c - a)| / 2`.
-fn triangle_area(a: [f64; 3], b: [f64; 3], c: [f64; 3]) -> f64 {
+pub fn triangle_area(a: [f64; 3], b: [f64; 3], c: [f64; 3]) -> f64 {
     let u = [b[0] - a[0], b[1] - a[1], b[2] - a[2]];
     let v = [c[0] - a[0], c[1] - a[1], c[2] - a[2]];
     let n = [
@@ -164,6 +164,17 @@ fn triangle_area(a: [f64; 3], b: [f64; 3], c: [f64; 3]) -> f64 {
         u[0] * v[1] - u[1] * v[0],
     ];
     0.5 * (n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt()
+}
+
+/// Total area of the faces of `mesh` (indices must be in range).
+pub fn surface_area(mesh: &Mesh) -> f64 {
+    mesh.faces
+        .iter()
+        .map(|f| {
+            let [a, b, c] = f.map(|i| mesh.vertices[i as usize]);
+            triangle_area(a, b, c)
+        })
+        .sum()
 }
 
 /// Number of connected components of the surface, two faces being connected when they share
