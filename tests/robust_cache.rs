@@ -372,6 +372,15 @@ fn full_disk_is_a_clear_error_without_partial_artifacts() {
     eprintln!("[full disk] {line}");
     assert!(temporaries(&cache).is_empty(), "{:?}", temporaries(&cache));
     assert_verifies(&cache, "after the full disk");
+    // A full disk is not a bad shape: --keep-going must not skip shapes for it.
+    let out = d.build_in(&cache, &["--keep-going"]);
+    assert_one_error_line(
+        &out,
+        &[cache.to_str().unwrap(), "No space left on device"],
+        "full disk with --keep-going",
+    );
+    assert!(temporaries(&cache).is_empty(), "{:?}", temporaries(&cache));
+    assert_verifies(&cache, "after the full disk with --keep-going");
     drop(fs);
     // The same build into a folder with room succeeds.
     let s = summary(&d.build_in(&dir.path().join("roomy"), &[]));

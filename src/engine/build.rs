@@ -371,18 +371,8 @@ impl Engine {
             }
         }
         if !failures.is_empty() {
-            if !opts.keep_going {
-                let more = match failures.len() {
-                    1 => String::new(),
-                    n => format!(
-                        " (and {} more failing shapes; --keep-going skips them)",
-                        n - 1
-                    ),
-                };
-                return Err(BuildError::Shapes {
-                    first: failures.swap_remove(0),
-                    more,
-                });
+            if !opts.keep_going || failures.iter().any(is_cache_failure) {
+                return Err(shapes_error(failures));
             }
             for e in &failures {
                 self.observer.note(&format!("skipped {e}"));
@@ -541,18 +531,8 @@ impl Engine {
                 Err(e) => failures.push(e),
             }
         }
-        if !failures.is_empty() && !opts.keep_going {
-            let more = match failures.len() {
-                1 => String::new(),
-                n => format!(
-                    " (and {} more failing shapes; --keep-going skips them)",
-                    n - 1
-                ),
-            };
-            return Err(BuildError::Shapes {
-                first: failures.swap_remove(0),
-                more,
-            });
+        if !failures.is_empty() && (!opts.keep_going || failures.iter().any(is_cache_failure)) {
+            return Err(shapes_error(failures));
         }
         for e in &failures {
             skipped.push(Skipped {
@@ -782,4 +762,22 @@ fn absolute(p: &Path) -> String {
         .unwrap_or_else(|_| p.to_path_buf())
         .display()
         .to_string()
+}
+
+/// A failure of the cache itself (full disk, unwritable folder), not of a shape: `--keep-going`
+/// must not skip shapes for it.
+fn is_cache_failure(e: &StageError) -> bool {
+    e.origin == "cache"
+}
+
+/// The error for failed shapes: a cache failure first (it is the cause), else the first shape.
+fn shapes_error(mut failures: Vec<StageError>) -> BuildError {
+    let cache = failures.iter().position(is_cache_failure);
+    let first = failures.swap_remove(cache.unwrap_or(0));
+    let more = match (failures.len(), cache) {
+        (0, _) => String::new(),
+        (n, Some(_)) => format!(" (and {n} more failing shapes)"),
+        (n, None) => format!(" (and {n} more failing shapes; --keep-going skips them)"),
+    };
+    BuildError::Shapes { first, more }
 }
