@@ -16,6 +16,9 @@ pub fn check(data: &[u8], format: MeshFormat) {
         let n = fixed.vertices.len();
         assert!(!fixed.faces.is_empty());
         assert!(fixed.faces.iter().flatten().all(|&k| (k as usize) < n));
-        assert!(fixed.faces.iter().all(|f| f[0] != f[1] && f[1] != f[2] && f[0] != f[2]));
+        assert!(fixed
+            .faces
+            .iter()
+            .all(|f| f[0] != f[1] && f[1] != f[2] && f[0] != f[2]));
     }
 }

@@ -19,7 +19,8 @@ fuzz_target!(|data: &[u8]| {
     for s in [&sets[..], &[]] {
         match csd::engine::config::parse(body, "fuzz.toml", Path::new("/base"), s) {
             Ok(p) => {
-                p.validate("again").expect("an accepted pipeline stays valid");
+                p.validate("again")
+                    .expect("an accepted pipeline stays valid");
                 let again = toml::to_string(&p).expect("serialises");
                 let back = csd::engine::config::parse(&again, "again", Path::new("/"), &[])
                     .expect("its own TOML parses");
