@@ -504,12 +504,39 @@ impl Ortho {
     /// A column numerically in the span (norm below DROP_TOL of its input norm) gets
     /// r_jj = 0 and is replaced by a random direction orthogonal to everything. Returns the
     /// number of replaced columns.
-    fn block(&mut self, q: &[f64], m: usize, w: &mut [f64], c: usize, r: &mut [f64]) -> usize {
+    ///
+    /// `local`, when given, names the columns of q that hold all of w's components in exact
+    /// arithmetic (for w = C·v in block Lanczos: the previous block, v's own block, and
+    /// after a restart the kept Ritz vectors). The first pass then runs against those
+    /// columns only and the second, full pass removes what rounding and the locked
+    /// vectors' residual couplings left (small next to w, so one CGS pass suffices; the
+    /// half-norm test above still catches any large remainder).
+    fn block(
+        &mut self,
+        q: &[f64],
+        m: usize,
+        w: &mut [f64],
+        c: usize,
+        r: &mut [f64],
+        local: Option<std::ops::Range<usize>>,
+    ) -> usize {
         let n = self.n;
         self.coef[..m * c].fill(0.0);
         r[..c * c].fill(0.0);
         let orig: Vec<f64> = (0..c).map(|j| norm(&w[j * n..(j + 1) * n])).collect();
-        project_out(q, m, w, c, n, &mut self.coef, m, &mut self.tmp);
+        match local {
+            Some(range) if range.end <= m => project_out(
+                &q[range.start * n..range.end * n],
+                range.len(),
+                w,
+                c,
+                n,
+                &mut self.coef[range.start..],
+                m,
+                &mut self.tmp,
+            ),
+            _ => project_out(q, m, w, c, n, &mut self.coef, m, &mut self.tmp),
+        }
         let after1: Vec<f64> = (0..c).map(|j| norm(&w[j * n..(j + 1) * n])).collect();
         project_out(q, m, w, c, n, &mut self.coef, m, &mut self.tmp);
         for j in 0..c {
@@ -690,10 +717,11 @@ pub(crate) fn lanczos_eigenpairs(
         let (prev, rest) = v.split_at_mut(nl * n);
         let blk = &mut rest[..b * n];
         random_fill(&mut ortho.rng, blk);
-        ortho.block(prev, nl, blk, b, rblk);
+        ortho.block(prev, nl, blk, b, rblk, None);
     };
     fresh_start(&mut v, 0, &mut ortho, &mut rblk);
     let mut ma = 0usize; // complete active columns; the pending block follows them
+    let mut arrow_end = 0usize; // active columns kept at the last restart (0 at a fresh start)
     let mut cycle = 0usize;
 
     loop {
@@ -705,7 +733,14 @@ pub(crate) fn lanczos_eigenpairs(
             iterations += 1;
             applications += b;
             let mq = nl + ma + b;
-            ortho.block(&v[..mq * n], mq, &mut wbuf, b, &mut rblk);
+            // Exact-arithmetic support of C·v: the arrowhead (kept Ritz vectors) for the
+            // first block of a cycle, else the previous block; plus v's own block.
+            let local = if ma == arrow_end {
+                nl..mq
+            } else {
+                nl + ma - b..mq
+            };
+            ortho.block(&v[..mq * n], mq, &mut wbuf, b, &mut rblk, Some(local));
             let coef = &ortho.coef;
             for jj in 0..b {
                 let col = ma + jj;
@@ -926,6 +961,7 @@ pub(crate) fn lanczos_eigenpairs(
             round += 1;
             fresh_start(&mut v, nl_new, &mut ortho, &mut rblk);
             ma = 0;
+            arrow_end = 0;
             continue;
         }
 
@@ -956,6 +992,7 @@ pub(crate) fn lanczos_eigenpairs(
             }
         }
         ma = nk;
+        arrow_end = nk;
     }
 }
 
