@@ -719,9 +719,11 @@ pub(crate) fn lanczos_eigenpairs(
 
     let ld = m_max + b;
     let cap = k + m_max + b;
-    let mut v = vec![0.0f64; n * cap];
+    let mut v = pool::take(n * cap);
     let mut h = vec![0.0f64; ld * ld];
-    let mut wbuf = vec![0.0f64; n * b];
+    let mut wbuf = pool::take(n * b);
+    let mut xbuf = pool::take(n * m_max);
+    let mut pending = pool::take(n * b);
     let mut rblk = vec![0.0f64; b * b];
     let mut ortho = Ortho::new(n, cap, b);
     let mut locked: Vec<LockedPair> = Vec::new();
@@ -820,9 +822,9 @@ pub(crate) fn lanczos_eigenpairs(
         for (c, &i) in order[..keep].iter().enumerate() {
             ysel[c * ma..(c + 1) * ma].copy_from_slice(&evd.vectors[i * ma..(i + 1) * ma]);
         }
-        let mut x = vec![0.0f64; n * keep];
+        let x = &mut xbuf[..n * keep];
         faer::linalg::matmul::matmul(
-            MatMut::from_column_major_slice_mut(&mut x, n, keep),
+            MatMut::from_column_major_slice_mut(x, n, keep),
             Accum::Replace,
             MatRef::from_column_major_slice(&v[nl * n..(nl + ma) * n], n, ma),
             MatRef::from_column_major_slice(&ysel, ma, keep),
@@ -938,7 +940,7 @@ pub(crate) fn lanczos_eigenpairs(
         cycle += 1;
 
         // Rewrite the basis: locked (old compacted, then new), kept Ritz vectors, pending.
-        let pending: Vec<f64> = v[(nl + ma) * n..(nl + ma + b) * n].to_vec();
+        pending.copy_from_slice(&v[(nl + ma) * n..(nl + ma + b) * n]);
         let mut col = 0usize;
         locked.clear();
         for (src, p) in &members {
@@ -960,7 +962,7 @@ pub(crate) fn lanczos_eigenpairs(
         let nl_new = col;
 
         if done {
-            return Ok(finish(
+            let result = finish(
                 &v,
                 n,
                 k,
@@ -972,7 +974,11 @@ pub(crate) fn lanczos_eigenpairs(
                     max_residual: 0.0,
                     factor_seconds,
                 },
-            ));
+            );
+            for buf in [v, wbuf, xbuf, pending] {
+                pool::give(buf);
+            }
+            return Ok(result);
         }
         h.fill(0.0);
         if new_round {
@@ -1011,6 +1017,48 @@ pub(crate) fn lanczos_eigenpairs(
         }
         ma = nk;
         arrow_end = nk;
+    }
+}
+
+/// Per-thread reuse of the large work arrays across solves. With the 128 KiB mmap
+/// threshold set in `main`, each fresh n×m buffer is mapped and page-faulted anew, which
+/// cost ~10% of the solve; reused ones are only zeroed. At most the two largest buffers of
+/// each kind stay, so memory is bounded by one solve's worth per thread.
+mod pool {
+    use std::cell::RefCell;
+
+    const KEEP: usize = 4;
+
+    thread_local! {
+        static FREE: RefCell<Vec<Vec<f64>>> = const { RefCell::new(Vec::new()) };
+    }
+
+    /// A zeroed buffer of `len` values, reusing a freed one when one is large enough.
+    pub fn take(len: usize) -> Vec<f64> {
+        let reused = FREE.with(|f| {
+            let mut f = f.borrow_mut();
+            // The smallest free buffer that fits.
+            let best = (0..f.len())
+                .filter(|&i| f[i].capacity() >= len)
+                .min_by_key(|&i| f[i].capacity());
+            best.map(|i| f.swap_remove(i))
+        });
+        let mut v = reused.unwrap_or_default();
+        v.clear();
+        v.resize(len, 0.0);
+        v
+    }
+
+    /// Returns a buffer to this thread's free list (the `KEEP` largest are kept).
+    pub fn give(v: Vec<f64>) {
+        FREE.with(|f| {
+            let mut f = f.borrow_mut();
+            f.push(v);
+            if f.len() > KEEP {
+                f.sort_by_key(|b| std::cmp::Reverse(b.capacity()));
+                f.truncate(KEEP);
+            }
+        });
     }
 }
 
