@@ -160,8 +160,8 @@ fn effective_shift(shift: f64, mass: &[f64]) -> f64 {
 ///
 /// Method: shift-invert block Lanczos. K = A − σB (σ = `params.shift`) is factorised once
 /// by sparse Cholesky (AMD ordering); Op = K⁻¹B is applied to blocks of [`DEFAULT_BLOCK`] vectors; every
-/// new block is B-orthogonalised against the whole basis twice as dense matrix products
-/// ("twice is enough"); Rayleigh–Ritz with a dense symmetric EVD; thick restart keeps the
+/// new block is B-orthogonalised twice as dense matrix products ("twice is enough"): first
+/// against the blocks the recurrence couples it to, then against the whole basis; Rayleigh–Ritz with a dense symmetric EVD; thick restart keeps the
 /// best Ritz vectors; pairs passing the residual test ‖Aφ − λBφ‖₂ ≤ tol·(|λ| + ‖A‖₁)·‖φ‖_B
 /// (‖A‖₁ = max absolute column sum) are locked. An eigenvalue of multiplicity ≥ the block
 /// width triggers another pass from a fresh random block, deflated against the locked
@@ -513,12 +513,10 @@ impl Ortho {
     /// within itself, so that w_in = q·coef + w_out·r with r (c×c, column-major) upper
     /// triangular; `self.coef` (m×c) holds the coefficients afterwards.
     ///
-    /// Against q: two full passes as matrix products ("twice is enough"), a third for any
-    /// column that still lost half its norm. Locked (converged) columns take part in every
-    /// pass: they are eigenvectors only to the residual tolerance, so the operator regrows
-    /// components along them far above rounding (θ = 1/(λ − σ) is 10⁵ for λ = 0), and a
-    /// single pass leaves B-orthogonality errors of 1e−9 between copies of a repeated
-    /// eigenvalue found in different rounds. Inside the block, modified Gram–Schmidt twice.
+    /// Against q: two passes as matrix products ("twice is enough"), a third (full) for any
+    /// column that still lost half its norm in the second. Locked (converged) columns are
+    /// in the full pass: they are eigenvectors only to the residual tolerance, so the
+    /// operator regrows components along them far above rounding. Inside the block, modified Gram–Schmidt twice.
     /// A column numerically in the span (norm below DROP_TOL of its input norm) gets
     /// r_jj = 0 and is replaced by a random direction orthogonal to everything. Returns the
     /// number of replaced columns.
@@ -822,15 +820,10 @@ pub(crate) fn lanczos_eigenpairs(
         for (c, &i) in order[..keep].iter().enumerate() {
             ysel[c * ma..(c + 1) * ma].copy_from_slice(&evd.vectors[i * ma..(i + 1) * ma]);
         }
+        // The candidates first; the other kept vectors only if the iteration goes on.
+        let nc = ncand.min(keep);
+        ritz_vectors(&v[nl * n..(nl + ma) * n], n, ma, &ysel, 0..nc, &mut xbuf);
         let x = &mut xbuf[..n * keep];
-        faer::linalg::matmul::matmul(
-            MatMut::from_column_major_slice_mut(x, n, keep),
-            Accum::Replace,
-            MatRef::from_column_major_slice(&v[nl * n..(nl + ma) * n], n, ma),
-            MatRef::from_column_major_slice(&ysel, ma, keep),
-            1.0,
-            Par::Seq,
-        );
 
         // Explicit residual test of the candidates.
         let mut fresh: Vec<(usize, LockedPair)> = Vec::new();
@@ -938,6 +931,10 @@ pub(crate) fn lanczos_eigenpairs(
             });
         }
         cycle += 1;
+        if !done && !new_round {
+            ritz_vectors(&v[nl * n..(nl + ma) * n], n, ma, &ysel, nc..keep, &mut xbuf);
+        }
+        let x = &xbuf[..n * keep];
 
         // Rewrite the basis: locked (old compacted, then new), kept Ritz vectors, pending.
         pending.copy_from_slice(&v[(nl + ma) * n..(nl + ma + b) * n]);
@@ -1022,8 +1019,8 @@ pub(crate) fn lanczos_eigenpairs(
 
 /// Per-thread reuse of the large work arrays across solves. With the 128 KiB mmap
 /// threshold set in `main`, each fresh n×m buffer is mapped and page-faulted anew, which
-/// cost ~10% of the solve; reused ones are only zeroed. At most the two largest buffers of
-/// each kind stay, so memory is bounded by one solve's worth per thread.
+/// cost several percent of the solve; reused ones are only zeroed. At most `KEEP` (the
+/// largest) stay per thread, so memory is bounded by one solve's worth per thread.
 mod pool {
     use std::cell::RefCell;
 
@@ -1060,6 +1057,30 @@ mod pool {
             }
         });
     }
+}
+
+/// Columns `cols` of X = V·Y into the same columns of `x` (n×·, column-major), with V
+/// n×ma and Y ma×· column-major.
+fn ritz_vectors(
+    v: &[f64],
+    n: usize,
+    ma: usize,
+    y: &[f64],
+    cols: std::ops::Range<usize>,
+    x: &mut [f64],
+) {
+    if cols.is_empty() {
+        return;
+    }
+    let c = cols.len();
+    faer::linalg::matmul::matmul(
+        MatMut::from_column_major_slice_mut(&mut x[cols.start * n..cols.end * n], n, c),
+        Accum::Replace,
+        MatRef::from_column_major_slice(&v[..n * ma], n, ma),
+        MatRef::from_column_major_slice(&y[cols.start * ma..cols.end * ma], ma, c),
+        1.0,
+        Par::Seq,
+    );
 }
 
 /// Sorts the locked pairs by λ (ascending; ties by basis order), keeps the first k and maps
