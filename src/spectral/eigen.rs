@@ -1030,14 +1030,15 @@ mod pool {
         static FREE: RefCell<Vec<Vec<f64>>> = const { RefCell::new(Vec::new()) };
     }
 
-    /// A zeroed buffer of `len` values, reusing a freed one when one is large enough.
+    /// A zeroed buffer of `len` values: the smallest free one that fits, else the largest
+    /// free one grown (so a larger mesh does not add buffers on top of the kept ones).
     pub fn take(len: usize) -> Vec<f64> {
         let reused = FREE.with(|f| {
             let mut f = f.borrow_mut();
-            // The smallest free buffer that fits.
             let best = (0..f.len())
                 .filter(|&i| f[i].capacity() >= len)
-                .min_by_key(|&i| f[i].capacity());
+                .min_by_key(|&i| f[i].capacity())
+                .or_else(|| (0..f.len()).max_by_key(|&i| f[i].capacity()));
             best.map(|i| f.swap_remove(i))
         });
         let mut v = reused.unwrap_or_default();
