@@ -717,11 +717,11 @@ pub(crate) fn lanczos_eigenpairs(
 
     let ld = m_max + b;
     let cap = k + m_max + b;
-    let mut v = pool::take(n * cap);
+    let mut v = vec![0.0f64; n * cap];
     let mut h = vec![0.0f64; ld * ld];
-    let mut wbuf = pool::take(n * b);
-    let mut xbuf = pool::take(n * m_max);
-    let mut pending = pool::take(n * b);
+    let mut wbuf = vec![0.0f64; n * b];
+    let mut xbuf = vec![0.0f64; n * m_max];
+    let mut pending = vec![0.0f64; n * b];
     let mut rblk = vec![0.0f64; b * b];
     let mut ortho = Ortho::new(n, cap, b);
     let mut locked: Vec<LockedPair> = Vec::new();
@@ -959,7 +959,7 @@ pub(crate) fn lanczos_eigenpairs(
         let nl_new = col;
 
         if done {
-            let result = finish(
+            return Ok(finish(
                 &v,
                 n,
                 k,
@@ -971,11 +971,7 @@ pub(crate) fn lanczos_eigenpairs(
                     max_residual: 0.0,
                     factor_seconds,
                 },
-            );
-            for buf in [v, wbuf, xbuf, pending] {
-                pool::give(buf);
-            }
-            return Ok(result);
+            ));
         }
         h.fill(0.0);
         if new_round {
@@ -1014,49 +1010,6 @@ pub(crate) fn lanczos_eigenpairs(
         }
         ma = nk;
         arrow_end = nk;
-    }
-}
-
-/// Per-thread reuse of the large work arrays across solves. With the 128 KiB mmap
-/// threshold set in `main`, each fresh n×m buffer is mapped and page-faulted anew, which
-/// cost several percent of the solve; reused ones are only zeroed. At most `KEEP` (the
-/// largest) stay per thread, so memory is bounded by one solve's worth per thread.
-mod pool {
-    use std::cell::RefCell;
-
-    const KEEP: usize = 4;
-
-    thread_local! {
-        static FREE: RefCell<Vec<Vec<f64>>> = const { RefCell::new(Vec::new()) };
-    }
-
-    /// A zeroed buffer of `len` values: the smallest free one that fits, else the largest
-    /// free one grown (so a larger mesh does not add buffers on top of the kept ones).
-    pub fn take(len: usize) -> Vec<f64> {
-        let reused = FREE.with(|f| {
-            let mut f = f.borrow_mut();
-            let best = (0..f.len())
-                .filter(|&i| f[i].capacity() >= len)
-                .min_by_key(|&i| f[i].capacity())
-                .or_else(|| (0..f.len()).max_by_key(|&i| f[i].capacity()));
-            best.map(|i| f.swap_remove(i))
-        });
-        let mut v = reused.unwrap_or_default();
-        v.clear();
-        v.resize(len, 0.0);
-        v
-    }
-
-    /// Returns a buffer to this thread's free list (the `KEEP` largest are kept).
-    pub fn give(v: Vec<f64>) {
-        FREE.with(|f| {
-            let mut f = f.borrow_mut();
-            f.push(v);
-            if f.len() > KEEP {
-                f.sort_by_key(|b| std::cmp::Reverse(b.capacity()));
-                f.truncate(KEEP);
-            }
-        });
     }
 }
 
