@@ -160,8 +160,8 @@ fn effective_shift(shift: f64, mass: &[f64]) -> f64 {
 ///
 /// Method: shift-invert block Lanczos. K = A − σB (σ = `params.shift`) is factorised once
 /// by sparse Cholesky (AMD ordering); Op = K⁻¹B is applied to blocks of [`DEFAULT_BLOCK`] vectors; every
-/// new block is B-orthogonalised against the whole basis twice as dense matrix products
-/// ("twice is enough"); Rayleigh–Ritz with a dense symmetric EVD; thick restart keeps the
+/// new block is B-orthogonalised twice as dense matrix products ("twice is enough"): first
+/// against the blocks the recurrence couples it to, then against the whole basis; Rayleigh–Ritz with a dense symmetric EVD; thick restart keeps the
 /// best Ritz vectors; pairs passing the residual test ‖Aφ − λBφ‖₂ ≤ tol·(|λ| + ‖A‖₁)·‖φ‖_B
 /// (‖A‖₁ = max absolute column sum) are locked. An eigenvalue of multiplicity ≥ the block
 /// width triggers another pass from a fresh random block, deflated against the locked
@@ -403,8 +403,26 @@ fn random_fill(rng: &mut ChaCha8Rng, x: &mut [f64]) {
     }
 }
 
+/// Dot product with eight interleaved partial sums (fixed order, so deterministic): a
+/// single running sum is latency-bound and cost ~5% of the solve in the in-block
+/// Gram–Schmidt.
 fn dot(a: &[f64], b: &[f64]) -> f64 {
-    a.iter().zip(b).map(|(x, y)| x * y).sum()
+    let len = a.len().min(b.len());
+    let (a, b) = (&a[..len], &b[..len]);
+    let mut acc = [0.0f64; 8];
+    let (ac, bc) = (a.chunks_exact(8), b.chunks_exact(8));
+    let tail: f64 = ac
+        .remainder()
+        .iter()
+        .zip(bc.remainder())
+        .map(|(x, y)| x * y)
+        .sum();
+    for (x, y) in ac.zip(bc) {
+        for l in 0..8 {
+            acc[l] += x[l] * y[l];
+        }
+    }
+    ((acc[0] + acc[4]) + (acc[1] + acc[5])) + ((acc[2] + acc[6]) + (acc[3] + acc[7])) + tail
 }
 
 fn norm(a: &[f64]) -> f64 {
@@ -495,21 +513,46 @@ impl Ortho {
     /// within itself, so that w_in = q·coef + w_out·r with r (c×c, column-major) upper
     /// triangular; `self.coef` (m×c) holds the coefficients afterwards.
     ///
-    /// Against q: two full passes as matrix products ("twice is enough"), a third for any
-    /// column that still lost half its norm. Locked (converged) columns take part in every
-    /// pass: they are eigenvectors only to the residual tolerance, so the operator regrows
-    /// components along them far above rounding (θ = 1/(λ − σ) is 10⁵ for λ = 0), and a
-    /// single pass leaves B-orthogonality errors of 1e−9 between copies of a repeated
-    /// eigenvalue found in different rounds. Inside the block, modified Gram–Schmidt twice.
+    /// Against q: two passes as matrix products ("twice is enough"), a third (full) for any
+    /// column that still lost half its norm in the second. Locked (converged) columns are
+    /// in the full pass: they are eigenvectors only to the residual tolerance, so the
+    /// operator regrows components along them far above rounding. Inside the block, modified Gram–Schmidt twice.
     /// A column numerically in the span (norm below DROP_TOL of its input norm) gets
     /// r_jj = 0 and is replaced by a random direction orthogonal to everything. Returns the
     /// number of replaced columns.
-    fn block(&mut self, q: &[f64], m: usize, w: &mut [f64], c: usize, r: &mut [f64]) -> usize {
+    ///
+    /// `local`, when given, names the columns of q that hold all of w's components in exact
+    /// arithmetic (for w = C·v in block Lanczos: the previous block, v's own block, and
+    /// after a restart the kept Ritz vectors). The first pass then runs against those
+    /// columns only and the second, full pass removes what rounding and the locked
+    /// vectors' residual couplings left (small next to w, so one CGS pass suffices; the
+    /// half-norm test above still catches any large remainder).
+    fn block(
+        &mut self,
+        q: &[f64],
+        m: usize,
+        w: &mut [f64],
+        c: usize,
+        r: &mut [f64],
+        local: Option<std::ops::Range<usize>>,
+    ) -> usize {
         let n = self.n;
         self.coef[..m * c].fill(0.0);
         r[..c * c].fill(0.0);
         let orig: Vec<f64> = (0..c).map(|j| norm(&w[j * n..(j + 1) * n])).collect();
-        project_out(q, m, w, c, n, &mut self.coef, m, &mut self.tmp);
+        match local {
+            Some(range) if range.end <= m => project_out(
+                &q[range.start * n..range.end * n],
+                range.len(),
+                w,
+                c,
+                n,
+                &mut self.coef[range.start..],
+                m,
+                &mut self.tmp,
+            ),
+            _ => project_out(q, m, w, c, n, &mut self.coef, m, &mut self.tmp),
+        }
         let after1: Vec<f64> = (0..c).map(|j| norm(&w[j * n..(j + 1) * n])).collect();
         project_out(q, m, w, c, n, &mut self.coef, m, &mut self.tmp);
         for j in 0..c {
@@ -677,6 +720,8 @@ pub(crate) fn lanczos_eigenpairs(
     let mut v = vec![0.0f64; n * cap];
     let mut h = vec![0.0f64; ld * ld];
     let mut wbuf = vec![0.0f64; n * b];
+    let mut xbuf = vec![0.0f64; n * m_max];
+    let mut pending = vec![0.0f64; n * b];
     let mut rblk = vec![0.0f64; b * b];
     let mut ortho = Ortho::new(n, cap, b);
     let mut locked: Vec<LockedPair> = Vec::new();
@@ -690,10 +735,11 @@ pub(crate) fn lanczos_eigenpairs(
         let (prev, rest) = v.split_at_mut(nl * n);
         let blk = &mut rest[..b * n];
         random_fill(&mut ortho.rng, blk);
-        ortho.block(prev, nl, blk, b, rblk);
+        ortho.block(prev, nl, blk, b, rblk, None);
     };
     fresh_start(&mut v, 0, &mut ortho, &mut rblk);
     let mut ma = 0usize; // complete active columns; the pending block follows them
+    let mut arrow_end = 0usize; // active columns kept at the last restart (0 at a fresh start)
     let mut cycle = 0usize;
 
     loop {
@@ -705,7 +751,14 @@ pub(crate) fn lanczos_eigenpairs(
             iterations += 1;
             applications += b;
             let mq = nl + ma + b;
-            ortho.block(&v[..mq * n], mq, &mut wbuf, b, &mut rblk);
+            // Exact-arithmetic support of C·v: the arrowhead (kept Ritz vectors) for the
+            // first block of a cycle, else the previous block; plus v's own block.
+            let local = if ma == arrow_end {
+                nl..mq
+            } else {
+                nl + ma - b..mq
+            };
+            ortho.block(&v[..mq * n], mq, &mut wbuf, b, &mut rblk, Some(local));
             let coef = &ortho.coef;
             for jj in 0..b {
                 let col = ma + jj;
@@ -767,15 +820,10 @@ pub(crate) fn lanczos_eigenpairs(
         for (c, &i) in order[..keep].iter().enumerate() {
             ysel[c * ma..(c + 1) * ma].copy_from_slice(&evd.vectors[i * ma..(i + 1) * ma]);
         }
-        let mut x = vec![0.0f64; n * keep];
-        faer::linalg::matmul::matmul(
-            MatMut::from_column_major_slice_mut(&mut x, n, keep),
-            Accum::Replace,
-            MatRef::from_column_major_slice(&v[nl * n..(nl + ma) * n], n, ma),
-            MatRef::from_column_major_slice(&ysel, ma, keep),
-            1.0,
-            Par::Seq,
-        );
+        // The candidates first; the other kept vectors only if the iteration goes on.
+        let nc = ncand.min(keep);
+        ritz_vectors(&v[nl * n..(nl + ma) * n], n, ma, &ysel, 0..nc, &mut xbuf);
+        let x = &mut xbuf[..n * keep];
 
         // Explicit residual test of the candidates.
         let mut fresh: Vec<(usize, LockedPair)> = Vec::new();
@@ -883,9 +931,13 @@ pub(crate) fn lanczos_eigenpairs(
             });
         }
         cycle += 1;
+        if !done && !new_round {
+            ritz_vectors(&v[nl * n..(nl + ma) * n], n, ma, &ysel, nc..keep, &mut xbuf);
+        }
+        let x = &xbuf[..n * keep];
 
         // Rewrite the basis: locked (old compacted, then new), kept Ritz vectors, pending.
-        let pending: Vec<f64> = v[(nl + ma) * n..(nl + ma + b) * n].to_vec();
+        pending.copy_from_slice(&v[(nl + ma) * n..(nl + ma + b) * n]);
         let mut col = 0usize;
         locked.clear();
         for (src, p) in &members {
@@ -926,6 +978,7 @@ pub(crate) fn lanczos_eigenpairs(
             round += 1;
             fresh_start(&mut v, nl_new, &mut ortho, &mut rblk);
             ma = 0;
+            arrow_end = 0;
             continue;
         }
 
@@ -956,7 +1009,32 @@ pub(crate) fn lanczos_eigenpairs(
             }
         }
         ma = nk;
+        arrow_end = nk;
     }
+}
+
+/// Columns `cols` of X = V·Y into the same columns of `x` (n×·, column-major), with V
+/// n×ma and Y ma×· column-major.
+fn ritz_vectors(
+    v: &[f64],
+    n: usize,
+    ma: usize,
+    y: &[f64],
+    cols: std::ops::Range<usize>,
+    x: &mut [f64],
+) {
+    if cols.is_empty() {
+        return;
+    }
+    let c = cols.len();
+    faer::linalg::matmul::matmul(
+        MatMut::from_column_major_slice_mut(&mut x[cols.start * n..cols.end * n], n, c),
+        Accum::Replace,
+        MatRef::from_column_major_slice(&v[..n * ma], n, ma),
+        MatRef::from_column_major_slice(&y[cols.start * ma..cols.end * ma], ma, c),
+        1.0,
+        Par::Seq,
+    );
 }
 
 /// Sorts the locked pairs by λ (ascending; ties by basis order), keeps the first k and maps
