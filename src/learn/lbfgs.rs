@@ -309,11 +309,15 @@ pub(crate) fn minimize<F: FnMut(&[f64], &mut [f64]) -> f64>(
         iterations += 1;
         let sy = dot(&s_new, &y_new);
         if sy > 0.0 {
-            let (mut s_slot, mut y_slot) = if hist.len() == mem {
-                let (s, y, _) = hist.pop_front().expect("a full history is not empty");
-                (s, y)
+            // Recycle the oldest pair's buffers once the history is full.
+            let recycled = if hist.len() >= mem {
+                hist.pop_front()
             } else {
-                (vec![0.0; n], vec![0.0; n])
+                None
+            };
+            let (mut s_slot, mut y_slot) = match recycled {
+                Some((s, y, _)) => (s, y),
+                None => (vec![0.0; n], vec![0.0; n]),
             };
             std::mem::swap(&mut s_slot, &mut s_new);
             std::mem::swap(&mut y_slot, &mut y_new);
