@@ -54,32 +54,7 @@ pub fn blob_shape(seed: u64, class: usize, instance: usize, noise: f64) -> Mesh 
             (d, h * (1.0 + noise * (unit(&mut irng) - 0.5)))
         })
         .collect();
-    // Random rotation from a random unit quaternion (normalised Gaussian-free: rejection).
-    let q = loop {
-        let q = [0; 4].map(|_| 2.0 * unit(&mut irng) - 1.0);
-        let n2: f64 = q.iter().map(|x| x * x).sum();
-        if n2 > 1e-4 && n2 <= 1.0 {
-            break q.map(|x| x / n2.sqrt());
-        }
-    };
-    let [w, x, y, z] = q;
-    let rot = [
-        [
-            1.0 - 2.0 * (y * y + z * z),
-            2.0 * (x * y - z * w),
-            2.0 * (x * z + y * w),
-        ],
-        [
-            2.0 * (x * y + z * w),
-            1.0 - 2.0 * (x * x + z * z),
-            2.0 * (y * z - x * w),
-        ],
-        [
-            2.0 * (x * z - y * w),
-            2.0 * (y * z + x * w),
-            1.0 - 2.0 * (x * x + y * y),
-        ],
-    ];
+    let rot = super::demo::random_rotation(&mut irng);
     let shift = [0; 3].map(|_| unit(&mut irng) - 0.5);
     let mut mesh = icosphere(SUBDIVISIONS);
     let w2 = 0.35f64 * 0.35;
@@ -90,7 +65,8 @@ pub fn blob_shape(seed: u64, class: usize, instance: usize, noise: f64) -> Mesh 
                 .map(|(d, h)| h * ((p[0] * d[0] + p[1] * d[1] + p[2] * d[2] - 1.0) / w2).exp())
                 .sum::<f64>();
         let s = p.map(|c| c * r);
-        *p = [0, 1, 2].map(|i| rot[i][0] * s[0] + rot[i][1] * s[1] + rot[i][2] * s[2] + shift[i]);
+        let r = super::demo::apply(&rot, s);
+        *p = [0, 1, 2].map(|i| r[i] + shift[i]);
     }
     mesh
 }

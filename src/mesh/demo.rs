@@ -198,7 +198,7 @@ fn sin_cos(x: f64) -> (f64, f64) {
 
 // ------------------------------------------------------------------- rotations
 
-type M3 = [[f64; 3]; 3];
+pub(super) type M3 = [[f64; 3]; 3];
 
 fn mat_mul(a: &M3, b: &M3) -> M3 {
     let mut m = [[0.0; 3]; 3];
@@ -210,7 +210,7 @@ fn mat_mul(a: &M3, b: &M3) -> M3 {
     m
 }
 
-fn apply(m: &M3, v: V3) -> V3 {
+pub(super) fn apply(m: &M3, v: V3) -> V3 {
     [
         m[0][0] * v[0] + m[0][1] * v[1] + m[0][2] * v[2],
         m[1][0] * v[0] + m[1][1] * v[1] + m[1][2] * v[2],
@@ -241,7 +241,7 @@ fn chain(rs: &[M3]) -> M3 {
 }
 
 /// Uniformly random rotation: Shoemake's unit quaternion from three uniforms.
-fn random_rotation(rng: &mut ChaCha8Rng) -> M3 {
+pub(super) fn random_rotation(rng: &mut ChaCha8Rng) -> M3 {
     let u1 = unit(rng);
     let (s2, c2) = sin_cos(2.0 * std::f64::consts::PI * unit(rng));
     let (s3, c3) = sin_cos(2.0 * std::f64::consts::PI * unit(rng));
