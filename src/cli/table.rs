@@ -136,14 +136,15 @@ pub fn search_table(choices: &[SplitChoice]) -> String {
     for c in choices {
         let _ = writeln!(
             o,
-            "{:<6} {:>4} {:>7} {:>9} {:>4} {:>9.4} {:>8.4} {:>7}",
+            "{:<6} {:>4} {:>7} {:>9} {:>4} {:>9.4} {:>8} {:>7}",
             c.split,
             opt(c.k),
             opt(c.outdim),
             opt(c.max_iter),
             c.knn,
             c.validation_accuracy,
-            c.validation_map,
+            c.validation_map
+                .map_or("n/a".to_string(), |m| format!("{m:.4}")),
             c.trials
         );
     }

@@ -42,8 +42,8 @@ pub mod version {
     pub const LMNN: u32 = 2;
     pub const METRICS: u32 = 1;
     pub const IMPORT: u32 = 1;
-    pub const SEARCH: u32 = 1;
-    pub const TRIAL: u32 = 1;
+    pub const SEARCH: u32 = 2;
+    pub const TRIAL: u32 = 2;
 }
 
 /// A failure of one stage, for one shape or for the dataset; never stored in the cache.

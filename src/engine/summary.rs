@@ -113,7 +113,8 @@ pub struct SplitChoice {
     pub knn: usize,
     /// Validation kNN accuracy and mAP of the chosen trial.
     pub validation_accuracy: f64,
-    pub validation_map: f64,
+    /// `null` where undefined (no validation class with two shapes).
+    pub validation_map: Option<f64>,
     pub trials: usize,
 }
 

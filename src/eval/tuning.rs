@@ -23,8 +23,9 @@ pub struct TrialParams {
 pub struct TrialScore {
     /// kNN accuracy of the validation shapes against the fitting shapes.
     pub accuracy: f64,
-    /// mAP among the validation shapes (in the learned space).
-    pub map: f64,
+    /// mAP among the validation shapes (in the learned space); `None` when no validation
+    /// class has two shapes (mAP is undefined; it then adds nothing to the score).
+    pub map: Option<f64>,
     /// accuracy + MAP_WEIGHT · map: what the search maximises.
     pub score: f64,
 }
@@ -51,13 +52,11 @@ pub fn run_trial(
     let pred = learn::knn_classify(&zt, &yt, &zv, p.knn).map_err(|e| e.to_string())?;
     let accuracy = learn::accuracy(&pred, &yv);
     // mAP needs a class with two validation shapes; without one it contributes nothing.
-    let map = metrics::retrieval_metrics(&zv, &yv)
-        .map(|m| m.map)
-        .unwrap_or(0.0);
+    let map = metrics::retrieval_metrics(&zv, &yv).ok().map(|m| m.map);
     Ok(TrialScore {
         accuracy,
         map,
-        score: accuracy + MAP_WEIGHT * map,
+        score: accuracy + MAP_WEIGHT * map.unwrap_or(0.0),
     })
 }
 
@@ -90,7 +89,7 @@ mod tests {
         let s = run_trial(&x, &labels, &split, &p).unwrap();
         assert_eq!(s.accuracy, 1.0);
         // One validation shape per class: mAP is undefined and counts 0.
-        assert_eq!(s.map, 0.0);
+        assert_eq!(s.map, None);
         assert_eq!(s.score, 1.0);
         // knn = 7 exceeds the 6 fitting rows.
         let bad = TrialParams { lmnn: None, knn: 7 };
