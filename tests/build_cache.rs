@@ -5,16 +5,7 @@ use common::*;
 
 fn build(p: &std::path::Path, cache: &std::path::Path, extra: &[&str]) -> serde_json::Value {
     let out = cache.parent().unwrap().join("out");
-    let mut args = vec![
-        "build",
-        p.to_str().unwrap(),
-        "--cache",
-        cache.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-        "--json",
-        "--quiet",
-    ];
+    let mut args = build_args(p, cache, &out);
     args.extend_from_slice(extra);
     json(&csd(&args))
 }
@@ -39,16 +30,7 @@ fn warm_build_reuses_everything_and_variance_change_recomputes_only_downstream()
     assert_eq!(stage(&cold, "metrics"), (4, 0));
 
     let warm = build(&p, &cache, &[]);
-    for st in [
-        "mesh",
-        "laplacian",
-        "eigen",
-        "wks",
-        "sihks",
-        "pooled",
-        "lmnn",
-        "metrics",
-    ] {
+    for st in STAGES {
         assert_eq!(stage(&warm, st).0, 0, "{st} recomputed on a warm build");
     }
     assert_eq!(results(&cold), results(&warm));

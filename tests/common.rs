@@ -62,3 +62,29 @@ pub fn shared_humans() -> Option<PathBuf> {
     let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/data/humans");
     p.join("humans.cla").is_file().then_some(p)
 }
+
+/// The stages of a build summary, in DESIGN.md order.
+pub const STAGES: [&str; 8] = [
+    "mesh",
+    "laplacian",
+    "eigen",
+    "wks",
+    "sihks",
+    "pooled",
+    "lmnn",
+    "metrics",
+];
+
+/// Arguments of `csd build PIPELINE --cache CACHE --out OUT --json --quiet`.
+pub fn build_args<'a>(pipeline: &'a Path, cache: &'a Path, out: &'a Path) -> Vec<&'a str> {
+    vec![
+        "build",
+        pipeline.to_str().unwrap(),
+        "--cache",
+        cache.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--json",
+        "--quiet",
+    ]
+}

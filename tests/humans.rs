@@ -12,16 +12,7 @@ fn humans_dataset_builds_and_learning_helps() {
     let p = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("pipelines/humans.toml");
     let cache = dir.path().join("cache");
     let out = dir.path().join("out");
-    let s = json(&csd(&[
-        "build",
-        p.to_str().unwrap(),
-        "--cache",
-        cache.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-        "--json",
-        "--quiet",
-    ]));
+    let s = json(&csd(&build_args(&p, &cache, &out)));
     assert_eq!(s["shapes"], 300);
     assert_eq!(s["classes"], 15);
     let acc = s["learned"]["accuracy"]["mean"].as_f64().unwrap();

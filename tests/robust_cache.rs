@@ -4,6 +4,7 @@
 mod common;
 #[path = "robust_support.rs"]
 mod support;
+use common::build_args;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::Duration;
@@ -17,19 +18,6 @@ fn demo(dir: &Path, classes: usize, per_class: usize, resolution: usize) -> Path
     let text = text.replace("resolution = 32", &format!("resolution = {resolution}"));
     std::fs::write(&p, text).unwrap();
     p
-}
-
-fn build_args<'a>(pipeline: &'a Path, cache: &'a Path, out: &'a Path) -> Vec<&'a str> {
-    vec![
-        "build",
-        pipeline.to_str().unwrap(),
-        "--cache",
-        cache.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-        "--json",
-        "--quiet",
-    ]
 }
 
 fn spawn_build(pipeline: &Path, cache: &Path, out: &Path) -> std::process::Child {

@@ -42,16 +42,7 @@ fn variance_sweep_computes_eigenpairs_once() {
     // Each run counts its own needs: later runs reuse eigen.
     assert_eq!(stage(&runs[2]["summary"], "eigen"), (0, shapes));
     let again = json(&csd(&args));
-    for st in [
-        "mesh",
-        "laplacian",
-        "eigen",
-        "wks",
-        "sihks",
-        "pooled",
-        "lmnn",
-        "metrics",
-    ] {
+    for st in STAGES {
         assert_eq!(
             again["stages"][st]["computed"], 0,
             "{st} recomputed by a repeated sweep"
