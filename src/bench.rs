@@ -170,12 +170,12 @@ pub fn bench_shape(path: &Path, opts: &BenchOptions) -> Result<ShapeTiming, Stri
         ..EigenParams::default()
     };
     let t = Instant::now();
-    let c0 = thread_cpu_seconds();
+    let c0 = process_cpu_seconds();
     let pairs = spectral::smallest_eigenpairs(&lap, &params).map_err(|e| format!("{at}: {e}"))?;
     // The store keeps f32 vectors and descriptors read them widened back (engine::queries).
     let vectors: Vec<f64> = pairs.vectors.iter().map(|&v| v as f32 as f64).collect();
     let eigen = t.elapsed().as_secs_f64();
-    let eigen_cpu = c0.and_then(|c0| Some(thread_cpu_seconds()? - c0));
+    let eigen_cpu = c0.and_then(|c0| Some(process_cpu_seconds()? - c0));
 
     let w = WksCfg::default();
     let t = Instant::now();
@@ -296,12 +296,15 @@ pub fn summarise(timings: &[ShapeTiming]) -> Vec<ClassSummary> {
         .collect()
 }
 
-/// CPU time of the calling thread in seconds (first field of /proc/thread-self/schedstat,
-/// nanoseconds on the CPU), where the platform has it.
-pub fn thread_cpu_seconds() -> Option<f64> {
-    let s = std::fs::read_to_string("/proc/thread-self/schedstat").ok()?;
-    let ns: u64 = s.split_whitespace().next()?.parse().ok()?;
-    Some(ns as f64 * 1e-9)
+/// CPU seconds of all this process's threads so far (sum of /proc/self/task/*/schedstat):
+/// the eigensolver runs its spectrum slices on several threads.
+pub fn process_cpu_seconds() -> Option<f64> {
+    let mut total = 0u64;
+    for task in std::fs::read_dir("/proc/self/task").ok()? {
+        let s = std::fs::read_to_string(task.ok()?.path().join("schedstat")).ok()?;
+        total += s.split_whitespace().next()?.parse::<u64>().ok()?;
+    }
+    Some(total as f64 * 1e-9)
 }
 
 /// Peak resident set size of this process in bytes (VmHWM of /proc/self/status), where the

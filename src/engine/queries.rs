@@ -34,7 +34,7 @@ use std::time::Instant;
 pub mod version {
     pub const MESH: u32 = 1;
     pub const LAPLACIAN: u32 = 1;
-    pub const EIGEN: u32 = 1;
+    pub const EIGEN: u32 = 2;
     pub const WKS: u32 = 1;
     pub const SIHKS: u32 = 1;
     pub const HKS: u32 = 1;

@@ -94,6 +94,7 @@ pub fn dense_eigenpairs(lap: &Laplacian, k: usize) -> Result<Eigenpairs, Spectra
             operator_applications: 0,
             max_residual,
             factor_seconds: 0.0,
+            slices: 0,
         },
     })
 }

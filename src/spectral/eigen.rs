@@ -7,15 +7,9 @@
 //! So B-orthogonalisation of φ is plain orthogonalisation of x. The largest eigenvalues θ of
 //! C give λ = σ + 1/θ; the returned λ is the Rayleigh quotient φᵀAφ / φᵀBφ of the final
 //! vector, which is accurate to the square of the vector error.
-use super::{dense, Laplacian, SpectralError};
-use faer::dyn_stack::{MemBuffer, MemStack};
-use faer::linalg::cholesky::llt::factor::LltRegularization;
-use faer::sparse::linalg::cholesky::{
-    factorize_symbolic_cholesky, CholeskySymbolicParams, LltRef, SymbolicCholesky,
-    SymmetricOrdering,
-};
-use faer::sparse::{SparseColMatRef, SymbolicSparseColMatRef};
-use faer::{Accum, Conj, MatMut, MatRef, Par, Side};
+use super::factor::{ShiftInvert, ShiftedPattern};
+use super::{dense, slicing, Laplacian, SpectralError};
+use faer::{Accum, MatMut, MatRef, Par};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -101,8 +95,10 @@ pub struct EigenStats {
     /// Largest scaled residual ‖Aφ − λBφ‖₂ / ((|λ| + ‖A‖₁)·‖φ‖_B) over the returned pairs
     /// (directly comparable to `EigenParams::tol`).
     pub max_residual: f64,
-    /// Wall time of the sparse Cholesky factorisation (symbolic + numeric), seconds.
+    /// Wall time of the sparse factorisations (symbolic + every numeric one), seconds.
     pub factor_seconds: f64,
+    /// Spectrum slices solved: 1 for a single shift, 0 on the dense path.
+    pub slices: usize,
 }
 
 /// The k smallest eigenpairs of A φ = λ B φ.
@@ -146,7 +142,7 @@ const KEEP_FACTOR: f64 = 0.4;
 /// at that scale then floors the residuals of the higher pairs near the tolerance and
 /// the iteration can stagnate. Any σ below λ₀ = 0 gives the same eigenpairs; a σ ≥ 0 is
 /// kept as given (and rejected by the factorisation).
-fn effective_shift(shift: f64, mass: &[f64]) -> f64 {
+pub(crate) fn effective_shift(shift: f64, mass: &[f64]) -> f64 {
     let area: f64 = mass.iter().sum();
     if shift < 0.0 && area > 0.0 && area.is_finite() {
         shift.min(-1e-2 * 4.0 * std::f64::consts::PI / area)
@@ -179,6 +175,14 @@ pub fn smallest_eigenpairs(
     params.validate(n)?;
     if n < 200 || n <= 2 * params.k + 32 {
         return dense::dense_eigenpairs(lap, params.k);
+    }
+    let slices = slicing::slice_count(params.k);
+    if slices > 1 {
+        // Any failure of the slicing (a zero pivot, an inertia count the iteration cannot
+        // match) falls back to the single shift, which needs no inertia.
+        if let Ok(pairs) = slicing::sliced_eigenpairs(lap, params, slices) {
+            return Ok(pairs);
+        }
     }
     lanczos_eigenpairs(lap, params, DEFAULT_BLOCK)
 }
@@ -288,110 +292,7 @@ pub(crate) fn rayleigh_quotient(a_phi: &[f64], mass: &[f64], phi: &[f64]) -> f64
     num / den
 }
 
-/// The factorised shift-invert operator x ↦ C x = B^{1/2} K⁻¹ B^{1/2} x on blocks.
-struct ShiftInvert {
-    symbolic: SymbolicCholesky<usize>,
-    values: Vec<f64>,
-    sqrt_mass: Vec<f64>,
-    stack: MemBuffer,
-}
-
-impl ShiftInvert {
-    /// Factorises K = A − σB (lower triangle only) for blocks of up to `ncols` vectors.
-    #[allow(clippy::needless_range_loop)]
-    fn new(a: &SymCsc, mass: &[f64], shift: f64, ncols: usize) -> Result<Self, SpectralError> {
-        let n = a.n;
-        let mut colptr = Vec::with_capacity(n + 1);
-        let mut rowidx = Vec::with_capacity(a.vals.len() / 2 + n);
-        let mut vals = Vec::with_capacity(a.vals.len() / 2 + n);
-        colptr.push(0usize);
-        for j in 0..n {
-            let mut has_diag = false;
-            for p in a.colptr[j]..a.colptr[j + 1] {
-                let i = a.rowidx[p];
-                if i < j {
-                    continue;
-                }
-                if i == j {
-                    has_diag = true;
-                    rowidx.push(i);
-                    vals.push(a.vals[p] - shift * mass[j]);
-                } else {
-                    if !has_diag {
-                        // Rows are sorted: the diagonal is missing, insert it first.
-                        has_diag = true;
-                        rowidx.push(j);
-                        vals.push(-shift * mass[j]);
-                    }
-                    rowidx.push(i);
-                    vals.push(a.vals[p]);
-                }
-            }
-            if !has_diag {
-                rowidx.push(j);
-                vals.push(-shift * mass[j]);
-            }
-            colptr.push(rowidx.len());
-        }
-        let sym = SymbolicSparseColMatRef::new_checked(n, n, &colptr, None, &rowidx);
-        let symbolic = factorize_symbolic_cholesky(
-            sym,
-            Side::Lower,
-            SymmetricOrdering::Amd,
-            CholeskySymbolicParams::default(),
-        )
-        .map_err(|e| SpectralError::Factorization(format!("{e:?}")))?;
-        let mut values = vec![0.0f64; symbolic.len_val()];
-        let mut mem = MemBuffer::try_new(
-            symbolic.factorize_numeric_llt_scratch::<f64>(Par::Seq, Default::default()),
-        )
-        .map_err(|_| SpectralError::Factorization("out of memory".to_string()))?;
-        symbolic
-            .factorize_numeric_llt(
-                &mut values,
-                SparseColMatRef::new(sym, &vals),
-                Side::Lower,
-                LltRegularization::default(),
-                Par::Seq,
-                MemStack::new(&mut mem),
-                Default::default(),
-            )
-            .map_err(|_| SpectralError::NotPositiveDefinite { shift })?;
-        let stack = MemBuffer::try_new(symbolic.solve_in_place_scratch::<f64>(ncols, Par::Seq))
-            .map_err(|_| SpectralError::Factorization("out of memory".to_string()))?;
-        Ok(ShiftInvert {
-            symbolic,
-            values,
-            sqrt_mass: mass.iter().map(|m| m.sqrt()).collect(),
-            stack,
-        })
-    }
-
-    /// dst = C src for an n×c column-major block (c ≤ the width given to `new`).
-    fn apply(&mut self, src: &[f64], dst: &mut [f64], c: usize) {
-        let n = self.sqrt_mass.len();
-        for j in 0..c {
-            let (s, d) = (&src[j * n..(j + 1) * n], &mut dst[j * n..(j + 1) * n]);
-            for ((d, &s), &w) in d.iter_mut().zip(s).zip(&self.sqrt_mass) {
-                *d = s * w;
-            }
-        }
-        let llt = LltRef::<usize, f64>::new(&self.symbolic, &self.values);
-        llt.solve_in_place_with_conj(
-            Conj::No,
-            MatMut::from_column_major_slice_mut(&mut dst[..n * c], n, c),
-            Par::Seq,
-            MemStack::new(&mut self.stack),
-        );
-        for j in 0..c {
-            for (d, &w) in dst[j * n..(j + 1) * n].iter_mut().zip(&self.sqrt_mass) {
-                *d *= w;
-            }
-        }
-    }
-}
-
-const SEED: u64 = 0x5eed_0c5d;
+pub(crate) const SEED: u64 = 0x5eed_0c5d;
 /// A new basis vector whose norm falls below this fraction of its norm before
 /// orthogonalisation is numerically in the span: it is replaced by a random direction.
 const DROP_TOL: f64 = 1e-12;
@@ -474,13 +375,13 @@ struct Ortho {
 }
 
 impl Ortho {
-    fn new(n: usize, max_q: usize, max_c: usize) -> Self {
+    fn new(n: usize, max_q: usize, max_c: usize, seed: u64) -> Self {
         Ortho {
             n,
             coef: vec![0.0; max_q * max_c],
             tmp: vec![0.0; max_q * max_c],
             scratch: vec![0.0; max_q],
-            rng: ChaCha8Rng::seed_from_u64(SEED),
+            rng: ChaCha8Rng::seed_from_u64(seed),
         }
     }
 
@@ -644,19 +545,25 @@ impl ProjectedEvd {
         })
     }
 
-    /// Eigenvalue indices by decreasing value (ties by index).
+    /// Eigenvalue indices by decreasing |θ| (ties by index): the Ritz values nearest the
+    /// shift first, on either side of it (below the spectrum all θ are positive).
     fn descending(&self) -> Vec<usize> {
         let mut idx: Vec<usize> = (0..self.dim).collect();
-        idx.sort_by(|&i, &j| self.values[j].total_cmp(&self.values[i]).then(i.cmp(&j)));
+        idx.sort_by(|&i, &j| {
+            self.values[j]
+                .abs()
+                .total_cmp(&self.values[i].abs())
+                .then(i.cmp(&j))
+        });
         idx
     }
 }
 
 /// A converged pair, stored as a basis column in working coordinates x = B^{1/2} φ.
 #[derive(Clone, Copy, Debug)]
-struct LockedPair {
-    lambda: f64,
-    residual: f64,
+pub(crate) struct LockedPair {
+    pub lambda: f64,
+    pub residual: f64,
     /// The pass (fresh random start) that found it.
     round: usize,
 }
@@ -687,8 +594,9 @@ fn has_large_cluster(values: &[f64], b: usize, scale: f64) -> bool {
     !v.is_empty() && b <= 1
 }
 
-/// Shift-invert block Lanczos with block width `block`. See [`smallest_eigenpairs`]; this
-/// entry point skips the dense path except for problems too small to hold the basis.
+/// Shift-invert block Lanczos with block width `block` from one shift below the spectrum.
+/// See [`smallest_eigenpairs`]; this entry point skips the dense path and the spectrum
+/// slicing, except for problems too small to hold the basis.
 pub(crate) fn lanczos_eigenpairs(
     lap: &Laplacian,
     params: &EigenParams,
@@ -701,20 +609,89 @@ pub(crate) fn lanczos_eigenpairs(
     if n < 2 * k + 4 {
         return dense::dense_eigenpairs(lap, k);
     }
-    let b = block.clamp(1, ((n - 2 * k - 2) / 2).max(1));
-    let m_max = ((BASIS_FACTOR * k as f64) as usize)
-        .max(k + 4 * b)
-        .min(n - k - b)
-        .max(k + b);
     let a = SymCsc::new(lap);
     let norm_a = a.norm1();
     let mass = &lap.mass;
 
     let t0 = Instant::now();
     let shift = effective_shift(params.shift, mass);
-    let mut op = ShiftInvert::new(&a, mass, shift, b)?;
+    let pattern = ShiftedPattern::new(&a, mass);
+    let symbolic = pattern.symbolic()?;
+    let mut op = ShiftInvert::llt(&symbolic, &pattern, shift, block.max(1))?;
     let factor_seconds = t0.elapsed().as_secs_f64();
+    let target = Target {
+        count: k,
+        lower: shift,
+        upper: f64::INFINITY,
+        exact: false,
+    };
+    let run = lanczos_run(&a, mass, norm_a, &mut op, target, params, block, SEED)?;
+    Ok(finish(
+        &run.x,
+        n,
+        k,
+        &run.locked,
+        &op.sqrt_mass,
+        EigenStats {
+            iterations: run.iterations,
+            operator_applications: run.applications,
+            max_residual: 0.0,
+            factor_seconds,
+            slices: 1,
+        },
+    ))
+}
 
+/// What one Lanczos run looks for: the `count` eigenvalues nearest the operator's shift
+/// in [`lower`, `upper`).
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Target {
+    pub count: usize,
+    pub lower: f64,
+    /// Only λ < `upper` are wanted (∞: no bound).
+    pub upper: f64,
+    /// `count` is exact (an inertia count of [lower, upper)): the run stops when it is
+    /// reached and starts fresh deflated rounds until then. Otherwise `count` is a request
+    /// and repeated eigenvalues are detected by the cluster test.
+    pub exact: bool,
+}
+
+/// The converged pairs of one run: `x` holds them as columns in working coordinates
+/// x = B^{1/2} φ (n × locked.len()).
+pub(crate) struct Run {
+    pub locked: Vec<LockedPair>,
+    pub x: Vec<f64>,
+    pub iterations: usize,
+    pub applications: usize,
+}
+
+/// Fresh deflated rounds allowed in a row that lock nothing before an exact-count run
+/// gives up (the count then disagrees with what the Krylov spaces find).
+const MAX_EMPTY_ROUNDS: usize = 3;
+
+/// The thick-restart block Lanczos iteration on one factorised operator.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn lanczos_run(
+    a: &SymCsc,
+    mass: &[f64],
+    norm_a: f64,
+    op: &mut ShiftInvert,
+    target: Target,
+    params: &EigenParams,
+    block: usize,
+    seed: u64,
+) -> Result<Run, SpectralError> {
+    let n = a.n;
+    let k = target.count;
+    let shift = op.shift;
+    if n < 2 * k + 4 {
+        return Err(SpectralError::TooManyEigenpairs { k, n });
+    }
+    let b = block.clamp(1, ((n - 2 * k - 2) / 2).max(1));
+    let m_max = ((BASIS_FACTOR * k as f64) as usize)
+        .max(k + 4 * b)
+        .min(n - k - b)
+        .max(k + b);
     let ld = m_max + b;
     let cap = k + m_max + b;
     let mut v = vec![0.0f64; n * cap];
@@ -723,7 +700,7 @@ pub(crate) fn lanczos_eigenpairs(
     let mut xbuf = vec![0.0f64; n * m_max];
     let mut pending = vec![0.0f64; n * b];
     let mut rblk = vec![0.0f64; b * b];
-    let mut ortho = Ortho::new(n, cap, b);
+    let mut ortho = Ortho::new(n, cap, b, seed);
     let mut locked: Vec<LockedPair> = Vec::new();
     let mut round = 0usize;
     let mut iterations = 0usize;
@@ -741,6 +718,7 @@ pub(crate) fn lanczos_eigenpairs(
     let mut ma = 0usize; // complete active columns; the pending block follows them
     let mut arrow_end = 0usize; // active columns kept at the last restart (0 at a fresh start)
     let mut cycle = 0usize;
+    let mut empty_rounds = 0usize;
 
     loop {
         let nl = locked.len();
@@ -793,7 +771,12 @@ pub(crate) fn lanczos_eigenpairs(
                 rlast[p + q * b] = h[(ma + p) + (ma - b + q) * ld];
             }
         }
-        let lambda_cut = if round == 0 {
+        // Wanted: λ in [shift, lambda_cut). An exact-count run wants its whole interval in
+        // every round; otherwise round 0 takes the best pairs and later rounds only what
+        // lies below the largest locked λ (copies of a cluster the block missed).
+        let lambda_cut = if target.exact {
+            target.upper
+        } else if round == 0 {
             f64::INFINITY
         } else {
             locked
@@ -808,7 +791,10 @@ pub(crate) fn lanczos_eigenpairs(
         } else {
             let above = theta
                 .iter()
-                .filter(|&&t| shift + 1.0 / t < lambda_cut)
+                .filter(|&&t| {
+                    let lambda = shift + 1.0 / t;
+                    lambda >= target.lower && lambda < lambda_cut
+                })
                 .count();
             (above + 1).min(ma)
         };
@@ -843,7 +829,8 @@ pub(crate) fn lanczos_eigenpairs(
             let lambda = rayleigh_quotient(&aphi, mass, &phi);
             let residual = scaled_residual(&aphi, mass, &phi, lambda, norm_a);
             let converged = residual <= params.tol;
-            let wanted = round == 0 || lambda < lambda_cut;
+            let wanted =
+                (round == 0 && !target.exact) || (lambda >= target.lower && lambda < lambda_cut);
             if converged && wanted {
                 fresh.push((
                     j,
@@ -880,6 +867,14 @@ pub(crate) fn lanczos_eigenpairs(
             .map(|(c, p)| (Source::Old(c), *p))
             .chain(fresh.iter().map(|&(j, p)| (Source::New(j), p)))
             .collect();
+        if members.len() > k && target.exact {
+            return Err(SpectralError::InertiaMismatch {
+                lower: target.lower,
+                upper: target.upper,
+                count: k,
+                found: members.len(),
+            });
+        }
         if members.len() > k {
             let mut idx: Vec<usize> = (0..members.len()).collect();
             idx.sort_by(|&i, &j| {
@@ -904,7 +899,23 @@ pub(crate) fn lanczos_eigenpairs(
         }
         let mut done = false;
         let mut new_round = false;
-        if round_over {
+        if target.exact {
+            if members.len() >= k {
+                done = true;
+            } else if round_over {
+                let found_now = members.iter().any(|(_, p)| p.round == round);
+                empty_rounds = if found_now { 0 } else { empty_rounds + 1 };
+                if empty_rounds > MAX_EMPTY_ROUNDS {
+                    return Err(SpectralError::InertiaMismatch {
+                        lower: target.lower,
+                        upper: target.upper,
+                        count: k,
+                        found: members.len(),
+                    });
+                }
+                new_round = true;
+            }
+        } else if round_over {
             let found: Vec<f64> = members
                 .iter()
                 .filter(|(_, p)| p.round == round)
@@ -959,19 +970,13 @@ pub(crate) fn lanczos_eigenpairs(
         let nl_new = col;
 
         if done {
-            return Ok(finish(
-                &v,
-                n,
-                k,
-                &locked,
-                &op.sqrt_mass,
-                EigenStats {
-                    iterations,
-                    operator_applications: applications,
-                    max_residual: 0.0,
-                    factor_seconds,
-                },
-            ));
+            v.truncate(nl_new * n);
+            return Ok(Run {
+                locked,
+                x: v,
+                iterations,
+                applications,
+            });
         }
         h.fill(0.0);
         if new_round {

@@ -5,7 +5,9 @@
 //! the thread count.
 pub mod dense;
 pub mod eigen;
+mod factor;
 pub mod laplacian;
+pub mod slicing;
 
 pub use eigen::{smallest_eigenpairs, EigenParams, EigenStats, Eigenpairs};
 pub use laplacian::{cotangent_laplacian, Laplacian};
@@ -56,6 +58,16 @@ pub enum SpectralError {
     },
     #[error("the dense symmetric eigensolver did not converge")]
     DenseNoConvergence,
+    #[error(
+        "spectrum slice [{lower:e}, {upper:e}): the inertia count says {count} eigenvalues, \
+         the Lanczos iteration found {found}"
+    )]
+    InertiaMismatch {
+        lower: f64,
+        upper: f64,
+        count: usize,
+        found: usize,
+    },
 }
 
 #[cfg(test)]

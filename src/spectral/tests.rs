@@ -657,3 +657,116 @@ fn eigenpairs_do_not_depend_on_the_shift() {
         );
     }
 }
+
+// ---------------------------------------------------------------- spectrum slicing --
+
+#[test]
+fn inertia_counts_the_eigenvalues_below_the_shift() {
+    // Sylvester: the LDLᵀ of A − σB has as many negative pivots as eigenvalues below σ.
+    let lap = cotangent_laplacian(&bumpy_sphere(2)).unwrap();
+    let n = lap.n();
+    let de = dense_eigenpairs(&lap, n - 1).unwrap();
+    let a = eigen::SymCsc::new(&lap);
+    let pattern = factor::ShiftedPattern::new(&a, &lap.mass);
+    let symbolic = pattern.symbolic().unwrap();
+    for j in [3usize, 17, 40, 100] {
+        let sigma = 0.5 * (de.values[j - 1] + de.values[j]);
+        let (_, below) = factor::ShiftInvert::ldlt(&symbolic, &pattern, sigma, 1).unwrap();
+        assert_eq!(below, j, "σ = {sigma} between λ{} and λ{j}", j - 1);
+    }
+}
+
+#[test]
+fn sliced_unit_sphere_keeps_every_multiplicity() {
+    // l(l+1) with multiplicity 2l+1, l ≤ 6: slice boundaries fall inside clusters' reach,
+    // and each cluster (up to 13 copies) is wider than the slices' block of 4.
+    let lap = cotangent_laplacian(&icosphere(5)).unwrap();
+    let params = EigenParams::new(49);
+    let e = slicing::sliced_eigenpairs(&lap, &params, 3).unwrap();
+    assert_eq!(e.stats.slices, 3);
+    assert_eq!(e.k(), 49);
+    assert!(e.values[0].abs() < 1e-8, "λ0 = {:e}", e.values[0]);
+    let mut j = 1;
+    for l in 1..=6usize {
+        let exact = (l * (l + 1)) as f64;
+        for _ in 0..2 * l + 1 {
+            assert!(
+                (e.values[j] - exact).abs() < 0.01 * exact,
+                "λ{j} = {}, expected ≈ {exact}",
+                e.values[j]
+            );
+            j += 1;
+        }
+    }
+    check_pairs(&lap, &e, params.tol);
+    // The single-shift solver finds the same values.
+    let single = lanczos_eigenpairs(&lap, &params, eigen::DEFAULT_BLOCK).unwrap();
+    for j in 0..49 {
+        assert!(
+            rel_close(e.values[j], single.values[j], 1e-10, 1.0),
+            "λ{j}: sliced {} single {}",
+            e.values[j],
+            single.values[j]
+        );
+    }
+}
+
+#[test]
+fn sliced_matches_dense_path() {
+    let lap = cotangent_laplacian(&bumpy_sphere(2)).unwrap();
+    let k = 60;
+    let de = dense_eigenpairs(&lap, k).unwrap();
+    for slices in [2, 4] {
+        let e = slicing::sliced_eigenpairs(&lap, &EigenParams::new(k), slices).unwrap();
+        for j in 0..k {
+            assert!(
+                rel_close(e.values[j], de.values[j], 1e-10, de.values[1]),
+                "{slices} slices, λ{j}: sliced {} dense {}",
+                e.values[j],
+                de.values[j]
+            );
+        }
+        check_pairs(&lap, &e, EigenParams::DEFAULT_TOL);
+    }
+}
+
+#[test]
+fn sliced_disjoint_spheres_find_both_zero_eigenvalues() {
+    let one = icosphere(3);
+    let two = disjoint_union(&[one.clone(), translate_mesh(&one, [3.0, 0.0, 0.0])]).unwrap();
+    let lap = cotangent_laplacian(&two).unwrap();
+    let e = slicing::sliced_eigenpairs(&lap, &EigenParams::new(70), 3).unwrap();
+    assert!(e.values[0].abs() < 1e-8 && e.values[1].abs() < 1e-8);
+    assert!(e.values[2] > 1.0, "{:?}", &e.values[..3]);
+    // Every eigenvalue of the pair comes twice.
+    for j in 0..35 {
+        assert!(
+            rel_close(e.values[2 * j], e.values[2 * j + 1], 1e-9, 1.0),
+            "λ{} = {} vs λ{} = {}",
+            2 * j,
+            e.values[2 * j],
+            2 * j + 1,
+            e.values[2 * j + 1]
+        );
+    }
+    check_pairs(&lap, &e, EigenParams::DEFAULT_TOL);
+}
+
+#[test]
+fn sliced_result_does_not_depend_on_the_thread_count() {
+    let lap = cotangent_laplacian(&bumpy_sphere(3)).unwrap();
+    let params = EigenParams::new(100);
+    let run = |threads: usize| {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap()
+            .install(|| slicing::sliced_eigenpairs(&lap, &params, 3).unwrap())
+    };
+    let (one, two) = (run(1), run(2));
+    assert_eq!(one.values, two.values);
+    assert_eq!(one.vectors, two.vectors);
+    // And the dispatcher slices at this k.
+    let auto = smallest_eigenpairs(&lap, &params).unwrap();
+    assert_eq!(auto.stats.slices, slicing::slice_count(100));
+}

@@ -1,0 +1,380 @@
+//! Spectrum slicing: the k smallest eigenpairs of A φ = λ B φ as the union of independent
+//! slices [σ_i, σ_{i+1}), each solved by shift-invert Lanczos at its own lower end.
+//!
+//! Why: one shift below the spectrum needs a basis of ~2.5k vectors, and orthogonalising
+//! against it costs O(n·k²) per restart cycle. S slices of k/S pairs each need bases of
+//! ~2.5k/S: the dense work drops by about S, and the slices run in parallel.
+//!
+//! Proof that nothing is missed: by Sylvester's law of inertia, the LDLᵀ factor of
+//! K = A − σB has as many negative pivots N(σ) as there are eigenvalues below σ. Slice i
+//! holds exactly N(σ_{i+1}) − N(σ_i) eigenvalues, and its run does not stop before it has
+//! locked that many (fresh deflated random starts find copies of repeated eigenvalues that
+//! one block Krylov space cannot hold). The bottom slice starts below 0 and uses Cholesky.
+//!
+//! Eigenvectors of different slices are B-orthogonal only to residual/gap; where that
+//! leaves more than [`CROSS_ORTHO_TOL`], a final Rayleigh–Ritz on the union restores
+//! B-orthonormality.
+use super::eigen::{
+    check_laplacian, effective_shift, lanczos_run, rayleigh_quotient, scaled_residual, EigenParams,
+    EigenStats, Eigenpairs, LockedPair, Run, SymCsc, Target, SEED,
+};
+use super::factor::{ShiftInvert, ShiftedPattern};
+use super::{dense, Laplacian, SpectralError};
+use faer::{Accum, MatMut, MatRef, Par};
+use rayon::prelude::*;
+use std::time::Instant;
+
+/// Pairs per slice aimed at: with fewer, the factorisations (two per slice) and the
+/// restarts of many small bases dominate.
+pub const PAIRS_PER_SLICE: usize = 34;
+/// Most slices used.
+pub const MAX_SLICES: usize = 8;
+/// Largest |φ_iᵀ B φ_j| allowed between pairs of different slices before the final
+/// Rayleigh–Ritz.
+pub const CROSS_ORTHO_TOL: f64 = 1e-12;
+/// Tries at finding an upper bound σ_S with N(σ_S) ≥ k.
+const UPPER_TRIES: usize = 12;
+
+/// Number of slices for k pairs (1: no slicing).
+pub fn slice_count(k: usize) -> usize {
+    if k < 2 * PAIRS_PER_SLICE {
+        1
+    } else {
+        k.div_ceil(PAIRS_PER_SLICE).min(MAX_SLICES)
+    }
+}
+
+/// Block width of a slice's Lanczos run: a slice's basis is small, and narrow blocks
+/// need the fewest operator applications there (measured with `csd bench`: 4 against 8).
+const SLICE_BLOCK: usize = 4;
+
+/// The k smallest eigenpairs by `slices` spectrum slices (see the module doc), λ ascending,
+/// φ B-orthonormal. Slices run in parallel on the current rayon pool; each is
+/// deterministic, so the result does not depend on the thread count.
+pub fn sliced_eigenpairs(
+    lap: &Laplacian,
+    params: &EigenParams,
+    slices: usize,
+) -> Result<Eigenpairs, SpectralError> {
+    let n = check_laplacian(lap)?;
+    params.validate(n)?;
+    let k = params.k;
+    let slices = slices.max(1);
+    let a = SymCsc::new(lap);
+    let norm_a = a.norm1();
+    let mass = &lap.mass;
+    let t0 = Instant::now();
+    let bottom = effective_shift(params.shift, mass);
+    let pattern = ShiftedPattern::new(&a, mass);
+    let symbolic = pattern.symbolic()?;
+
+    // Upper end: Weyl's law λ_j ≈ 4πj/area, then inertia counts until k ≤ N(τ) ≤ k + slack
+    // (eigenvalues between λ_k and τ are computed and dropped).
+    let area: f64 = mass.iter().sum();
+    let mut tau = 4.0 * std::f64::consts::PI * (k as f64 + 0.5) / area;
+    let slack = k / 20 + 2;
+    let mut top: Option<(f64, usize)> = None;
+    for _ in 0..UPPER_TRIES {
+        let count = match ShiftInvert::ldlt(&symbolic, &pattern, tau, 1) {
+            Ok((_, count)) => count,
+            Err(_) => {
+                tau *= 1.0 + 1e-6;
+                continue;
+            }
+        };
+        if count >= k && top.is_none_or(|(_, c)| count < c) {
+            top = Some((tau, count));
+        }
+        if count >= k && count <= k + slack {
+            break;
+        }
+        // Eigenvalue counts grow about linearly in λ: aim at k + slack/2.
+        let aim = (k as f64 + 0.5 * slack as f64) / count.max(1) as f64;
+        tau *= aim.clamp(0.5, 4.0);
+    }
+    let (tau, top) = top.ok_or_else(|| {
+        SpectralError::Factorization(format!(
+            "no shift below {tau:e} has {k} eigenvalues below it"
+        ))
+    })?;
+
+    // Boundaries of equal width in λ (about equal counts, by Weyl); each interior one is
+    // factorised for its inertia, each slice above the bottom for its midpoint shift.
+    let mut bounds: Vec<f64> = (0..=slices)
+        .map(|i| tau * i as f64 / slices as f64)
+        .collect();
+    bounds[0] = bottom;
+    let jobs: Vec<(usize, bool)> = (1..slices)
+        .map(|i| (i, false))
+        .chain((0..slices).map(|i| (i, true)))
+        .collect();
+    let factors: Vec<(ShiftInvert, usize)> = jobs
+        .par_iter()
+        .map(|&(i, solve)| {
+            let width = if solve { SLICE_BLOCK } else { 1 };
+            if solve && i == 0 {
+                return ShiftInvert::llt(&symbolic, &pattern, bounds[0], width).map(|op| (op, 0));
+            }
+            let sigma = if solve {
+                0.5 * (bounds[i] + bounds[i + 1])
+            } else {
+                bounds[i]
+            };
+            // A zero pivot means σ sits on an eigenvalue (to rounding): nudge it.
+            ShiftInvert::ldlt(&symbolic, &pattern, sigma, width)
+                .or_else(|_| ShiftInvert::ldlt(&symbolic, &pattern, sigma * (1.0 + 1e-6), width))
+        })
+        .collect::<Result<_, _>>()?;
+    let mut counts = vec![0usize];
+    let mut ops = Vec::with_capacity(slices);
+    for ((i, solve), (op, count)) in jobs.into_iter().zip(factors) {
+        if solve {
+            ops.push(op);
+        } else {
+            bounds[i] = op.shift;
+            counts.push(count);
+        }
+    }
+    counts.push(top);
+    if counts.windows(2).any(|w| w[0] > w[1]) {
+        return Err(SpectralError::Factorization(format!(
+            "inertia counts {counts:?} at shifts {bounds:?} are not monotone"
+        )));
+    }
+    let factor_seconds = t0.elapsed().as_secs_f64();
+
+    // Solve the slices (in parallel), each for exactly its count.
+    let runs: Vec<Option<Run>> = ops
+        .par_iter_mut()
+        .enumerate()
+        .map(|(i, op)| {
+            let count = counts[i + 1] - counts[i];
+            if count == 0 {
+                return Ok(None);
+            }
+            let target = Target {
+                count,
+                lower: bounds[i],
+                upper: bounds[i + 1],
+                exact: true,
+            };
+            let seed = SEED.wrapping_add(i as u64);
+            lanczos_run(&a, mass, norm_a, op, target, params, SLICE_BLOCK, seed).map(Some)
+        })
+        .collect::<Result<_, _>>()?;
+    let sqrt_mass = &ops[0].sqrt_mass;
+
+    // The k smallest over all slices (slices are disjoint and ascending).
+    let mut picked: Vec<(usize, usize, LockedPair)> = Vec::new();
+    let (mut iterations, mut applications) = (0, 0);
+    for (s, run) in runs.iter().enumerate() {
+        let Some(run) = run else { continue };
+        iterations += run.iterations;
+        applications += run.applications;
+        let mut idx: Vec<usize> = (0..run.locked.len()).collect();
+        idx.sort_by(|&i, &j| {
+            run.locked[i]
+                .lambda
+                .total_cmp(&run.locked[j].lambda)
+                .then(i.cmp(&j))
+        });
+        picked.extend(idx.into_iter().map(|c| (s, c, run.locked[c])));
+    }
+    picked.truncate(k);
+    let mut x = Vec::with_capacity(n * picked.len());
+    for &(s, c, _) in &picked {
+        let run = runs[s].as_ref().expect("picked from a run");
+        x.extend_from_slice(&run.x[c * n..(c + 1) * n]);
+    }
+    let slice_of: Vec<usize> = picked.iter().map(|p| p.0).collect();
+    let mut pairs: Vec<(f64, f64)> = picked.iter().map(|p| (p.2.lambda, p.2.residual)).collect();
+    // Rayleigh–Ritz on the pairs that overlap across a boundary: their span contains the
+    // same eigenvectors, now B-orthonormal; the other pairs are orthogonal to it already.
+    let fix = overlapping_columns(&x, n, &slice_of, CROSS_ORTHO_TOL);
+    if !fix.is_empty() {
+        let mut sub: Vec<f64> = fix
+            .iter()
+            .flat_map(|&j| x[j * n..(j + 1) * n].to_vec())
+            .collect();
+        let fixed = rayleigh_ritz(&a, mass, sqrt_mass, norm_a, &mut sub, n)?;
+        for (c, &j) in fix.iter().enumerate() {
+            x[j * n..(j + 1) * n].copy_from_slice(&sub[c * n..(c + 1) * n]);
+            pairs[j] = fixed[c];
+        }
+    }
+    let mut order: Vec<usize> = (0..pairs.len()).collect();
+    order.sort_by(|&i, &j| pairs[i].0.total_cmp(&pairs[j].0).then(i.cmp(&j)));
+    let pairs: Vec<(f64, f64)> = order.iter().map(|&j| pairs[j]).collect();
+
+    let mut vectors = Vec::with_capacity(n * pairs.len());
+    for &j in &order {
+        vectors.extend(
+            x[j * n..(j + 1) * n]
+                .iter()
+                .zip(sqrt_mass)
+                .map(|(x, w)| x / w),
+        );
+    }
+    Ok(Eigenpairs {
+        values: pairs.iter().map(|p| p.0).collect(),
+        n,
+        vectors,
+        stats: EigenStats {
+            iterations,
+            operator_applications: applications,
+            max_residual: pairs.iter().map(|p| p.1).fold(0.0, f64::max),
+            factor_seconds,
+            slices,
+        },
+    })
+}
+
+/// Columns with |x_iᵀ x_j| > `tol` against some column of another slice (`slice_of`
+/// ascending): the pairs near a slice boundary whose residual/gap bound is not small.
+fn overlapping_columns(x: &[f64], n: usize, slice_of: &[usize], tol: f64) -> Vec<usize> {
+    let m = slice_of.len();
+    let mut flagged = vec![false; m];
+    let mut start = 0;
+    while start < m {
+        let end = start
+            + slice_of[start..]
+                .iter()
+                .take_while(|&&s| s == slice_of[start])
+                .count();
+        if end < m {
+            let (c, r) = (end - start, m - end);
+            let mut g = vec![0.0f64; c * r];
+            faer::linalg::matmul::matmul(
+                MatMut::from_column_major_slice_mut(&mut g, c, r),
+                Accum::Replace,
+                MatRef::from_column_major_slice(&x[start * n..end * n], n, c).transpose(),
+                MatRef::from_column_major_slice(&x[end * n..m * n], n, r),
+                1.0,
+                Par::Seq,
+            );
+            for j in 0..r {
+                for i in 0..c {
+                    if g[i + j * c].abs() > tol {
+                        flagged[start + i] = true;
+                        flagged[end + j] = true;
+                    }
+                }
+            }
+        }
+        start = end;
+    }
+    (0..m).filter(|&j| flagged[j]).collect()
+}
+
+/// Rayleigh–Ritz on the span of the columns of `x` (working coordinates x = B^{1/2} φ):
+/// orthonormalises them (Cholesky of the Gram matrix), diagonalises the projected
+/// B^{-1/2} A B^{-1/2}, and rewrites `x` with the Ritz vectors, λ ascending. Returns each
+/// pair's Rayleigh quotient and scaled residual.
+fn rayleigh_ritz(
+    a: &SymCsc,
+    mass: &[f64],
+    sqrt_mass: &[f64],
+    norm_a: f64,
+    x: &mut Vec<f64>,
+    n: usize,
+) -> Result<Vec<(f64, f64)>, SpectralError> {
+    let m = x.len() / n;
+    let gram = |u: &[f64], w: &[f64]| {
+        let mut g = vec![0.0f64; m * m];
+        faer::linalg::matmul::matmul(
+            MatMut::from_column_major_slice_mut(&mut g, m, m),
+            Accum::Replace,
+            MatRef::from_column_major_slice(u, n, m).transpose(),
+            MatRef::from_column_major_slice(w, n, m),
+            1.0,
+            Par::Seq,
+        );
+        g
+    };
+    let times = |u: &[f64], y: &[f64]| {
+        let mut out = vec![0.0f64; n * m];
+        faer::linalg::matmul::matmul(
+            MatMut::from_column_major_slice_mut(&mut out, n, m),
+            Accum::Replace,
+            MatRef::from_column_major_slice(u, n, m),
+            MatRef::from_column_major_slice(y, m, m),
+            1.0,
+            Par::Seq,
+        );
+        out
+    };
+    // Orthonormalise: G = RᵀR, X ← X R⁻¹.
+    let g = gram(x, x);
+    let rinv = upper_cholesky_inverse(&g, m).ok_or_else(|| {
+        SpectralError::Factorization("eigenvectors of adjacent slices are dependent".into())
+    })?;
+    let q = times(x, &rinv);
+    // H = Qᵀ B^{-1/2} A B^{-1/2} Q.
+    let mut aq = vec![0.0f64; n * m];
+    let mut phi = vec![0.0f64; n];
+    for j in 0..m {
+        for ((p, &v), &w) in phi.iter_mut().zip(&q[j * n..(j + 1) * n]).zip(sqrt_mass) {
+            *p = v / w;
+        }
+        let col = &mut aq[j * n..(j + 1) * n];
+        a.mul(&phi, col);
+        for (c, &w) in col.iter_mut().zip(sqrt_mass) {
+            *c /= w;
+        }
+    }
+    let mut h = gram(&q, &aq);
+    for i in 0..m {
+        for j in 0..i {
+            let s = 0.5 * (h[i + j * m] + h[j + i * m]);
+            h[i + j * m] = s;
+            h[j + i * m] = s;
+        }
+    }
+    let (_, y) = dense::symmetric_evd(&h, m)?;
+    *x = times(&q, &y);
+    let mut aphi = vec![0.0f64; n];
+    Ok((0..m)
+        .map(|j| {
+            for ((p, &v), &w) in phi.iter_mut().zip(&x[j * n..(j + 1) * n]).zip(sqrt_mass) {
+                *p = v / w;
+            }
+            a.mul(&phi, &mut aphi);
+            let lambda = rayleigh_quotient(&aphi, mass, &phi);
+            (lambda, scaled_residual(&aphi, mass, &phi, lambda, norm_a))
+        })
+        .collect())
+}
+
+/// R⁻¹ (column-major m×m, upper triangular) for the Cholesky factor G = RᵀR of a
+/// symmetric positive definite `g`; `None` if G is not numerically positive definite.
+fn upper_cholesky_inverse(g: &[f64], m: usize) -> Option<Vec<f64>> {
+    let mut r = vec![0.0f64; m * m];
+    for j in 0..m {
+        for i in 0..=j {
+            let mut s = g[i + j * m];
+            for p in 0..i {
+                s -= r[p + i * m] * r[p + j * m];
+            }
+            if i == j {
+                if s <= 1e-3 {
+                    return None;
+                }
+                r[j + j * m] = s.sqrt();
+            } else {
+                r[i + j * m] = s / r[i + i * m];
+            }
+        }
+    }
+    // Back substitution R · Rinv = I, column by column.
+    let mut inv = vec![0.0f64; m * m];
+    for c in 0..m {
+        for i in (0..=c).rev() {
+            let mut s = if i == c { 1.0 } else { 0.0 };
+            for p in i + 1..=c {
+                s -= r[i + p * m] * inv[p + c * m];
+            }
+            inv[i + c * m] = s / r[i + i * m];
+        }
+    }
+    Some(inv)
+}
