@@ -163,7 +163,11 @@ pub(crate) fn effective_shift(shift: f64, mass: &[f64]) -> f64 {
 /// width triggers another pass from a fresh random block, deflated against the locked
 /// vectors, so all copies are found. The start block is a fixed-seed ChaCha8 stream: results
 /// are deterministic. Small problems (n < 200 or n ≤ 2k + 32) use the dense path
-/// ([`dense::dense_eigenpairs`]).
+/// ([`dense::dense_eigenpairs`]). Large ones (n ≥ [`slicing::MIN_VERTICES`], k ≥
+/// 2·[`slicing::PAIRS_PER_SLICE`]) are cut into spectrum slices solved in parallel, with
+/// inertia counts proving completeness ([`slicing::sliced_eigenpairs`]); should slicing
+/// fail (a zero pivot, a count the iteration cannot match), one shift is used instead.
+/// The path depends only on (n, k), so a given input always gets the same bits.
 ///
 /// Errors: invalid parameters or k ≥ n, a malformed Laplacian, K not positive definite
 /// (the shift is too large), no convergence within `params.max_restarts` restarts.
@@ -177,12 +181,26 @@ pub fn smallest_eigenpairs(
         return dense::dense_eigenpairs(lap, params.k);
     }
     let slices = slicing::slice_count(params.k);
-    if slices > 1 {
+    if slices > 1 && n >= slicing::MIN_VERTICES {
         // Any failure of the slicing (a zero pivot, an inertia count the iteration cannot
         // match) falls back to the single shift, which needs no inertia.
         if let Ok(pairs) = slicing::sliced_eigenpairs(lap, params, slices) {
             return Ok(pairs);
         }
+    }
+    lanczos_eigenpairs(lap, params, DEFAULT_BLOCK)
+}
+
+/// [`smallest_eigenpairs`] without spectrum slicing: the dense path for small problems,
+/// else block Lanczos from one shift below the spectrum (for benchmarks and comparisons).
+pub fn single_shift_eigenpairs(
+    lap: &Laplacian,
+    params: &EigenParams,
+) -> Result<Eigenpairs, SpectralError> {
+    let n = check_laplacian(lap)?;
+    params.validate(n)?;
+    if n < 200 || n <= 2 * params.k + 32 {
+        return dense::dense_eigenpairs(lap, params.k);
     }
     lanczos_eigenpairs(lap, params, DEFAULT_BLOCK)
 }
@@ -240,13 +258,16 @@ impl<'a> SymCsc<'a> {
         }
     }
 
-    /// y = A x.
+    /// y = A x, as row dot products (column j of the symmetric A is row j): a gather
+    /// with one running sum per row vectorises, the column scatter did not.
     pub fn mul(&self, x: &[f64], y: &mut [f64]) {
-        y.fill(0.0);
-        for (j, &xj) in x.iter().enumerate().take(self.n) {
-            for p in self.colptr[j]..self.colptr[j + 1] {
-                y[self.rowidx[p]] += self.vals[p] * xj;
-            }
+        for (i, yi) in y.iter_mut().enumerate().take(self.n) {
+            let (lo, hi) = (self.colptr[i], self.colptr[i + 1]);
+            *yi = self.rowidx[lo..hi]
+                .iter()
+                .zip(&self.vals[lo..hi])
+                .map(|(&r, &v)| v * x[r])
+                .sum();
         }
     }
 

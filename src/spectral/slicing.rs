@@ -27,6 +27,11 @@ use std::time::Instant;
 /// Pairs per slice aimed at: with fewer, the factorisations (two per slice) and the
 /// restarts of many small bases dominate.
 pub const PAIRS_PER_SLICE: usize = 34;
+/// Smallest mesh the dispatcher ([`super::smallest_eigenpairs`]) slices. Below it one
+/// shift costs less CPU: the basis is small enough that orthogonalising against it costs
+/// less than the extra factorisations (two per slice) and the final Rayleigh–Ritz
+/// (measured with `csd bench --slices`, see bench/README.md).
+pub const MIN_VERTICES: usize = 12_000;
 /// Most slices used.
 pub const MAX_SLICES: usize = 8;
 /// Largest |φ_iᵀ B φ_j| allowed between pairs of different slices before the final
@@ -266,10 +271,11 @@ fn overlapping_columns(x: &[f64], n: usize, slice_of: &[usize], tol: f64) -> Vec
     (0..m).filter(|&j| flagged[j]).collect()
 }
 
-/// Rayleigh–Ritz on the span of the columns of `x` (working coordinates x = B^{1/2} φ):
-/// orthonormalises them (Cholesky of the Gram matrix), diagonalises the projected
-/// B^{-1/2} A B^{-1/2}, and rewrites `x` with the Ritz vectors, λ ascending. Returns each
-/// pair's Rayleigh quotient and scaled residual.
+/// Rayleigh–Ritz on the span of the columns of `x` (working coordinates x = B^{1/2} φ,
+/// nearly orthonormal): the small generalised problem (XᵀÂX) y = μ (XᵀX) y with
+/// Â = B^{-1/2} A B^{-1/2}, reduced by the Cholesky factor of XᵀX, and `x` rewritten as
+/// X·Y (orthonormal Ritz vectors, μ ascending). Returns each pair's Rayleigh quotient and
+/// scaled residual. Three n×m×m products and 2m sparse products.
 fn rayleigh_ritz(
     a: &SymCsc,
     mass: &[f64],
@@ -291,47 +297,58 @@ fn rayleigh_ritz(
         );
         g
     };
-    let times = |u: &[f64], y: &[f64]| {
-        let mut out = vec![0.0f64; n * m];
-        faer::linalg::matmul::matmul(
-            MatMut::from_column_major_slice_mut(&mut out, n, m),
-            Accum::Replace,
-            MatRef::from_column_major_slice(u, n, m),
-            MatRef::from_column_major_slice(y, m, m),
-            1.0,
-            Par::Seq,
-        );
-        out
-    };
-    // Orthonormalise: G = RᵀR, X ← X R⁻¹.
-    let g = gram(x, x);
-    let rinv = upper_cholesky_inverse(&g, m).ok_or_else(|| {
-        SpectralError::Factorization("eigenvectors of adjacent slices are dependent".into())
-    })?;
-    let q = times(x, &rinv);
-    // H = Qᵀ B^{-1/2} A B^{-1/2} Q.
-    let mut aq = vec![0.0f64; n * m];
+    // Âx_j = B^{-1/2} A φ_j with φ_j = B^{-1/2} x_j.
+    let mut ax = vec![0.0f64; n * m];
     let mut phi = vec![0.0f64; n];
     for j in 0..m {
-        for ((p, &v), &w) in phi.iter_mut().zip(&q[j * n..(j + 1) * n]).zip(sqrt_mass) {
+        for ((p, &v), &w) in phi.iter_mut().zip(&x[j * n..(j + 1) * n]).zip(sqrt_mass) {
             *p = v / w;
         }
-        let col = &mut aq[j * n..(j + 1) * n];
+        let col = &mut ax[j * n..(j + 1) * n];
         a.mul(&phi, col);
         for (c, &w) in col.iter_mut().zip(sqrt_mass) {
             *c /= w;
         }
     }
-    let mut h = gram(&q, &aq);
+    let g = gram(x, x);
+    let h = gram(x, &ax);
+    let rinv = upper_cholesky_inverse(&g, m).ok_or_else(|| {
+        SpectralError::Factorization("eigenvectors of adjacent slices are dependent".into())
+    })?;
+    // H̃ = R⁻ᵀ H R⁻¹ (m×m), symmetrised; Y = R⁻¹ Z with H̃ Z = Z M.
+    let small = |l: &[f64], lt: bool, r: &[f64]| {
+        let mut out = vec![0.0f64; m * m];
+        let lm = MatRef::from_column_major_slice(l, m, m);
+        faer::linalg::matmul::matmul(
+            MatMut::from_column_major_slice_mut(&mut out, m, m),
+            Accum::Replace,
+            if lt { lm.transpose() } else { lm },
+            MatRef::from_column_major_slice(r, m, m),
+            1.0,
+            Par::Seq,
+        );
+        out
+    };
+    let mut ht = small(&rinv, true, &small(&h, false, &rinv));
     for i in 0..m {
         for j in 0..i {
-            let s = 0.5 * (h[i + j * m] + h[j + i * m]);
-            h[i + j * m] = s;
-            h[j + i * m] = s;
+            let s = 0.5 * (ht[i + j * m] + ht[j + i * m]);
+            ht[i + j * m] = s;
+            ht[j + i * m] = s;
         }
     }
-    let (_, y) = dense::symmetric_evd(&h, m)?;
-    *x = times(&q, &y);
+    let (_, z) = dense::symmetric_evd(&ht, m)?;
+    let y = small(&rinv, false, &z);
+    let mut out = vec![0.0f64; n * m];
+    faer::linalg::matmul::matmul(
+        MatMut::from_column_major_slice_mut(&mut out, n, m),
+        Accum::Replace,
+        MatRef::from_column_major_slice(x, n, m),
+        MatRef::from_column_major_slice(&y, m, m),
+        1.0,
+        Par::Seq,
+    );
+    *x = out;
     let mut aphi = vec![0.0f64; n];
     Ok((0..m)
         .map(|j| {

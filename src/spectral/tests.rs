@@ -766,7 +766,11 @@ fn sliced_result_does_not_depend_on_the_thread_count() {
     let (one, two) = (run(1), run(2));
     assert_eq!(one.values, two.values);
     assert_eq!(one.vectors, two.vectors);
-    // And the dispatcher slices at this k.
+    // Below slicing::MIN_VERTICES the dispatcher keeps one shift, and agrees.
     let auto = smallest_eigenpairs(&lap, &params).unwrap();
-    assert_eq!(auto.stats.slices, slicing::slice_count(100));
+    assert!(lap.n() < slicing::MIN_VERTICES);
+    assert_eq!(auto.stats.slices, 1);
+    for j in 0..100 {
+        assert!(rel_close(auto.values[j], one.values[j], 1e-10, 1.0), "λ{j}");
+    }
 }
