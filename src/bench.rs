@@ -22,8 +22,8 @@ pub struct BenchOptions {
     pub subdivide: u32,
     /// Where to write the meshes as timed (OBJ), so another solver can run on the same input.
     pub write_dir: Option<PathBuf>,
-    /// Spectrum slices of the eigensolver (1: a single shift); `None`: the solver's choice.
-    pub slices: Option<usize>,
+    /// Spectrum slices of the eigensolver (1: a single shift; the pipeline's eigen.slices).
+    pub slices: usize,
 }
 
 /// Seconds per stage for one shape, and the eigensolver's counters.
@@ -169,16 +169,12 @@ pub fn bench_shape(path: &Path, opts: &BenchOptions) -> Result<ShapeTiming, Stri
         k: opts.k,
         shift: cfg.shift,
         tol: cfg.tol,
+        slices: opts.slices,
         ..EigenParams::default()
     };
     let t = Instant::now();
     let c0 = process_cpu_seconds();
-    let pairs = match opts.slices {
-        None => spectral::smallest_eigenpairs(&lap, &params),
-        Some(1) => spectral::eigen::single_shift_eigenpairs(&lap, &params),
-        Some(s) => spectral::slicing::sliced_eigenpairs(&lap, &params, s),
-    }
-    .map_err(|e| format!("{at}: {e}"))?;
+    let pairs = spectral::smallest_eigenpairs(&lap, &params).map_err(|e| format!("{at}: {e}"))?;
     // The store keeps f32 vectors and descriptors read them widened back (engine::queries).
     let vectors: Vec<f64> = pairs.vectors.iter().map(|&v| v as f32 as f64).collect();
     let eigen = t.elapsed().as_secs_f64();
@@ -362,7 +358,7 @@ mod tests {
             scale: 1.0,
             subdivide: 0,
             write_dir: None,
-            slices: None,
+            slices: 1,
         };
         let files = collect_meshes(std::slice::from_ref(&dir)).unwrap();
         assert_eq!(files, vec![path.clone()]);

@@ -24,10 +24,9 @@ pub struct BenchArgs {
     /// Write each mesh as timed (after subdivision) as OBJ into this folder.
     #[arg(long)]
     pub write: Option<PathBuf>,
-    /// Spectrum slices of the eigensolver: 1 = one shift below the spectrum; default: the
-    /// solver's own choice for k (see ARCHITECTURE.md).
-    #[arg(long, value_parser = clap::value_parser!(u32).range(1..=8))]
-    pub slices: Option<u32>,
+    /// Spectrum slices of the eigensolver (1 = one shift; the pipeline's eigen.slices).
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=8))]
+    pub slices: u32,
     /// Per-shape timings, eigenvalues and class medians as one JSON object.
     #[arg(long)]
     pub json: bool,
@@ -50,7 +49,7 @@ pub fn run(a: BenchArgs) -> anyhow::Result<()> {
         scale: a.scale,
         subdivide: a.subdivide,
         write_dir: a.write.clone(),
-        slices: a.slices.map(|s| s as usize),
+        slices: a.slices as usize,
     };
     let mut timings = Vec::with_capacity(files.len());
     for f in &files {

@@ -155,6 +155,9 @@ pub struct SpectrumArgs {
     /// Shift of the shift-invert solver.
     #[arg(long, default_value_t = -1e-5)]
     pub shift: f64,
+    /// Spectrum slices solved in parallel (1 = one shift; the pipeline's eigen.slices).
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=8))]
+    pub slices: u32,
     #[arg(long)]
     pub json: bool,
 }
@@ -337,7 +340,7 @@ fn write_json<T: serde::Serialize>(path: &Path, value: &T) -> anyhow::Result<()>
 
 fn spectrum(a: SpectrumArgs) -> anyhow::Result<()> {
     let at = a.mesh.display().to_string();
-    let s = crate::engine::spectrum::spectrum(&a.mesh, a.k, a.scale, a.shift)
+    let s = crate::engine::spectrum::spectrum(&a.mesh, a.k, a.scale, a.shift, a.slices as usize)
         .map_err(|e| anyhow::anyhow!("{at}: {e}"))?;
     for n in &s.notes {
         eprintln!("{n}");

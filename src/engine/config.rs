@@ -100,6 +100,9 @@ pub struct EigenCfg {
     pub shift: f64,
     /// Relative residual tolerance of the eigensolver (see `spectral::eigen`).
     pub tol: f64,
+    /// Spectrum slices solved in parallel per mesh (1 = one shift; see
+    /// `spectral::slicing`). Part of the eigen key: the bits differ (to ~1e-13).
+    pub slices: usize,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
@@ -288,6 +291,7 @@ impl Default for EigenCfg {
             k: 100,
             shift: -1e-5,
             tol: 1e-8,
+            slices: 1,
         }
     }
 }
@@ -502,6 +506,13 @@ impl Pipeline {
         }
         if !(e.tol > 0.0 && e.tol < 1e-2) {
             return bad("eigen.tol", format!("must be in (0, 0.01), got {}", e.tol));
+        }
+        let max_slices = crate::spectral::slicing::MAX_SLICES;
+        if !(1..=max_slices).contains(&e.slices) {
+            return bad(
+                "eigen.slices",
+                format!("must be in 1..={max_slices}, got {}", e.slices),
+            );
         }
         let w = &self.descriptors.wks;
         if w.dim < 2 {
@@ -838,6 +849,7 @@ labels = "m/x.cla"
         for (set, key) in [
             ("descriptors.wks.variance=0", "descriptors.wks.variance"),
             ("eigen.k=0", "eigen.k"),
+            ("eigen.slices=9", "eigen.slices"),
             ("eval.train_ratio=1.0", "eval.train_ratio"),
             ("eval.splits=0", "eval.splits"),
             ("learn.outdim=151", "learn.outdim"),

@@ -460,6 +460,7 @@ fn compute_eigen(
         k: cfg.k,
         shift: cfg.shift,
         tol: cfg.tol,
+        slices: cfg.slices,
         ..EigenParams::default()
     };
     let pairs = spectral::smallest_eigenpairs(&lap, &params)

@@ -17,6 +17,7 @@ pub fn spectrum(
     k: usize,
     scale: f64,
     shift: f64,
+    slices: usize,
 ) -> Result<Spectrum, String> {
     if !(scale.is_finite() && scale > 0.0) {
         return Err(format!("--scale must be a finite number > 0, got {scale}"));
@@ -41,6 +42,7 @@ pub fn spectrum(
     let params = EigenParams {
         k,
         shift,
+        slices,
         ..EigenParams::default()
     };
     let pairs = spectral::smallest_eigenpairs(&lap, &params).map_err(|e| e.to_string())?;

@@ -31,6 +31,9 @@ pub struct EigenParams {
     pub tol: f64,
     /// Thick restarts allowed before giving up (0 = a single Lanczos cycle).
     pub max_restarts: usize,
+    /// Spectrum slices (1..=[`slicing::MAX_SLICES`]): 1 solves from one shift; more cut
+    /// [0, λ_k] into that many slices solved in parallel ([`slicing::sliced_eigenpairs`]).
+    pub slices: usize,
 }
 
 impl EigenParams {
@@ -41,18 +44,20 @@ impl EigenParams {
     /// Default restart budget; well-posed problems need a handful.
     pub const DEFAULT_MAX_RESTARTS: usize = 100;
 
-    /// `k` pairs with the default shift (−1e−5), tolerance (1e−8) and restart budget (100).
+    /// `k` pairs with the default shift (−1e−5), tolerance (1e−8), restart budget (100)
+    /// and one slice.
     pub fn new(k: usize) -> Self {
         EigenParams {
             k,
             shift: Self::DEFAULT_SHIFT,
             tol: Self::DEFAULT_TOL,
             max_restarts: Self::DEFAULT_MAX_RESTARTS,
+            slices: 1,
         }
     }
 
     /// Checks the parameters against an operator of size `n`: 1 ≤ k < n, finite shift,
-    /// 0 < tol < 1e−2.
+    /// 0 < tol < 1e−2, 1 ≤ slices ≤ [`slicing::MAX_SLICES`].
     pub fn validate(&self, n: usize) -> Result<(), SpectralError> {
         if self.k == 0 {
             return Err(SpectralError::InvalidParams(
@@ -66,6 +71,13 @@ impl EigenParams {
             return Err(SpectralError::InvalidParams(format!(
                 "shift must be finite, got {}",
                 self.shift
+            )));
+        }
+        if !(1..=slicing::MAX_SLICES).contains(&self.slices) {
+            return Err(SpectralError::InvalidParams(format!(
+                "slices must be in 1..={}, got {}",
+                slicing::MAX_SLICES,
+                self.slices
             )));
         }
         if !(self.tol > 0.0 && self.tol < 1e-2) {
@@ -163,11 +175,11 @@ pub(crate) fn effective_shift(shift: f64, mass: &[f64]) -> f64 {
 /// width triggers another pass from a fresh random block, deflated against the locked
 /// vectors, so all copies are found. The start block is a fixed-seed ChaCha8 stream: results
 /// are deterministic. Small problems (n < 200 or n ≤ 2k + 32) use the dense path
-/// ([`dense::dense_eigenpairs`]). Large ones (n ≥ [`slicing::MIN_VERTICES`], k ≥
-/// 2·[`slicing::PAIRS_PER_SLICE`]) are cut into spectrum slices solved in parallel, with
-/// inertia counts proving completeness ([`slicing::sliced_eigenpairs`]); should slicing
-/// fail (a zero pivot, a count the iteration cannot match), one shift is used instead.
-/// The path depends only on (n, k), so a given input always gets the same bits.
+/// ([`dense::dense_eigenpairs`]). With `params.slices` > 1 the spectrum is cut into
+/// slices solved in parallel, with inertia counts proving completeness
+/// ([`slicing::sliced_eigenpairs`]); should slicing fail (a zero pivot, a count the
+/// iteration cannot match), one shift is used instead. The path depends only on the
+/// input and the parameters, so a given input always gets the same bits.
 ///
 /// Errors: invalid parameters or k ≥ n, a malformed Laplacian, K not positive definite
 /// (the shift is too large), no convergence within `params.max_restarts` restarts.
@@ -180,27 +192,12 @@ pub fn smallest_eigenpairs(
     if n < 200 || n <= 2 * params.k + 32 {
         return dense::dense_eigenpairs(lap, params.k);
     }
-    let slices = slicing::slice_count(params.k);
-    if slices > 1 && n >= slicing::MIN_VERTICES {
+    if params.slices > 1 {
         // Any failure of the slicing (a zero pivot, an inertia count the iteration cannot
         // match) falls back to the single shift, which needs no inertia.
-        if let Ok(pairs) = slicing::sliced_eigenpairs(lap, params, slices) {
+        if let Ok(pairs) = slicing::sliced_eigenpairs(lap, params, params.slices) {
             return Ok(pairs);
         }
-    }
-    lanczos_eigenpairs(lap, params, DEFAULT_BLOCK)
-}
-
-/// [`smallest_eigenpairs`] without spectrum slicing: the dense path for small problems,
-/// else block Lanczos from one shift below the spectrum (for benchmarks and comparisons).
-pub fn single_shift_eigenpairs(
-    lap: &Laplacian,
-    params: &EigenParams,
-) -> Result<Eigenpairs, SpectralError> {
-    let n = check_laplacian(lap)?;
-    params.validate(n)?;
-    if n < 200 || n <= 2 * params.k + 32 {
-        return dense::dense_eigenpairs(lap, params.k);
     }
     lanczos_eigenpairs(lap, params, DEFAULT_BLOCK)
 }

@@ -3,7 +3,10 @@
 //!
 //! Why: one shift below the spectrum needs a basis of ~2.5k vectors, and orthogonalising
 //! against it costs O(n·k²) per restart cycle. S slices of k/S pairs each need bases of
-//! ~2.5k/S: the dense work drops by about S, and the slices run in parallel.
+//! ~2.5k/S and run in parallel. Each slice pays two factorisations and a Krylov space of
+//! its own, so in CPU time slicing about breaks even (measured on 5k–80k-vertex meshes,
+//! bench/README.md); what it buys is parallelism inside one mesh, deterministically, and
+//! a proof of completeness where the single shift relies on its cluster test.
 //!
 //! Proof that nothing is missed: by Sylvester's law of inertia, the LDLᵀ factor of
 //! K = A − σB has as many negative pivots N(σ) as there are eigenvalues below σ. Slice i
@@ -24,30 +27,13 @@ use faer::{Accum, MatMut, MatRef, Par};
 use rayon::prelude::*;
 use std::time::Instant;
 
-/// Pairs per slice aimed at: with fewer, the factorisations (two per slice) and the
-/// restarts of many small bases dominate.
-pub const PAIRS_PER_SLICE: usize = 34;
-/// Smallest mesh the dispatcher ([`super::smallest_eigenpairs`]) slices. Below it one
-/// shift costs less CPU: the basis is small enough that orthogonalising against it costs
-/// less than the extra factorisations (two per slice) and the final Rayleigh–Ritz
-/// (measured with `csd bench --slices`, see bench/README.md).
-pub const MIN_VERTICES: usize = 12_000;
-/// Most slices used.
+/// Most slices: each costs two factorisations.
 pub const MAX_SLICES: usize = 8;
 /// Largest |φ_iᵀ B φ_j| allowed between pairs of different slices before the final
 /// Rayleigh–Ritz.
 pub const CROSS_ORTHO_TOL: f64 = 1e-12;
 /// Tries at finding an upper bound σ_S with N(σ_S) ≥ k.
 const UPPER_TRIES: usize = 12;
-
-/// Number of slices for k pairs (1: no slicing).
-pub fn slice_count(k: usize) -> usize {
-    if k < 2 * PAIRS_PER_SLICE {
-        1
-    } else {
-        k.div_ceil(PAIRS_PER_SLICE).min(MAX_SLICES)
-    }
-}
 
 /// Block width of a slice's Lanczos run: a slice's basis is small, and narrow blocks
 /// need the fewest operator applications there (measured with `csd bench`: 4 against 8).

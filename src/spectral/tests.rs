@@ -766,11 +766,29 @@ fn sliced_result_does_not_depend_on_the_thread_count() {
     let (one, two) = (run(1), run(2));
     assert_eq!(one.values, two.values);
     assert_eq!(one.vectors, two.vectors);
-    // Below slicing::MIN_VERTICES the dispatcher keeps one shift, and agrees.
-    let auto = smallest_eigenpairs(&lap, &params).unwrap();
-    assert!(lap.n() < slicing::MIN_VERTICES);
-    assert_eq!(auto.stats.slices, 1);
+    // The dispatcher slices when asked, and keeps one shift by default; both agree.
+    let asked = EigenParams {
+        slices: 3,
+        ..params.clone()
+    };
+    assert_eq!(
+        smallest_eigenpairs(&lap, &asked).unwrap().values,
+        one.values
+    );
+    let single = smallest_eigenpairs(&lap, &params).unwrap();
+    assert_eq!(single.stats.slices, 1);
     for j in 0..100 {
-        assert!(rel_close(auto.values[j], one.values[j], 1e-10, 1.0), "λ{j}");
+        assert!(
+            rel_close(single.values[j], one.values[j], 1e-10, 1.0),
+            "λ{j}"
+        );
     }
+    let bad = EigenParams {
+        slices: 0,
+        ..params.clone()
+    };
+    assert!(matches!(
+        smallest_eigenpairs(&lap, &bad),
+        Err(SpectralError::InvalidParams(_))
+    ));
 }
