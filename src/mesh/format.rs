@@ -143,7 +143,7 @@ pub enum MeshError {
     #[error("mesh has no faces")]
     NoFaces,
     /// A polygon with fewer than 3 vertices.
-    #[error("{at}: face has {count} vertices, a polygon needs at least 3")]
+    #[error("{at}: face has only {count} {}, a polygon needs at least 3", vertex_noun(.count))]
     DegeneratePolygon { at: Location, count: u64 },
     /// A PLY file that is valid PLY but not a triangle mesh layout this reader understands.
     #[error("unsupported ply layout: {0}")]
@@ -301,6 +301,15 @@ pub(crate) fn fan(poly: &[u32], faces: &mut Vec<[u32; 3]>) {
         for w in rest.windows(2) {
             faces.push([first, w[0], w[1]]);
         }
+    }
+}
+
+/// "vertex" or "vertices" for an error message.
+fn vertex_noun(count: &u64) -> &'static str {
+    if *count == 1 {
+        "vertex"
+    } else {
+        "vertices"
     }
 }
 
