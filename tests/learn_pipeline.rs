@@ -98,7 +98,20 @@ fn imported_descriptors_with_search_and_ablation() {
         "k = \"auto\"\noutdim = \"auto\"\nmax_iter = \"auto\"\nablation = true",
     );
     let cache = dir.path().join("c1");
-    let s = build(&p, &cache, &["--set", "eval.knn=auto", "--jobs", "2"]);
+    let out = dir.path().join("out");
+    let s = build(
+        &p,
+        &cache,
+        &[
+            "--set",
+            "eval.knn=auto",
+            "--jobs",
+            "2",
+            "--report",
+            "--out",
+            out.to_str().unwrap(),
+        ],
+    );
     assert_eq!(s["shapes"], 32);
     assert_eq!(s["classes"], 4);
     assert!(s["stages"].get("mesh").is_none(), "{}", s["stages"]);
@@ -136,6 +149,32 @@ fn imported_descriptors_with_search_and_ablation() {
             "csd/lmnn"
         ]
     );
+    // The report draws the same six rows, in order, with their accuracies.
+    let html = std::fs::read_to_string(out.join("report.html")).unwrap();
+    let table = &html[html
+        .find("<table class=\"ablation\">")
+        .expect("ablation table")..];
+    let mut at = 0;
+    for (name, r) in [
+        "WKS",
+        "WKS + LMNN",
+        "SIHKS",
+        "SIHKS + LMNN",
+        "CSD",
+        "CSD + LMNN",
+    ]
+    .iter()
+    .zip(rows)
+    {
+        let cell = format!("<th class=\"l\">{name}</th>");
+        let pos = table[at..]
+            .find(&cell)
+            .unwrap_or_else(|| panic!("{name} row"))
+            + at;
+        let acc = format!("{:.4}", r["accuracy"]["mean"].as_f64().unwrap());
+        assert!(table[pos..].contains(&acc), "{name}: {acc}");
+        at = pos + cell.len();
+    }
     // The CSD+LMNN row is the pipeline's own result (same artifacts).
     assert_eq!(rows[5]["accuracy"], s["learned"]["accuracy"]);
     assert_eq!(rows[5]["search"], s["learned"]["search"]);

@@ -1,7 +1,7 @@
 //! Gathers a build report's data from the engine after a build: every value is loaded from
 //! the build's cached artifacts (descriptor matrix, baseline and per-split metrics, the
 //! first split's LMNN model), so a report of a warm build computes nothing new.
-use super::ReportData;
+use super::{AblationRow, ReportData};
 use crate::engine::build::{BuildError, Engine};
 use crate::engine::config::{LearnMethod, LoadedPipeline};
 use crate::engine::queries as q;
@@ -64,7 +64,19 @@ pub fn build_report_data(
         descriptors: (*m.x).clone(),
         embedded,
         confusion,
-        ablation: Vec::new(),
+        ablation: summary
+            .ablation
+            .iter()
+            .flatten()
+            .map(|r| AblationRow {
+                name: match r.learning.as_str() {
+                    "none" => r.descriptor.to_uppercase(),
+                    l => format!("{} + {}", r.descriptor.to_uppercase(), l.to_uppercase()),
+                },
+                baseline_nn: r.all_shapes_nn,
+                learned_accuracy: r.accuracy.clone(),
+            })
+            .collect(),
     })
 }
 

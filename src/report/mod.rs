@@ -48,8 +48,8 @@ pub struct ReportData {
     pub ablation: Vec<AblationRow>,
 }
 
-/// One row of the ablation table (the paper's Table 3): a descriptor variant's baseline NN
-/// and its learned kNN accuracy.
+/// One row of the ablation table (the paper's Table 3): a descriptor variant (with or
+/// without LMNN), the NN of all shapes without learning, and the variant's kNN accuracy.
 #[derive(Debug, Clone, PartialEq)]
 pub struct AblationRow {
     pub name: String,
@@ -269,8 +269,8 @@ fn ablation_table(rows: &[AblationRow]) -> String {
     let mut out = String::from("<h3>Ablation</h3>\n<table class=\"ablation\">\n");
     out.push_str(&header(&[
         "descriptor".into(),
-        "baseline NN".into(),
-        "learned kNN accuracy (mean ± std)".into(),
+        "NN, all shapes, no learning".into(),
+        "kNN accuracy, test parts (mean ± std)".into(),
     ]));
     for r in rows {
         out.push_str(&row(
