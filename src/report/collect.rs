@@ -74,7 +74,7 @@ pub fn build_report_data(
                     l => format!("{} + {}", r.descriptor.to_uppercase(), l.to_uppercase()),
                 },
                 baseline_nn: r.all_shapes_nn,
-                learned_accuracy: r.accuracy.clone(),
+                learned_accuracy: r.accuracy,
             })
             .collect(),
     })
