@@ -58,3 +58,75 @@ impl Matrix {
         }
     }
 }
+
+/// Rows of a matrix, all of them or a selection in a given order, read in place: what
+/// [`Matrix::select_rows`] would copy (kNN and retrieval on a split's parts, no copies).
+#[derive(Clone, Copy, Debug)]
+pub struct Rows<'a> {
+    matrix: &'a Matrix,
+    select: Option<&'a [usize]>,
+}
+
+impl<'a> Rows<'a> {
+    pub fn all(matrix: &'a Matrix) -> Self {
+        Rows {
+            matrix,
+            select: None,
+        }
+    }
+
+    /// Rows `idx` of `matrix`, in that order; `None` if an index is out of range.
+    pub fn select(matrix: &'a Matrix, idx: &'a [usize]) -> Option<Self> {
+        idx.iter().all(|&i| i < matrix.rows).then_some(Rows {
+            matrix,
+            select: Some(idx),
+        })
+    }
+
+    /// The matrix the rows are read from.
+    pub fn matrix(&self) -> &'a Matrix {
+        self.matrix
+    }
+
+    pub fn len(&self) -> usize {
+        self.select.map_or(self.matrix.rows, |s| s.len())
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    pub fn cols(&self) -> usize {
+        self.matrix.cols
+    }
+
+    /// The i-th row of the selection.
+    pub fn row(&self, i: usize) -> &'a [f64] {
+        let m: &'a Matrix = self.matrix;
+        m.row(self.select.map_or(i, |s| s[i]))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rows_read_what_select_rows_copies() {
+        let m = Matrix {
+            rows: 3,
+            cols: 2,
+            data: vec![1.0, 2.0, 3.0, 4.0, 5.0, 6.0],
+        };
+        let idx = [2, 0, 2];
+        let view = Rows::select(&m, &idx).unwrap();
+        let copy = m.select_rows(&idx);
+        assert_eq!(view.len(), copy.rows);
+        for i in 0..copy.rows {
+            assert_eq!(view.row(i), copy.row(i));
+        }
+        assert_eq!(Rows::all(&m).len(), 3);
+        assert_eq!(Rows::all(&m).row(1), &[3.0, 4.0]);
+        assert!(Rows::select(&m, &[0, 3]).is_none());
+    }
+}

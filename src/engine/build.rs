@@ -5,8 +5,8 @@ use super::dataset::{self, ResolvedDataset};
 use super::key::Key;
 use super::log::Observer;
 use super::queries::{
-    self as q, Database, DatasetInput, Db, ImportInput, SearchArtifact, Settings, ShapeInput,
-    ShapeKeys, SplitId, StageError, View,
+    self as q, Computed, Database, DatasetInput, Db, ImportInput, SearchArtifact, Settings,
+    ShapeInput, ShapeKeys, SplitId, StageError, View,
 };
 use super::store::Store;
 use super::summary::{
@@ -408,12 +408,13 @@ impl Engine {
         d
     }
 
-    /// Runs the per-shape chains; returns each shape's keys or error, in shape order.
+    /// Runs the per-shape chains; returns what each shape computed or its error, in shape
+    /// order.
     pub fn run_shapes(
         &self,
         settings: Settings,
         shapes: &[ShapeInput],
-    ) -> Vec<Result<ShapeKeys, StageError>> {
+    ) -> Vec<Result<Computed, StageError>> {
         let n = shapes.len() as u64;
         for stage in ["mesh", "laplacian", "eigen"] {
             self.observer.stage_started(stage, n);
@@ -427,7 +428,7 @@ impl Engine {
         let out = self.pool.install(|| {
             shapes
                 .par_iter()
-                .map_with(db, |db, &shape| q::shape_keys(db, settings, shape))
+                .map_with(db, |db, &shape| q::ensure_shape(db, settings, shape))
                 .collect()
         });
         for stage in ["mesh", "laplacian", "eigen", "pooled"] {
@@ -455,17 +456,19 @@ impl Engine {
         let results = self.run_shapes(settings, &shapes);
         let shape_seconds = t_shapes.elapsed().as_secs_f64();
 
+        // Dataset-level keys the build needs (per-shape ones are counted from `chain`).
         let mut needed: BTreeMap<&'static str, BTreeSet<Key>> = BTreeMap::new();
         let mut skipped = Vec::new();
         let mut good_shapes = Vec::new();
-        let mut good: BTreeSet<usize> = BTreeSet::new();
+        let mut chain = Vec::new();
+        let mut good = Vec::new();
         let mut good_labels = Vec::new();
         let mut failures = Vec::new();
         for (i, r) in results.into_iter().enumerate() {
             match r {
-                Ok(k) => {
-                    add_shape_keys(&mut needed, &k);
-                    good.insert(i);
+                Ok(c) => {
+                    chain.push(c);
+                    good.push(i);
                     good_shapes.push(shapes[i]);
                     good_labels.push(ds.labels[i]);
                 }
@@ -575,7 +578,7 @@ impl Engine {
             self.observer.stage_finished(s);
         }
 
-        let stages = self.count_stages(&needed);
+        let stages = self.count_stages(settings, &good_shapes, &chain, &needed);
         let method = match p.learn.method {
             LearnMethod::Lmnn => "lmnn",
             LearnMethod::None => "none",
@@ -679,12 +682,15 @@ impl Engine {
         let t_shapes = Instant::now();
         let results = self.run_shapes(settings, &mine);
         let shape_seconds = t_shapes.elapsed().as_secs_f64();
-        let mut needed: BTreeMap<&'static str, BTreeSet<Key>> = BTreeMap::new();
         let mut skipped = Vec::new();
         let mut failures = Vec::new();
-        for r in results {
+        let (mut done, mut chain) = (Vec::new(), Vec::new());
+        for (&shape, r) in mine.iter().zip(results) {
             match r {
-                Ok(k) => add_shape_keys(&mut needed, &k),
+                Ok(c) => {
+                    done.push(shape);
+                    chain.push(c);
+                }
                 Err(e) => failures.push(e),
             }
         }
@@ -703,7 +709,7 @@ impl Engine {
             shard: format!("{}/{}", shard.index, shard.count),
             shapes: mine.len(),
             dataset_shapes: shapes.len(),
-            stages: self.count_stages(&needed),
+            stages: self.count_stages(settings, &done, &chain, &BTreeMap::new()),
             seconds: t0.elapsed().as_secs_f64(),
             shapes_per_second: if shape_seconds > 0.0 {
                 mine.len() as f64 / shape_seconds
@@ -715,22 +721,71 @@ impl Engine {
         })
     }
 
-    fn count_stages(&self, needed: &BTreeMap<&'static str, BTreeSet<Key>>) -> Stages {
-        let log = self.db.ctx().log.stages();
+    /// Computed and reused artifacts per stage: the per-shape chains of `shapes` (what each
+    /// computed, from `chain`) and the dataset-level keys in `needed`.
+    fn count_stages(
+        &self,
+        settings: Settings,
+        shapes: &[ShapeInput],
+        chain: &[Computed],
+        needed: &BTreeMap<&'static str, BTreeSet<Key>>,
+    ) -> Stages {
+        let db = &self.db;
+        let log = db.ctx().log.stages();
         let mut stages = Stages::default();
+        let mut add = |name: &str, needed: usize, computed: usize| {
+            let e = stages.0.entry(name.to_string()).or_insert(StageCount {
+                seconds: log.get(name).map_or(0.0, |l| l.seconds),
+                ..StageCount::default()
+            });
+            e.computed += computed;
+            e.reused += needed - computed;
+        };
+        if let Some(&first) = shapes.first() {
+            let names: Vec<&'static str> = q::shape_keys(db, settings, first)
+                .artifacts()
+                .map(|a| a.0)
+                .collect();
+            // A per-shape artifact computed after its chain (a dataset stage found it corrupt)
+            // is still in the log: find whose it is.
+            let late = names
+                .iter()
+                .any(|n| log.get(n).is_some_and(|l| !l.computed.is_empty()));
+            let mut by_content: Vec<(Key, u16)> = shapes
+                .iter()
+                .zip(chain)
+                .map(|(&shape, c)| {
+                    let mut bits = c.0;
+                    if late {
+                        let keys = q::shape_keys(db, settings, shape);
+                        for (i, (stage, key)) in keys.artifacts().enumerate() {
+                            if log.get(stage).is_some_and(|l| l.computed.contains(&key)) {
+                                bits |= 1 << i;
+                            }
+                        }
+                    }
+                    (shape.content(db), bits)
+                })
+                .collect();
+            // Shapes with the same content share every key of the chain: count each once.
+            by_content.sort_unstable();
+            let mut distinct: Vec<(Key, u16)> = Vec::with_capacity(by_content.len());
+            for (content, bits) in by_content {
+                match distinct.last_mut() {
+                    Some(last) if last.0 == content => last.1 |= bits,
+                    _ => distinct.push((content, bits)),
+                }
+            }
+            for (i, name) in names.iter().enumerate() {
+                let computed = distinct.iter().filter(|d| Computed(d.1).has(i)).count();
+                add(name, distinct.len(), computed);
+            }
+        }
         for (name, keys) in needed {
-            let (computed, seconds) = match log.get(name) {
-                Some(l) => (keys.intersection(&l.computed).count(), l.seconds),
-                None => (0, 0.0),
-            };
-            stages.0.insert(
-                name.to_string(),
-                StageCount {
-                    computed,
-                    reused: keys.len() - computed,
-                    seconds,
-                },
-            );
+            let computed = log
+                .get(name)
+                .map_or(0, |l| keys.intersection(&l.computed).count());
+            add(name, keys.len(), computed);
         }
         stages
     }
@@ -760,7 +815,7 @@ impl Engine {
             return Err(BuildError::Dataset("no dataset was built".into()));
         };
         let db = &self.db;
-        q::shape_keys(db, settings, shape).map_err(stage)?;
+        q::ensure_shape(db, settings, shape).map_err(stage)?;
         let x = q::shape_descriptor(db, settings, shape, &lp.pipeline.pooling.combine)
             .map_err(stage)?;
         let m = q::descriptor_matrix(db, dsi).map_err(stage)?;
@@ -840,8 +895,8 @@ impl Engine {
         let mut good = Vec::new();
         let mut labels = Vec::new();
         for (i, r) in self.run_shapes(settings, &shapes).into_iter().enumerate() {
-            if let Ok(k) = r {
-                add_shape_keys(&mut needed, &k);
+            if r.is_ok() {
+                add_shape_keys(&mut needed, &q::shape_keys(&self.db, settings, shapes[i]));
                 good.push(shapes[i]);
                 labels.push(ds.labels[i]);
             }

@@ -52,6 +52,22 @@ impl BuildLog {
         }
     }
 
+    /// Takes one shape's artifacts, `(stage, key)` in a fixed order, out of the computed
+    /// sets; bit i of the result says whether the i-th was computed. The per-shape chain
+    /// reports its artifacts so, and the log does not grow with the dataset.
+    pub fn take_computed(&self, artifacts: impl Iterator<Item = (&'static str, Key)>) -> u16 {
+        let Ok(mut s) = self.stages.lock() else {
+            return 0;
+        };
+        let mut bits = 0;
+        for (i, (stage, key)) in artifacts.enumerate() {
+            if s.get_mut(stage).is_some_and(|l| l.computed.remove(&key)) {
+                bits |= 1 << i;
+            }
+        }
+        bits
+    }
+
     pub fn note(&self, line: String) {
         if let Ok(mut n) = self.notes.lock() {
             n.push(line);

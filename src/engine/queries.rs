@@ -22,7 +22,7 @@ use crate::eval::tuning::{self, TrialParams, TrialScore};
 use crate::eval::{self, RetrievalMetrics, Split};
 use crate::learn::search::{best_trial, BayesOpt, IntBox};
 use crate::learn::{self, LmnnModel, LmnnParams};
-use crate::linalg::Matrix;
+use crate::linalg::{Matrix, Rows};
 use crate::mesh::{self, Mesh, MeshFormat};
 use crate::spectral::{self, EigenParams, EigenStats, Eigenpairs, Laplacian};
 use serde::{de::DeserializeOwned, Deserialize, Serialize};
@@ -281,13 +281,20 @@ fn origin(db: &dyn Db, shape: ShapeInput) -> String {
 
 // ---------------------------------------------------------------------------------------
 // Per-shape stages.
+//
+// The per-shape chain is plain functions, not salsa queries: its keys are derived straight
+// from the inputs (a few blake3 hashes, no I/O), so nothing per shape stays in memory once a
+// shape is done (salsa's memo, dependency edges and interned arguments of each per-shape
+// query cost ~2 KB per shape, 40 MB at 20,000 shapes). A dataset query that needs per-shape
+// keys derives them the same way, so salsa records its reads of the settings and of each
+// shape's content, and it re-runs exactly when one of those changes.
 
-#[salsa::tracked(returns(clone))]
-pub fn mesh_key(db: &dyn Db, settings: Settings, shape: ShapeInput) -> Result<Key, StageError> {
+/// Key of the cleaned, scaled mesh.
+pub fn mesh_key(db: &dyn Db, settings: Settings, shape: ShapeInput) -> Key {
     let content = [shape.content(db)];
     // Without decimation the parameters are the scale alone, as before `mesh.target_faces`
     // existed, so existing caches stay valid; with it, the target is part of the key.
-    let key = match settings.mesh(db).target_faces {
+    match settings.mesh(db).target_faces {
         None => Key::derive("mesh", version::MESH, &settings.scale(db), &content),
         Some(n) => Key::derive(
             "mesh",
@@ -295,8 +302,7 @@ pub fn mesh_key(db: &dyn Db, settings: Settings, shape: ShapeInput) -> Result<Ke
             &(settings.scale(db), "decimate", n),
             &content,
         ),
-    };
-    ensure(db, "mesh", key, || compute_mesh(db, settings, shape))
+    }
 }
 
 pub fn load_mesh(
@@ -304,7 +310,7 @@ pub fn load_mesh(
     settings: Settings,
     shape: ShapeInput,
 ) -> Result<Arc<MeshArtifact>, StageError> {
-    let key = mesh_key(db, settings, shape)?;
+    let key = mesh_key(db, settings, shape);
     produce(db, "mesh", key, || compute_mesh(db, settings, shape))
 }
 
@@ -386,22 +392,17 @@ fn decimate_mesh(
     Ok(d)
 }
 
-#[salsa::tracked(returns(clone))]
-pub fn laplacian_key(
-    db: &dyn Db,
-    settings: Settings,
-    shape: ShapeInput,
-) -> Result<Key, StageError> {
-    let input = mesh_key(db, settings, shape)?;
-    let key = Key::derive(
+fn laplacian_key_of(mesh: Key) -> Key {
+    Key::derive(
         "laplacian",
         version::LAPLACIAN,
         &"cotangent+lumped",
-        &[input],
-    );
-    ensure(db, "laplacian", key, || {
-        compute_laplacian(db, settings, shape)
-    })
+        &[mesh],
+    )
+}
+
+pub fn laplacian_key(db: &dyn Db, settings: Settings, shape: ShapeInput) -> Key {
+    laplacian_key_of(mesh_key(db, settings, shape))
 }
 
 pub fn load_laplacian(
@@ -409,7 +410,7 @@ pub fn load_laplacian(
     settings: Settings,
     shape: ShapeInput,
 ) -> Result<Arc<Laplacian>, StageError> {
-    let key = laplacian_key(db, settings, shape)?;
+    let key = laplacian_key(db, settings, shape);
     produce(db, "laplacian", key, || {
         compute_laplacian(db, settings, shape)
     })
@@ -425,11 +426,12 @@ fn compute_laplacian(
         .map_err(|e| StageError::new(origin(db, shape), "laplacian", e))
 }
 
-#[salsa::tracked(returns(clone))]
-pub fn eigen_key(db: &dyn Db, settings: Settings, shape: ShapeInput) -> Result<Key, StageError> {
-    let input = laplacian_key(db, settings, shape)?;
-    let key = Key::derive("eigen", version::EIGEN, settings.eigen(db), &[input]);
-    ensure(db, "eigen", key, || compute_eigen(db, settings, shape))
+fn eigen_key_of(db: &dyn Db, settings: Settings, laplacian: Key) -> Key {
+    Key::derive("eigen", version::EIGEN, settings.eigen(db), &[laplacian])
+}
+
+pub fn eigen_key(db: &dyn Db, settings: Settings, shape: ShapeInput) -> Key {
+    eigen_key_of(db, settings, laplacian_key(db, settings, shape))
 }
 
 pub fn load_eigen(
@@ -437,7 +439,7 @@ pub fn load_eigen(
     settings: Settings,
     shape: ShapeInput,
 ) -> Result<Arc<StoredEigen>, StageError> {
-    let key = eigen_key(db, settings, shape)?;
+    let key = eigen_key(db, settings, shape);
     produce(db, "eigen", key, || compute_eigen(db, settings, shape))
 }
 
@@ -472,23 +474,16 @@ pub fn point_stage(d: Descriptor) -> &'static str {
     d.name()
 }
 
-#[salsa::tracked(returns(clone))]
-pub fn point_key(
-    db: &dyn Db,
-    settings: Settings,
-    shape: ShapeInput,
-    which: DescriptorId<'_>,
-) -> Result<Key, StageError> {
-    let d = which.descriptor(db);
-    let input = eigen_key(db, settings, shape)?;
-    let key = match d {
-        Descriptor::Wks => Key::derive("wks", version::WKS, settings.wks(db), &[input]),
-        Descriptor::Sihks => Key::derive("sihks", version::SIHKS, settings.sihks(db), &[input]),
-        Descriptor::Hks => Key::derive("hks", version::HKS, settings.hks(db), &[input]),
-    };
-    ensure(db, point_stage(d), key, || {
-        compute_point(db, settings, shape, d)
-    })
+fn point_key_of(db: &dyn Db, settings: Settings, d: Descriptor, eigen: Key) -> Key {
+    match d {
+        Descriptor::Wks => Key::derive("wks", version::WKS, settings.wks(db), &[eigen]),
+        Descriptor::Sihks => Key::derive("sihks", version::SIHKS, settings.sihks(db), &[eigen]),
+        Descriptor::Hks => Key::derive("hks", version::HKS, settings.hks(db), &[eigen]),
+    }
+}
+
+pub fn point_key(db: &dyn Db, settings: Settings, shape: ShapeInput, d: Descriptor) -> Key {
+    point_key_of(db, settings, d, eigen_key(db, settings, shape))
 }
 
 /// Which point descriptor (interned so it can be a query argument).
@@ -504,7 +499,7 @@ pub fn load_point(
     shape: ShapeInput,
     d: Descriptor,
 ) -> Result<Arc<PointDescriptors>, StageError> {
-    let key = point_key(db, settings, shape, DescriptorId::new(db, d))?;
+    let key = point_key(db, settings, shape, d);
     produce(db, point_stage(d), key, || {
         compute_point(db, settings, shape, d)
     })
@@ -557,24 +552,20 @@ fn compute_point(
     })
 }
 
-#[salsa::tracked(returns(clone))]
-pub fn pooled_key(
-    db: &dyn Db,
-    settings: Settings,
-    shape: ShapeInput,
-    which: DescriptorId<'_>,
-) -> Result<Key, StageError> {
-    let d = which.descriptor(db);
-    let point = point_key(db, settings, shape, which)?;
-    let lap = laplacian_key(db, settings, shape)?;
+fn pooled_key_of(d: Descriptor, point: Key, laplacian: Key) -> Key {
     let normalise_points = d == Descriptor::Wks;
-    let key = Key::derive(
+    Key::derive(
         "pooled",
         version::POOLED,
         &(d, normalise_points),
-        &[point, lap],
-    );
-    ensure(db, "pooled", key, || compute_pooled(db, settings, shape, d))
+        &[point, laplacian],
+    )
+}
+
+pub fn pooled_key(db: &dyn Db, settings: Settings, shape: ShapeInput, d: Descriptor) -> Key {
+    let lap = laplacian_key(db, settings, shape);
+    let point = point_key_of(db, settings, d, eigen_key_of(db, settings, lap));
+    pooled_key_of(d, point, lap)
 }
 
 pub fn load_pooled(
@@ -583,7 +574,7 @@ pub fn load_pooled(
     shape: ShapeInput,
     d: Descriptor,
 ) -> Result<Arc<Vec<f64>>, StageError> {
-    let key = pooled_key(db, settings, shape, DescriptorId::new(db, d))?;
+    let key = pooled_key(db, settings, shape, d);
     produce(db, "pooled", key, || compute_pooled(db, settings, shape, d))
 }
 
@@ -610,26 +601,88 @@ pub struct ShapeKeys {
     pub pooled: Vec<(Descriptor, Key)>,
 }
 
-#[salsa::tracked(returns(clone))]
-pub fn shape_keys(
-    db: &dyn Db,
-    settings: Settings,
-    shape: ShapeInput,
-) -> Result<ShapeKeys, StageError> {
+impl ShapeKeys {
+    /// Every (stage, key) of the chain in a fixed order: mesh, laplacian, eigen, then per
+    /// descriptor its point stage and its pooled artifact. [`Computed`] bits follow it.
+    pub fn artifacts(&self) -> impl Iterator<Item = (&'static str, Key)> + '_ {
+        let pairs = self
+            .point
+            .iter()
+            .zip(&self.pooled)
+            .flat_map(|(&(d, p), &(_, q))| [(point_stage(d), p), ("pooled", q)]);
+        [
+            ("mesh", self.mesh),
+            ("laplacian", self.laplacian),
+            ("eigen", self.eigen),
+        ]
+        .into_iter()
+        .chain(pairs)
+    }
+}
+
+/// The keys of one shape's chain, derived without I/O.
+pub fn shape_keys(db: &dyn Db, settings: Settings, shape: ShapeInput) -> ShapeKeys {
+    let mesh = mesh_key(db, settings, shape);
+    let laplacian = laplacian_key_of(mesh);
+    let eigen = eigen_key_of(db, settings, laplacian);
     let mut point = Vec::new();
     let mut pooled = Vec::new();
     for &d in settings.descriptors(db) {
-        let id = DescriptorId::new(db, d);
-        point.push((d, point_key(db, settings, shape, id)?));
-        pooled.push((d, pooled_key(db, settings, shape, id)?));
+        let p = point_key_of(db, settings, d, eigen);
+        point.push((d, p));
+        pooled.push((d, pooled_key_of(d, p, laplacian)));
     }
-    Ok(ShapeKeys {
-        mesh: mesh_key(db, settings, shape)?,
-        laplacian: laplacian_key(db, settings, shape)?,
-        eigen: eigen_key(db, settings, shape)?,
+    ShapeKeys {
+        mesh,
+        laplacian,
+        eigen,
         point,
         pooled,
-    })
+    }
+}
+
+/// Which artifacts of a shape's chain this build computed, one bit per entry of
+/// [`ShapeKeys::artifacts`] (at most 3 + 2·3 of them).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct Computed(pub u16);
+
+impl Computed {
+    pub fn has(self, i: usize) -> bool {
+        self.0 & (1 << i) != 0
+    }
+}
+
+/// Makes sure every artifact of one shape's chain is stored, computing the missing ones in
+/// dataflow order (an artifact's compute loads its inputs, recomputing a corrupt one).
+/// Returns what was computed for this shape; the build log keeps no per-shape keys.
+pub fn ensure_shape(
+    db: &dyn Db,
+    settings: Settings,
+    shape: ShapeInput,
+) -> Result<Computed, StageError> {
+    let keys = shape_keys(db, settings, shape);
+    let chain = || -> Result<(), StageError> {
+        ensure(db, "mesh", keys.mesh, || compute_mesh(db, settings, shape))?;
+        ensure(db, "laplacian", keys.laplacian, || {
+            compute_laplacian(db, settings, shape)
+        })?;
+        ensure(db, "eigen", keys.eigen, || {
+            compute_eigen(db, settings, shape)
+        })?;
+        for (&(d, point), &(_, pooled)) in keys.point.iter().zip(&keys.pooled) {
+            ensure(db, point_stage(d), point, || {
+                compute_point(db, settings, shape, d)
+            })?;
+            ensure(db, "pooled", pooled, || {
+                compute_pooled(db, settings, shape, d)
+            })?;
+        }
+        Ok(())
+    };
+    let result = chain();
+    // Taken also on failure, so that the log does not grow with failing shapes.
+    let computed = Computed(db.ctx().log.take_computed(keys.artifacts()));
+    result.map(|()| computed)
 }
 
 // ---------------------------------------------------------------------------------------
@@ -755,10 +808,11 @@ pub fn pooled_matrix_key(
         return ensure(db, "pooled", key, || compute_import(db, imp, n));
     }
     let settings = ds.settings(db);
-    let mut keys = Vec::with_capacity(ds.shapes(db).len());
-    for &shape in ds.shapes(db) {
-        keys.push(pooled_key(db, settings, shape, which)?);
-    }
+    let keys: Vec<Key> = ds
+        .shapes(db)
+        .iter()
+        .map(|&shape| pooled_key(db, settings, shape, d))
+        .collect();
     Ok(Key::derive("matrix", 1, &d, &keys))
 }
 
@@ -784,25 +838,16 @@ fn compute_import(db: &dyn Db, imp: ImportInput, n: usize) -> Result<Matrix, Sta
     })
 }
 
-/// The pooled matrix of one descriptor (rows in model-id order).
-pub fn load_pooled_matrix(
+/// The pooled matrix of an imported descriptor (rows in model-id order).
+fn load_imported(
     db: &dyn Db,
     ds: DatasetInput,
     d: Descriptor,
+    imp: ImportInput,
 ) -> Result<Arc<Matrix>, StageError> {
-    if let Some(imp) = imported(db, ds, d) {
-        let key = pooled_matrix_key(db, ds, DescriptorId::new(db, d))?;
-        let n = ds.labels(db).len();
-        return produce(db, "pooled", key, || compute_import(db, imp, n));
-    }
-    let settings = ds.settings(db);
-    let mut rows = Vec::with_capacity(ds.shapes(db).len());
-    for &shape in ds.shapes(db) {
-        rows.push((*load_pooled(db, settings, shape, d)?).clone());
-    }
-    Matrix::from_rows(&rows)
-        .map(Arc::new)
-        .ok_or_else(|| StageError::new("dataset", "pooled", "pooled descriptors differ in length"))
+    let key = pooled_matrix_key(db, ds, DescriptorId::new(db, d))?;
+    let n = ds.labels(db).len();
+    produce(db, "pooled", key, || compute_import(db, imp, n))
 }
 
 /// Key of a view's descriptor matrix: its combination and the pooled matrices' keys.
@@ -829,19 +874,58 @@ pub fn view_matrix<'db>(
     view: View<'db>,
 ) -> Result<DescriptorMatrix, StageError> {
     let key = view_matrix_key(db, ds, view)?;
-    let parts: Vec<Arc<Matrix>> = view
-        .combine(db)
+    let combine = view.combine(db);
+    // Imported descriptors come as whole matrices; the others are read shape by shape, so
+    // the combined matrix is the only n-row copy this makes.
+    let imports: Vec<Option<Arc<Matrix>>> = combine
         .iter()
-        .map(|&d| load_pooled_matrix(db, ds, d))
+        .map(|&d| {
+            imported(db, ds, d)
+                .map(|imp| load_imported(db, ds, d, imp))
+                .transpose()
+        })
         .collect::<Result<_, _>>()?;
+    let (settings, shapes) = (ds.settings(db), ds.shapes(db));
     let n = ds.labels(db).len();
-    let mut rows = Vec::with_capacity(n);
-    for i in 0..n {
-        let slices: Vec<&[f64]> = parts.iter().map(|p| p.row(i)).collect();
-        rows.push(descriptors::combine(&slices));
+    if n == 0 {
+        return Err(StageError::new(
+            "dataset",
+            "pooled",
+            "no shapes in the dataset",
+        ));
     }
-    let x = Matrix::from_rows(&rows)
-        .ok_or_else(|| StageError::new("dataset", "pooled", "no shapes in the dataset"))?;
+    let uneven = || StageError::new("dataset", "pooled", "pooled descriptors differ in length");
+    let mut widths: Vec<usize> = Vec::new();
+    let mut data = Vec::new();
+    for i in 0..n {
+        let mut loaded = Vec::with_capacity(combine.len());
+        for (&d, imp) in combine.iter().zip(&imports) {
+            if imp.is_none() {
+                let shape = *shapes.get(i).ok_or_else(uneven)?;
+                loaded.push(load_pooled(db, settings, shape, d)?);
+            }
+        }
+        let mut from_shape = loaded.iter();
+        let slices: Vec<&[f64]> = imports
+            .iter()
+            .map(|imp| match imp {
+                Some(m) => m.row(i),
+                None => from_shape.next().map_or(&[][..], |v| v.as_slice()),
+            })
+            .collect();
+        if i == 0 {
+            widths = slices.iter().map(|s| s.len()).collect();
+            data.reserve_exact(n * widths.iter().sum::<usize>());
+        } else if slices.iter().map(|s| s.len()).ne(widths.iter().copied()) {
+            return Err(uneven());
+        }
+        data.extend_from_slice(&descriptors::combine(&slices));
+    }
+    let x = Matrix {
+        rows: n,
+        cols: widths.iter().sum(),
+        data,
+    };
     Ok(DescriptorMatrix {
         key,
         x: Arc::new(x),
@@ -1309,23 +1393,37 @@ fn compute_split_metrics(
     let (_, knn) = chosen(db, ds, view, s, m.x.cols)?;
     let (split, embedded) = if view.lmnn(db) {
         let a = load_view_lmnn(db, ds, view, s)?;
-        (a.split.clone(), a.model.transform(&m.x))
+        (a.split.clone(), Some(a.model.transform(&m.x)))
     } else {
-        (compute_split(db, ds, s)?, (*m.x).clone())
+        (compute_split(db, ds, s)?, None)
     };
     let y_train: Vec<usize> = split.train.iter().map(|&i| labels[i]).collect();
     let y_test: Vec<usize> = split.test.iter().map(|&i| labels[i]).collect();
     let err = |e: learn::LearnError| StageError::new("dataset", "metrics", e);
-    let z_train = embedded.select_rows(&split.train);
-    let z_test = embedded.select_rows(&split.test);
-    let predictions = learn::knn_classify(&z_train, &y_train, &z_test, knn).map_err(err)?;
+    // The split's parts are read in place: no n-row copies besides the embedding.
+    let parts = |x| -> Result<(Rows, Rows), StageError> {
+        let bad = || StageError::new("dataset", "metrics", "split index out of range");
+        Ok((
+            Rows::select(x, &split.train).ok_or_else(bad)?,
+            Rows::select(x, &split.test).ok_or_else(bad)?,
+        ))
+    };
+    let (x_train, x_test) = parts(&m.x)?;
+    let euclid = learn::knn_classify_rows(x_train, &y_train, x_test, knn).map_err(err)?;
+    let (z_train, z_test) = match &embedded {
+        Some(z) => parts(z)?,
+        None => (x_train, x_test),
+    };
+    let predictions = match &embedded {
+        Some(_) => learn::knn_classify_rows(z_train, &y_train, z_test, knn).map_err(err)?,
+        // Without learning the embedding is the input space: the same kNN.
+        None => euclid.clone(),
+    };
     let accuracy = learn::accuracy(&predictions, &y_test);
-    let x_train = m.x.select_rows(&split.train);
-    let x_test = m.x.select_rows(&split.test);
-    let euclid = learn::knn_classify(&x_train, &y_train, &x_test, knn).map_err(err)?;
     let everr = |e: eval::EvalError| StageError::new("dataset", "metrics", e);
     // Streamed per query (no n×n matrix): O(n) memory for large test sets.
-    let (metrics, pr_curve) = eval::retrieval_evaluation(&z_test, &y_test, 11).map_err(everr)?;
+    let (metrics, pr_curve) =
+        eval::retrieval_evaluation_rows(z_test, &y_test, 11).map_err(everr)?;
     Ok(MetricsArtifact {
         metrics,
         accuracy: Some(accuracy),

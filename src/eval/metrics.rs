@@ -12,7 +12,7 @@ use std::collections::BTreeMap;
 use serde::{Deserialize, Serialize};
 
 use super::EvalError;
-use crate::linalg::Matrix;
+use crate::linalg::{Matrix, Rows};
 
 /// Mean retrieval scores over the queries (see the module conventions).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -224,37 +224,82 @@ fn score_query(r: &Ranking, cutoff: usize, pr_points: usize) -> QueryScore {
 /// Means over the queries, summed in query order (so independent of how they were
 /// computed), and the mean PR curve.
 fn combine_scores(scores: &[QueryScore]) -> Result<(RetrievalMetrics, Vec<(f64, f64)>), EvalError> {
-    let n = scores.len();
-    let counted: Vec<&QueryScore> = scores.iter().filter(|q| q.counted).collect();
-    if counted.is_empty() {
-        return Err(EvalError::NoRelevantQueries);
-    }
-    let c = counted.len() as f64;
-    let mean = |f: &dyn Fn(&QueryScore) -> f64| counted.iter().map(|q| f(q)).sum::<f64>() / c;
-    let (p, rec) = (mean(&|q| q.p), mean(&|q| q.r));
-    let em = if p > 0.0 && rec > 0.0 {
-        2.0 / (1.0 / p + 1.0 / rec)
-    } else {
-        0.0
-    };
-    let points = counted[0].pr.len();
-    let steps = points.saturating_sub(1).max(1);
-    let pr = (0..points)
-        .map(|j| {
-            let s: f64 = counted.iter().map(|q| q.pr[j]).sum();
-            (j as f64 / steps as f64, s / c)
-        })
-        .collect();
-    let metrics = RetrievalMetrics {
-        nn: scores.iter().filter(|q| q.nn).count() as f64 / n as f64,
-        ft: mean(&|q| q.ft),
-        st: mean(&|q| q.st),
-        em,
-        dcg: mean(&|q| q.dcg),
-        map: mean(&|q| q.ap),
-    };
-    Ok((metrics, pr))
+    let mut totals = Totals::default();
+    scores.iter().for_each(|q| totals.add(q));
+    totals.finish()
 }
+
+/// Running sums of query scores, added in query order: queries can be scored in chunks and
+/// dropped, with the same sums (every term is ≥ 0, so starting at +0.0 is exact).
+#[derive(Default)]
+struct Totals {
+    queries: usize,
+    nn: usize,
+    counted: usize,
+    ft: f64,
+    st: f64,
+    p: f64,
+    r: f64,
+    dcg: f64,
+    ap: f64,
+    pr: Vec<f64>,
+}
+
+impl Totals {
+    fn add(&mut self, q: &QueryScore) {
+        self.queries += 1;
+        self.nn += usize::from(q.nn);
+        if !q.counted {
+            return;
+        }
+        if self.counted == 0 {
+            self.pr = vec![0.0; q.pr.len()];
+        }
+        self.counted += 1;
+        self.ft += q.ft;
+        self.st += q.st;
+        self.p += q.p;
+        self.r += q.r;
+        self.dcg += q.dcg;
+        self.ap += q.ap;
+        for (s, v) in self.pr.iter_mut().zip(&q.pr) {
+            *s += v;
+        }
+    }
+
+    fn finish(&self) -> Result<(RetrievalMetrics, Vec<(f64, f64)>), EvalError> {
+        if self.counted == 0 {
+            return Err(EvalError::NoRelevantQueries);
+        }
+        let c = self.counted as f64;
+        let (p, rec) = (self.p / c, self.r / c);
+        let em = if p > 0.0 && rec > 0.0 {
+            2.0 / (1.0 / p + 1.0 / rec)
+        } else {
+            0.0
+        };
+        let steps = self.pr.len().saturating_sub(1).max(1);
+        let pr = self
+            .pr
+            .iter()
+            .enumerate()
+            .map(|(j, s)| (j as f64 / steps as f64, s / c))
+            .collect();
+        let metrics = RetrievalMetrics {
+            nn: self.nn as f64 / self.queries as f64,
+            ft: self.ft / c,
+            st: self.st / c,
+            em,
+            dcg: self.dcg / c,
+            map: self.ap / c,
+        };
+        Ok((metrics, pr))
+    }
+}
+
+/// Queries scored at once by [`retrieval_evaluation`] before their scores are summed and
+/// dropped: enough for parallelism, and the scores never grow with the dataset.
+const QUERY_CHUNK: usize = 4096;
 
 /// Retrieval metrics and the `pr_points`-point PR curve (as [`retrieval_metrics`] and
 /// [`precision_recall_curve`] on the Euclidean distances between the rows of `points`)
@@ -267,14 +312,33 @@ pub fn retrieval_evaluation(
     labels: &[usize],
     pr_points: usize,
 ) -> Result<(RetrievalMetrics, Vec<(f64, f64)>), EvalError> {
+    retrieval_evaluation_rows(Rows::all(points), labels, pr_points)
+}
+
+/// [`retrieval_evaluation`] among some rows of a matrix read in place (a split's test rows),
+/// as on their `select_rows` copy.
+pub fn retrieval_evaluation_rows(
+    points: Rows<'_>,
+    labels: &[usize],
+    pr_points: usize,
+) -> Result<(RetrievalMetrics, Vec<(f64, f64)>), EvalError> {
+    evaluate_in_chunks(points, labels, pr_points, QUERY_CHUNK)
+}
+
+fn evaluate_in_chunks(
+    points: Rows<'_>,
+    labels: &[usize],
+    pr_points: usize,
+    chunk: usize,
+) -> Result<(RetrievalMetrics, Vec<(f64, f64)>), EvalError> {
     use rayon::prelude::*;
-    check_matrix(points)?;
+    check_matrix(points.matrix())?;
     let n = labels.len();
-    if points.rows != n {
+    if points.len() != n {
         return Err(EvalError::ShapeMismatch {
             what: "point matrix",
-            rows: points.rows,
-            cols: points.cols,
+            rows: points.len(),
+            cols: points.cols(),
             expected: "one row per shape",
             labels: n,
         });
@@ -289,32 +353,37 @@ pub fn retrieval_evaluation(
             value: pr_points,
         });
     }
-    if let Some(p) = points.data.iter().position(|d| !d.is_finite()) {
-        return Err(EvalError::NonFinite {
-            what: "coordinate",
-            row: p / points.cols.max(1),
-            col: p % points.cols.max(1),
-            value: points.data[p],
-        });
+    for r in 0..n {
+        if let Some((col, &value)) = points.row(r).iter().enumerate().find(|v| !v.1.is_finite()) {
+            return Err(EvalError::NonFinite {
+                what: "coordinate",
+                row: r,
+                col,
+                value,
+            });
+        }
     }
     let sizes = class_sizes(labels);
     let cutoff = E_MEASURE_CUTOFF.min(n - 1);
-    let c = points.cols;
-    let row = |i: usize| &points.data[i * c..(i + 1) * c];
-    let scores: Vec<QueryScore> = (0..n)
-        .into_par_iter()
-        .map(|q| {
-            let a = row(q);
-            let d: Vec<f64> = (0..n)
-                .map(|j| {
-                    let s: f64 = a.iter().zip(row(j)).map(|(x, y)| (x - y) * (x - y)).sum();
-                    s.sqrt()
-                })
-                .collect();
-            score_query(&ranking_of_row(q, &d, labels, &sizes), cutoff, pr_points)
-        })
-        .collect();
-    combine_scores(&scores)
+    let row = |i: usize| points.row(i);
+    let mut totals = Totals::default();
+    for start in (0..n).step_by(chunk) {
+        let scores: Vec<QueryScore> = (start..n.min(start + chunk))
+            .into_par_iter()
+            .map(|q| {
+                let a = row(q);
+                let d: Vec<f64> = (0..n)
+                    .map(|j| {
+                        let s: f64 = a.iter().zip(row(j)).map(|(x, y)| (x - y) * (x - y)).sum();
+                        s.sqrt()
+                    })
+                    .collect();
+                score_query(&ranking_of_row(q, &d, labels, &sizes), cutoff, pr_points)
+            })
+            .collect();
+        scores.iter().for_each(|q| totals.add(q));
+    }
+    totals.finish()
 }
 
 fn class_sizes(labels: &[usize]) -> BTreeMap<usize, usize> {
@@ -677,5 +746,30 @@ mod tests {
             retrieval_evaluation(&p, &labels[..39], 11),
             Err(EvalError::ShapeMismatch { .. })
         ));
+        // Scored in chunks of 7 queries (sums still in query order): the same bits.
+        let all = Rows::all(&p);
+        assert_eq!(
+            evaluate_in_chunks(all, &labels, 11, 7).unwrap(),
+            (m.clone(), pr)
+        );
+        // Rows read in place, as on their copy.
+        let idx: Vec<usize> = (0..40).filter(|i| i % 4 != 0).rev().collect();
+        let sub: Vec<usize> = idx.iter().map(|&i| labels[i]).collect();
+        assert_eq!(
+            retrieval_evaluation_rows(Rows::select(&p, &idx).unwrap(), &sub, 11).unwrap(),
+            retrieval_evaluation(&p.select_rows(&idx), &sub, 11).unwrap()
+        );
+        // The running sums are those of summing each metric over the counted queries.
+        let ranks = rankings(&d, &labels).unwrap();
+        let scores: Vec<QueryScore> = ranks.iter().map(|r| score_query(r, 32, 11)).collect();
+        let counted: Vec<&QueryScore> = scores.iter().filter(|q| q.counted).collect();
+        let mean = |f: &dyn Fn(&QueryScore) -> f64| {
+            counted.iter().map(|q| f(q)).sum::<f64>() / counted.len() as f64
+        };
+        let (sums, _) = combine_scores(&scores).unwrap();
+        assert_eq!(sums.ft.to_bits(), mean(&|q| q.ft).to_bits());
+        assert_eq!(sums.map.to_bits(), mean(&|q| q.ap).to_bits());
+        assert_eq!(sums.dcg.to_bits(), mean(&|q| q.dcg).to_bits());
+        assert_eq!(m, sums);
     }
 }

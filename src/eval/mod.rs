@@ -7,8 +7,9 @@ pub mod splits;
 pub mod tuning;
 
 pub use metrics::{
-    f_measure, pairwise_distances, precision_recall_curve, retrieval_evaluation, retrieval_metrics,
-    retrieval_metrics_from_distances, RetrievalMetrics,
+    f_measure, pairwise_distances, precision_recall_curve, retrieval_evaluation,
+    retrieval_evaluation_rows, retrieval_metrics, retrieval_metrics_from_distances,
+    RetrievalMetrics,
 };
 pub use splits::{stratified_split, validation_split, Split};
 

@@ -1,6 +1,6 @@
 //! k-nearest-neighbour classification (PAPER.md §5) and accuracy.
 use super::{check_matrix, check_matrix_rows, sq_dist, LearnError};
-use crate::linalg::Matrix;
+use crate::linalg::{Matrix, Rows};
 
 /// Predicts a label for each row of `test` by majority vote among its `k` nearest rows of
 /// `train` (PAPER.md §5), Euclidean distance in the given space (pass embedded rows for the
@@ -45,21 +45,68 @@ pub fn knn_classify(
         });
     }
 
+    Ok(classify(Rows::all(train), train_labels, Rows::all(test), k))
+}
+
+/// [`knn_classify`] on rows of matrices read in place (e.g. a split's training and test
+/// rows of one descriptor matrix): the same result as on `select_rows` copies, without them.
+/// The checks are those of [`knn_classify`], with finiteness checked on the whole matrices.
+pub fn knn_classify_rows(
+    train: Rows<'_>,
+    train_labels: &[usize],
+    test: Rows<'_>,
+    k: usize,
+) -> Result<Vec<usize>, LearnError> {
+    check_matrix_rows(train.matrix(), "training matrix")?;
+    check_matrix_rows(test.matrix(), "test matrix")?;
+    if train.is_empty() {
+        return Err(LearnError::Empty {
+            what: "training matrix",
+        });
+    }
+    if train_labels.len() != train.len() {
+        return Err(LearnError::LabelCount {
+            what: "training matrix",
+            rows: train.len(),
+            labels: train_labels.len(),
+        });
+    }
+    if k == 0 {
+        return Err(LearnError::ZeroK);
+    }
+    if k > train.len() {
+        return Err(LearnError::KnnKTooLarge { k, n: train.len() });
+    }
+    if test.is_empty() {
+        return Ok(Vec::new());
+    }
+    if test.cols() != train.cols() {
+        return Err(LearnError::ColumnMismatch {
+            what: "test matrix",
+            expected: train.cols(),
+            got: test.cols(),
+        });
+    }
+    Ok(classify(train, train_labels, test, k))
+}
+
+/// The votes of every test row (arguments checked).
+fn classify(train: Rows<'_>, train_labels: &[usize], test: Rows<'_>, k: usize) -> Vec<usize> {
     // Each test row is independent: parallel over rows, collected in order, so the result
     // does not depend on the thread count.
     use rayon::prelude::*;
-    Ok((0..test.rows)
+    (0..test.len())
         .into_par_iter()
         .map_init(
-            || (Vec::with_capacity(train.rows), Vec::with_capacity(k)),
+            || (Vec::with_capacity(train.len()), Vec::with_capacity(k)),
             |(dist, votes), t| vote(train, train_labels, test.row(t), k, dist, votes),
         )
-        .collect())
+        .collect()
 }
 
 /// The majority vote of [`knn_classify`] for one query row; `dist` and `votes` are scratch.
 fn vote(
-    train: &Matrix,
+    train: Rows<'_>,
     train_labels: &[usize],
     q: &[f64],
     k: usize,
@@ -67,7 +114,7 @@ fn vote(
     votes: &mut Vec<(usize, usize, f64)>,
 ) -> usize {
     dist.clear();
-    dist.extend((0..train.rows).map(|i| (sq_dist(q, train.row(i)), i)));
+    dist.extend((0..train.len()).map(|i| (sq_dist(q, train.row(i)), i)));
     let order = |a: &(f64, usize), b: &(f64, usize)| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1));
     if k < dist.len() {
         dist.select_nth_unstable_by(k - 1, order);
@@ -202,6 +249,33 @@ mod tests {
         ));
         let empty = Matrix::zeros(0, 1);
         assert_eq!(knn_classify(&train, &[0, 1], &empty, 1), Ok(vec![]));
+    }
+
+    #[test]
+    fn rows_in_place_classify_as_copied_rows() {
+        // Coarse integer coordinates: many equal distances, so index tie-breaks matter.
+        let x = Matrix {
+            rows: 40,
+            cols: 3,
+            data: (0..120).map(|i| ((i * 7919) % 5) as f64).collect(),
+        };
+        let labels: Vec<usize> = (0..40).map(|i| (i * 31) % 4).collect();
+        let train: Vec<usize> = (0..40).filter(|i| i % 3 != 1).rev().collect();
+        let test: Vec<usize> = (0..40).filter(|i| i % 3 == 1).collect();
+        let y: Vec<usize> = train.iter().map(|&i| labels[i]).collect();
+        for k in [1, 3, 7] {
+            let copied = knn_classify(&x.select_rows(&train), &y, &x.select_rows(&test), k);
+            let rows = |idx| Rows::select(&x, idx).unwrap();
+            let in_place = knn_classify_rows(rows(&train), &y, rows(&test), k);
+            assert_eq!(in_place, copied, "k = {k}");
+        }
+        let none = Rows::select(&x, &[]).unwrap();
+        assert_eq!(
+            knn_classify_rows(none, &[], Rows::all(&x), 1),
+            Err(LearnError::Empty {
+                what: "training matrix"
+            })
+        );
     }
 
     #[test]

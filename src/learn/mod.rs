@@ -18,7 +18,7 @@ mod objective;
 pub mod pca;
 pub mod search;
 
-pub use knn::{accuracy, knn_classify};
+pub use knn::{accuracy, knn_classify, knn_classify_rows};
 pub use lmnn::{LmnnModel, LmnnParams};
 pub use pca::pca_init;
 
