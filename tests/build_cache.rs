@@ -117,3 +117,84 @@ fn bad_pipeline_key_is_one_line_naming_file_and_key() {
     assert!(err.contains("small.toml") && err.contains("kk"), "{err}");
     assert!(!err.contains("panicked"));
 }
+
+#[test]
+fn identical_mesh_files_share_their_artifacts_and_count_once() {
+    let dir = tempfile::tempdir().unwrap();
+    let gen = small_demo(dir.path(), 2, 6);
+    let cache = dir.path().join("cache");
+    // A shard that holds no shape: writes the generated meshes, computes nothing.
+    let shard = ["--shard", "0/1000000000"];
+    let out = csd(&[
+        &["build", gen.to_str().unwrap(), "--cache"][..],
+        &[cache.to_str().unwrap(), "--quiet"],
+        &shard,
+    ]
+    .concat());
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let dup = dir.path().join("dup");
+    std::fs::create_dir(&dup).unwrap();
+    for m in 0..6 {
+        let f = format!("{m:04}.obj");
+        std::fs::copy(dir.path().join("data").join(&f), dup.join(&f)).unwrap();
+    }
+    std::fs::copy(dup.join("0000.obj"), dup.join("0006.obj")).unwrap();
+    std::fs::write(
+        dup.join("dup.cla"),
+        "PSB 1\n2 7\n\nclass_a 0 4\n0\n1\n2\n6\n\nclass_b 0 3\n3\n4\n5\n",
+    )
+    .unwrap();
+    let p = dir.path().join("dup.toml");
+    std::fs::write(
+        &p,
+        "name = \"dup\"\n[dataset]\nmeshes = \"dup\"\nlabels = \"dup/dup.cla\"\n[eigen]\nk = 30\n\
+         [learn]\nmethod = \"none\"\n[eval]\ntrain_ratio = 0.5\nsplits = 1\nknn = 1\n",
+    )
+    .unwrap();
+    // 7 shapes, 6 distinct files: each per-shape artifact is needed, computed and counted once.
+    let cold = build(&p, &dir.path().join("c"), &["--jobs", "2"]);
+    assert_eq!(cold["shapes"], 7);
+    for st in ["mesh", "laplacian", "eigen", "wks", "sihks"] {
+        assert_eq!(stage(&cold, st), (6, 0), "{st}");
+    }
+    assert_eq!(stage(&cold, "pooled"), (12, 0));
+    let warm = build(&p, &dir.path().join("c"), &[]);
+    for st in ["mesh", "laplacian", "eigen", "wks", "sihks"] {
+        assert_eq!(stage(&warm, st), (0, 6), "{st}");
+    }
+    assert_eq!(results(&cold), results(&warm));
+}
+
+#[test]
+fn pooled_artifact_found_corrupt_by_a_dataset_stage_counts_as_computed() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = small_demo(dir.path(), 3, 6);
+    let cache = dir.path().join("cache");
+    let cold = build(&p, &cache, &[]);
+    // The per-shape chain sees the file and goes on; the descriptor matrix of a changed
+    // dataset stage (a new test-time knn) loads it, finds it corrupt and recomputes it.
+    let sub = std::fs::read_dir(cache.join("pooled"))
+        .unwrap()
+        .next()
+        .unwrap();
+    let f = std::fs::read_dir(sub.unwrap().path())
+        .unwrap()
+        .next()
+        .unwrap();
+    let f = f.unwrap().path();
+    let mut b = std::fs::read(&f).unwrap();
+    let last = b.len() - 1;
+    b[last] ^= 0x55;
+    std::fs::write(&f, b).unwrap();
+    let again = build(&p, &cache, &["--set", "eval.knn=3"]);
+    assert_eq!(stage(&again, "pooled"), (1, 35));
+    for st in ["mesh", "laplacian", "eigen", "wks", "sihks", "lmnn"] {
+        assert_eq!(stage(&again, st).0, 0, "{st}");
+    }
+    assert!(stage(&again, "metrics").0 > 0);
+    assert_eq!(cold["baseline"], again["baseline"]);
+}

@@ -503,17 +503,27 @@ impl Engine {
             })?;
         }
 
-        let kept = ResolvedDataset {
-            files: good.iter().map(|&i| ds.files[i].clone()).collect(),
-            model_ids: good.iter().map(|&i| ds.model_ids[i]).collect(),
-            labels: good.iter().map(|&i| ds.labels[i]).collect(),
-            ..ds.clone()
-        };
         let imported = self.prepare_imports(p, &ds, &origin)?;
-        let (good_labels, kept) = if imported.is_empty() {
-            (good_labels, kept)
+        let (unlabelled, meshes_dir, labels_file) =
+            (ds.unlabelled, ds.meshes_dir.clone(), ds.labels_file.clone());
+        // Moved, not copied, when every shape is kept (imports: every labelled model).
+        let kept = if !imported.is_empty() || good.len() == ds.files.len() {
+            ds
         } else {
-            (ds.labels.clone(), ds.clone())
+            ResolvedDataset {
+                files: good.iter().map(|&i| ds.files[i].clone()).collect(),
+                model_ids: good.iter().map(|&i| ds.model_ids[i]).collect(),
+                labels: good.iter().map(|&i| ds.labels[i]).collect(),
+                meshes_dir: ds.meshes_dir,
+                labels_file: ds.labels_file,
+                class_names: ds.class_names,
+                unlabelled: ds.unlabelled,
+            }
+        };
+        let good_labels = if imported.is_empty() {
+            good_labels
+        } else {
+            kept.labels.clone()
         };
         self.last = Some(kept);
         let dsi = self.sync_dataset(
@@ -610,11 +620,11 @@ impl Engine {
                 .collect()
         });
         let mut notes = self.db.ctx().log.notes();
-        if ds.unlabelled > 0 {
+        if unlabelled > 0 {
             notes.push(format!(
                 "{}: {} mesh files are not in the labels and were ignored",
-                ds.meshes_dir.display(),
-                ds.unlabelled
+                meshes_dir.display(),
+                unlabelled
             ));
         }
         let classes = good_labels.iter().collect::<BTreeSet<_>>().len();
@@ -626,14 +636,14 @@ impl Engine {
                 meshes: if p.dataset.descriptors.is_some() {
                     String::new()
                 } else {
-                    absolute(&ds.meshes_dir)
+                    absolute(&meshes_dir)
                 },
                 labels: p
                     .dataset
                     .labels
                     .as_deref()
                     .map(absolute)
-                    .unwrap_or(ds.labels_file.clone()),
+                    .unwrap_or(labels_file),
                 descriptors: p
                     .dataset
                     .descriptors

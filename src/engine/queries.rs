@@ -1,11 +1,12 @@
-//! The dataflow as salsa queries.
+//! The dataflow: the stages, their keys and the salsa queries of the dataset stages.
 //!
-//! Every stage is a tracked function returning the content [`Key`] of its artifact: the key
-//! is derived from the stage name, its algorithm version, its canonical parameters and its
-//! input keys, so it is known before any work. The function makes sure the artifact exists in
-//! the [`Store`] (computing it only if it is absent) and returns the key; values live in the
-//! store, not in salsa's memo tables, so memory does not grow with the dataset. Salsa gives
-//! in-process dependency tracking and early cutoff (a parameter change re-runs only the
+//! Every artifact is named by a content [`Key`] derived from the stage name, its algorithm
+//! version, its canonical parameters and its input keys, so it is known before any work.
+//! Per-shape keys are plain functions of the inputs ([`shape_keys`]); [`ensure_shape`] makes
+//! sure one shape's artifacts exist in the [`Store`], computing only the absent ones, and
+//! keeps nothing of the shape in memory afterwards. Dataset stages are tracked functions
+//! returning keys (the descriptor matrix, [`view_matrix`], is the one memoised value): salsa
+//! gives in-process dependency tracking and early cutoff (a parameter change re-runs only the
 //! queries that read it; an unchanged key stops propagation); the store gives persistence.
 //!
 //! `load_*` functions fetch a stage's value (verified by its content hash) and recompute it
