@@ -740,7 +740,7 @@ mod tests {
         assert_eq!(
             pool.install(|| retrieval_evaluation(&p, &labels, 11))
                 .unwrap(),
-            (m, pr)
+            (m.clone(), pr.clone())
         );
         assert!(matches!(
             retrieval_evaluation(&p, &labels[..39], 11),
