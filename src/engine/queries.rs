@@ -839,6 +839,37 @@ fn compute_import(db: &dyn Db, imp: ImportInput, n: usize) -> Result<Matrix, Sta
     })
 }
 
+/// The pooled matrix of one descriptor (rows in model-id order), as imported or from the
+/// pooled artifact of every shape.
+pub fn load_pooled_matrix(
+    db: &dyn Db,
+    ds: DatasetInput,
+    d: Descriptor,
+) -> Result<Arc<Matrix>, StageError> {
+    if let Some(imp) = imported(db, ds, d) {
+        return load_imported(db, ds, d, imp);
+    }
+    let settings = ds.settings(db);
+    let uneven = || StageError::new("dataset", "pooled", "pooled descriptors differ in length");
+    let mut m = Matrix {
+        rows: 0,
+        cols: 0,
+        data: Vec::new(),
+    };
+    for &shape in ds.shapes(db) {
+        let row = load_pooled(db, settings, shape, d)?;
+        if m.rows == 0 {
+            m.cols = row.len();
+            m.data.reserve_exact(ds.shapes(db).len() * m.cols);
+        } else if row.len() != m.cols {
+            return Err(uneven());
+        }
+        m.data.extend_from_slice(&row);
+        m.rows += 1;
+    }
+    Ok(Arc::new(m))
+}
+
 /// The pooled matrix of an imported descriptor (rows in model-id order).
 fn load_imported(
     db: &dyn Db,
