@@ -553,15 +553,25 @@ impl Engine {
         }
         self.observer
             .stage_started("metrics", (splits as u64 + 1) * views.len() as u64);
-        // Baselines (all shapes, no learning) of every combination.
+        // Baselines (all shapes, no learning) of every combination, on the build's workers
+        // (`--jobs`; their allocator heaps are warm from the per-shape chains).
         let mut baselines = Vec::new();
-        for (combine, lmnn) in &views {
-            let view = View::new(&db, combine.clone(), *lmnn);
-            baselines.push(q::load_view_baseline(&db, dsi, view).map_err(stage)?);
-            needed
-                .entry("metrics")
-                .or_default()
-                .insert(q::view_baseline_key(&db, dsi, view).map_err(stage)?);
+        let (base_db, base_views) = (db.clone(), views.clone());
+        let evaluated: Result<Vec<_>, StageError> = self.pool.install(move || {
+            base_views
+                .iter()
+                .map(|(combine, lmnn)| {
+                    let view = View::new(&base_db, combine.clone(), *lmnn);
+                    Ok((
+                        q::load_view_baseline(&base_db, dsi, view)?,
+                        q::view_baseline_key(&base_db, dsi, view)?,
+                    ))
+                })
+                .collect()
+        });
+        for (metrics, key) in evaluated.map_err(stage)? {
+            baselines.push(metrics);
+            needed.entry("metrics").or_default().insert(key);
         }
         let baseline = baselines[0].clone();
         let tasks: Vec<(usize, u32)> = (0..views.len())
