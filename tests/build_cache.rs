@@ -49,9 +49,42 @@ fn warm_build_reuses_everything_and_variance_change_recomputes_only_downstream()
 fn results_do_not_depend_on_the_thread_count() {
     let dir = tempfile::tempdir().unwrap();
     let p = small_demo(dir.path(), 3, 6);
-    let one = build(&p, &dir.path().join("c1"), &["--jobs", "1"]);
-    let two = build(&p, &dir.path().join("c2"), &["--jobs", "2"]);
+    let (c1, c2) = (dir.path().join("c1"), dir.path().join("c2"));
+    let one = build(&p, &c1, &["--jobs", "1"]);
+    let two = build(&p, &c2, &["--jobs", "2"]);
     assert_eq!(results(&one), results(&two));
+    // Every artifact has the same bytes: a key names one content, whoever writes it.
+    let files = |root: &std::path::Path| {
+        let mut v = Vec::new();
+        let mut stack = vec![root.to_path_buf()];
+        while let Some(d) = stack.pop() {
+            for e in std::fs::read_dir(&d).unwrap() {
+                let path = e.unwrap().path();
+                if path.is_dir() {
+                    stack.push(path);
+                } else {
+                    v.push(path.strip_prefix(root).unwrap().to_path_buf());
+                }
+            }
+        }
+        v.sort();
+        v
+    };
+    let (f1, f2) = (files(&c1), files(&c2));
+    assert_eq!(f1, f2);
+    assert!(f1.iter().any(|f| f.starts_with("eigen")));
+    for f in &f1 {
+        assert!(
+            std::fs::read(c1.join(f)).unwrap() == std::fs::read(c2.join(f)).unwrap(),
+            "{} differs between the two builds",
+            f.display()
+        );
+    }
+    // Spectrum slicing is its own eigen key and builds end to end.
+    let sliced = build(&p, &c1, &["--set", "eigen.slices=2"]);
+    let shapes = sliced["shapes"].as_u64().unwrap();
+    assert_eq!(stage(&sliced, "eigen"), (shapes, 0));
+    assert_eq!(stage(&sliced, "mesh"), (0, shapes));
 }
 
 #[test]

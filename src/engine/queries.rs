@@ -196,7 +196,12 @@ impl StoredEigen {
             values: e.values.clone(),
             n: e.n,
             vectors: e.vectors.iter().map(|&v| v as f32).collect(),
-            stats: e.stats.clone(),
+            // The factorisation's wall time is not a function of the key: stored as 0 so
+            // that every writer of a key writes the same bytes.
+            stats: EigenStats {
+                factor_seconds: 0.0,
+                ..e.stats.clone()
+            },
         }
     }
     /// The eigenvectors widened back to f64 (column-major n×k), as descriptors use them.
