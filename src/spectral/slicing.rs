@@ -19,7 +19,7 @@
 //! B-orthonormality.
 use super::eigen::{
     check_laplacian, effective_shift, lanczos_run, rayleigh_quotient, scaled_residual, EigenParams,
-    EigenStats, Eigenpairs, LockedPair, Run, SymCsc, Target, SEED,
+    EigenStats, Eigenpairs, Run, SymCsc, Target, SEED,
 };
 use super::factor::{ShiftInvert, ShiftedPattern};
 use super::{dense, Laplacian, SpectralError};
@@ -156,7 +156,9 @@ pub fn sliced_eigenpairs(
     let sqrt_mass = &ops[0].sqrt_mass;
 
     // The k smallest over all slices (slices are disjoint and ascending).
-    let mut picked: Vec<(usize, usize, LockedPair)> = Vec::new();
+    let mut x = Vec::with_capacity(n * k);
+    let mut slice_of: Vec<usize> = Vec::with_capacity(k);
+    let mut pairs: Vec<(f64, f64)> = Vec::with_capacity(k);
     let (mut iterations, mut applications) = (0, 0);
     for (s, run) in runs.iter().enumerate() {
         let Some(run) = run else { continue };
@@ -169,16 +171,12 @@ pub fn sliced_eigenpairs(
                 .total_cmp(&run.locked[j].lambda)
                 .then(i.cmp(&j))
         });
-        picked.extend(idx.into_iter().map(|c| (s, c, run.locked[c])));
+        for c in idx.into_iter().take(k - pairs.len()) {
+            x.extend_from_slice(&run.x[c * n..(c + 1) * n]);
+            slice_of.push(s);
+            pairs.push((run.locked[c].lambda, run.locked[c].residual));
+        }
     }
-    picked.truncate(k);
-    let mut x = Vec::with_capacity(n * picked.len());
-    for &(s, c, _) in &picked {
-        let run = runs[s].as_ref().expect("picked from a run");
-        x.extend_from_slice(&run.x[c * n..(c + 1) * n]);
-    }
-    let slice_of: Vec<usize> = picked.iter().map(|p| p.0).collect();
-    let mut pairs: Vec<(f64, f64)> = picked.iter().map(|p| (p.2.lambda, p.2.residual)).collect();
     // Rayleigh–Ritz on the pairs that overlap across a boundary: their span contains the
     // same eigenvectors, now B-orthonormal; the other pairs are orthogonal to it already.
     let fix = overlapping_columns(&x, n, &slice_of, CROSS_ORTHO_TOL);
