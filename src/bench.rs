@@ -5,7 +5,7 @@
 use crate::descriptors::{self, SihksParams, WksParams};
 use crate::engine::config::{EigenCfg, SihksCfg, WksCfg};
 use crate::mesh::{self, Mesh, MeshFormat};
-use crate::spectral::{self, EigenParams};
+use crate::spectral;
 use serde::Serialize;
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
@@ -164,14 +164,12 @@ pub fn bench_shape(path: &Path, opts: &BenchOptions) -> Result<ShapeTiming, Stri
     let lap = spectral::cotangent_laplacian(&m).map_err(|e| format!("{at}: {e}"))?;
     let laplacian = t.elapsed().as_secs_f64();
 
-    let cfg = EigenCfg::default();
-    let params = EigenParams {
+    let params = EigenCfg {
         k: opts.k,
-        shift: cfg.shift,
-        tol: cfg.tol,
         slices: opts.slices,
-        ..EigenParams::default()
-    };
+        ..EigenCfg::default()
+    }
+    .params();
     let t = Instant::now();
     let c0 = process_cpu_seconds();
     let pairs = spectral::smallest_eigenpairs(&lap, &params).map_err(|e| format!("{at}: {e}"))?;

@@ -285,6 +285,19 @@ fn default_resolution() -> usize {
     48
 }
 
+impl EigenCfg {
+    /// The eigensolver parameters this section sets (the restart budget is the solver's).
+    pub fn params(&self) -> crate::spectral::EigenParams {
+        crate::spectral::EigenParams {
+            k: self.k,
+            shift: self.shift,
+            tol: self.tol,
+            slices: self.slices,
+            ..crate::spectral::EigenParams::default()
+        }
+    }
+}
+
 impl Default for EigenCfg {
     fn default() -> Self {
         EigenCfg {

@@ -25,7 +25,7 @@ use crate::learn::search::{best_trial, BayesOpt, IntBox};
 use crate::learn::{self, LmnnModel, LmnnParams};
 use crate::linalg::{Matrix, Rows};
 use crate::mesh::{self, Mesh, MeshFormat};
-use crate::spectral::{self, EigenParams, EigenStats, Eigenpairs, Laplacian};
+use crate::spectral::{self, EigenStats, Eigenpairs, Laplacian};
 use serde::{de::DeserializeOwned, Deserialize, Serialize};
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -464,14 +464,7 @@ fn compute_eigen(
         );
         return Err(StageError::new(origin(db, shape), "eigen", msg));
     }
-    let params = EigenParams {
-        k: cfg.k,
-        shift: cfg.shift,
-        tol: cfg.tol,
-        slices: cfg.slices,
-        ..EigenParams::default()
-    };
-    let pairs = spectral::smallest_eigenpairs(&lap, &params)
+    let pairs = spectral::smallest_eigenpairs(&lap, &cfg.params())
         .map_err(|e| StageError::new(origin(db, shape), "eigen", e))?;
     Ok(StoredEigen::from_pairs(&pairs))
 }

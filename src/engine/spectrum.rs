@@ -1,6 +1,7 @@
 //! `csd spectrum`: one mesh's smallest eigenvalues, without the cache.
+use crate::engine::config::EigenCfg;
 use crate::mesh::{self, MeshFormat};
-use crate::spectral::{self, EigenParams};
+use crate::spectral;
 
 pub struct Spectrum {
     pub vertices: usize,
@@ -39,12 +40,13 @@ pub fn spectrum(
         ));
     }
     let lap = spectral::cotangent_laplacian(&m).map_err(|e| e.to_string())?;
-    let params = EigenParams {
+    let params = EigenCfg {
         k,
         shift,
         slices,
-        ..EigenParams::default()
-    };
+        ..EigenCfg::default()
+    }
+    .params();
     let pairs = spectral::smallest_eigenpairs(&lap, &params).map_err(|e| e.to_string())?;
     Ok(Spectrum {
         vertices: n,

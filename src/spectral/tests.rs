@@ -301,12 +301,9 @@ fn laplacian_rejects_bad_meshes() {
 
 // ---------------------------------------------------------------- eigenpairs --------
 
-#[test]
-fn unit_sphere_spectrum() {
-    let lap = cotangent_laplacian(&icosphere(5)).unwrap();
-    assert_eq!(lap.n(), 10242);
-    let params = EigenParams::new(49);
-    let e = smallest_eigenpairs(&lap, &params).unwrap();
+/// The unit sphere's first 49 eigenvalues: 0, then l(l+1) with multiplicity 2l+1 for
+/// l = 1..6, each within 1% (the icosphere(5) discretisation error).
+fn assert_unit_sphere_pattern(e: &Eigenpairs) {
     assert_eq!(e.k(), 49);
     assert!(e.values[0].abs() < 1e-8, "λ0 = {:e}", e.values[0]);
     let mut j = 1;
@@ -321,7 +318,15 @@ fn unit_sphere_spectrum() {
             j += 1;
         }
     }
-    assert_eq!(j, 49);
+}
+
+#[test]
+fn unit_sphere_spectrum() {
+    let lap = cotangent_laplacian(&icosphere(5)).unwrap();
+    assert_eq!(lap.n(), 10242);
+    let params = EigenParams::new(49);
+    let e = smallest_eigenpairs(&lap, &params).unwrap();
+    assert_unit_sphere_pattern(&e);
     check_pairs(&lap, &e, params.tol);
     assert!(e.stats.iterations > 0 && e.stats.operator_applications >= e.stats.iterations);
 }
@@ -684,20 +689,7 @@ fn sliced_unit_sphere_keeps_every_multiplicity() {
     let params = EigenParams::new(49);
     let e = slicing::sliced_eigenpairs(&lap, &params, 3).unwrap();
     assert_eq!(e.stats.slices, 3);
-    assert_eq!(e.k(), 49);
-    assert!(e.values[0].abs() < 1e-8, "λ0 = {:e}", e.values[0]);
-    let mut j = 1;
-    for l in 1..=6usize {
-        let exact = (l * (l + 1)) as f64;
-        for _ in 0..2 * l + 1 {
-            assert!(
-                (e.values[j] - exact).abs() < 0.01 * exact,
-                "λ{j} = {}, expected ≈ {exact}",
-                e.values[j]
-            );
-            j += 1;
-        }
-    }
+    assert_unit_sphere_pattern(&e);
     check_pairs(&lap, &e, params.tol);
     // The single-shift solver finds the same values.
     let single = lanczos_eigenpairs(&lap, &params, eigen::DEFAULT_BLOCK).unwrap();
