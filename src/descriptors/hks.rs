@@ -1,7 +1,7 @@
 //! Heat Kernel Signature (PAPER.md §2).
 use serde::{Deserialize, Serialize};
 
-use super::{accumulate_row, check_eigen, grid_len, log_grid, squared_rows};
+use super::{check_eigen, grid_len, log_grid, squared_rows, weighted_rows};
 use super::{DescriptorError, PointDescriptors};
 
 /// HKS parameters: `t` = [start, end, step] of the log2 time grid τ (t = 2^τ).
@@ -62,20 +62,15 @@ pub fn hks(
             *e = (-lambda * t).exp();
         }
     }
-    let phi2 = squared_rows(vectors, n, k);
-    let mut data = vec![0.0; n * dim];
-    for (x, (out, p)) in data
-        .chunks_exact_mut(dim)
-        .zip(phi2.chunks_exact(k))
-        .enumerate()
+    let data = weighted_rows(&squared_rows(vectors, n, k), n, k, &table, dim);
+    if let Some(x) = data
+        .chunks_exact(dim)
+        .position(|row| row.iter().any(|v| !v.is_finite()))
     {
-        accumulate_row(p, &table, out);
-        if out.iter().any(|v| !v.is_finite()) {
-            return Err(DescriptorError::Overflow {
-                what: "hks",
-                vertex: x,
-            });
-        }
+        return Err(DescriptorError::Overflow {
+            what: "hks",
+            vertex: x,
+        });
     }
     Ok(PointDescriptors { n, dim, data })
 }

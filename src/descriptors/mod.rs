@@ -5,6 +5,8 @@
 //! length K) and `vectors`, column-major n×K, so φ_k = `vectors[k*n..(k+1)*n]`. All indices in
 //! code are 0-based; where PAPER.md (following the MATLAB reference) is 1-based, the item doc
 //! says so. This layer does no I/O and depends on no other numeric layer.
+use faer::linalg::matmul::matmul;
+use faer::{Accum, MatMut, MatRef, Par};
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
@@ -156,19 +158,21 @@ fn squared_rows(vectors: &[f64], n: usize, k: usize) -> Vec<f64> {
     out
 }
 
-/// `out[s] = Σ_k p[k] · table[k*S + s]` for one vertex: the contiguous inner loop over samples
-/// is what vectorises; `table` is K×S row-major and stays in cache across vertices.
-fn accumulate_row(p: &[f64], table: &[f64], out: &mut [f64]) {
-    out.fill(0.0);
-    let s = out.len();
-    for (&pk, trow) in p.iter().zip(table.chunks_exact(s)) {
-        if pk == 0.0 {
-            continue;
-        }
-        for (o, &t) in out.iter_mut().zip(trow) {
-            *o += pk * t;
-        }
-    }
+/// out = P · T (n×S, row-major) for P = `phi2` (n×K row-major, the squared eigenvector rows)
+/// and T = `table` (K×S row-major): every vertex's descriptor as one matrix product (faer,
+/// sequential kernels). The rows are cut at n/2 into two halves that rayon may run on two
+/// threads; the cut is fixed, so the result is the same on any number of threads.
+fn weighted_rows(phi2: &[f64], n: usize, k: usize, table: &[f64], s: usize) -> Vec<f64> {
+    let mut out = vec![0.0; n * s];
+    let half = n / 2;
+    let t = MatRef::from_row_major_slice(&table[..k * s], k, s);
+    let (p_top, p_bot) = MatRef::from_row_major_slice(&phi2[..n * k], n, k).split_at_row(half);
+    let (o_top, o_bot) = MatMut::from_row_major_slice_mut(&mut out, n, s).split_at_row_mut(half);
+    rayon::join(
+        move || matmul(o_top, Accum::Replace, p_top, t, 1.0, Par::Seq),
+        move || matmul(o_bot, Accum::Replace, p_bot, t, 1.0, Par::Seq),
+    );
+    out
 }
 
 #[cfg(test)]
@@ -216,12 +220,14 @@ mod tests {
     }
 
     #[test]
-    fn accumulate_row_is_a_vector_matrix_product() {
-        let p = [2.0, 0.0, 3.0];
+    fn weighted_rows_is_a_matrix_product() {
+        // P = [[2, 0, 3], [1, 1, 1], [0, 0, 0]] (3 vertices × K = 3), T 3×2.
+        let p = [2.0, 0.0, 3.0, 1.0, 1.0, 1.0, 0.0, 0.0, 0.0];
         let table = [1.0, 2.0, 10.0, 20.0, 100.0, 200.0];
-        let mut out = [7.0, 7.0];
-        accumulate_row(&p, &table, &mut out);
-        assert_eq!(out, [302.0, 604.0]);
+        assert_eq!(
+            weighted_rows(&p, 3, 3, &table, 2),
+            vec![302.0, 604.0, 111.0, 222.0, 0.0, 0.0]
+        );
     }
 
     #[test]

@@ -3,7 +3,9 @@ use rustfft::num_complex::Complex;
 use rustfft::FftPlanner;
 use serde::{Deserialize, Serialize};
 
-use super::{check_eigen, grid_len, log_grid, squared_rows, DescriptorError, PointDescriptors};
+use super::{
+    check_eigen, grid_len, log_grid, squared_rows, weighted_rows, DescriptorError, PointDescriptors,
+};
 
 /// siHKS parameters: log base `alpha`, log_α time grid `t` = [start, end, step] (τ, t = α^τ),
 /// and the number `freqs` of |FFT| bins kept after the DC term.
@@ -59,6 +61,9 @@ impl SihksParams {
 /// own shift (subnormals would lose relative accuracy).
 const TINY: f64 = 1e-280;
 
+/// Vertices per matrix product (bounds the n×2S sums to CHUNK·2S values).
+const CHUNK: usize = 2048;
+
 /// siHKS per vertex (PAPER.md §2): with a_s = α^{τ_s} over the grid `params.t`,
 ///   sc(x, s) = −ln α · Σ_k λ_k a_s e^{−λ_k a_s} φ_k(x)² / Σ_k e^{−λ_k a_s} φ_k(x)²
 /// (the derivative of ln HKS with respect to τ), then |DFT_s(sc(x, ·))| (unnormalised, as
@@ -85,69 +90,57 @@ pub fn sihks(
     let samples = a.len();
     let ln_alpha = params.alpha.ln();
     let lambda_min = values.iter().copied().fold(f64::INFINITY, f64::min);
-    // K×S tables shifted by λ_min: den[k][s] = e^{−(λ_k−λ_min)a_s}, num = λ_k a_s den.
-    let mut den_t = vec![0.0; k * samples];
-    let mut num_t = vec![0.0; k * samples];
-    for (j, &lambda) in values.iter().enumerate() {
-        for (s, &a_s) in a.iter().enumerate() {
+    // K×2S table shifted by λ_min: row k = (num_k | den_k) with den_k(s) = e^{−(λ_k−λ_min)a_s}
+    // and num_k(s) = λ_k a_s den_k(s); one matrix product gives every vertex's sums.
+    let width = 2 * samples;
+    let mut table = vec![0.0; k * width];
+    for (row, &lambda) in table.chunks_exact_mut(width).zip(values) {
+        let (num_t, den_t) = row.split_at_mut(samples);
+        for ((nt, dt), &a_s) in num_t.iter_mut().zip(den_t.iter_mut()).zip(&a) {
             let d = (-(lambda - lambda_min) * a_s).exp();
-            den_t[j * samples + s] = d;
-            num_t[j * samples + s] = if d == 0.0 { 0.0 } else { lambda * a_s * d };
+            *dt = d;
+            *nt = if d == 0.0 { 0.0 } else { lambda * a_s * d };
         }
     }
     let phi2 = squared_rows(vectors, n, k);
     let fft = FftPlanner::<f64>::new().plan_fft_forward(samples);
     let mut scratch = vec![Complex::new(0.0, 0.0); fft.get_inplace_scratch_len()];
     let mut buf = vec![Complex::new(0.0, 0.0); samples];
-    let mut num = vec![0.0; samples];
-    let mut den = vec![0.0; samples];
     let mut sc = vec![0.0; samples];
     let dim = params.freqs;
     let mut data = vec![0.0; n * dim];
-    for (x, (out, p)) in data
-        .chunks_exact_mut(dim)
-        .zip(phi2.chunks_exact(k))
-        .enumerate()
-    {
-        num.fill(0.0);
-        den.fill(0.0);
-        for ((&pk, nrow), drow) in p
-            .iter()
-            .zip(num_t.chunks_exact(samples))
-            .zip(den_t.chunks_exact(samples))
-        {
-            if pk == 0.0 {
-                continue;
+    // Vertex chunks bound the n×2S sums' memory.
+    let mut x0 = 0;
+    while x0 < n {
+        let rows = CHUNK.min(n - x0);
+        let sums = weighted_rows(&phi2[x0 * k..(x0 + rows) * k], rows, k, &table, width);
+        for (r, nd) in sums.chunks_exact(width).enumerate() {
+            let x = x0 + r;
+            let (num, den) = nd.split_at(samples);
+            let p = &phi2[x * k..(x + 1) * k];
+            let out = &mut data[x * dim..(x + 1) * dim];
+            if den.iter().all(|&d| d > TINY) {
+                for ((c, &nu), &de) in sc.iter_mut().zip(num).zip(den) {
+                    *c = -ln_alpha * nu / de;
+                }
+            } else {
+                vertex_fallback(values, p, &a, ln_alpha, &mut sc);
             }
-            for ((nu, de), (&nt, &dt)) in num
-                .iter_mut()
-                .zip(den.iter_mut())
-                .zip(nrow.iter().zip(drow))
-            {
-                *nu += pk * nt;
-                *de += pk * dt;
+            for (b, &c) in buf.iter_mut().zip(&sc) {
+                *b = Complex::new(c, 0.0);
+            }
+            fft.process_with_scratch(&mut buf, &mut scratch);
+            for (o, b) in out.iter_mut().zip(buf.iter().skip(1)) {
+                *o = b.norm();
+            }
+            if out.iter().any(|v| !v.is_finite()) {
+                return Err(DescriptorError::Overflow {
+                    what: "sihks",
+                    vertex: x,
+                });
             }
         }
-        if den.iter().all(|&d| d > TINY) {
-            for ((c, &nu), &de) in sc.iter_mut().zip(&num).zip(&den) {
-                *c = -ln_alpha * nu / de;
-            }
-        } else {
-            vertex_fallback(values, p, &a, ln_alpha, &mut sc);
-        }
-        for (b, &c) in buf.iter_mut().zip(&sc) {
-            *b = Complex::new(c, 0.0);
-        }
-        fft.process_with_scratch(&mut buf, &mut scratch);
-        for (o, b) in out.iter_mut().zip(buf.iter().skip(1)) {
-            *o = b.norm();
-        }
-        if out.iter().any(|v| !v.is_finite()) {
-            return Err(DescriptorError::Overflow {
-                what: "sihks",
-                vertex: x,
-            });
-        }
+        x0 += rows;
     }
     Ok(PointDescriptors { n, dim, data })
 }

@@ -1,7 +1,7 @@
 //! Wave Kernel Signature, exactly as the authors' MATLAB computes it (PAPER.md §2).
 use serde::{Deserialize, Serialize};
 
-use super::{accumulate_row, check_eigen, squared_rows, DescriptorError, PointDescriptors};
+use super::{check_eigen, squared_rows, weighted_rows, DescriptorError, PointDescriptors};
 
 /// WKS parameters: `dim` energies (N), Gaussian width factor `variance`.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -108,11 +108,7 @@ pub fn wks(
             table[j * dim + i] /= total;
         }
     }
-    let phi2 = squared_rows(vectors, n, k);
-    let mut data = vec![0.0; n * dim];
-    for (out, p) in data.chunks_exact_mut(dim).zip(phi2.chunks_exact(k)) {
-        accumulate_row(p, &table, out);
-    }
+    let data = weighted_rows(&squared_rows(vectors, n, k), n, k, &table, dim);
     Ok(PointDescriptors { n, dim, data })
 }
 

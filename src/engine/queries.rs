@@ -35,10 +35,10 @@ use std::time::Instant;
 pub mod version {
     pub const MESH: u32 = 1;
     pub const LAPLACIAN: u32 = 1;
-    pub const EIGEN: u32 = 2;
-    pub const WKS: u32 = 1;
-    pub const SIHKS: u32 = 1;
-    pub const HKS: u32 = 1;
+    pub const EIGEN: u32 = 3;
+    pub const WKS: u32 = 2;
+    pub const SIHKS: u32 = 2;
+    pub const HKS: u32 = 2;
     pub const POOLED: u32 = 1;
     pub const LMNN: u32 = 2;
     pub const METRICS: u32 = 1;

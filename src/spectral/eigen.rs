@@ -350,7 +350,12 @@ fn norm(a: &[f64]) -> f64 {
 
 /// One classical Gram–Schmidt pass as two matrix products: with Q = `q` (n×m, orthonormal
 /// columns), tmp = Qᵀw, w ← w − Q·tmp, and coef[i + j·ld] += tmp[i, j] (tmp m×c
-/// column-major).
+/// column-major; `tmp` holds 2·m·c values).
+///
+/// Both products are split at row n/2 into two halves that rayon may run on two threads:
+/// Qᵀw = Q₁ᵀw₁ + Q₂ᵀw₂ (added in that order) and the two row halves of the update. The
+/// split is fixed, so the arithmetic, and every bit of the result, is the same on one
+/// thread or two.
 #[allow(clippy::too_many_arguments)]
 fn project_out(
     q: &[f64],
@@ -365,22 +370,53 @@ fn project_out(
     if m == 0 || c == 0 {
         return;
     }
-    let qm = MatRef::from_column_major_slice(&q[..n * m], n, m);
+    let half = n / 2;
+    let (q_top, q_bot) = MatRef::from_column_major_slice(&q[..n * m], n, m).split_at_row(half);
     {
-        let wm = MatRef::from_column_major_slice(&w[..n * c], n, c);
-        let tm = MatMut::from_column_major_slice_mut(&mut tmp[..m * c], m, c);
-        faer::linalg::matmul::matmul(tm, Accum::Replace, qm.transpose(), wm, 1.0, Par::Seq);
+        let (w_top, w_bot) = MatRef::from_column_major_slice(&w[..n * c], n, c).split_at_row(half);
+        let (t1, t2) = tmp[..2 * m * c].split_at_mut(m * c);
+        rayon::join(
+            || gemm(t1, m, c, Accum::Replace, q_top.transpose(), w_top, 1.0),
+            || gemm(t2, m, c, Accum::Replace, q_bot.transpose(), w_bot, 1.0),
+        );
+        for (a, b) in t1.iter_mut().zip(t2.iter()) {
+            *a += *b;
+        }
     }
     {
         let tm = MatRef::from_column_major_slice(&tmp[..m * c], m, c);
-        let wm = MatMut::from_column_major_slice_mut(&mut w[..n * c], n, c);
-        faer::linalg::matmul::matmul(wm, Accum::Add, qm, tm, -1.0, Par::Seq);
+        let (w_top, w_bot) =
+            MatMut::from_column_major_slice_mut(&mut w[..n * c], n, c).split_at_row_mut(half);
+        rayon::join(
+            move || faer::linalg::matmul::matmul(w_top, Accum::Add, q_top, tm, -1.0, Par::Seq),
+            move || faer::linalg::matmul::matmul(w_bot, Accum::Add, q_bot, tm, -1.0, Par::Seq),
+        );
     }
     for j in 0..c {
         for i in 0..m {
             coef[i + j * ld] += tmp[i + j * m];
         }
     }
+}
+
+/// out (rows×cols, column-major slice) ← / += alpha·a·b, sequential.
+fn gemm(
+    out: &mut [f64],
+    rows: usize,
+    cols: usize,
+    accum: Accum,
+    a: MatRef<'_, f64>,
+    b: MatRef<'_, f64>,
+    alpha: f64,
+) {
+    faer::linalg::matmul::matmul(
+        MatMut::from_column_major_slice_mut(&mut out[..rows * cols], rows, cols),
+        accum,
+        a,
+        b,
+        alpha,
+        Par::Seq,
+    );
 }
 
 /// Block orthonormalisation with its workspace and the random stream for replacements.
@@ -397,7 +433,7 @@ impl Ortho {
         Ortho {
             n,
             coef: vec![0.0; max_q * max_c],
-            tmp: vec![0.0; max_q * max_c],
+            tmp: vec![0.0; 2 * max_q * max_c],
             scratch: vec![0.0; max_q],
             rng: ChaCha8Rng::seed_from_u64(seed),
         }
@@ -1037,7 +1073,8 @@ pub(crate) fn lanczos_run(
 }
 
 /// Columns `cols` of X = V·Y into the same columns of `x` (n×·, column-major), with V
-/// n×ma and Y ma×· column-major.
+/// n×ma and Y ma×· column-major. Split at row n/2 like [`project_out`] (fixed, so the
+/// result does not depend on the thread count).
 fn ritz_vectors(
     v: &[f64],
     n: usize,
@@ -1050,13 +1087,15 @@ fn ritz_vectors(
         return;
     }
     let c = cols.len();
-    faer::linalg::matmul::matmul(
-        MatMut::from_column_major_slice_mut(&mut x[cols.start * n..cols.end * n], n, c),
-        Accum::Replace,
-        MatRef::from_column_major_slice(&v[..n * ma], n, ma),
-        MatRef::from_column_major_slice(&y[cols.start * ma..cols.end * ma], ma, c),
-        1.0,
-        Par::Seq,
+    let half = n / 2;
+    let (v_top, v_bot) = MatRef::from_column_major_slice(&v[..n * ma], n, ma).split_at_row(half);
+    let ym = MatRef::from_column_major_slice(&y[cols.start * ma..cols.end * ma], ma, c);
+    let (x_top, x_bot) =
+        MatMut::from_column_major_slice_mut(&mut x[cols.start * n..cols.end * n], n, c)
+            .split_at_row_mut(half);
+    rayon::join(
+        move || faer::linalg::matmul::matmul(x_top, Accum::Replace, v_top, ym, 1.0, Par::Seq),
+        move || faer::linalg::matmul::matmul(x_bot, Accum::Replace, v_bot, ym, 1.0, Par::Seq),
     );
 }
 

@@ -1,8 +1,9 @@
 //! Spectral layer: the cotangent Laplace–Beltrami operator with lumped mass
 //! ([`laplacian`], PAPER.md §1) and the smallest eigenpairs of A φ = λ B φ ([`eigen`]:
 //! block shift-invert Lanczos on a sparse Cholesky factor; [`dense`] for small meshes).
-//! Pure numerics: no I/O. All faer calls run with `Par::Seq`, so results do not depend on
-//! the thread count.
+//! Pure numerics: no I/O. All faer calls run with `Par::Seq`; the only parallelism inside
+//! one solve is `rayon::join` over fixed halves of a block (or slices), so results do not
+//! depend on the thread count.
 pub mod dense;
 pub mod eigen;
 mod factor;

@@ -745,6 +745,25 @@ fn sliced_disjoint_spheres_find_both_zero_eigenvalues() {
 }
 
 #[test]
+fn single_shift_result_does_not_depend_on_the_thread_count() {
+    // Solves and basis products run as fixed halves that rayon may put on two threads.
+    let lap = cotangent_laplacian(&bumpy_sphere(3)).unwrap();
+    let params = EigenParams::new(60);
+    let run = |threads: usize| {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap()
+            .install(|| smallest_eigenpairs(&lap, &params).unwrap())
+    };
+    let (one, two) = (run(1), run(2));
+    assert_eq!(one.stats.slices, 1);
+    assert_eq!(one.values, two.values);
+    assert_eq!(one.vectors, two.vectors);
+    check_pairs(&lap, &one, EigenParams::DEFAULT_TOL);
+}
+
+#[test]
 fn sliced_result_does_not_depend_on_the_thread_count() {
     let lap = cotangent_laplacian(&bumpy_sphere(3)).unwrap();
     let params = EigenParams::new(100);
