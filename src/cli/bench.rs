@@ -52,8 +52,11 @@ pub fn run(a: BenchArgs) -> anyhow::Result<()> {
         slices: a.slices as usize,
     };
     let mut timings = Vec::with_capacity(files.len());
+    let pool = super::worker_pool()?;
     for f in &files {
-        let t = bench::bench_shape(f, &opts).map_err(anyhow::Error::msg)?;
+        let t = pool
+            .install(|| bench::bench_shape(f, &opts))
+            .map_err(anyhow::Error::msg)?;
         if !a.json {
             eprintln!(
                 "{}: {} vertices, eigen {:.3} s wall, {:.3} s cpu ({} iterations)",

@@ -200,6 +200,21 @@ pub fn cache_dir(flag: &Option<PathBuf>) -> PathBuf {
         .unwrap_or_else(|| PathBuf::from("cache"))
 }
 
+/// Runs `f` on a worker of a fresh rayon pool (threads as for the global pool, e.g.
+/// `RAYON_NUM_THREADS`): the numeric kernels' `rayon::join`s then split work across the
+/// pool's threads instead of handing every half to the pool from outside it.
+pub fn on_pool<R: Send>(f: impl FnOnce() -> R + Send) -> anyhow::Result<R> {
+    Ok(worker_pool()?.install(f))
+}
+
+/// A rayon pool with as many threads as the global one.
+pub fn worker_pool() -> anyhow::Result<rayon::ThreadPool> {
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(rayon::current_num_threads())
+        .build()
+        .map_err(|e| anyhow::anyhow!("cannot start worker threads: {e}"))
+}
+
 /// Runs the CLI; returns the process exit code. Errors are printed as one line.
 pub fn run(cli: Cli) -> i32 {
     let r = match cli.command {
@@ -340,8 +355,10 @@ fn write_json<T: serde::Serialize>(path: &Path, value: &T) -> anyhow::Result<()>
 
 fn spectrum(a: SpectrumArgs) -> anyhow::Result<()> {
     let at = a.mesh.display().to_string();
-    let s = crate::engine::spectrum::spectrum(&a.mesh, a.k, a.scale, a.shift, a.slices as usize)
-        .map_err(|e| anyhow::anyhow!("{at}: {e}"))?;
+    let s = on_pool(|| {
+        crate::engine::spectrum::spectrum(&a.mesh, a.k, a.scale, a.shift, a.slices as usize)
+    })?
+    .map_err(|e| anyhow::anyhow!("{at}: {e}"))?;
     for n in &s.notes {
         eprintln!("{n}");
     }

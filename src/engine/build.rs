@@ -834,8 +834,12 @@ impl Engine {
         else {
             return Err(BuildError::Dataset("no dataset was built".into()));
         };
+        // On a pool thread, so the shape's fixed two-way splits can use a second core.
+        let db = self.db.clone();
+        self.pool
+            .install(move || q::ensure_shape(&db, settings, shape))
+            .map_err(stage)?;
         let db = &self.db;
-        q::ensure_shape(db, settings, shape).map_err(stage)?;
         let x = q::shape_descriptor(db, settings, shape, &lp.pipeline.pooling.combine)
             .map_err(stage)?;
         let m = q::descriptor_matrix(db, dsi).map_err(stage)?;
