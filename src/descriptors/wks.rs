@@ -90,7 +90,7 @@ pub fn wks(
     let (logs, e, sigma) = energies(values, params)?;
     let dim = params.dim;
     let two_s2 = 2.0 * sigma * sigma;
-    // Normalised weights, K×N row-major (row k = eigenpair k), for the per-vertex product.
+    // Normalised weights, K×N row-major (row k = eigenpair k): WKS = Φ² · table.
     let mut table = vec![0.0; k * dim];
     let mut d2 = vec![0.0; k];
     for (i, &ei) in e.iter().enumerate() {

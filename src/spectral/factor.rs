@@ -110,8 +110,7 @@ pub(crate) struct ShiftInvert<'s> {
     kind: Kind,
     pub shift: f64,
     pub sqrt_mass: Vec<f64>,
-    /// Solve workspace for each half of a block (see [`ShiftInvert::apply`]).
-    stacks: [MemBuffer; 2],
+    stack: MemBuffer,
 }
 
 fn out_of_memory() -> SpectralError {
@@ -186,26 +185,19 @@ impl<'s> ShiftInvert<'s> {
         pattern: &ShiftedPattern,
         ncols: usize,
     ) -> Result<Self, SpectralError> {
-        let scratch = || {
-            MemBuffer::try_new(
-                symbolic.solve_in_place_scratch::<f64>(ncols.div_ceil(2).max(1), Par::Seq),
-            )
-            .map_err(|_| out_of_memory())
-        };
-        let stacks = [scratch()?, scratch()?];
+        let stack = MemBuffer::try_new(symbolic.solve_in_place_scratch::<f64>(ncols, Par::Seq))
+            .map_err(|_| out_of_memory())?;
         Ok(ShiftInvert {
             symbolic,
             values,
             kind,
             shift,
             sqrt_mass: pattern.mass.iter().map(|m| m.sqrt()).collect(),
-            stacks,
+            stack,
         })
     }
 
     /// dst = C src for an n×c column-major block (c ≤ the width given at construction).
-    /// The block is solved as two fixed halves of columns (⌈c/2⌉ and ⌊c/2⌋) that rayon may
-    /// run on two threads: each column's arithmetic is the same either way.
     pub fn apply(&mut self, src: &[f64], dst: &mut [f64], c: usize) {
         let n = self.sqrt_mass.len();
         for j in 0..c {
@@ -214,50 +206,19 @@ impl<'s> ShiftInvert<'s> {
                 *d = s * w;
             }
         }
-        let c1 = c.div_ceil(2);
-        let (d1, d2) = dst[..n * c].split_at_mut(n * c1);
-        let [m1, m2] = &mut self.stacks;
-        let (symbolic, values, kind) = (self.symbolic, &self.values, self.kind);
-        rayon::join(
-            || solve_block(symbolic, values, kind, d1, n, c1, m1),
-            || solve_block(symbolic, values, kind, d2, n, c - c1, m2),
-        );
+        let rhs = MatMut::from_column_major_slice_mut(&mut dst[..n * c], n, c);
+        let stack = MemStack::new(&mut self.stack);
+        match self.kind {
+            Kind::Llt => LltRef::<usize, f64>::new(self.symbolic, &self.values)
+                .solve_in_place_with_conj(Conj::No, rhs, Par::Seq, stack),
+            Kind::Ldlt => LdltRef::<usize, f64>::new(self.symbolic, &self.values)
+                .solve_in_place_with_conj(Conj::No, rhs, Par::Seq, stack),
+        }
         for j in 0..c {
             for (d, &w) in dst[j * n..(j + 1) * n].iter_mut().zip(&self.sqrt_mass) {
                 *d *= w;
             }
         }
-    }
-}
-
-/// In-place K⁻¹ on the n×c column-major block `rhs` with the factor `values`.
-fn solve_block(
-    symbolic: &SymbolicCholesky<usize>,
-    values: &[f64],
-    kind: Kind,
-    rhs: &mut [f64],
-    n: usize,
-    c: usize,
-    mem: &mut MemBuffer,
-) {
-    if c == 0 {
-        return;
-    }
-    let rhs = MatMut::from_column_major_slice_mut(&mut rhs[..n * c], n, c);
-    let stack = MemStack::new(mem);
-    match kind {
-        Kind::Llt => LltRef::<usize, f64>::new(symbolic, values).solve_in_place_with_conj(
-            Conj::No,
-            rhs,
-            Par::Seq,
-            stack,
-        ),
-        Kind::Ldlt => LdltRef::<usize, f64>::new(symbolic, values).solve_in_place_with_conj(
-            Conj::No,
-            rhs,
-            Par::Seq,
-            stack,
-        ),
     }
 }
 
