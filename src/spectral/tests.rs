@@ -744,18 +744,21 @@ fn sliced_disjoint_spheres_find_both_zero_eigenvalues() {
     check_pairs(&lap, &e, EigenParams::DEFAULT_TOL);
 }
 
+/// Runs `f` on a fresh rayon pool of `threads` threads.
+fn on_threads<R: Send>(threads: usize, f: impl FnOnce() -> R + Send) -> R {
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .unwrap()
+        .install(f)
+}
+
 #[test]
 fn single_shift_result_does_not_depend_on_the_thread_count() {
     // Solves and basis products run as fixed halves that rayon may put on two threads.
     let lap = cotangent_laplacian(&bumpy_sphere(3)).unwrap();
     let params = EigenParams::new(60);
-    let run = |threads: usize| {
-        rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .unwrap()
-            .install(|| smallest_eigenpairs(&lap, &params).unwrap())
-    };
+    let run = |threads| on_threads(threads, || smallest_eigenpairs(&lap, &params).unwrap());
     let (one, two) = (run(1), run(2));
     assert_eq!(one.stats.slices, 1);
     assert_eq!(one.values, two.values);
@@ -767,12 +770,10 @@ fn single_shift_result_does_not_depend_on_the_thread_count() {
 fn sliced_result_does_not_depend_on_the_thread_count() {
     let lap = cotangent_laplacian(&bumpy_sphere(3)).unwrap();
     let params = EigenParams::new(100);
-    let run = |threads: usize| {
-        rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .unwrap()
-            .install(|| slicing::sliced_eigenpairs(&lap, &params, 3).unwrap())
+    let run = |threads| {
+        on_threads(threads, || {
+            slicing::sliced_eigenpairs(&lap, &params, 3).unwrap()
+        })
     };
     let (one, two) = (run(1), run(2));
     assert_eq!(one.values, two.values);
