@@ -2,7 +2,8 @@
 //! (Chiotellis et al., ECCV 2016), built as an incremental, content-addressed dataflow.
 //!
 //! Layers, each depending only on those above it in this list:
-//! - [`linalg`]: the small dense matrix type shared by the numeric layers.
+//! - [`linalg`]: the small dense matrix type and the row-halves matrix product shared by
+//!   the numeric layers.
 //! - [`mesh`]: mesh I/O, checks and repairs, class labels, the procedural demo dataset.
 //! - [`spectral`]: cotangent Laplace–Beltrami operator and its smallest eigenpairs.
 //! - [`descriptors`]: HKS, WKS, siHKS point descriptors and area-weighted pooling.

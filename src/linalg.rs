@@ -1,6 +1,27 @@
 //! A plain row-major dense matrix: the interchange type between the numeric layers
 //! (descriptor matrices, LMNN's L, embeddings). Numeric code converts to faer internally.
+//! Also the one parallel matrix product the numeric layers share ([`matmul_row_halves`]).
+use faer::{Accum, MatMut, MatRef, Par};
 use serde::{Deserialize, Serialize};
+
+/// out ← (or += with `Accum::Add`) alpha·a·b with the rows of `out` and `a` cut at
+/// rows/2 into two sequential faer products that rayon may run on two threads. Each row's
+/// arithmetic is the same either way, so the result does not depend on the thread count.
+pub fn matmul_row_halves(
+    out: MatMut<'_, f64>,
+    accum: Accum,
+    a: MatRef<'_, f64>,
+    b: MatRef<'_, f64>,
+    alpha: f64,
+) {
+    let half = out.nrows() / 2;
+    let (o_top, o_bot) = out.split_at_row_mut(half);
+    let (a_top, a_bot) = a.split_at_row(half);
+    rayon::join(
+        move || faer::linalg::matmul::matmul(o_top, accum, a_top, b, alpha, Par::Seq),
+        move || faer::linalg::matmul::matmul(o_bot, accum, a_bot, b, alpha, Par::Seq),
+    );
+}
 
 /// Row-major `rows × cols` matrix of f64.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

@@ -5,8 +5,8 @@
 //! length K) and `vectors`, column-major n×K, so φ_k = `vectors[k*n..(k+1)*n]`. All indices in
 //! code are 0-based; where PAPER.md (following the MATLAB reference) is 1-based, the item doc
 //! says so. This layer does no I/O and depends on no other numeric layer.
-use faer::linalg::matmul::matmul;
-use faer::{Accum, MatMut, MatRef, Par};
+use crate::linalg::matmul_row_halves;
+use faer::{Accum, MatMut, MatRef};
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
@@ -159,18 +159,16 @@ fn squared_rows(vectors: &[f64], n: usize, k: usize) -> Vec<f64> {
 }
 
 /// out = P · T (n×S, row-major) for P = `phi2` (n×K row-major, the squared eigenvector rows)
-/// and T = `table` (K×S row-major): every vertex's descriptor as one matrix product (faer,
-/// sequential kernels). The rows are cut at n/2 into two halves that rayon may run on two
-/// threads; the cut is fixed, so the result is the same on any number of threads.
+/// and T = `table` (K×S row-major): every vertex's descriptor as one matrix product, in two
+/// row halves ([`matmul_row_halves`]).
 fn weighted_rows(phi2: &[f64], n: usize, k: usize, table: &[f64], s: usize) -> Vec<f64> {
     let mut out = vec![0.0; n * s];
-    let half = n / 2;
-    let t = MatRef::from_row_major_slice(&table[..k * s], k, s);
-    let (p_top, p_bot) = MatRef::from_row_major_slice(&phi2[..n * k], n, k).split_at_row(half);
-    let (o_top, o_bot) = MatMut::from_row_major_slice_mut(&mut out, n, s).split_at_row_mut(half);
-    rayon::join(
-        move || matmul(o_top, Accum::Replace, p_top, t, 1.0, Par::Seq),
-        move || matmul(o_bot, Accum::Replace, p_bot, t, 1.0, Par::Seq),
+    matmul_row_halves(
+        MatMut::from_row_major_slice_mut(&mut out, n, s),
+        Accum::Replace,
+        MatRef::from_row_major_slice(&phi2[..n * k], n, k),
+        MatRef::from_row_major_slice(&table[..k * s], k, s),
+        1.0,
     );
     out
 }

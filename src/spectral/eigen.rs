@@ -9,6 +9,7 @@
 //! vector, which is accurate to the square of the vector error.
 use super::factor::{ShiftInvert, ShiftedPattern};
 use super::{dense, slicing, Laplacian, SpectralError};
+use crate::linalg::matmul_row_halves;
 use faer::{Accum, MatMut, MatRef, Par};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -383,15 +384,13 @@ fn project_out(
             *a += *b;
         }
     }
-    {
-        let tm = MatRef::from_column_major_slice(&tmp[..m * c], m, c);
-        let (w_top, w_bot) =
-            MatMut::from_column_major_slice_mut(&mut w[..n * c], n, c).split_at_row_mut(half);
-        rayon::join(
-            move || faer::linalg::matmul::matmul(w_top, Accum::Add, q_top, tm, -1.0, Par::Seq),
-            move || faer::linalg::matmul::matmul(w_bot, Accum::Add, q_bot, tm, -1.0, Par::Seq),
-        );
-    }
+    matmul_row_halves(
+        MatMut::from_column_major_slice_mut(&mut w[..n * c], n, c),
+        Accum::Add,
+        MatRef::from_column_major_slice(&q[..n * m], n, m),
+        MatRef::from_column_major_slice(&tmp[..m * c], m, c),
+        -1.0,
+    );
     for j in 0..c {
         for i in 0..m {
             coef[i + j * ld] += tmp[i + j * m];
@@ -1073,8 +1072,7 @@ pub(crate) fn lanczos_run(
 }
 
 /// Columns `cols` of X = V·Y into the same columns of `x` (n×·, column-major), with V
-/// n×ma and Y ma×· column-major. Split at row n/2 like [`project_out`] (fixed, so the
-/// result does not depend on the thread count).
+/// n×ma and Y ma×· column-major, in two row halves ([`matmul_row_halves`]).
 fn ritz_vectors(
     v: &[f64],
     n: usize,
@@ -1087,15 +1085,12 @@ fn ritz_vectors(
         return;
     }
     let c = cols.len();
-    let half = n / 2;
-    let (v_top, v_bot) = MatRef::from_column_major_slice(&v[..n * ma], n, ma).split_at_row(half);
-    let ym = MatRef::from_column_major_slice(&y[cols.start * ma..cols.end * ma], ma, c);
-    let (x_top, x_bot) =
-        MatMut::from_column_major_slice_mut(&mut x[cols.start * n..cols.end * n], n, c)
-            .split_at_row_mut(half);
-    rayon::join(
-        move || faer::linalg::matmul::matmul(x_top, Accum::Replace, v_top, ym, 1.0, Par::Seq),
-        move || faer::linalg::matmul::matmul(x_bot, Accum::Replace, v_bot, ym, 1.0, Par::Seq),
+    matmul_row_halves(
+        MatMut::from_column_major_slice_mut(&mut x[cols.start * n..cols.end * n], n, c),
+        Accum::Replace,
+        MatRef::from_column_major_slice(&v[..n * ma], n, ma),
+        MatRef::from_column_major_slice(&y[cols.start * ma..cols.end * ma], ma, c),
+        1.0,
     );
 }
 
