@@ -46,6 +46,8 @@ pub struct ShapeTiming {
     pub pooled: f64,
     pub iterations: usize,
     pub operator_applications: usize,
+    /// Where the eigensolver's iteration spent its time (summed over slices).
+    pub eigen_phases: spectral::EigenPhases,
     pub max_residual: f64,
     /// The k eigenvalues (ascending), for comparison with another solver.
     pub eigenvalues: Vec<f64>,
@@ -69,6 +71,8 @@ pub struct ClassSummary {
     pub pooled: f64,
     pub iterations: f64,
     pub operator_applications: f64,
+    /// Part-wise medians of the eigensolver's phases.
+    pub eigen_phases: spectral::EigenPhases,
 }
 
 /// Mesh files under `paths`: files as given, folders listed (not recursively) for .obj, .off
@@ -225,6 +229,7 @@ pub fn bench_shape(path: &Path, opts: &BenchOptions) -> Result<ShapeTiming, Stri
         pooled,
         iterations: pairs.stats.iterations,
         operator_applications: pairs.stats.operator_applications,
+        eigen_phases: pairs.stats.phases,
         max_residual: pairs.stats.max_residual,
         eigenvalues: pairs.values,
     })
@@ -292,6 +297,13 @@ pub fn summarise(timings: &[ShapeTiming]) -> Vec<ClassSummary> {
                 pooled: med(&|t| t.pooled),
                 iterations: med(&|t| t.iterations as f64),
                 operator_applications: med(&|t| t.operator_applications as f64),
+                eigen_phases: spectral::EigenPhases {
+                    solve: med(&|t| t.eigen_phases.solve),
+                    orthogonalise: med(&|t| t.eigen_phases.orthogonalise),
+                    projected_evd: med(&|t| t.eigen_phases.projected_evd),
+                    ritz_vectors: med(&|t| t.eigen_phases.ritz_vectors),
+                    residual_check: med(&|t| t.eigen_phases.residual_check),
+                },
             }
         })
         .collect()

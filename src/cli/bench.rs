@@ -125,6 +125,29 @@ pub fn run(a: BenchArgs) -> anyhow::Result<()> {
             c.operator_applications
         )?;
     }
+    writeln!(
+        out,
+        "eigen breakdown, median seconds per shape (wall time in each part; slices summed)"
+    )?;
+    writeln!(
+        out,
+        "{:<10} {:>7} {:>7} {:>7} {:>7} {:>7} {:>8}",
+        "class", "factor", "solve", "ortho", "evd", "ritz", "residual"
+    )?;
+    for c in &classes {
+        let p = &c.eigen_phases;
+        writeln!(
+            out,
+            "{:<10} {:>7.4} {:>7.4} {:>7.4} {:>7.4} {:>7.4} {:>8.4}",
+            c.class,
+            c.factorisation,
+            p.solve,
+            p.orthogonalise,
+            p.projected_evd,
+            p.ritz_vectors,
+            p.residual_check,
+        )?;
+    }
     match peak {
         Some(b) => writeln!(out, "peak RSS: {:.1} MiB", b as f64 / (1024.0 * 1024.0))?,
         None => writeln!(out, "peak RSS: unavailable (no /proc/self/status)")?,

@@ -35,7 +35,7 @@ use std::time::Instant;
 pub mod version {
     pub const MESH: u32 = 1;
     pub const LAPLACIAN: u32 = 1;
-    pub const EIGEN: u32 = 3;
+    pub const EIGEN: u32 = 4;
     pub const WKS: u32 = 2;
     pub const SIHKS: u32 = 2;
     pub const HKS: u32 = 2;

@@ -95,6 +95,7 @@ pub fn dense_eigenpairs(lap: &Laplacian, k: usize) -> Result<Eigenpairs, Spectra
             max_residual,
             factor_seconds: 0.0,
             slices: 0,
+            phases: Default::default(),
         },
     })
 }

@@ -1,6 +1,7 @@
 //! The k smallest eigenpairs of the generalised problem A φ = λ B φ (PAPER.md §1) by block
 //! shift-invert Lanczos with thick restarts and locking, on faer's sparse Cholesky factor of
-//! K = A − σB (AMD ordering, supernodal, `Par::Seq`).
+//! K = A − σB (AMD ordering, simplicial or supernodal as faer's symbolic analysis chooses,
+//! `Par::Seq`).
 //!
 //! Working coordinates: with B diagonal, x = B^{1/2} φ turns the B-inner product into the
 //! Euclidean one, and Op = K⁻¹B (B-self-adjoint) into the symmetric C = B^{1/2} K⁻¹ B^{1/2}.
@@ -112,6 +113,53 @@ pub struct EigenStats {
     pub factor_seconds: f64,
     /// Spectrum slices solved: 1 for a single shift, 0 on the dense path.
     pub slices: usize,
+    /// Where the iteration's time went (summed over slices). Wall times, not a function of
+    /// the input: never stored (a cached result reads back zeros).
+    #[serde(skip)]
+    pub phases: EigenPhases,
+}
+
+/// Seconds spent in each part of the Lanczos iteration (the factorisation is
+/// [`EigenStats::factor_seconds`]): what `csd bench` reports as the eigen breakdown.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+pub struct EigenPhases {
+    /// Block solves with the sparse factor (K⁻¹ applied to B^{1/2}-scaled blocks).
+    pub solve: f64,
+    /// B-orthogonalisation of new blocks against the basis and within the block.
+    pub orthogonalise: f64,
+    /// Dense EVDs of the projected matrix.
+    pub projected_evd: f64,
+    /// Ritz vectors V·Y (candidates and kept vectors).
+    pub ritz_vectors: f64,
+    /// Explicit residual tests ‖Aφ − λBφ‖ of the candidates.
+    pub residual_check: f64,
+}
+
+impl EigenPhases {
+    /// Sum of the parts.
+    pub fn total(&self) -> f64 {
+        self.solve
+            + self.orthogonalise
+            + self.projected_evd
+            + self.ritz_vectors
+            + self.residual_check
+    }
+
+    /// Part-wise sum (slices solved on different threads add up to CPU-like totals).
+    pub fn add(&mut self, o: &EigenPhases) {
+        self.solve += o.solve;
+        self.orthogonalise += o.orthogonalise;
+        self.projected_evd += o.projected_evd;
+        self.ritz_vectors += o.ritz_vectors;
+        self.residual_check += o.residual_check;
+    }
+}
+
+/// Adds the seconds since `t` to `acc` and restarts `t`.
+fn lap_time(t: &mut Instant, acc: &mut f64) {
+    let now = Instant::now();
+    *acc += (now - *t).as_secs_f64();
+    *t = now;
 }
 
 /// The k smallest eigenpairs of A φ = λ B φ.
@@ -691,6 +739,7 @@ pub(crate) fn lanczos_eigenpairs(
             max_residual: 0.0,
             factor_seconds,
             slices: 1,
+            phases: run.phases,
         },
     ))
 }
@@ -716,6 +765,7 @@ pub(crate) struct Run {
     pub x: Vec<f64>,
     pub iterations: usize,
     pub applications: usize,
+    pub phases: EigenPhases,
 }
 
 /// Fresh deflated rounds allowed in a row that lock nothing before an exact-count run
@@ -760,6 +810,8 @@ pub(crate) fn lanczos_run(
     let mut applications = 0usize;
     let mut phi = vec![0.0f64; n];
     let mut aphi = vec![0.0f64; n];
+    let mut phases = EigenPhases::default();
+    let mut clock = Instant::now();
 
     let fresh_start = |v: &mut [f64], nl: usize, ortho: &mut Ortho, rblk: &mut [f64]| {
         let (prev, rest) = v.split_at_mut(nl * n);
@@ -768,6 +820,7 @@ pub(crate) fn lanczos_run(
         ortho.block(prev, nl, blk, b, rblk, None);
     };
     fresh_start(&mut v, 0, &mut ortho, &mut rblk);
+    lap_time(&mut clock, &mut phases.orthogonalise);
     let mut ma = 0usize; // complete active columns; the pending block follows them
     let mut arrow_end = 0usize; // active columns kept at the last restart (0 at a fresh start)
     let mut cycle = 0usize;
@@ -775,10 +828,12 @@ pub(crate) fn lanczos_run(
 
     loop {
         let nl = locked.len();
+        clock = Instant::now();
         // Expand: apply C to the pending block, orthogonalise, append the next block.
         while ma + b <= m_max {
             let p0 = (nl + ma) * n;
             op.apply(&v[p0..p0 + b * n], &mut wbuf, b);
+            lap_time(&mut clock, &mut phases.solve);
             iterations += 1;
             applications += b;
             let mq = nl + ma + b;
@@ -790,6 +845,7 @@ pub(crate) fn lanczos_run(
                 nl + ma - b..mq
             };
             ortho.block(&v[..mq * n], mq, &mut wbuf, b, &mut rblk, Some(local));
+            lap_time(&mut clock, &mut phases.orthogonalise);
             let coef = &ortho.coef;
             for jj in 0..b {
                 let col = ma + jj;
@@ -815,6 +871,7 @@ pub(crate) fn lanczos_run(
 
         // Rayleigh–Ritz on the complete active part, Ritz values descending.
         let evd = ProjectedEvd::compute(&h, ld, ma)?;
+        lap_time(&mut clock, &mut phases.projected_evd);
         let order = evd.descending();
         let theta: Vec<f64> = order.iter().map(|&i| evd.values[i]).collect();
         // Coupling of the pending block to the last complete block (C V = V H + P R_last Eᵀ).
@@ -862,6 +919,7 @@ pub(crate) fn lanczos_run(
         // The candidates first; the other kept vectors only if the iteration goes on.
         let nc = ncand.min(keep);
         ritz_vectors(&v[nl * n..(nl + ma) * n], n, ma, &ysel, 0..nc, &mut xbuf);
+        lap_time(&mut clock, &mut phases.ritz_vectors);
         let x = &mut xbuf[..n * keep];
 
         // Explicit residual test of the candidates.
@@ -912,6 +970,8 @@ pub(crate) fn lanczos_run(
                 }
             }
         }
+
+        lap_time(&mut clock, &mut phases.residual_check);
 
         // The new locked set; beyond k (later rounds) only the k smallest λ stay.
         let mut members: Vec<(Source, LockedPair)> = locked
@@ -996,7 +1056,9 @@ pub(crate) fn lanczos_run(
         }
         cycle += 1;
         if !done && !new_round {
+            clock = Instant::now();
             ritz_vectors(&v[nl * n..(nl + ma) * n], n, ma, &ysel, nc..keep, &mut xbuf);
+            lap_time(&mut clock, &mut phases.ritz_vectors);
         }
         let x = &xbuf[..n * keep];
 
@@ -1029,12 +1091,15 @@ pub(crate) fn lanczos_run(
                 x: v,
                 iterations,
                 applications,
+                phases,
             });
         }
         h.fill(0.0);
         if new_round {
             round += 1;
+            clock = Instant::now();
             fresh_start(&mut v, nl_new, &mut ortho, &mut rblk);
+            lap_time(&mut clock, &mut phases.orthogonalise);
             ma = 0;
             arrow_end = 0;
             continue;

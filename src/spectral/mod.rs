@@ -10,7 +10,7 @@ mod factor;
 pub mod laplacian;
 pub mod slicing;
 
-pub use eigen::{smallest_eigenpairs, EigenParams, EigenStats, Eigenpairs};
+pub use eigen::{smallest_eigenpairs, EigenParams, EigenPhases, EigenStats, Eigenpairs};
 pub use laplacian::{cotangent_laplacian, Laplacian};
 
 /// Errors of the spectral layer. Vertex and triangle indices are 0-based.

@@ -14,12 +14,14 @@
 //! locked that many (fresh deflated random starts find copies of repeated eigenvalues that
 //! one block Krylov space cannot hold). The bottom slice starts below 0 and uses Cholesky.
 //!
-//! Eigenvectors of different slices are B-orthogonal only to residual/gap; where that
-//! leaves more than [`CROSS_ORTHO_TOL`], a final Rayleigh–Ritz on the union restores
-//! B-orthonormality.
+//! Eigenvectors of different slices are B-orthogonal only to residual/gap (1e-10–1e-8
+//! here); where that leaves more than [`CROSS_ORTHO_TOL`], a first-order Löwdin step
+//! X ← X(I − E/2), E = XᵀX − I, restores B-orthonormality to O(‖E‖²) for two cheap
+//! products, with a proven bound on the residuals it changes; a Rayleigh–Ritz on the
+//! union is the fallback when E is not small.
 use super::eigen::{
     check_laplacian, effective_shift, lanczos_run, rayleigh_quotient, scaled_residual, EigenParams,
-    EigenStats, Eigenpairs, Run, SymCsc, Target, SEED,
+    EigenPhases, EigenStats, Eigenpairs, Run, SymCsc, Target, SEED,
 };
 use super::factor::{ShiftInvert, ShiftedPattern};
 use super::{dense, Laplacian, SpectralError};
@@ -29,9 +31,10 @@ use std::time::Instant;
 
 /// Most slices: each costs two factorisations.
 pub const MAX_SLICES: usize = 8;
-/// Largest |φ_iᵀ B φ_j| allowed between pairs of different slices before the final
-/// Rayleigh–Ritz.
+/// Largest |φ_iᵀ B φ_j − δ_ij| left in the result.
 pub const CROSS_ORTHO_TOL: f64 = 1e-12;
+/// Largest |E_ij| for which the first-order Löwdin step is used (its error is O(‖E‖²)).
+const LOWDIN_MAX: f64 = 1e-6;
 /// Tries at finding an upper bound σ_S with N(σ_S) ≥ k.
 const UPPER_TRIES: usize = 12;
 
@@ -157,13 +160,14 @@ pub fn sliced_eigenpairs(
 
     // The k smallest over all slices (slices are disjoint and ascending).
     let mut x = Vec::with_capacity(n * k);
-    let mut slice_of: Vec<usize> = Vec::with_capacity(k);
     let mut pairs: Vec<(f64, f64)> = Vec::with_capacity(k);
     let (mut iterations, mut applications) = (0, 0);
-    for (s, run) in runs.iter().enumerate() {
+    let mut phases = EigenPhases::default();
+    for run in runs.iter() {
         let Some(run) = run else { continue };
         iterations += run.iterations;
         applications += run.applications;
+        phases.add(&run.phases);
         let mut idx: Vec<usize> = (0..run.locked.len()).collect();
         idx.sort_by(|&i, &j| {
             run.locked[i]
@@ -173,23 +177,14 @@ pub fn sliced_eigenpairs(
         });
         for c in idx.into_iter().take(k - pairs.len()) {
             x.extend_from_slice(&run.x[c * n..(c + 1) * n]);
-            slice_of.push(s);
             pairs.push((run.locked[c].lambda, run.locked[c].residual));
         }
     }
-    // Rayleigh–Ritz on the pairs that overlap across a boundary: their span contains the
-    // same eigenvectors, now B-orthonormal; the other pairs are orthogonal to it already.
-    let fix = overlapping_columns(&x, n, &slice_of, CROSS_ORTHO_TOL);
-    if !fix.is_empty() {
-        let mut sub: Vec<f64> = fix
-            .iter()
-            .flat_map(|&j| x[j * n..(j + 1) * n].to_vec())
-            .collect();
-        let fixed = rayleigh_ritz(&a, mass, sqrt_mass, norm_a, &mut sub, n)?;
-        for (c, &j) in fix.iter().enumerate() {
-            x[j * n..(j + 1) * n].copy_from_slice(&sub[c * n..(c + 1) * n]);
-            pairs[j] = fixed[c];
-        }
+    // B-orthonormality across slices (see the module doc).
+    let max_sqrt_mass = sqrt_mass.iter().copied().fold(0.0, f64::max);
+    if !lowdin_step(&mut x, n, &mut pairs, norm_a, max_sqrt_mass, params.tol) {
+        let fixed = rayleigh_ritz(&a, mass, sqrt_mass, norm_a, &mut x, n)?;
+        pairs = fixed;
     }
     let mut order: Vec<usize> = (0..pairs.len()).collect();
     order.sort_by(|&i, &j| pairs[i].0.total_cmp(&pairs[j].0).then(i.cmp(&j)));
@@ -214,45 +209,89 @@ pub fn sliced_eigenpairs(
             max_residual: pairs.iter().map(|p| p.1).fold(0.0, f64::max),
             factor_seconds,
             slices,
+            phases,
         },
     })
 }
 
-/// Columns with |x_iᵀ x_j| > `tol` against some column of another slice (`slice_of`
-/// ascending): the pairs near a slice boundary whose residual/gap bound is not small.
-fn overlapping_columns(x: &[f64], n: usize, slice_of: &[usize], tol: f64) -> Vec<usize> {
-    let m = slice_of.len();
-    let mut flagged = vec![false; m];
-    let mut start = 0;
-    while start < m {
-        let end = start
-            + slice_of[start..]
-                .iter()
-                .take_while(|&&s| s == slice_of[start])
-                .count();
-        if end < m {
-            let (c, r) = (end - start, m - end);
-            let mut g = vec![0.0f64; c * r];
-            faer::linalg::matmul::matmul(
-                MatMut::from_column_major_slice_mut(&mut g, c, r),
-                Accum::Replace,
-                MatRef::from_column_major_slice(&x[start * n..end * n], n, c).transpose(),
-                MatRef::from_column_major_slice(&x[end * n..m * n], n, r),
-                1.0,
-                Par::Seq,
-            );
-            for j in 0..r {
-                for i in 0..c {
-                    if g[i + j * c].abs() > tol {
-                        flagged[start + i] = true;
-                        flagged[end + j] = true;
-                    }
-                }
+/// Makes the columns of `x` (working coordinates, each slice's block orthonormal)
+/// orthonormal by X ← X·(I − E/2), E = XᵀX − I, when max|E| ≤ [`LOWDIN_MAX`]: then
+/// XᵀX = I + O(‖E‖²). Each φ_i moves by Σ_j M_ji φ_j with |M_ji| ≤ ‖E‖, so its residual
+/// for the same λ_i is at most Σ_j |M_ji| ‖R_j‖ + Σ_{j≠i} |M_ji| |λ_j − λ_i| ‖Bφ_j‖₂ with
+/// ‖Bφ_j‖₂ ≤ max √m_k: that bound replaces the residual in `pairs` (λ_i, the Rayleigh
+/// quotient, moves by O(‖E‖²·Δλ), below rounding). Returns false, leaving `x` as it
+/// was, when E is too large or a bound exceeds `tol`: the caller then runs a
+/// Rayleigh–Ritz.
+pub(super) fn lowdin_step(
+    x: &mut Vec<f64>,
+    n: usize,
+    pairs: &mut [(f64, f64)],
+    norm_a: f64,
+    max_sqrt_mass: f64,
+    tol: f64,
+) -> bool {
+    let m = pairs.len();
+    let xm = MatRef::from_column_major_slice(&x[..n * m], n, m);
+    let mut e = vec![0.0f64; m * m];
+    faer::linalg::matmul::matmul(
+        MatMut::from_column_major_slice_mut(&mut e, m, m),
+        Accum::Replace,
+        xm.transpose(),
+        xm,
+        1.0,
+        Par::Seq,
+    );
+    for i in 0..m {
+        e[i + i * m] -= 1.0;
+    }
+    let worst = e.iter().fold(0.0f64, |w, v| w.max(v.abs()));
+    if worst <= CROSS_ORTHO_TOL {
+        return true;
+    }
+    if worst > LOWDIN_MAX {
+        return false;
+    }
+    // M = I − E/2 (column i holds the coefficients of the new φ_i).
+    let mut mm: Vec<f64> = e.iter().map(|v| -0.5 * v).collect();
+    for i in 0..m {
+        mm[i + i * m] += 1.0;
+    }
+    let res_norm: Vec<f64> = pairs
+        .iter()
+        .map(|&(lambda, r)| r * (lambda.abs() + norm_a))
+        .collect();
+    let mut bounds = Vec::with_capacity(m);
+    for i in 0..m {
+        let li = pairs[i].0;
+        let mut bound = 0.0;
+        for j in 0..m {
+            let c = mm[j + i * m].abs();
+            bound += c * res_norm[j];
+            if j != i {
+                bound += c * (pairs[j].0 - li).abs() * max_sqrt_mass;
             }
         }
-        start = end;
+        // ‖φ_i'‖_B ≥ 1 − O(‖E‖²); the margin covers it.
+        let scaled = bound / ((li.abs() + norm_a) * (1.0 - 2.0 * worst));
+        if scaled.is_nan() || scaled > tol {
+            return false;
+        }
+        bounds.push(scaled);
     }
-    (0..m).filter(|&j| flagged[j]).collect()
+    let mut out = vec![0.0f64; n * m];
+    faer::linalg::matmul::matmul(
+        MatMut::from_column_major_slice_mut(&mut out, n, m),
+        Accum::Replace,
+        xm,
+        MatRef::from_column_major_slice(&mm, m, m),
+        1.0,
+        Par::Seq,
+    );
+    *x = out;
+    for (p, b) in pairs.iter_mut().zip(bounds) {
+        p.1 = b;
+    }
+    true
 }
 
 /// Rayleigh–Ritz on the span of the columns of `x` (working coordinates x = B^{1/2} φ,

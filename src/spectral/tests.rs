@@ -522,6 +522,39 @@ fn solver_is_deterministic() {
 }
 
 #[test]
+fn phase_times_are_parts_of_the_solve_and_never_stored() {
+    let lap = cotangent_laplacian(&bumpy_sphere(3)).unwrap();
+    let t = std::time::Instant::now();
+    let e = smallest_eigenpairs(&lap, &EigenParams::new(20)).unwrap();
+    let wall = t.elapsed().as_secs_f64();
+    let p = e.stats.phases;
+    for (name, v) in [
+        ("solve", p.solve),
+        ("orthogonalise", p.orthogonalise),
+        ("projected_evd", p.projected_evd),
+        ("ritz_vectors", p.ritz_vectors),
+        ("residual_check", p.residual_check),
+    ] {
+        assert!(v > 0.0, "{name} took no time: {p:?}");
+    }
+    assert!(
+        e.stats.factor_seconds + p.total() <= wall,
+        "parts {p:?} + factorisation {} exceed the whole {wall}",
+        e.stats.factor_seconds
+    );
+    // Timings are not a function of the input: the serialised stats ignore them.
+    let cfg = bincode::config::standard();
+    let bytes = bincode::serde::encode_to_vec(&e.stats, cfg).unwrap();
+    let zeroed = EigenStats {
+        phases: EigenPhases::default(),
+        ..e.stats.clone()
+    };
+    assert_eq!(bytes, bincode::serde::encode_to_vec(&zeroed, cfg).unwrap());
+    let (back, _): (EigenStats, usize) = bincode::serde::decode_from_slice(&bytes, cfg).unwrap();
+    assert_eq!(back, zeroed);
+}
+
+#[test]
 fn solver_reports_errors() {
     let lap = cotangent_laplacian(&icosphere(3)).unwrap();
     let n = lap.n();
@@ -742,6 +775,85 @@ fn sliced_disjoint_spheres_find_both_zero_eigenvalues() {
         );
     }
     check_pairs(&lap, &e, EigenParams::DEFAULT_TOL);
+}
+
+#[test]
+fn lowdin_step_orthonormalises_and_bounds_the_residuals() {
+    // Exact eigenvectors (working coordinates x = B^{1/2} φ), then the second half tilted
+    // towards the first by ~1e-9, as vectors of neighbouring slices are.
+    let lap = cotangent_laplacian(&bumpy_sphere(2)).unwrap();
+    let (n, m) = (lap.n(), 40);
+    let de = dense_eigenpairs(&lap, m).unwrap();
+    let sqrt_mass: Vec<f64> = lap.mass.iter().map(|v| v.sqrt()).collect();
+    let mut x: Vec<f64> = (0..m)
+        .flat_map(|j| {
+            let phi = de.vector(j).unwrap();
+            phi.iter()
+                .zip(&sqrt_mass)
+                .map(|(p, w)| p * w)
+                .collect::<Vec<_>>()
+        })
+        .collect();
+    for j in m / 2..m {
+        for i in 0..m / 2 {
+            let c = 1e-9 * (((i * 7 + j * 3) % 11) as f64 - 5.0) / 5.0;
+            for r in 0..n {
+                x[j * n + r] += c * x[i * n + r];
+            }
+        }
+    }
+    let na = norm1(&lap);
+    let true_residual = |x: &[f64], j: usize, lambda: f64| {
+        let phi: Vec<f64> = x[j * n..(j + 1) * n]
+            .iter()
+            .zip(&sqrt_mass)
+            .map(|(v, w)| v / w)
+            .collect();
+        let ap = a_times(&lap, &phi);
+        let r: f64 = (0..n)
+            .map(|i| (ap[i] - lambda * lap.mass[i] * phi[i]).powi(2))
+            .sum::<f64>()
+            .sqrt();
+        let bn: f64 = (0..n)
+            .map(|i| lap.mass[i] * phi[i] * phi[i])
+            .sum::<f64>()
+            .sqrt();
+        r / ((lambda.abs() + na) * bn)
+    };
+    let mut pairs: Vec<(f64, f64)> = (0..m)
+        .map(|j| (de.values[j], true_residual(&x, j, de.values[j])))
+        .collect();
+    let max_w = sqrt_mass.iter().copied().fold(0.0, f64::max);
+    assert!(slicing::lowdin_step(&mut x, n, &mut pairs, na, max_w, 1e-8));
+    let mut worst = 0.0f64;
+    for i in 0..m {
+        for j in 0..=i {
+            let g: f64 = (0..n).map(|r| x[i * n + r] * x[j * n + r]).sum();
+            worst = worst.max((g - if i == j { 1.0 } else { 0.0 }).abs());
+        }
+    }
+    assert!(
+        worst < 1e-13,
+        "orthonormality error {worst:e} after the step"
+    );
+    for (j, &(lambda, bound)) in pairs.iter().enumerate() {
+        let r = true_residual(&x, j, lambda);
+        assert!(
+            r <= bound,
+            "pair {j}: residual {r:e} above its bound {bound:e}"
+        );
+    }
+    // A large tilt is refused (the caller runs a Rayleigh–Ritz instead) and x is kept.
+    let before = x.clone();
+    for r in 0..n {
+        x[(m - 1) * n + r] += 1e-3 * x[r];
+    }
+    let kept = x.clone();
+    assert!(!slicing::lowdin_step(
+        &mut x, n, &mut pairs, na, max_w, 1e-8
+    ));
+    assert_eq!(x, kept);
+    assert_ne!(x, before);
 }
 
 /// Runs `f` on a fresh rayon pool of `threads` threads.
