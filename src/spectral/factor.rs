@@ -3,8 +3,8 @@
 //! spectrum, LDLᵀ inside it. The LDLᵀ's pivots give the inertia of K, which by Sylvester's
 //! law of inertia is the number of eigenvalues of A φ = λ B φ below σ.
 //!
-//! faer picks the simplicial factor for these meshes (its supernodal one solves 1.7×
-//! slower at 5k vertices). Its block solve walks the RHS columns one by one; csd's own
+//! The factor is simplicial up to [`SIMPLICIAL_MAX_N`] vertices (faer's supernodal one
+//! solves 1.7× slower at 5k vertices, 1.9× at 30k). Its block solve walks the RHS columns one by one; csd's own
 //! solve on a row-major copy of the block ([`RowMajorSolve`]) updates all c columns per
 //! nonzero of L: 392 block-8 solves of a 5k human take 14 ms instead of 25.
 use super::eigen::SymCsc;
@@ -16,8 +16,17 @@ use faer::sparse::linalg::cholesky::{
     factorize_symbolic_cholesky, CholeskySymbolicParams, LdltRef, LltRef, SymbolicCholesky,
     SymbolicCholeskyRaw, SymmetricOrdering,
 };
+use faer::sparse::linalg::SupernodalThreshold;
 use faer::sparse::{SparseColMatRef, SymbolicSparseColMatRef};
 use faer::{Conj, MatMut, Par, Side};
+
+/// Up to this many vertices the factor is simplicial, whatever faer's flop heuristic
+/// says: a shift-invert run does ~50 block solves per factorisation, and the row-major
+/// simplicial solve beats faer's supernodal one by more than the slower factorisation
+/// costs. Measured with `csd bench` at k = 100, one thread: demo humanoids at 30k
+/// vertices (where faer would pick supernodal) 1.30 → 1.04 s per eigen stage, the same
+/// subdivided to 120k 6.73 → 6.35 s (factorisation 0.30 → 0.67 s, solves 2.63 → 1.85 s).
+pub(crate) const SIMPLICIAL_MAX_N: usize = 150_000;
 
 /// The lower triangle of A with every diagonal entry present, and the mass: K(σ) for any
 /// σ is this pattern with −σ·m_j added on the diagonal.
@@ -89,13 +98,29 @@ impl<'a> ShiftedPattern<'a> {
         v
     }
 
-    /// The symbolic analysis shared by every shift (the pattern does not depend on σ).
+    /// The symbolic analysis shared by every shift (the pattern does not depend on σ):
+    /// simplicial up to [`SIMPLICIAL_MAX_N`] vertices, above that as faer chooses.
     pub fn symbolic(&self) -> Result<SymbolicCholesky<usize>, SpectralError> {
+        self.symbolic_with(if self.n <= SIMPLICIAL_MAX_N {
+            SupernodalThreshold::FORCE_SIMPLICIAL
+        } else {
+            SupernodalThreshold::AUTO
+        })
+    }
+
+    /// The symbolic analysis with faer's supernodal threshold given.
+    pub fn symbolic_with(
+        &self,
+        threshold: SupernodalThreshold,
+    ) -> Result<SymbolicCholesky<usize>, SpectralError> {
         factorize_symbolic_cholesky(
             self.structure(),
             Side::Lower,
             SymmetricOrdering::Amd,
-            CholeskySymbolicParams::default(),
+            CholeskySymbolicParams {
+                supernodal_flop_ratio_threshold: threshold,
+                ..Default::default()
+            },
         )
         .map_err(|e| SpectralError::Factorization(format!("{e:?}")))
     }

@@ -715,6 +715,48 @@ fn inertia_counts_the_eigenvalues_below_the_shift() {
 }
 
 #[test]
+fn simplicial_and_supernodal_factors_agree() {
+    // The row-major simplicial solve against faer's supernodal one, LLᵀ and LDLᵀ, and
+    // the inertia read from either factor's pivots.
+    use faer::sparse::linalg::SupernodalThreshold;
+    let lap = cotangent_laplacian(&bumpy_sphere(3)).unwrap();
+    let n = lap.n();
+    let de = dense_eigenpairs(&lap, 30).unwrap();
+    let a = eigen::SymCsc::new(&lap);
+    let pattern = factor::ShiftedPattern::new(&a, &lap.mass);
+    let simp = pattern
+        .symbolic_with(SupernodalThreshold::FORCE_SIMPLICIAL)
+        .unwrap();
+    let sup = pattern
+        .symbolic_with(SupernodalThreshold::FORCE_SUPERNODAL)
+        .unwrap();
+    let src: Vec<f64> = (0..n * 8)
+        .map(|i| ((i * 7919) % 1013) as f64 / 1013.0 - 0.5)
+        .collect();
+    let close = |x: &[f64], y: &[f64]| {
+        let scale = y.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        x.iter().zip(y).all(|(p, q)| (p - q).abs() <= 1e-11 * scale)
+    };
+    for c in [1usize, 3, 8] {
+        let (mut p, mut q) = (vec![0.0; n * c], vec![0.0; n * c]);
+        factor::ShiftInvert::llt(&simp, &pattern, -0.1, c)
+            .unwrap()
+            .apply(&src, &mut p, c);
+        factor::ShiftInvert::llt(&sup, &pattern, -0.1, c)
+            .unwrap()
+            .apply(&src, &mut q, c);
+        assert!(close(&p, &q), "LLᵀ solves differ for {c} columns");
+        let sigma = 0.5 * (de.values[20] + de.values[21]);
+        let (mut op1, below1) = factor::ShiftInvert::ldlt(&simp, &pattern, sigma, c).unwrap();
+        let (mut op2, below2) = factor::ShiftInvert::ldlt(&sup, &pattern, sigma, c).unwrap();
+        assert_eq!((below1, below2), (21, 21));
+        op1.apply(&src, &mut p, c);
+        op2.apply(&src, &mut q, c);
+        assert!(close(&p, &q), "LDLᵀ solves differ for {c} columns");
+    }
+}
+
+#[test]
 fn sliced_unit_sphere_keeps_every_multiplicity() {
     // l(l+1) with multiplicity 2l+1, l ≤ 6: slice boundaries fall inside clusters' reach,
     // and each cluster (up to 13 copies) is wider than the slices' block of 4.
