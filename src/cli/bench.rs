@@ -24,8 +24,9 @@ pub struct BenchArgs {
     /// Write each mesh as timed (after subdivision) as OBJ into this folder.
     #[arg(long)]
     pub write: Option<PathBuf>,
-    /// Spectrum slices of the eigensolver (1 = one shift; the pipeline's eigen.slices).
-    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=8))]
+    /// Spectrum slices of the eigensolver (the pipeline's eigen.slices: 0 = chosen per mesh
+    /// from the factor's size, 1 = one shift).
+    #[arg(long, default_value_t = 0, value_parser = clap::value_parser!(u32).range(0..=8))]
     pub slices: u32,
     /// Per-shape timings, eigenvalues and class medians as one JSON object.
     #[arg(long)]

@@ -155,10 +155,11 @@ pub struct SpectrumArgs {
     /// Shift of the shift-invert solver.
     #[arg(long, default_value_t = -1e-5)]
     pub shift: f64,
-    /// Spectrum slices solved in parallel (1 = one shift, the pipeline default). The
-    /// default 3 cuts the wall time of one mesh on several cores at about the same CPU; the
-    /// result does not depend on the thread count and agrees with 1 slice to ~1e-13.
-    #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u32).range(1..=8))]
+    /// Spectrum slices solved in parallel (1 = one shift; 0 = chosen from the factor's size,
+    /// the pipeline default). The default 3 cuts the wall time of one mesh on several
+    /// cores; the result does not depend on the thread count and agrees with 1 slice to
+    /// ~1e-13.
+    #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u32).range(0..=8))]
     pub slices: u32,
     #[arg(long)]
     pub json: bool,

@@ -100,7 +100,8 @@ pub struct EigenCfg {
     pub shift: f64,
     /// Relative residual tolerance of the eigensolver (see `spectral::eigen`).
     pub tol: f64,
-    /// Spectrum slices solved in parallel per mesh (1 = one shift; see
+    /// Spectrum slices solved in parallel per mesh (1 = one shift; 0 = chosen per mesh
+    /// from the Cholesky factor's size, `spectral::eigen::auto_slices`; see
     /// `spectral::slicing`). Part of the eigen key: the bits differ (to ~1e-13).
     pub slices: usize,
 }
@@ -304,7 +305,7 @@ impl Default for EigenCfg {
             k: 100,
             shift: -1e-5,
             tol: 1e-8,
-            slices: 1,
+            slices: 0,
         }
     }
 }
@@ -521,10 +522,13 @@ impl Pipeline {
             return bad("eigen.tol", format!("must be in (0, 0.01), got {}", e.tol));
         }
         let max_slices = crate::spectral::slicing::MAX_SLICES;
-        if !(1..=max_slices).contains(&e.slices) {
+        if e.slices > max_slices {
             return bad(
                 "eigen.slices",
-                format!("must be in 1..={max_slices}, got {}", e.slices),
+                format!(
+                    "must be in 0..={max_slices} (0: automatic), got {}",
+                    e.slices
+                ),
             );
         }
         let w = &self.descriptors.wks;

@@ -11,6 +11,7 @@
 use super::factor::{ShiftInvert, ShiftedPattern};
 use super::{dense, slicing, Laplacian, SpectralError};
 use crate::linalg::matmul_row_halves;
+use faer::sparse::linalg::cholesky::SymbolicCholesky;
 use faer::{Accum, MatMut, MatRef, Par};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -33,8 +34,9 @@ pub struct EigenParams {
     pub tol: f64,
     /// Thick restarts allowed before giving up (0 = a single Lanczos cycle).
     pub max_restarts: usize,
-    /// Spectrum slices (1..=[`slicing::MAX_SLICES`]): 1 solves from one shift; more cut
-    /// [0, λ_k] into that many slices solved in parallel ([`slicing::sliced_eigenpairs`]).
+    /// Spectrum slices (0..=[`slicing::MAX_SLICES`]): 1 solves from one shift; more cut
+    /// [0, λ_k] into that many slices solved in parallel ([`slicing::sliced_eigenpairs`]);
+    /// 0 chooses from the factor's size ([`auto_slices`]).
     pub slices: usize,
 }
 
@@ -59,7 +61,7 @@ impl EigenParams {
     }
 
     /// Checks the parameters against an operator of size `n`: 1 ≤ k < n, finite shift,
-    /// 0 < tol < 1e−2, 1 ≤ slices ≤ [`slicing::MAX_SLICES`].
+    /// 0 < tol < 1e−2, slices ≤ [`slicing::MAX_SLICES`].
     pub fn validate(&self, n: usize) -> Result<(), SpectralError> {
         if self.k == 0 {
             return Err(SpectralError::InvalidParams(
@@ -75,9 +77,9 @@ impl EigenParams {
                 self.shift
             )));
         }
-        if !(1..=slicing::MAX_SLICES).contains(&self.slices) {
+        if self.slices > slicing::MAX_SLICES {
             return Err(SpectralError::InvalidParams(format!(
-                "slices must be in 1..={}, got {}",
+                "slices must be in 0..={} (0: automatic), got {}",
                 slicing::MAX_SLICES,
                 self.slices
             )));
@@ -241,15 +243,40 @@ pub fn smallest_eigenpairs(
     if n < 200 || n <= 2 * params.k + 32 {
         return dense::dense_eigenpairs(lap, params.k);
     }
-    if params.slices > 1 {
+    let an = Analysis::new(lap)?;
+    let slices = match params.slices {
+        0 => auto_slices(n, an.symbolic.len_val(), params.k),
+        s => s,
+    };
+    if slices > 1 {
         // Any failure of the slicing (a zero pivot, an inertia count the iteration cannot
         // match) falls back to the single shift, which needs no inertia.
-        if let Ok(pairs) = slicing::sliced_eigenpairs(lap, params, params.slices) {
+        if let Ok(pairs) = slicing::sliced_on(&an, lap, params, slices) {
             return Ok(pairs);
         }
     }
-    lanczos_eigenpairs(lap, params, DEFAULT_BLOCK)
+    lanczos_on(&an, lap, params, DEFAULT_BLOCK)
 }
+
+/// Slices chosen for `slices = 0`: [`AUTO_SLICES`] when the Cholesky factor holds at most
+/// [`AUTO_FILL_PER_PAIR`]·k entries per vertex, else 1. Slicing trades orthogonalisation
+/// (∝ n·k², fewer for smaller bases) for more factorisations and solves (∝ the factor's
+/// size). Measured (`csd bench`, one thread, eigen CPU): 5k humans (10.7 entries per
+/// vertex, k = 100) 135 → 98 ms, the same at 20k (18.4) 737 → 547 ms, demo figures at 7k
+/// (23.3) 221 → 199 ms, but at 30k (34.5) 1.04 → 1.30 s, 2.7k demo figures at k = 60
+/// (17.1) 44.8 → 43.3 ms and 642-vertex blobs at k = 20 (22.6) 5.2 → 7.1 ms.
+pub fn auto_slices(n: usize, factor_entries: usize, k: usize) -> usize {
+    if (factor_entries as f64) <= AUTO_FILL_PER_PAIR * k as f64 * n as f64 {
+        AUTO_SLICES
+    } else {
+        1
+    }
+}
+
+/// Slices used when slicing is chosen automatically.
+pub const AUTO_SLICES: usize = 3;
+/// Factor entries per vertex and wanted pair below which slicing is chosen.
+pub const AUTO_FILL_PER_PAIR: f64 = 0.25;
 
 /// Validates the Laplacian's shape and values; returns n.
 pub(crate) fn check_laplacian(lap: &Laplacian) -> Result<usize, SpectralError> {
@@ -697,7 +724,8 @@ fn has_large_cluster(values: &[f64], b: usize, scale: f64) -> bool {
 
 /// Shift-invert block Lanczos with block width `block` from one shift below the spectrum.
 /// See [`smallest_eigenpairs`]; this entry point skips the dense path and the spectrum
-/// slicing, except for problems too small to hold the basis.
+/// slicing, except for problems too small to hold the basis (tests compare paths with it).
+#[cfg(test)]
 pub(crate) fn lanczos_eigenpairs(
     lap: &Laplacian,
     params: &EigenParams,
@@ -705,28 +733,62 @@ pub(crate) fn lanczos_eigenpairs(
 ) -> Result<Eigenpairs, SpectralError> {
     let n = check_laplacian(lap)?;
     params.validate(n)?;
-    let k = params.k;
     // The basis (k locked + m_max active + one pending block) must fit in n dimensions.
-    if n < 2 * k + 4 {
-        return dense::dense_eigenpairs(lap, k);
+    if n < 2 * params.k + 4 {
+        return dense::dense_eigenpairs(lap, params.k);
     }
-    let a = SymCsc::new(lap);
+    lanczos_on(&Analysis::new(lap)?, lap, params, block)
+}
+
+/// The sparse analysis every shift of one Laplacian shares: the stiffness view, the
+/// pattern of K = A − σB and its symbolic Cholesky (fill-reducing ordering included).
+pub(crate) struct Analysis<'a> {
+    pub a: SymCsc<'a>,
+    pub pattern: ShiftedPattern<'a>,
+    pub symbolic: SymbolicCholesky<usize>,
+    /// Wall time of the analysis (part of `factor_seconds`).
+    pub seconds: f64,
+}
+
+impl<'a> Analysis<'a> {
+    pub fn new(lap: &'a Laplacian) -> Result<Self, SpectralError> {
+        let t0 = Instant::now();
+        let a = SymCsc::new(lap);
+        let pattern = ShiftedPattern::new(&a, &lap.mass);
+        let symbolic = pattern.symbolic()?;
+        Ok(Analysis {
+            a,
+            pattern,
+            symbolic,
+            seconds: t0.elapsed().as_secs_f64(),
+        })
+    }
+}
+
+/// One shift below the spectrum on a shared analysis (n ≥ 2k + 4, parameters valid).
+fn lanczos_on(
+    an: &Analysis,
+    lap: &Laplacian,
+    params: &EigenParams,
+    block: usize,
+) -> Result<Eigenpairs, SpectralError> {
+    let n = lap.n();
+    let k = params.k;
+    let a = &an.a;
     let norm_a = a.norm1();
     let mass = &lap.mass;
 
     let t0 = Instant::now();
     let shift = effective_shift(params.shift, mass);
-    let pattern = ShiftedPattern::new(&a, mass);
-    let symbolic = pattern.symbolic()?;
-    let mut op = ShiftInvert::llt(&symbolic, &pattern, shift, block.max(1))?;
-    let factor_seconds = t0.elapsed().as_secs_f64();
+    let mut op = ShiftInvert::llt(&an.symbolic, &an.pattern, shift, block.max(1))?;
+    let factor_seconds = an.seconds + t0.elapsed().as_secs_f64();
     let target = Target {
         count: k,
         lower: shift,
         upper: f64::INFINITY,
         exact: false,
     };
-    let run = lanczos_run(&a, mass, norm_a, &mut op, target, params, block, SEED)?;
+    let run = lanczos_run(a, mass, norm_a, &mut op, target, params, block, SEED)?;
     Ok(finish(
         &run.x,
         n,

@@ -20,10 +20,10 @@
 //! products, with a proven bound on the residuals it changes; a Rayleigh–Ritz on the
 //! union is the fallback when E is not small.
 use super::eigen::{
-    check_laplacian, effective_shift, lanczos_run, rayleigh_quotient, scaled_residual, EigenParams,
-    EigenPhases, EigenStats, Eigenpairs, Run, SymCsc, Target, SEED,
+    check_laplacian, effective_shift, lanczos_run, rayleigh_quotient, scaled_residual, Analysis,
+    EigenParams, EigenPhases, EigenStats, Eigenpairs, Run, SymCsc, Target, SEED,
 };
-use super::factor::{ShiftInvert, ShiftedPattern};
+use super::factor::ShiftInvert;
 use super::{dense, Laplacian, SpectralError};
 use faer::{Accum, MatMut, MatRef, Par};
 use rayon::prelude::*;
@@ -52,15 +52,25 @@ pub fn sliced_eigenpairs(
 ) -> Result<Eigenpairs, SpectralError> {
     let n = check_laplacian(lap)?;
     params.validate(n)?;
+    sliced_on(&Analysis::new(lap)?, lap, params, slices)
+}
+
+/// [`sliced_eigenpairs`] on a shared analysis (parameters valid).
+pub(crate) fn sliced_on(
+    an: &Analysis,
+    lap: &Laplacian,
+    params: &EigenParams,
+    slices: usize,
+) -> Result<Eigenpairs, SpectralError> {
+    let n = lap.n();
     let k = params.k;
     let slices = slices.max(1);
-    let a = SymCsc::new(lap);
+    let a = &an.a;
     let norm_a = a.norm1();
     let mass = &lap.mass;
     let t0 = Instant::now();
     let bottom = effective_shift(params.shift, mass);
-    let pattern = ShiftedPattern::new(&a, mass);
-    let symbolic = pattern.symbolic()?;
+    let (pattern, symbolic) = (&an.pattern, &an.symbolic);
 
     // Upper end: Weyl's law λ_j ≈ 4πj/area, then inertia counts until k ≤ N(τ) ≤ k + slack
     // (eigenvalues between λ_k and τ are computed and dropped).

@@ -757,6 +757,37 @@ fn simplicial_and_supernodal_factors_agree() {
 }
 
 #[test]
+fn automatic_slices_follow_the_factor_size() {
+    // slices = 0 takes the path auto_slices names, bit for bit, on either side of the rule.
+    let lap = cotangent_laplacian(&bumpy_sphere(3)).unwrap();
+    let n = lap.n();
+    let entries = eigen::Analysis::new(&lap).unwrap().symbolic.len_val();
+    let per_vertex = entries as f64 / n as f64;
+    let k_one = (per_vertex / eigen::AUTO_FILL_PER_PAIR) as usize - 4;
+    let k_sliced = (per_vertex / eigen::AUTO_FILL_PER_PAIR) as usize + 4;
+    assert!(n > 2 * k_sliced + 32, "the mesh must take the Lanczos path");
+    assert_eq!(eigen::auto_slices(n, entries, k_one), 1);
+    assert_eq!(eigen::auto_slices(n, entries, k_sliced), eigen::AUTO_SLICES);
+    for (k, expect) in [(k_one, 1), (k_sliced, eigen::AUTO_SLICES)] {
+        let with = |slices| {
+            smallest_eigenpairs(
+                &lap,
+                &EigenParams {
+                    slices,
+                    ..EigenParams::new(k)
+                },
+            )
+            .unwrap()
+        };
+        let (auto, fixed) = (with(0), with(expect));
+        assert_eq!(auto.stats.slices, expect, "k = {k}");
+        assert_eq!(auto.values, fixed.values);
+        assert_eq!(auto.vectors, fixed.vectors);
+        check_pairs(&lap, &auto, EigenParams::DEFAULT_TOL);
+    }
+}
+
+#[test]
 fn sliced_unit_sphere_keeps_every_multiplicity() {
     // l(l+1) with multiplicity 2l+1, l ≤ 6: slice boundaries fall inside clusters' reach,
     // and each cluster (up to 13 copies) is wider than the slices' block of 4.
@@ -950,7 +981,7 @@ fn sliced_result_does_not_depend_on_the_thread_count() {
         );
     }
     let bad = EigenParams {
-        slices: 0,
+        slices: slicing::MAX_SLICES + 1,
         ..params.clone()
     };
     assert!(matches!(
