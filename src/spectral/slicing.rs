@@ -79,7 +79,7 @@ pub(crate) fn sliced_on(
     let slack = k / 20 + 2;
     let mut top: Option<(f64, usize)> = None;
     for _ in 0..UPPER_TRIES {
-        let count = match ShiftInvert::ldlt(&symbolic, &pattern, tau, 1) {
+        let count = match ShiftInvert::ldlt(symbolic, pattern, tau, 1) {
             Ok((_, count)) => count,
             Err(_) => {
                 tau *= 1.0 + 1e-6;
@@ -117,7 +117,7 @@ pub(crate) fn sliced_on(
         .map(|&(i, solve)| {
             let width = if solve { SLICE_BLOCK } else { 1 };
             if solve && i == 0 {
-                return ShiftInvert::llt(&symbolic, &pattern, bounds[0], width).map(|op| (op, 0));
+                return ShiftInvert::llt(symbolic, pattern, bounds[0], width).map(|op| (op, 0));
             }
             let sigma = if solve {
                 0.5 * (bounds[i] + bounds[i + 1])
@@ -125,8 +125,8 @@ pub(crate) fn sliced_on(
                 bounds[i]
             };
             // A zero pivot means σ sits on an eigenvalue (to rounding): nudge it.
-            ShiftInvert::ldlt(&symbolic, &pattern, sigma, width)
-                .or_else(|_| ShiftInvert::ldlt(&symbolic, &pattern, sigma * (1.0 + 1e-6), width))
+            ShiftInvert::ldlt(symbolic, pattern, sigma, width)
+                .or_else(|_| ShiftInvert::ldlt(symbolic, pattern, sigma * (1.0 + 1e-6), width))
         })
         .collect::<Result<_, _>>()?;
     let mut counts = vec![0usize];
@@ -163,7 +163,7 @@ pub(crate) fn sliced_on(
                 exact: true,
             };
             let seed = SEED.wrapping_add(i as u64);
-            lanczos_run(&a, mass, norm_a, op, target, params, SLICE_BLOCK, seed).map(Some)
+            lanczos_run(a, mass, norm_a, op, target, params, SLICE_BLOCK, seed).map(Some)
         })
         .collect::<Result<_, _>>()?;
     let sqrt_mass = &ops[0].sqrt_mass;
@@ -193,7 +193,7 @@ pub(crate) fn sliced_on(
     // B-orthonormality across slices (see the module doc).
     let max_sqrt_mass = sqrt_mass.iter().copied().fold(0.0, f64::max);
     if !lowdin_step(&mut x, n, &mut pairs, norm_a, max_sqrt_mass, params.tol) {
-        let fixed = rayleigh_ritz(&a, mass, sqrt_mass, norm_a, &mut x, n)?;
+        let fixed = rayleigh_ritz(a, mass, sqrt_mass, norm_a, &mut x, n)?;
         pairs = fixed;
     }
     let mut order: Vec<usize> = (0..pairs.len()).collect();
