@@ -1,12 +1,14 @@
 //! Spectrum slicing: the k smallest eigenpairs of A φ = λ B φ as the union of independent
-//! slices [σ_i, σ_{i+1}), each solved by shift-invert Lanczos at its own lower end.
+//! slices [σ_i, σ_{i+1}), each solved by shift-invert Lanczos at a shift inside it
+//! (Cholesky below 0 for the bottom slice, LDLᵀ at the midpoint for the others).
 //!
 //! Why: one shift below the spectrum needs a basis of ~2.5k vectors, and orthogonalising
-//! against it costs O(n·k²) per restart cycle. S slices of k/S pairs each need bases of
-//! ~2.5k/S and run in parallel. Each slice pays two factorisations and a Krylov space of
-//! its own, so in CPU time slicing about breaks even (measured on 5k–80k-vertex meshes,
-//! bench/README.md); what it buys is parallelism inside one mesh, deterministically, and
-//! a proof of completeness where the single shift relies on its cluster test.
+//! against it costs O(n·k²) per restart cycle. S slices of k/S pairs each need smaller
+//! bases and run in parallel. Each slice pays two factorisations and a Krylov space of
+//! its own, so slicing saves CPU where the factor is small next to k (27% on the 5k
+//! humans at k = 100) and costs CPU where it is large (`eigen::auto_slices` has the
+//! figures); it also gives parallelism inside one mesh, deterministically, and a proof of
+//! completeness where the single shift relies on its cluster test.
 //!
 //! Proof that nothing is missed: by Sylvester's law of inertia, the LDLᵀ factor of
 //! K = A − σB has as many negative pivots N(σ) as there are eigenvalues below σ. Slice i
