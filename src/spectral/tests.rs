@@ -55,25 +55,26 @@ fn check_pairs(lap: &Laplacian, e: &Eigenpairs, tol: f64) {
         }
     }
     assert!(worst < 1e-10, "B-orthonormality error {worst:e}");
-    let na = norm1(lap);
     for (j, &lambda) in e.values.iter().enumerate() {
-        let phi = e.vector(j).unwrap();
-        let ap = a_times(lap, phi);
-        let r: f64 = (0..n)
-            .map(|i| (ap[i] - lambda * lap.mass[i] * phi[i]).powi(2))
-            .sum::<f64>()
-            .sqrt();
-        let bn: f64 = (0..n)
-            .map(|i| lap.mass[i] * phi[i] * phi[i])
-            .sum::<f64>()
-            .sqrt();
-        assert!(
-            r <= tol * (lambda.abs() + na) * bn,
-            "pair {j}: residual {r:e} above {:e}",
-            tol * (lambda.abs() + na) * bn
-        );
+        let r = scaled_true_residual(lap, e.vector(j).unwrap(), lambda);
+        assert!(r <= tol, "pair {j}: scaled residual {r:e} above {tol:e}");
     }
     assert!(e.stats.max_residual <= tol);
+}
+
+/// ‖Aφ − λBφ‖₂ / ((|λ| + ‖A‖₁)·‖φ‖_B), through sprs' iterators (independent of the solver).
+fn scaled_true_residual(lap: &Laplacian, phi: &[f64], lambda: f64) -> f64 {
+    let n = lap.n();
+    let ap = a_times(lap, phi);
+    let r: f64 = (0..n)
+        .map(|i| (ap[i] - lambda * lap.mass[i] * phi[i]).powi(2))
+        .sum::<f64>()
+        .sqrt();
+    let bn: f64 = (0..n)
+        .map(|i| lap.mass[i] * phi[i] * phi[i])
+        .sum::<f64>()
+        .sqrt();
+    r / ((lambda.abs() + norm1(lap)) * bn)
 }
 
 /// Icosphere with a smooth radial bump: no symmetry, so no repeated eigenvalues.
@@ -882,16 +883,7 @@ fn lowdin_step_orthonormalises_and_bounds_the_residuals() {
             .zip(&sqrt_mass)
             .map(|(v, w)| v / w)
             .collect();
-        let ap = a_times(&lap, &phi);
-        let r: f64 = (0..n)
-            .map(|i| (ap[i] - lambda * lap.mass[i] * phi[i]).powi(2))
-            .sum::<f64>()
-            .sqrt();
-        let bn: f64 = (0..n)
-            .map(|i| lap.mass[i] * phi[i] * phi[i])
-            .sum::<f64>()
-            .sqrt();
-        r / ((lambda.abs() + na) * bn)
+        scaled_true_residual(&lap, &phi, lambda)
     };
     let mut pairs: Vec<(f64, f64)> = (0..m)
         .map(|j| (de.values[j], true_residual(&x, j, de.values[j])))
