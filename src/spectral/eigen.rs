@@ -226,8 +226,9 @@ pub(crate) fn effective_shift(shift: f64, mass: &[f64]) -> f64 {
 /// width triggers another pass from a fresh random block, deflated against the locked
 /// vectors, so all copies are found. The start block is a fixed-seed ChaCha8 stream: results
 /// are deterministic. Small problems (n < 200 or n ≤ 2k + 32) use the dense path
-/// ([`dense::dense_eigenpairs`]). With `params.slices` > 1 the spectrum is cut into
-/// slices solved in parallel, with inertia counts proving completeness
+/// ([`dense::dense_eigenpairs`]). With `params.slices` > 1 (or 0 and [`auto_slices`]
+/// choosing slices) the spectrum is cut into slices solved in parallel, with inertia
+/// counts proving completeness
 /// ([`slicing::sliced_eigenpairs`]); should slicing fail (a zero pivot, a count the
 /// iteration cannot match), one shift is used instead. The path depends only on the
 /// input and the parameters, so a given input always gets the same bits.
