@@ -871,8 +871,7 @@ pub(crate) fn lanczos_run(
     let mut round = 0usize;
     let mut iterations = 0usize;
     let mut applications = 0usize;
-    let mut phi = vec![0.0f64; n];
-    let mut aphi = vec![0.0f64; n];
+    let mut checker = PairCheck::new(n);
     let mut phases = EigenPhases::default();
     let mut clock = Instant::now();
 
@@ -991,17 +990,30 @@ pub(crate) fn lanczos_run(
         let mut round_over = false;
         let mut all_before_locked = true;
         let mut consecutive_failures = 0usize;
-        for j in 0..ncand.min(keep) {
-            for ((p, &xv), &w) in phi
-                .iter_mut()
-                .zip(&x[j * n..(j + 1) * n])
-                .zip(&op.sqrt_mass)
-            {
-                *p = xv / w;
+        let ncheck = ncand.min(keep);
+        let mut checked: Vec<(f64, f64)> = Vec::with_capacity(ncheck);
+        for j in 0..ncheck {
+            if j == checked.len() {
+                // The next few candidates at once: one pass over A for all of them.
+                let c = (ncheck - j).min(CHECK_BLOCK);
+                let cols = &x[j * n..(j + c) * n];
+                if c == CHECK_BLOCK {
+                    checker.pairs::<CHECK_BLOCK>(
+                        a,
+                        mass,
+                        &op.sqrt_mass,
+                        norm_a,
+                        cols,
+                        &mut checked,
+                    );
+                } else {
+                    for q in 0..c {
+                        let col = &cols[q * n..(q + 1) * n];
+                        checker.pairs::<1>(a, mass, &op.sqrt_mass, norm_a, col, &mut checked);
+                    }
+                }
             }
-            a.mul(&phi, &mut aphi);
-            let lambda = rayleigh_quotient(&aphi, mass, &phi);
-            let residual = scaled_residual(&aphi, mass, &phi, lambda, norm_a);
+            let (lambda, residual) = checked[j];
             let converged = residual <= params.tol;
             let wanted =
                 (round == 0 && !target.exact) || (lambda >= target.lower && lambda < lambda_cut);
@@ -1196,6 +1208,81 @@ pub(crate) fn lanczos_run(
         }
         ma = nk;
         arrow_end = nk;
+    }
+}
+
+/// Candidates whose residual is tested together (one pass over A for all of them; a
+/// restart's tests stop at the first run of failures, so wider batches waste work).
+pub(crate) const CHECK_BLOCK: usize = 4;
+
+/// Rayleigh quotients and scaled residuals of several vectors with one pass over A, on
+/// row-major copies. Each column's sums run in the same order as [`SymCsc::mul`],
+/// [`rayleigh_quotient`] and [`scaled_residual`], so the figures are those of one vector
+/// at a time, bit for bit.
+pub(crate) struct PairCheck {
+    phi: Vec<f64>,
+    aphi: Vec<f64>,
+}
+
+impl PairCheck {
+    pub(crate) fn new(n: usize) -> Self {
+        PairCheck {
+            phi: vec![0.0; n * CHECK_BLOCK],
+            aphi: vec![0.0; n * CHECK_BLOCK],
+        }
+    }
+
+    /// Appends (λ, scaled residual) of φ = B^{-1/2} x for the C columns of `x` (n×C,
+    /// column-major, working coordinates) to `out`.
+    pub(crate) fn pairs<const C: usize>(
+        &mut self,
+        a: &SymCsc,
+        mass: &[f64],
+        sqrt_mass: &[f64],
+        norm_a: f64,
+        x: &[f64],
+        out: &mut Vec<(f64, f64)>,
+    ) {
+        let n = a.n;
+        let (phi, _) = self.phi[..n * C].as_chunks_mut::<C>();
+        let (aphi, _) = self.aphi[..n * C].as_chunks_mut::<C>();
+        for (i, (p, &w)) in phi.iter_mut().zip(sqrt_mass).enumerate() {
+            for (t, v) in p.iter_mut().enumerate() {
+                *v = x[t * n + i] / w;
+            }
+        }
+        for (i, y) in aphi.iter_mut().enumerate() {
+            let (lo, hi) = (a.colptr[i], a.colptr[i + 1]);
+            // -0.0 is the neutral element `Sum` for f64 starts from.
+            let mut acc = [-0.0f64; C];
+            for (&r, &v) in a.rowidx[lo..hi].iter().zip(&a.vals[lo..hi]) {
+                let xr = &phi[r];
+                for t in 0..C {
+                    acc[t] += v * xr[t];
+                }
+            }
+            *y = acc;
+        }
+        let (mut num, mut den) = ([0.0f64; C], [0.0f64; C]);
+        for ((ap, p), &m) in aphi.iter().zip(phi.iter()).zip(mass) {
+            for t in 0..C {
+                num[t] += p[t] * ap[t];
+                den[t] += m * p[t] * p[t];
+            }
+        }
+        let lambda: [f64; C] = std::array::from_fn(|t| num[t] / den[t]);
+        let (mut r2, mut b2) = ([0.0f64; C], [0.0f64; C]);
+        for ((ap, p), &m) in aphi.iter().zip(phi.iter()).zip(mass) {
+            for t in 0..C {
+                let r = ap[t] - lambda[t] * m * p[t];
+                r2[t] += r * r;
+                b2[t] += m * p[t] * p[t];
+            }
+        }
+        for t in 0..C {
+            let res = r2[t].sqrt() / ((lambda[t].abs() + norm_a) * b2[t].sqrt());
+            out.push((lambda[t], res));
+        }
     }
 }
 

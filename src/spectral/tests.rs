@@ -556,6 +556,36 @@ fn phase_times_are_parts_of_the_solve_and_never_stored() {
 }
 
 #[test]
+fn batched_residual_checks_match_one_at_a_time() {
+    // The batch must give every column's λ and residual bit for bit as the scalar path.
+    let lap = cotangent_laplacian(&bumpy_sphere(3)).unwrap();
+    let n = lap.n();
+    let a = eigen::SymCsc::new(&lap);
+    let norm_a = a.norm1();
+    let w: Vec<f64> = lap.mass.iter().map(|m| m.sqrt()).collect();
+    let c = eigen::CHECK_BLOCK;
+    let x: Vec<f64> = (0..n * c)
+        .map(|i| ((i * 7919) % 1013) as f64 / 1013.0 - 0.5)
+        .collect();
+    let mut batched = Vec::new();
+    let mut check = eigen::PairCheck::new(n);
+    check.pairs::<{ eigen::CHECK_BLOCK }>(&a, &lap.mass, &w, norm_a, &x, &mut batched);
+    for (j, &(lambda, residual)) in batched.iter().enumerate() {
+        let phi: Vec<f64> = x[j * n..(j + 1) * n]
+            .iter()
+            .zip(&w)
+            .map(|(v, w)| v / w)
+            .collect();
+        let mut aphi = vec![0.0; n];
+        a.mul(&phi, &mut aphi);
+        let l = eigen::rayleigh_quotient(&aphi, &lap.mass, &phi);
+        assert_eq!(lambda.to_bits(), l.to_bits(), "λ of column {j}");
+        let r = eigen::scaled_residual(&aphi, &lap.mass, &phi, l, norm_a);
+        assert_eq!(residual.to_bits(), r.to_bits(), "residual of column {j}");
+    }
+}
+
+#[test]
 fn solver_reports_errors() {
     let lap = cotangent_laplacian(&icosphere(3)).unwrap();
     let n = lap.n();
