@@ -4,12 +4,13 @@
 //! law of inertia is the number of eigenvalues of A φ = λ B φ below σ.
 //!
 //! The factor is simplicial up to [`SIMPLICIAL_MAX_N`] vertices (faer's supernodal one
-//! solves 1.7× slower at 5k vertices, 1.9× at 30k). Its block solve walks the RHS columns one by one; csd's own
-//! solve on a row-major copy of the block ([`RowMajorSolve`]) updates all c columns per
-//! nonzero of L: 392 block-8 solves of a 5k human take 14 ms instead of 25.
+//! solves 1.7× slower at 5k vertices, 1.9× at 30k). faer's simplicial block solve walks
+//! the right-hand sides a column at a time; csd's own solve on a row-major copy of the
+//! block ([`RowMajorSolve`]) updates all c columns per nonzero of L: 392 block-8 solves
+//! of a 5k human take 14 ms instead of 25.
 use super::eigen::SymCsc;
 use super::SpectralError;
-use faer::dyn_stack::{MemBuffer, MemStack};
+use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
 use faer::linalg::cholesky::ldlt::factor::LdltRegularization;
 use faer::linalg::cholesky::llt::factor::LltRegularization;
 use faer::sparse::linalg::cholesky::{
@@ -230,8 +231,14 @@ impl<'s> ShiftInvert<'s> {
         pattern: &ShiftedPattern,
         ncols: usize,
     ) -> Result<Self, SpectralError> {
-        let stack = MemBuffer::try_new(symbolic.solve_in_place_scratch::<f64>(ncols, Par::Seq))
-            .map_err(|_| out_of_memory())?;
+        let simplicial = matches!(symbolic.raw(), SymbolicCholeskyRaw::Simplicial(_));
+        // faer's solve (and its scratch) is used for supernodal factors only.
+        let scratch = if simplicial {
+            StackReq::EMPTY
+        } else {
+            symbolic.solve_in_place_scratch::<f64>(ncols, Par::Seq)
+        };
+        let stack = MemBuffer::try_new(scratch).map_err(|_| out_of_memory())?;
         let sqrt_mass: Vec<f64> = pattern.mass.iter().map(|m| m.sqrt()).collect();
         let n = sqrt_mass.len();
         let rows = match symbolic.raw() {

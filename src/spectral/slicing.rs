@@ -147,7 +147,7 @@ pub(crate) fn sliced_on(
             "inertia counts {counts:?} at shifts {bounds:?} are not monotone"
         )));
     }
-    let factor_seconds = t0.elapsed().as_secs_f64();
+    let factor_seconds = an.seconds + t0.elapsed().as_secs_f64();
 
     // Solve the slices (in parallel), each for exactly its count.
     let runs: Vec<Option<Run>> = ops
