@@ -8,10 +8,12 @@ pub mod dense;
 pub mod eigen;
 mod factor;
 pub mod laplacian;
+mod robust;
 pub mod slicing;
 
 pub use eigen::{smallest_eigenpairs, EigenParams, EigenPhases, EigenStats, Eigenpairs};
 pub use laplacian::{cotangent_laplacian, Laplacian};
+pub use robust::{robust_laplacian, DEFAULT_MOLLIFY_FACTOR};
 
 /// Errors of the spectral layer. Vertex and triangle indices are 0-based.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -34,6 +36,13 @@ pub enum SpectralError {
     NonFiniteEntry { row: usize, col: usize },
     #[error("the lumped mass of vertex {vertex} is not finite")]
     NonFiniteMass { vertex: usize },
+    #[error("the lumped mass of vertex {vertex} is zero (all its triangles have zero area)")]
+    ZeroMass { vertex: usize },
+    #[error(
+        "intrinsic Delaunay flipping stopped after {flips} flips on a cover of {edges} edges \
+         (safety cap)"
+    )]
+    DelaunayFlipLimit { flips: usize, edges: usize },
     #[error("malformed laplacian: {0}")]
     MalformedLaplacian(String),
     #[error("invalid eigensolver parameter: {0}")]

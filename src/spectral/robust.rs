@@ -1,0 +1,1013 @@
+//! The robust ("tufted") Laplacian of Sharp & Crane, "A Laplacian for Nonmanifold Triangle
+//! Meshes" (SGP 2020), as computed by geometry-central's `buildTuftedLaplacian` and the PyPI
+//! package `robust-laplacian` (`mesh_laplacian(verts, faces, mollify_factor)`).
+use super::{Laplacian, SpectralError};
+use crate::mesh::Mesh;
+use sprs::CsMat;
+use std::collections::VecDeque;
+
+/// Default relative mollification factor of [`robust_laplacian`] (the paper's and
+/// `robust-laplacian`'s default): δ is computed with ε = 1e-5 · (mean edge length).
+pub const DEFAULT_MOLLIFY_FACTOR: f64 = 1e-5;
+
+/// An edge is flipped while its cotangent weight (cot α + cot β)/2 is below −1e-6
+/// (geometry-central's `flipToDelaunay` default `delaunayEPS`).
+const DELAUNAY_EPS: f64 = 1e-6;
+
+/// Safety cap on Delaunay flips: this many per edge of the tufted cover (plus a constant).
+/// Flipping provably terminates; real meshes need far fewer than one flip per edge.
+const FLIPS_PER_EDGE: usize = 100;
+
+/// Builds the robust Laplacian of `mesh` (Sharp & Crane 2020): the cotangent Laplacian of the
+/// intrinsic Delaunay triangulation of the mesh's *tufted cover*, halved. The result has the
+/// same conventions as [`super::cotangent_laplacian`] (0-based indices; stiffness A positive
+/// semi-definite, symmetric with both triangles stored, rows summing to zero, diagonal always
+/// stored; lumped mass vector) and matches `robust_laplacian.mesh_laplacian(verts, faces,
+/// mollify_factor)` (whose `L` is A and whose `M` is `diag(mass)`) entry by entry up to
+/// rounding.
+///
+/// The steps, with ℓ_ij the intrinsic length of edge ij:
+///
+/// 1. **Lengths.** ℓ_ij = ‖p_j − p_i‖ for every distinct vertex pair that is an edge of some
+///    face.
+/// 2. **Intrinsic mollification** (paper §4.5): with ε = `mollify_factor` · (mean of ℓ over the
+///    distinct edges), δ = max(0, max over every face corner of (ε − ℓ_a − ℓ_b + ℓ_c)), where ℓ_c
+///    is the edge opposite the corner and ℓ_a, ℓ_b the two others; then ℓ ← ℓ + δ on every
+///    edge. Afterwards every triangle satisfies the triangle inequality with margin ≥ ε, so even
+///    a zero-area input face gets finite cotangents. A `mollify_factor` of 0 skips this step.
+/// 3. **Tufted cover** (paper §4.1–4.3): every face gets two copies (sheets) of opposite
+///    orientation. Around each input edge e = (t → h) (t the tail of the edge's first
+///    occurrence in face order), the incident faces are sorted radially: with a right-handed
+///    orthonormal frame (b_x, b_y, ê) of the edge direction ê, face (t, h, o) gets the angle
+///    atan2(b_y·u, b_x·u) of u = (p_o − p_t)/‖p_o − p_t‖, and faces are taken in *decreasing*
+///    angle (ties by face index), cyclically. Between each pair of radially consecutive faces
+///    (f_i, f_{i+1}) the sheet of f_i facing f_{i+1} (the one whose edge runs against ê) is glued
+///    to the sheet of f_{i+1} facing f_i (the one whose edge runs along ê): every wedge of the
+///    edge's star is closed. A boundary edge (one face) glues the face's front to its back; a
+///    manifold edge glues the two faces on both sides. The cover is a closed, oriented
+///    manifold triangulation (with the input's vertices; non-manifold vertices stay single
+///    vertices), independent of the input's face orientations.
+/// 4. **Intrinsic Delaunay** (paper §4.4, Fisher et al. 2007): edges are flipped (a FIFO queue
+///    of edges, initially all of them; after a flip the four edges of the quad are re-queued)
+///    while (cot α + cot β)/2 < −10⁻⁶, α, β the angles opposite the edge; the new length is the
+///    diagonal of the two triangles laid out in the plane. An edge with the same triangle on
+///    both sides (a vertex of degree one) and a flip that would give a non-finite length are
+///    skipped, as in geometry-central; self-edges are allowed. At most 100 flips per cover
+///    edge (+10⁴) are done, then [`SpectralError::DelaunayFlipLimit`] is returned.
+/// 5. **Operators.** With triangle areas from Heron's formula
+///    A_T = √max(0, s(s−a)(s−b)(s−c)), s = (a+b+c)/2, and cot θ_k = (a² + b² − c²)/(4A_T) at
+///    the corner opposite c (law of cosines / Heron), each cover edge ij has weight
+///    w_ij = (cot α_ij + cot β_ij)/2 (paper eq. 1). Since the cover counts every face twice:
+///    - A_ij = −½ Σ_{cover edges ij} w_ij for i ≠ j (self-edges drop out),
+///    - A_ii = −Σ_{j≠i} A_ij,
+///    - mass_i = ½ Σ_{cover triangles T ∋ i} A_T / 3 (barycentric lumped mass, a triangle with
+///      i at two corners counting twice).
+///
+///    On a Delaunay manifold mesh (no flips, δ = 0 when no triangle is within ε of degenerate)
+///    both sheets are copies of the mesh and A, mass equal [`super::cotangent_laplacian`]'s.
+///
+/// Everything is deterministic (sorting, no hash maps) and O(F log F + flips).
+///
+/// Errors: no vertices, a non-finite coordinate, a face index out of range, a face with a
+/// repeated vertex index, a `mollify_factor` that is negative or not finite, a vertex in no
+/// face, the flip cap, a lumped mass that is zero (only possible without mollification) or a
+/// non-finite entry (e.g. a zero-area face with `mollify_factor` = 0).
+pub fn robust_laplacian(mesh: &Mesh, mollify_factor: f64) -> Result<Laplacian, SpectralError> {
+    let n = mesh.vertices.len();
+    if n == 0 {
+        return Err(SpectralError::EmptyMesh);
+    }
+    if let Some(vertex) = mesh
+        .vertices
+        .iter()
+        .position(|p| !p.iter().all(|x| x.is_finite()))
+    {
+        return Err(SpectralError::NonFiniteVertex { vertex });
+    }
+    if !(mollify_factor.is_finite() && mollify_factor >= 0.0) {
+        return Err(SpectralError::InvalidParams(format!(
+            "the mollify factor must be finite and non-negative, got {mollify_factor}"
+        )));
+    }
+    let nf = mesh.faces.len();
+    let mut faces = Vec::with_capacity(nf);
+    let mut referenced = vec![false; n];
+    for (face, f) in mesh.faces.iter().enumerate() {
+        let idx = f.map(|v| v as usize);
+        if let Some(&index) = idx.iter().find(|&&v| v >= n) {
+            return Err(SpectralError::FaceIndexOutOfRange { face, index, n });
+        }
+        if idx[0] == idx[1] || idx[1] == idx[2] || idx[0] == idx[2] {
+            return Err(SpectralError::DegenerateTriangle {
+                face,
+                vertices: idx,
+            });
+        }
+        for &v in &idx {
+            referenced[v] = true;
+        }
+        faces.push(idx);
+    }
+    if let Some(vertex) = referenced.iter().position(|&r| !r) {
+        return Err(SpectralError::IsolatedVertex { vertex });
+    }
+
+    let mut cover = TuftedCover::build(&mesh.vertices, &faces, mollify_factor, false);
+    let cap = FLIPS_PER_EDGE * cover.len.len() + 10_000;
+    cover.flip_to_delaunay(cap)?;
+    cover.assemble(n)
+}
+
+/// Validated faces as `usize` triples (tests build covers directly).
+#[cfg(test)]
+fn checked_faces(mesh: &Mesh) -> Vec<[usize; 3]> {
+    mesh.faces.iter().map(|f| f.map(|v| v as usize)).collect()
+}
+
+/// The tufted cover as a closed oriented halfedge mesh with intrinsic edge lengths.
+/// Cover face f < F is the front sheet of input face f, face F + f its back sheet; halfedge
+/// 3f + k belongs to cover face f. For front face (v0, v1, v2), halfedge k runs v_k → v_{k+1};
+/// its back-sheet copy 3(F+f) + k runs v_{k+1} → v_k. Edge and face bookkeeping (which
+/// halfedge represents an edge or a face, the order of edges) follows geometry-central's, so
+/// the arithmetic (and the flip order) is the same.
+struct TuftedCover {
+    /// Next halfedge in the same face.
+    next: Vec<usize>,
+    /// Tail vertex.
+    vert: Vec<usize>,
+    /// The opposite halfedge (always in another sheet or face).
+    twin: Vec<usize>,
+    /// Edge index.
+    edge: Vec<usize>,
+    /// Face of each halfedge.
+    face: Vec<usize>,
+    /// Halfedge that starts each face (the order Heron's formula reads the lengths in).
+    face_he: Vec<usize>,
+    /// Representative halfedge of each edge.
+    edge_he: Vec<usize>,
+    /// Intrinsic edge lengths.
+    len: Vec<f64>,
+}
+
+impl TuftedCover {
+    /// `reverse_radial` (tests only) glues in the wrong, increasing radial order.
+    fn build(
+        positions: &[[f64; 3]],
+        faces: &[[usize; 3]],
+        mollify_factor: f64,
+        reverse_radial: bool,
+    ) -> TuftedCover {
+        let nf = faces.len();
+        let nh = 3 * nf;
+
+        // Distinct edges, numbered by first occurrence (face order, then corner order); the
+        // front halfedges of each edge in increasing halfedge order.
+        let mut keyed: Vec<(usize, usize, usize)> = (0..nh)
+            .map(|h| {
+                let (a, b) = (faces[h / 3][h % 3], faces[h / 3][(h % 3 + 1) % 3]);
+                (a.min(b), a.max(b), h)
+            })
+            .collect();
+        keyed.sort_unstable();
+        let mut groups: Vec<(usize, usize)> = Vec::new(); // (start, end) in `keyed`
+        let mut s = 0;
+        while s < keyed.len() {
+            let mut e = s + 1;
+            while e < keyed.len() && keyed[e].0 == keyed[s].0 && keyed[e].1 == keyed[s].1 {
+                e += 1;
+            }
+            groups.push((s, e));
+            s = e;
+        }
+        groups.sort_unstable_by_key(|&(s, _)| keyed[s].2);
+        let n_orig_edges = groups.len();
+        let edge_fronts: Vec<Vec<usize>> = groups
+            .iter()
+            .map(|&(s, e)| keyed[s..e].iter().map(|k| k.2).collect())
+            .collect();
+        drop(keyed);
+
+        let tail_of = |h: usize| faces[h / 3][h % 3];
+        let tip_of = |h: usize| faces[h / 3][(h % 3 + 1) % 3];
+
+        // Lengths from positions, along each edge's first halfedge.
+        let mut len: Vec<f64> = edge_fronts
+            .iter()
+            .map(|hs| norm(sub(positions[tip_of(hs[0])], positions[tail_of(hs[0])])))
+            .collect();
+        let mut front_edge = vec![0usize; nh];
+        for (e, hs) in edge_fronts.iter().enumerate() {
+            for &h in hs {
+                front_edge[h] = e;
+            }
+        }
+
+        // Intrinsic mollification.
+        if mollify_factor > 0.0 {
+            let mean = len.iter().sum::<f64>() / n_orig_edges as f64;
+            let absolute = mean * mollify_factor;
+            let mut delta = 0.0f64;
+            for h in 0..nh {
+                let base = h - h % 3;
+                let la = len[front_edge[h]];
+                let lb = len[front_edge[base + (h % 3 + 1) % 3]];
+                let lc = len[front_edge[base + (h % 3 + 2) % 3]];
+                delta = delta.max(lc - la - lb + absolute);
+            }
+            for l in &mut len {
+                *l += delta;
+            }
+        }
+
+        // Halfedges of both sheets.
+        let mut next = vec![0usize; 2 * nh];
+        let mut vert = vec![0usize; 2 * nh];
+        let mut face = vec![0usize; 2 * nh];
+        for (t, f) in faces.iter().enumerate() {
+            for k in 0..3 {
+                let h = 3 * t + k;
+                next[h] = 3 * t + (k + 1) % 3;
+                vert[h] = f[k];
+                face[h] = t;
+                let b = nh + h;
+                next[b] = nh + 3 * t + (k + 2) % 3;
+                vert[b] = f[(k + 1) % 3];
+                face[b] = nf + t;
+            }
+        }
+        let face_he: Vec<usize> = (0..2 * nf).map(|f| 3 * f).collect();
+
+        // Glue the sheets around every input edge.
+        let mut twin = vec![usize::MAX; 2 * nh];
+        let mut edge = vec![usize::MAX; 2 * nh];
+        let mut edge_he = vec![usize::MAX; n_orig_edges];
+        let mut radial: Vec<(f64, usize)> = Vec::new();
+        let mut cycle: Vec<usize> = Vec::new();
+        for (e, fronts) in edge_fronts.iter().enumerate() {
+            let first = fronts[0];
+            let (t, h) = (tail_of(first), tip_of(first));
+            // A front halfedge runs along the edge's direction iff it starts at its tail; its
+            // back copy runs the other way.
+            let along = |x: usize| if tail_of(x) == t { x } else { x + nh };
+            let against = |x: usize| if tail_of(x) == t { x + nh } else { x };
+
+            let p_tail = positions[t];
+            let (bx, by) = tangent_basis(sub(positions[h], p_tail));
+            radial.clear();
+            for &x in fronts {
+                let opp = faces[x / 3][(x % 3 + 2) % 3];
+                let u = normalize(sub(positions[opp], p_tail));
+                radial.push((dot(by, u).atan2(dot(bx, u)), x));
+            }
+            // Decreasing angle, ties by halfedge (= face) index.
+            radial.sort_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)));
+            if reverse_radial {
+                radial.reverse();
+            }
+
+            // geometry-central's sibling cycle of the edge after the faces were doubled
+            // (first occurrence, then the later ones in decreasing order, each followed by its
+            // back copy); it decides which halfedge keeps representing the input edge.
+            cycle.clear();
+            cycle.push(fronts[0]);
+            cycle.push(fronts[0] + nh);
+            for &x in fronts[1..].iter().rev() {
+                cycle.push(x);
+                cycle.push(x + nh);
+            }
+            let mut rep = fronts[0];
+            let k = radial.len();
+            for i in 0..k {
+                let a = against(radial[i].1);
+                let b = along(radial[(i + 1) % k].1);
+                twin[a] = b;
+                twin[b] = a;
+                let id = if cycle.len() <= 2 {
+                    edge_he[e] = rep;
+                    e
+                } else {
+                    // Separate the pair onto a new edge; the input edge keeps the first
+                    // remaining halfedge of its cycle, from its current representative on.
+                    let start = cycle.iter().position(|&c| c == rep).unwrap_or(0);
+                    rep = (0..cycle.len())
+                        .map(|j| cycle[(start + j) % cycle.len()])
+                        .find(|&c| c != a && c != b)
+                        .unwrap_or(rep);
+                    cycle.retain(|&c| c != a && c != b);
+                    len.push(len[e]);
+                    edge_he.push(a);
+                    len.len() - 1
+                };
+                edge[a] = id;
+                edge[b] = id;
+            }
+        }
+
+        TuftedCover {
+            next,
+            vert,
+            twin,
+            edge,
+            face,
+            face_he,
+            edge_he,
+            len,
+        }
+    }
+
+    /// Heron's formula for cover face f, lengths read from its starting halfedge on.
+    fn area(&self, f: usize) -> f64 {
+        let h0 = self.face_he[f];
+        let h1 = self.next[h0];
+        let h2 = self.next[h1];
+        triangle_area(
+            self.len[self.edge[h0]],
+            self.len[self.edge[h1]],
+            self.len[self.edge[h2]],
+        )
+    }
+
+    /// Half the cotangent of the angle opposite halfedge h in its face.
+    fn half_cot(&self, h: usize) -> f64 {
+        let h1 = self.next[h];
+        let h2 = self.next[h1];
+        let lij = self.len[self.edge[h]];
+        let ljk = self.len[self.edge[h1]];
+        let lki = self.len[self.edge[h2]];
+        let cot = (-lij * lij + ljk * ljk + lki * lki) / (4.0 * self.area(self.face[h]));
+        cot / 2.0
+    }
+
+    /// Length of the other diagonal of the quad around the edge of `ha1`, from a planar
+    /// layout of its two triangles.
+    fn flipped_length(&self, ha1: usize) -> f64 {
+        let ha2 = self.next[ha1];
+        let ha3 = self.next[ha2];
+        let hb1 = self.twin[ha1];
+        let hb2 = self.next[hb1];
+        let hb3 = self.next[hb2];
+        let l01 = self.len[self.edge[ha2]];
+        let l12 = self.len[self.edge[ha3]];
+        let l23 = self.len[self.edge[hb2]];
+        let l30 = self.len[self.edge[hb3]];
+        let l02 = self.len[self.edge[ha1]];
+        let p3 = [0.0, 0.0];
+        let p0 = [l30, 0.0];
+        let p2 = layout_triangle_vertex(p3, p0, l02, l23);
+        let p1 = layout_triangle_vertex(p2, p0, l01, l12);
+        norm2([p1[0] - p3[0], p1[1] - p3[1]])
+    }
+
+    /// Flips edge e if it is not Delaunay and can be flipped; true if it was.
+    fn flip_if_not_delaunay(&mut self, e: usize) -> bool {
+        let ha1 = self.edge_he[e];
+        let hb1 = self.twin[ha1];
+        let weight = self.half_cot(ha1) + self.half_cot(hb1);
+        if !(weight < -DELAUNAY_EPS) {
+            return false;
+        }
+        let new_len = self.flipped_length(ha1);
+        if !new_len.is_finite() {
+            return false;
+        }
+        // The same triangle on both sides: a vertex of degree one, no flip possible.
+        if self.face[ha1] == self.face[hb1] {
+            return false;
+        }
+        let ha2 = self.next[ha1];
+        let ha3 = self.next[ha2];
+        let hb2 = self.next[hb1];
+        let hb3 = self.next[hb2];
+        let (vc, vd) = (self.vert[ha3], self.vert[hb3]);
+        let (fa, fb) = (self.face[ha1], self.face[hb1]);
+        self.face_he[fa] = ha1;
+        self.face_he[fb] = hb1;
+        self.next[ha1] = hb3;
+        self.next[hb3] = ha2;
+        self.next[ha2] = ha1;
+        self.next[hb1] = ha3;
+        self.next[ha3] = hb2;
+        self.next[hb2] = hb1;
+        self.vert[ha1] = vc;
+        self.vert[hb1] = vd;
+        self.face[ha3] = fb;
+        self.face[hb3] = fa;
+        self.len[e] = new_len;
+        true
+    }
+
+    /// Flips to an intrinsic Delaunay triangulation; returns the number of flips, or an error
+    /// once more than `cap` flips were needed.
+    fn flip_to_delaunay(&mut self, cap: usize) -> Result<usize, SpectralError> {
+        let ne = self.len.len();
+        let mut queue: VecDeque<usize> = (0..ne).collect();
+        let mut in_queue = vec![true; ne];
+        let mut flips = 0usize;
+        while let Some(e) = queue.pop_front() {
+            in_queue[e] = false;
+            if !self.flip_if_not_delaunay(e) {
+                continue;
+            }
+            flips += 1;
+            if flips > cap {
+                return Err(SpectralError::DelaunayFlipLimit { flips: cap, edges: ne });
+            }
+            let he = self.edge_he[e];
+            let hn = self.next[he];
+            let ht = self.twin[he];
+            let htn = self.next[ht];
+            for h in [hn, self.next[hn], htn, self.next[htn]] {
+                let ne = self.edge[h];
+                if !in_queue[ne] {
+                    queue.push_back(ne);
+                    in_queue[ne] = true;
+                }
+            }
+        }
+        Ok(flips)
+    }
+
+    /// Halved cotangent stiffness and lumped mass of the (flipped) cover.
+    fn assemble(&self, n: usize) -> Result<Laplacian, SpectralError> {
+        let ne = self.len.len();
+        let mut triplets: Vec<(usize, usize, f64)> = Vec::with_capacity(2 * ne);
+        for e in 0..ne {
+            let he = self.edge_he[e];
+            let tail = self.vert[he];
+            let head = self.vert[self.next[he]];
+            if tail == head {
+                continue; // a self-edge adds w to the diagonal twice and −w twice
+            }
+            let weight = self.half_cot(he) + self.half_cot(self.twin[he]);
+            let w = -0.5 * weight;
+            triplets.push((head, tail, w));
+            triplets.push((tail, head, w));
+        }
+        let nfc = self.face_he.len();
+        let mut mass = vec![0.0f64; n];
+        for f in 0..nfc {
+            let a = self.area(f);
+            let h0 = self.face_he[f];
+            let h1 = self.next[h0];
+            let h2 = self.next[h1];
+            for h in [h0, h1, h2] {
+                mass[self.vert[h]] += a / 3.0;
+            }
+        }
+        for m in &mut mass {
+            *m *= 0.5;
+        }
+
+        // Stable sort: duplicates (several cover edges between one vertex pair) are summed in
+        // edge order, the same for (i, j) and (j, i), so A is bitwise symmetric.
+        triplets.sort_by_key(|&(c, r, _)| (c, r));
+        let mut indptr = Vec::with_capacity(n + 1);
+        let mut indices = Vec::with_capacity(triplets.len() / 2 + n);
+        let mut data = Vec::with_capacity(triplets.len() / 2 + n);
+        indptr.push(0usize);
+        let mut t = 0usize;
+        for col in 0..n {
+            let start = indices.len();
+            while t < triplets.len() && triplets[t].0 == col {
+                let (_, row, mut v) = triplets[t];
+                t += 1;
+                while t < triplets.len() && triplets[t].0 == col && triplets[t].1 == row {
+                    v += triplets[t].2;
+                    t += 1;
+                }
+                indices.push(row);
+                data.push(v);
+            }
+            let diag: f64 = -data[start..].iter().sum::<f64>();
+            let pos = start + indices[start..].partition_point(|&r| r < col);
+            indices.insert(pos, col);
+            data.insert(pos, diag);
+            indptr.push(indices.len());
+        }
+        for col in 0..n {
+            for p in indptr[col]..indptr[col + 1] {
+                if !data[p].is_finite() {
+                    return Err(SpectralError::NonFiniteEntry {
+                        row: indices[p],
+                        col,
+                    });
+                }
+            }
+        }
+        if let Some(vertex) = mass.iter().position(|m| !m.is_finite()) {
+            return Err(SpectralError::NonFiniteMass { vertex });
+        }
+        if let Some(vertex) = mass.iter().position(|&m| m <= 0.0) {
+            return Err(SpectralError::ZeroMass { vertex });
+        }
+        let stiffness = CsMat::try_new_csc((n, n), indptr, indices, data)
+            .map_err(|(_, _, _, e)| SpectralError::MalformedLaplacian(e.to_string()))?;
+        Ok(Laplacian { stiffness, mass })
+    }
+}
+
+/// Heron's formula, clamped at zero (NaN also gives zero).
+fn triangle_area(a: f64, b: f64, c: f64) -> f64 {
+    let s = (a + b + c) / 2.0;
+    let arg = s * (s - a) * (s - b) * (s - c);
+    arg.max(0.0).sqrt()
+}
+
+/// Position of C in the plane, left of A → B, from |BC| and |CA|.
+fn layout_triangle_vertex(pa: [f64; 2], pb: [f64; 2], lbc: f64, lca: f64) -> [f64; 2] {
+    let d = [pb[0] - pa[0], pb[1] - pa[1]];
+    let lab = norm2(d);
+    let area = triangle_area(lab, lbc, lca);
+    let h = 2.0 * area / lab;
+    let w = (lab * lab - lbc * lbc + lca * lca) / (2.0 * lab);
+    let u = [d[0] / lab, d[1] / lab];
+    let perp = [-u[1], u[0]];
+    [
+        pa[0] + w * u[0] + h * perp[0],
+        pa[1] + w * u[1] + h * perp[1],
+    ]
+}
+
+/// Right-handed orthonormal frame (b_x, b_y) with b_x × b_y = v/‖v‖.
+fn tangent_basis(v: [f64; 3]) -> ([f64; 3], [f64; 3]) {
+    let u = normalize(v);
+    let test = if dot([1.0, 0.0, 0.0], u).abs() > 0.9 {
+        [0.0, 1.0, 0.0]
+    } else {
+        [1.0, 0.0, 0.0]
+    };
+    let bx = normalize(cross(test, u));
+    let by = normalize(cross(u, bx));
+    (bx, by)
+}
+
+fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
+}
+
+fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+
+fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    [
+        a[1] * b[2] - a[2] * b[1],
+        a[2] * b[0] - a[0] * b[2],
+        a[0] * b[1] - a[1] * b[0],
+    ]
+}
+
+fn norm(a: [f64; 3]) -> f64 {
+    dot(a, a).sqrt()
+}
+
+fn norm2(a: [f64; 2]) -> f64 {
+    (a[0] * a[0] + a[1] * a[1]).sqrt()
+}
+
+fn normalize(a: [f64; 3]) -> [f64; 3] {
+    let r = 1.0 / norm(a);
+    [a[0] * r, a[1] * r, a[2] * r]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::mesh::primitives::{grid_square, icosphere};
+    use crate::spectral::cotangent_laplacian;
+    use serde::Deserialize;
+
+    /// Output of `bench/robust_reference.py` (robust-laplacian on small meshes).
+    const REFERENCE: &str = include_str!("../../tests/data/robust/reference.json");
+
+    /// Agreement with robust-laplacian: every entry of A and of the mass within
+    /// `REF_TOL · max(1, max |entry|)` (absolute for matrices of order one, relative to the
+    /// largest entry otherwise).
+    const REF_TOL: f64 = 1e-10;
+
+    #[derive(Deserialize)]
+    struct Reference {
+        package: String,
+        cases: Vec<Case>,
+    }
+
+    #[derive(Deserialize)]
+    struct Case {
+        name: String,
+        mollify_factor: f64,
+        vertices: Vec<[f64; 3]>,
+        faces: Vec<[u32; 3]>,
+        #[serde(rename = "L_upper")]
+        l_upper: Vec<(usize, usize, f64)>,
+        #[serde(rename = "M")]
+        m: Vec<f64>,
+    }
+
+    impl Case {
+        fn mesh(&self) -> Mesh {
+            Mesh {
+                vertices: self.vertices.clone(),
+                faces: self.faces.clone(),
+            }
+        }
+
+        fn dense_l(&self) -> Vec<Vec<f64>> {
+            let n = self.vertices.len();
+            let mut d = vec![vec![0.0; n]; n];
+            for &(i, j, v) in &self.l_upper {
+                d[i][j] = v;
+                d[j][i] = v;
+            }
+            d
+        }
+    }
+
+    fn reference() -> Reference {
+        serde_json::from_str(REFERENCE).expect("tests/data/robust/reference.json parses")
+    }
+
+    fn dense(lap: &Laplacian) -> Vec<Vec<f64>> {
+        let n = lap.n();
+        let mut d = vec![vec![0.0; n]; n];
+        for (v, (r, c)) in lap.stiffness.iter() {
+            d[r][c] += *v;
+        }
+        d
+    }
+
+    /// (max |ΔA|, max |A_ref|, max |Δmass|, max mass) against a case.
+    fn deviation(lap: &Laplacian, case: &Case) -> (f64, f64, f64, f64) {
+        let (a, r) = (dense(lap), case.dense_l());
+        let mut dev = (0.0f64, 0.0f64, 0.0f64, 0.0f64);
+        for i in 0..r.len() {
+            for j in 0..r.len() {
+                dev.0 = dev.0.max((a[i][j] - r[i][j]).abs());
+                dev.1 = dev.1.max(r[i][j].abs());
+            }
+            dev.2 = dev.2.max((lap.mass[i] - case.m[i]).abs());
+            dev.3 = dev.3.max(case.m[i].abs());
+        }
+        dev
+    }
+
+    fn matches(dev: (f64, f64, f64, f64)) -> bool {
+        dev.0 <= REF_TOL * dev.1.max(1.0) && dev.2 <= REF_TOL * dev.3.max(1.0)
+    }
+
+    /// The operator from a cover built with test switches.
+    fn variant(case: &Case, reverse_radial: bool, flip: bool) -> Laplacian {
+        let mesh = case.mesh();
+        let faces = checked_faces(&mesh);
+        let mut cover =
+            TuftedCover::build(&mesh.vertices, &faces, case.mollify_factor, reverse_radial);
+        if flip {
+            cover.flip_to_delaunay(usize::MAX).unwrap();
+        }
+        cover.assemble(mesh.vertices.len()).unwrap()
+    }
+
+    fn max_abs(d: &[Vec<f64>]) -> f64 {
+        d.iter().flatten().fold(0.0f64, |m, v| m.max(v.abs()))
+    }
+
+    fn assert_close_dense(a: &Laplacian, b: &Laplacian, tol: f64, what: &str) {
+        let (da, db) = (dense(a), dense(b));
+        let scale = max_abs(&db).max(1.0);
+        for i in 0..da.len() {
+            for j in 0..da.len() {
+                assert!(
+                    (da[i][j] - db[i][j]).abs() <= tol * scale,
+                    "{what}: A[{i}][{j}] {} vs {}",
+                    da[i][j],
+                    db[i][j]
+                );
+            }
+            let ms = b.mass.iter().fold(0.0f64, |m, v| m.max(*v));
+            assert!(
+                (a.mass[i] - b.mass[i]).abs() <= tol * ms.max(1.0),
+                "{what}: mass[{i}] {} vs {}",
+                a.mass[i],
+                b.mass[i]
+            );
+        }
+    }
+
+    #[test]
+    fn robust_matches_robust_laplacian_reference() {
+        let reference = reference();
+        assert!(reference.package.starts_with("robust-laplacian"));
+        assert!(reference.cases.len() >= 10);
+        for case in &reference.cases {
+            let lap = robust_laplacian(&case.mesh(), case.mollify_factor)
+                .unwrap_or_else(|e| panic!("{}: {e}", case.name));
+            let dev = deviation(&lap, case);
+            eprintln!(
+                "{:<22} max|dA| {:.2e} (max|A| {:.2e})  max|dM| {:.2e} (max M {:.2e})",
+                case.name, dev.0, dev.1, dev.2, dev.3
+            );
+            assert!(matches(dev), "{}: deviation {dev:?}", case.name);
+        }
+    }
+
+    /// The reference really checks the gluing order and the flips: the wrong radial order
+    /// (geometry-central's gluing before its fix, the sheet of each face facing *away* from
+    /// its neighbour) changes the cases where one sheet region touches several non-manifold
+    /// edges and flips happen there ("fin", "soup"; in "book" every page touches only the
+    /// spine, so the wrong order only relabels sheets), skipping the flips changes every
+    /// non-Delaunay case.
+    #[test]
+    fn robust_reference_detects_wrong_gluing_and_missing_flips() {
+        let reference = reference();
+        let mut undetected = Vec::new();
+        for case in &reference.cases {
+            let reversed = deviation(&variant(case, true, true), case);
+            let unflipped = deviation(&variant(case, false, false), case);
+            eprintln!(
+                "{:<22} reversed gluing: max|dA| {:.2e} max|dM| {:.2e}; no flips: max|dA| {:.2e} \
+                 max|dM| {:.2e}",
+                case.name, reversed.0, reversed.2, unflipped.0, unflipped.2
+            );
+            if ["fin", "soup"].contains(&case.name.as_str()) && matches(reversed) {
+                undetected.push(format!("{}: reversed gluing", case.name));
+            }
+            if !case.name.starts_with("icosphere") && matches(unflipped) {
+                undetected.push(format!("{}: no flips", case.name));
+            }
+        }
+        assert!(undetected.is_empty(), "not detected: {undetected:?}");
+    }
+
+    #[test]
+    fn robust_equals_cotangent_laplacian_on_delaunay_icosphere() {
+        for s in [1, 3] {
+            let mesh = icosphere(s);
+            // No flips and no mollification on this mesh.
+            let mut cover = TuftedCover::build(
+                &mesh.vertices,
+                &checked_faces(&mesh),
+                DEFAULT_MOLLIFY_FACTOR,
+                false,
+            );
+            let lengths = cover.len.clone();
+            assert_eq!(cover.flip_to_delaunay(usize::MAX).unwrap(), 0);
+            let plain = TuftedCover::build(&mesh.vertices, &checked_faces(&mesh), 0.0, false);
+            assert_eq!(lengths, plain.len, "mollification must be a no-op here");
+            let robust = robust_laplacian(&mesh, DEFAULT_MOLLIFY_FACTOR).unwrap();
+            let cotan = cotangent_laplacian(&mesh).unwrap();
+            assert_close_dense(&robust, &cotan, 1e-12, "icosphere");
+            assert_eq!(robust.stiffness.nnz(), cotan.stiffness.nnz());
+        }
+        // A regular grid (boundary, cocircular quads: no flip either way).
+        let mesh = grid_square(6, 4);
+        let robust = robust_laplacian(&mesh, DEFAULT_MOLLIFY_FACTOR).unwrap();
+        let cotan = cotangent_laplacian(&mesh).unwrap();
+        assert_close_dense(&robust, &cotan, 1e-12, "grid");
+    }
+
+    #[test]
+    fn robust_structure_symmetric_rows_zero_off_diagonal_nonpositive() {
+        for case in &reference().cases {
+            let lap = robust_laplacian(&case.mesh(), case.mollify_factor).unwrap();
+            let a = &lap.stiffness;
+            assert!(a.is_csc());
+            let d = dense(&lap);
+            let scale = max_abs(&d);
+            for (i, row) in d.iter().enumerate() {
+                let sum: f64 = row.iter().sum();
+                assert!(sum.abs() <= 1e-12 * scale, "{}: row {i} sums to {sum}", case.name);
+                for (j, &v) in row.iter().enumerate() {
+                    assert_eq!(v.to_bits(), d[j][i].to_bits(), "{}: asymmetric", case.name);
+                    // Intrinsic Delaunay: every cover edge weight is ≥ −1e-6, so the
+                    // off-diagonal entries are ≤ 0 up to that tolerance.
+                    if i != j {
+                        assert!(v <= 1e-6, "{}: A[{i}][{j}] = {v}", case.name);
+                    }
+                }
+                assert!(a.get(i, i).is_some(), "{}: diagonal {i} not stored", case.name);
+                assert!(lap.mass[i] > 0.0);
+            }
+            // Weakly diagonally dominant with a non-positive off-diagonal part: PSD, so
+            // xᵀAx ≥ 0 (checked on a few vectors).
+            for k in 0..4 {
+                let x: Vec<f64> = (0..d.len())
+                    .map(|i| ((i * 7 + k * 13) % 11) as f64 - 5.0)
+                    .collect();
+                let q: f64 = (0..d.len())
+                    .map(|i| x[i] * (0..d.len()).map(|j| d[i][j] * x[j]).sum::<f64>())
+                    .sum();
+                assert!(q >= -1e-9 * scale, "{}: xᵀAx = {q}", case.name);
+            }
+        }
+    }
+
+    #[test]
+    fn robust_cover_is_delaunay_after_flipping() {
+        for case in &reference().cases {
+            let mesh = case.mesh();
+            let mut cover = TuftedCover::build(
+                &mesh.vertices,
+                &checked_faces(&mesh),
+                case.mollify_factor,
+                false,
+            );
+            cover.flip_to_delaunay(usize::MAX).unwrap();
+            for e in 0..cover.len.len() {
+                let h = cover.edge_he[e];
+                let t = cover.twin[h];
+                assert_eq!(cover.twin[t], h);
+                assert_eq!(cover.edge[t], e);
+                if cover.face[h] == cover.face[t] {
+                    continue; // cannot be flipped
+                }
+                let w = cover.half_cot(h) + cover.half_cot(t);
+                assert!(w >= -DELAUNAY_EPS, "{}: edge {e} weight {w}", case.name);
+            }
+        }
+    }
+
+    /// A permutation of 0..n from a small LCG (deterministic, no rand dependency).
+    fn permutation(n: usize, seed: u64) -> Vec<usize> {
+        let mut p: Vec<usize> = (0..n).collect();
+        let mut s = seed;
+        for i in (1..n).rev() {
+            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            p.swap(i, (s >> 33) as usize % (i + 1));
+        }
+        p
+    }
+
+    #[test]
+    fn robust_invariant_to_vertex_and_face_order_and_orientation() {
+        for case in &reference().cases {
+            let mesh = case.mesh();
+            let base = robust_laplacian(&mesh, case.mollify_factor).unwrap();
+            let n = mesh.vertices.len();
+
+            // new index of old vertex v: perm[v]; faces reordered and their corners rotated.
+            let perm = permutation(n, 17);
+            let mut vertices = vec![[0.0; 3]; n];
+            for (v, &p) in perm.iter().enumerate() {
+                vertices[p] = mesh.vertices[v];
+            }
+            let order = permutation(mesh.faces.len(), 5);
+            let faces: Vec<[u32; 3]> = order
+                .iter()
+                .enumerate()
+                .map(|(k, &t)| {
+                    let f = mesh.faces[t].map(|v| perm[v as usize] as u32);
+                    [f[k % 3], f[(k + 1) % 3], f[(k + 2) % 3]]
+                })
+                .collect();
+            let moved = robust_laplacian(&Mesh { vertices, faces }, case.mollify_factor).unwrap();
+            let (dm, db) = (dense(&moved), dense(&base));
+            let scale = max_abs(&db).max(1.0);
+            for i in 0..n {
+                for j in 0..n {
+                    let (x, y) = (dm[perm[i]][perm[j]], db[i][j]);
+                    assert!((x - y).abs() <= 1e-11 * scale, "{}: reorder", case.name);
+                }
+                assert!((moved.mass[perm[i]] - base.mass[i]).abs() <= 1e-11 * scale);
+            }
+
+            // Reversing any subset of faces gives the same cover.
+            for pick in [0usize, 1, 2] {
+                let faces: Vec<[u32; 3]> = mesh
+                    .faces
+                    .iter()
+                    .enumerate()
+                    .map(|(t, f)| {
+                        if pick == 0 || t % 3 == pick {
+                            [f[0], f[2], f[1]]
+                        } else {
+                            *f
+                        }
+                    })
+                    .collect();
+                let flipped = Mesh {
+                    vertices: mesh.vertices.clone(),
+                    faces,
+                };
+                let lap = robust_laplacian(&flipped, case.mollify_factor).unwrap();
+                assert_close_dense(&lap, &base, 1e-11, &case.name);
+            }
+        }
+    }
+
+    #[test]
+    fn robust_handles_zero_area_faces_and_rejects_bad_input() {
+        // Collinear triangle glued to a regular one: fine with mollification.
+        let mesh = Mesh {
+            vertices: vec![[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [2.0, 0.0, 0.0], [1.0, 1.0, 0.0]],
+            faces: vec![[0, 1, 2], [0, 2, 3]],
+        };
+        let lap = robust_laplacian(&mesh, DEFAULT_MOLLIFY_FACTOR).unwrap();
+        assert!(lap.mass.iter().all(|m| m.is_finite() && *m > 0.0));
+        // Without mollification the collinear triangle's infinite cotangent makes its long
+        // edge flip; either way no panic.
+        if let Ok(lap) = robust_laplacian(&mesh, 0.0) {
+            assert!(lap.mass.iter().all(|m| m.is_finite()));
+        }
+
+        let ok = icosphere(1);
+        assert_eq!(
+            robust_laplacian(
+                &Mesh {
+                    vertices: vec![],
+                    faces: vec![]
+                },
+                1e-5
+            )
+            .unwrap_err(),
+            SpectralError::EmptyMesh
+        );
+        let mut bad = ok.clone();
+        bad.faces[3] = [1, 1, 2];
+        assert!(matches!(
+            robust_laplacian(&bad, 1e-5),
+            Err(SpectralError::DegenerateTriangle { face: 3, .. })
+        ));
+        let mut bad = ok.clone();
+        bad.faces[2][1] = 999;
+        assert!(matches!(
+            robust_laplacian(&bad, 1e-5),
+            Err(SpectralError::FaceIndexOutOfRange { face: 2, .. })
+        ));
+        let mut bad = ok.clone();
+        bad.vertices.push([5.0, 5.0, 5.0]);
+        assert!(matches!(
+            robust_laplacian(&bad, 1e-5),
+            Err(SpectralError::IsolatedVertex { .. })
+        ));
+        let mut bad = ok.clone();
+        bad.vertices[4][1] = f64::NAN;
+        assert_eq!(
+            robust_laplacian(&bad, 1e-5).unwrap_err(),
+            SpectralError::NonFiniteVertex { vertex: 4 }
+        );
+        for f in [-1e-5, f64::NAN, f64::INFINITY] {
+            assert!(matches!(
+                robust_laplacian(&ok, f),
+                Err(SpectralError::InvalidParams(_))
+            ));
+        }
+        // The flip cap.
+        let noisy = reference().cases.into_iter().find(|c| c.name == "noisy").unwrap();
+        let mesh = noisy.mesh();
+        let mut cover = TuftedCover::build(&mesh.vertices, &checked_faces(&mesh), 1e-5, false);
+        assert!(matches!(
+            cover.flip_to_delaunay(3),
+            Err(SpectralError::DelaunayFlipLimit { flips: 3, .. })
+        ));
+    }
+
+    #[test]
+    fn robust_is_deterministic() {
+        let case = reference().cases.into_iter().find(|c| c.name == "soup").unwrap();
+        let a = robust_laplacian(&case.mesh(), case.mollify_factor).unwrap();
+        let b = robust_laplacian(&case.mesh(), case.mollify_factor).unwrap();
+        assert_eq!(a.stiffness, b.stiffness);
+        assert_eq!(a.mass, b.mass);
+    }
+
+    /// Timing on a ~7k-vertex human (`cargo test --release --lib robust_timing -- --ignored
+    /// --nocapture`); skipped without ../shared/data/humans.
+    #[test]
+    #[ignore]
+    fn robust_timing_humans() {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../shared/data/humans/0000.obj");
+        let Ok(mesh) = crate::mesh::read_mesh(&path) else {
+            eprintln!("skipped: {} not readable", path.display());
+            return;
+        };
+        let reps = 10;
+        let time = |f: &dyn Fn() -> Laplacian| {
+            let mut best = f64::INFINITY;
+            for _ in 0..reps {
+                let t = std::time::Instant::now();
+                std::hint::black_box(f());
+                best = best.min(t.elapsed().as_secs_f64());
+            }
+            best
+        };
+        let tc = time(&|| cotangent_laplacian(&mesh).unwrap());
+        let tr = time(&|| robust_laplacian(&mesh, DEFAULT_MOLLIFY_FACTOR).unwrap());
+        let mut cover = TuftedCover::build(
+            &mesh.vertices,
+            &checked_faces(&mesh),
+            DEFAULT_MOLLIFY_FACTOR,
+            false,
+        );
+        let flips = cover.flip_to_delaunay(usize::MAX).unwrap();
+        eprintln!(
+            "{}: {} vertices, {} faces; cotangent {:.2} ms, robust {:.2} ms (best of {reps}), \
+             {flips} flips on {} cover edges",
+            path.display(),
+            mesh.vertices.len(),
+            mesh.faces.len(),
+            tc * 1e3,
+            tr * 1e3,
+            cover.len.len()
+        );
+    }
+}
