@@ -112,7 +112,7 @@ pub fn robust_laplacian(mesh: &Mesh, mollify_factor: f64) -> Result<Laplacian, S
         return Err(SpectralError::IsolatedVertex { vertex });
     }
 
-    let mut cover = TuftedCover::build(&mesh.vertices, &faces, mollify_factor, false);
+    let mut cover = TuftedCover::build(&mesh.vertices, &faces, mollify_factor, Radial::Geometric);
     let cap = FLIPS_PER_EDGE * cover.len.len() + 10_000;
     cover.flip_to_delaunay(cap)?;
     cover.assemble(n)
@@ -122,6 +122,21 @@ pub fn robust_laplacian(mesh: &Mesh, mollify_factor: f64) -> Result<Laplacian, S
 #[cfg(test)]
 fn checked_faces(mesh: &Mesh) -> Vec<[usize; 3]> {
     mesh.faces.iter().map(|f| f.map(|v| v as usize)).collect()
+}
+
+/// How faces are ordered around an edge for gluing: the right way, and (tests only) two
+/// others.
+#[derive(Clone, Copy, PartialEq, Eq, Debug)]
+enum Radial {
+    /// Decreasing angle in the frame of the edge's first-occurrence direction.
+    Geometric,
+    /// Increasing angle on every edge: the same cover with all sheets swapped.
+    #[cfg(test)]
+    Reversed,
+    /// A plausible bug: the frame from the smaller to the larger vertex index while the
+    /// sheets are named by the first-occurrence direction (order reversed on some edges).
+    #[cfg(test)]
+    IndexFrame,
 }
 
 /// The tufted cover as a closed oriented halfedge mesh with intrinsic edge lengths.
@@ -150,13 +165,14 @@ struct TuftedCover {
 }
 
 impl TuftedCover {
-    /// `reverse_radial` (tests only) glues in the wrong, increasing radial order.
     fn build(
         positions: &[[f64; 3]],
         faces: &[[usize; 3]],
         mollify_factor: f64,
-        reverse_radial: bool,
+        radial_order: Radial,
     ) -> TuftedCover {
+        #[cfg(not(test))]
+        let _ = radial_order; // only the tests choose another order
         let nf = faces.len();
         let nh = 3 * nf;
 
@@ -251,6 +267,12 @@ impl TuftedCover {
             let along = |x: usize| if tail_of(x) == t { x } else { x + nh };
             let against = |x: usize| if tail_of(x) == t { x + nh } else { x };
 
+            #[cfg(test)]
+            let (t, h) = if radial_order == Radial::IndexFrame {
+                (t.min(h), t.max(h))
+            } else {
+                (t, h)
+            };
             let p_tail = positions[t];
             let (bx, by) = tangent_basis(sub(positions[h], p_tail));
             radial.clear();
@@ -261,7 +283,8 @@ impl TuftedCover {
             }
             // Decreasing angle, ties by halfedge (= face) index.
             radial.sort_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)));
-            if reverse_radial {
+            #[cfg(test)]
+            if radial_order == Radial::Reversed {
                 radial.reverse();
             }
 
@@ -363,7 +386,9 @@ impl TuftedCover {
         let ha1 = self.edge_he[e];
         let hb1 = self.twin[ha1];
         let weight = self.half_cot(ha1) + self.half_cot(hb1);
-        if !(weight < -DELAUNAY_EPS) {
+        // A NaN weight (a zero-area triangle without mollification) does not flip.
+        let should_flip = weight < -DELAUNAY_EPS;
+        if !should_flip {
             return false;
         }
         let new_len = self.flipped_length(ha1);
@@ -410,7 +435,10 @@ impl TuftedCover {
             }
             flips += 1;
             if flips > cap {
-                return Err(SpectralError::DelaunayFlipLimit { flips: cap, edges: ne });
+                return Err(SpectralError::DelaunayFlipLimit {
+                    flips: cap,
+                    edges: ne,
+                });
             }
             let he = self.edge_he[e];
             let hn = self.next[he];
@@ -655,15 +683,17 @@ mod tests {
     }
 
     /// The operator from a cover built with test switches.
-    fn variant(case: &Case, reverse_radial: bool, flip: bool) -> Laplacian {
+    /// The operator with another radial order or without flips, and the number of flips.
+    fn variant(case: &Case, radial: Radial, flip: bool) -> (Laplacian, usize) {
         let mesh = case.mesh();
         let faces = checked_faces(&mesh);
-        let mut cover =
-            TuftedCover::build(&mesh.vertices, &faces, case.mollify_factor, reverse_radial);
-        if flip {
-            cover.flip_to_delaunay(usize::MAX).unwrap();
-        }
-        cover.assemble(mesh.vertices.len()).unwrap()
+        let mut cover = TuftedCover::build(&mesh.vertices, &faces, case.mollify_factor, radial);
+        let flips = if flip {
+            cover.flip_to_delaunay(usize::MAX).unwrap()
+        } else {
+            0
+        };
+        (cover.assemble(mesh.vertices.len()).unwrap(), flips)
     }
 
     fn max_abs(d: &[Vec<f64>]) -> f64 {
@@ -709,32 +739,44 @@ mod tests {
         }
     }
 
-    /// The reference really checks the gluing order and the flips: the wrong radial order
-    /// (geometry-central's gluing before its fix, the sheet of each face facing *away* from
-    /// its neighbour) changes the cases where one sheet region touches several non-manifold
-    /// edges and flips happen there ("fin", "soup"; in "book" every page touches only the
-    /// spine, so the wrong order only relabels sheets), skipping the flips changes every
-    /// non-Delaunay case.
+    /// The reference really checks the gluing order and the flips. Reversing the radial order
+    /// on *every* edge gives the same cover with front and back swapped (the same operator);
+    /// reversing it on some edges only (a frame from the smaller to the larger vertex index
+    /// while the sheets are named by the edge's first direction) changes "fin", where a sheet
+    /// region (the plane) touches several non-manifold edges and flips happen next to them (in
+    /// "book" every page touches only the spine, so even that only relabels sheets; in "soup"
+    /// the flips happen to avoid the affected edges); skipping the flips changes every case
+    /// that flips.
     #[test]
     fn robust_reference_detects_wrong_gluing_and_missing_flips() {
         let reference = reference();
-        let mut undetected = Vec::new();
+        let mut wrong = Vec::new();
         for case in &reference.cases {
-            let reversed = deviation(&variant(case, true, true), case);
-            let unflipped = deviation(&variant(case, false, false), case);
-            eprintln!(
-                "{:<22} reversed gluing: max|dA| {:.2e} max|dM| {:.2e}; no flips: max|dA| {:.2e} \
-                 max|dM| {:.2e}",
-                case.name, reversed.0, reversed.2, unflipped.0, unflipped.2
+            let (reversed, _) = variant(case, Radial::Reversed, true);
+            let (index_frame, _) = variant(case, Radial::IndexFrame, true);
+            let (unflipped, _) = variant(case, Radial::Geometric, false);
+            let (_, flips) = variant(case, Radial::Geometric, true);
+            let (r, i, u) = (
+                deviation(&reversed, case),
+                deviation(&index_frame, case),
+                deviation(&unflipped, case),
             );
-            if ["fin", "soup"].contains(&case.name.as_str()) && matches(reversed) {
-                undetected.push(format!("{}: reversed gluing", case.name));
+            eprintln!(
+                "{:<22} {flips:>4} flips; max|dA| reversed {:.1e}, index frame {:.1e}, \
+                 no flips {:.1e}",
+                case.name, r.0, i.0, u.0
+            );
+            if !matches(r) {
+                wrong.push(format!("{}: reversed order differs", case.name));
             }
-            if !case.name.starts_with("icosphere") && matches(unflipped) {
-                undetected.push(format!("{}: no flips", case.name));
+            if case.name == "fin" && matches(i) {
+                wrong.push(format!("{}: index frame not detected", case.name));
+            }
+            if flips > 0 && matches(u) {
+                wrong.push(format!("{}: missing flips not detected", case.name));
             }
         }
-        assert!(undetected.is_empty(), "not detected: {undetected:?}");
+        assert!(wrong.is_empty(), "{wrong:?}");
     }
 
     #[test]
@@ -746,11 +788,16 @@ mod tests {
                 &mesh.vertices,
                 &checked_faces(&mesh),
                 DEFAULT_MOLLIFY_FACTOR,
-                false,
+                Radial::Geometric,
             );
             let lengths = cover.len.clone();
             assert_eq!(cover.flip_to_delaunay(usize::MAX).unwrap(), 0);
-            let plain = TuftedCover::build(&mesh.vertices, &checked_faces(&mesh), 0.0, false);
+            let plain = TuftedCover::build(
+                &mesh.vertices,
+                &checked_faces(&mesh),
+                0.0,
+                Radial::Geometric,
+            );
             assert_eq!(lengths, plain.len, "mollification must be a no-op here");
             let robust = robust_laplacian(&mesh, DEFAULT_MOLLIFY_FACTOR).unwrap();
             let cotan = cotangent_laplacian(&mesh).unwrap();
@@ -774,7 +821,11 @@ mod tests {
             let scale = max_abs(&d);
             for (i, row) in d.iter().enumerate() {
                 let sum: f64 = row.iter().sum();
-                assert!(sum.abs() <= 1e-12 * scale, "{}: row {i} sums to {sum}", case.name);
+                assert!(
+                    sum.abs() <= 1e-12 * scale,
+                    "{}: row {i} sums to {sum}",
+                    case.name
+                );
                 for (j, &v) in row.iter().enumerate() {
                     assert_eq!(v.to_bits(), d[j][i].to_bits(), "{}: asymmetric", case.name);
                     // Intrinsic Delaunay: every cover edge weight is ≥ −1e-6, so the
@@ -783,7 +834,11 @@ mod tests {
                         assert!(v <= 1e-6, "{}: A[{i}][{j}] = {v}", case.name);
                     }
                 }
-                assert!(a.get(i, i).is_some(), "{}: diagonal {i} not stored", case.name);
+                assert!(
+                    a.get(i, i).is_some(),
+                    "{}: diagonal {i} not stored",
+                    case.name
+                );
                 assert!(lap.mass[i] > 0.0);
             }
             // Weakly diagonally dominant with a non-positive off-diagonal part: PSD, so
@@ -808,7 +863,7 @@ mod tests {
                 &mesh.vertices,
                 &checked_faces(&mesh),
                 case.mollify_factor,
-                false,
+                Radial::Geometric,
             );
             cover.flip_to_delaunay(usize::MAX).unwrap();
             for e in 0..cover.len.len() {
@@ -830,7 +885,9 @@ mod tests {
         let mut p: Vec<usize> = (0..n).collect();
         let mut s = seed;
         for i in (1..n).rev() {
-            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
             p.swap(i, (s >> 33) as usize % (i + 1));
         }
         p
@@ -897,7 +954,12 @@ mod tests {
     fn robust_handles_zero_area_faces_and_rejects_bad_input() {
         // Collinear triangle glued to a regular one: fine with mollification.
         let mesh = Mesh {
-            vertices: vec![[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [2.0, 0.0, 0.0], [1.0, 1.0, 0.0]],
+            vertices: vec![
+                [0.0, 0.0, 0.0],
+                [1.0, 0.0, 0.0],
+                [2.0, 0.0, 0.0],
+                [1.0, 1.0, 0.0],
+            ],
             faces: vec![[0, 1, 2], [0, 2, 3]],
         };
         let lap = robust_laplacian(&mesh, DEFAULT_MOLLIFY_FACTOR).unwrap();
@@ -951,9 +1013,18 @@ mod tests {
             ));
         }
         // The flip cap.
-        let noisy = reference().cases.into_iter().find(|c| c.name == "noisy").unwrap();
+        let noisy = reference()
+            .cases
+            .into_iter()
+            .find(|c| c.name == "noisy")
+            .unwrap();
         let mesh = noisy.mesh();
-        let mut cover = TuftedCover::build(&mesh.vertices, &checked_faces(&mesh), 1e-5, false);
+        let mut cover = TuftedCover::build(
+            &mesh.vertices,
+            &checked_faces(&mesh),
+            1e-5,
+            Radial::Geometric,
+        );
         assert!(matches!(
             cover.flip_to_delaunay(3),
             Err(SpectralError::DelaunayFlipLimit { flips: 3, .. })
@@ -962,7 +1033,11 @@ mod tests {
 
     #[test]
     fn robust_is_deterministic() {
-        let case = reference().cases.into_iter().find(|c| c.name == "soup").unwrap();
+        let case = reference()
+            .cases
+            .into_iter()
+            .find(|c| c.name == "soup")
+            .unwrap();
         let a = robust_laplacian(&case.mesh(), case.mollify_factor).unwrap();
         let b = robust_laplacian(&case.mesh(), case.mollify_factor).unwrap();
         assert_eq!(a.stiffness, b.stiffness);
@@ -970,14 +1045,16 @@ mod tests {
     }
 
     /// Timing on a ~7k-vertex human (`cargo test --release --lib robust_timing -- --ignored
-    /// --nocapture`); skipped without ../shared/data/humans.
+    /// --nocapture`); skipped without ../shared/data/humans (or ../../shared/...).
     #[test]
     #[ignore]
     fn robust_timing_humans() {
-        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-            .join("../shared/data/humans/0000.obj");
-        let Ok(mesh) = crate::mesh::read_mesh(&path) else {
-            eprintln!("skipped: {} not readable", path.display());
+        let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+        let Some((path, mesh)) = ["../shared", "../../shared"].iter().find_map(|s| {
+            let path = root.join(s).join("data/humans/0000.obj");
+            crate::mesh::read_mesh(&path).ok().map(|m| (path, m))
+        }) else {
+            eprintln!("skipped: no ../shared/data/humans/0000.obj");
             return;
         };
         let reps = 10;
@@ -996,7 +1073,7 @@ mod tests {
             &mesh.vertices,
             &checked_faces(&mesh),
             DEFAULT_MOLLIFY_FACTOR,
-            false,
+            Radial::Geometric,
         );
         let flips = cover.flip_to_delaunay(usize::MAX).unwrap();
         eprintln!(
