@@ -78,7 +78,13 @@ fn main() {
     let p = &lp.pipeline;
     let splits: Vec<eval::Split> = (0..p.eval.splits as u64)
         .map(|s| {
-            eval::stratified_split(&labels, p.eval.train_ratio, p.eval.seed + s).expect("split")
+            eval::stratified_split(
+                &labels,
+                p.eval.train_ratio,
+                p.learn.min_train(),
+                p.eval.seed + s,
+            )
+            .expect("split")
         })
         .collect();
     // A .cla for the imported pipeline (model ids 0..n in row order).

@@ -2,6 +2,7 @@
 //! (Chiotellis et al., ECCV 2016), built as an incremental, content-addressed dataflow.
 //!
 //! Layers, each depending only on those above it in this list:
+//! - [`atomic_file`]: atomic writes whose files honour the umask.
 //! - [`linalg`]: the small dense matrix type and the row-halves matrix product shared by
 //!   the numeric layers.
 //! - [`mesh`]: mesh I/O, checks and repairs, class labels, the procedural demo dataset.
@@ -11,6 +12,7 @@
 //! - [`eval`]: stratified splits and SHREC'14 retrieval metrics.
 //! - [`engine`]: pipeline config, content-addressed store, salsa queries, builds.
 //! - [`cli`]: argument parsing and printing only.
+pub mod atomic_file;
 pub mod bench;
 pub mod cli;
 pub mod descriptors;

@@ -77,6 +77,8 @@ fn summary(acc: f64, shapes: usize, classes: usize) -> Summary {
             error: "line 3: x & y".to_string(),
         }],
         notes: vec!["repaired 2 degenerate faces in 7".to_string()],
+        scale: 1.0,
+        class_split: Vec::new(),
         ablation: None,
     }
 }

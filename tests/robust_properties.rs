@@ -114,21 +114,27 @@ proptest! {
         }
     }
 
-    /// Splits are deterministic per seed, disjoint, cover every shape, and take the smallest
-    /// integer ≥ ratio·count of each class for training (at least one, leaving one for test).
+    /// Splits are deterministic per seed, disjoint, cover every shape, and take
+    /// max(⌈ratio·count⌉, min_train) of each class for training, leaving one for test where
+    /// the class is larger than min_train (else the class goes wholly to training).
     #[test]
     fn stratified_splits(
         labels in proptest::collection::vec(0usize..5, 1..60),
         ratio in 0.05f64..0.95,
+        min_train in 1usize..5,
         seed in any::<u64>(),
     ) {
-        let first = stratified_split(&labels, ratio, seed);
-        let again = stratified_split(&labels, ratio, seed);
+        let first = stratified_split(&labels, ratio, min_train, seed);
+        let again = stratified_split(&labels, ratio, min_train, seed);
         prop_assert_eq!(&first, &again, "deterministic per seed");
         let Ok(s) = first else {
-            // Only a class too small to leave a test shape is refused.
-            let refused = matches!(first, Err(EvalError::EmptyTestClass { .. }));
+            // Only a dataset where no class keeps a test shape is refused.
+            let refused = matches!(first, Err(EvalError::NoTestShapes { .. }));
             prop_assert!(refused, "{:?}", first);
+            for c in 0..5 {
+                let count = labels.iter().filter(|&&l| l == c).count();
+                prop_assert!(count <= min_train.max(1));
+            }
             return Ok(());
         };
         let mut all: Vec<usize> = s.train.iter().chain(&s.test).copied().collect();
@@ -142,9 +148,14 @@ proptest! {
                 continue;
             }
             let train = s.train.iter().filter(|&&i| labels[i] == c).count();
+            if count <= min_train {
+                prop_assert_eq!(train, count, "class {} wholly training", c);
+                continue;
+            }
             let exact = ratio * count as f64;
-            prop_assert!(train >= 1 && train < count, "class {} {}/{}", c, train, count);
-            prop_assert!((train as f64) >= exact - 1e-6 && (train as f64) < exact + 1.0,
+            prop_assert!(train >= min_train && train < count, "class {} {}/{}", c, train, count);
+            prop_assert!(train == count - 1 || train == min_train
+                || ((train as f64) >= exact - 1e-6 && (train as f64) < exact + 1.0),
                 "class {}: {} of {} for ratio {}", c, train, count, ratio);
         }
     }
@@ -154,7 +165,7 @@ proptest! {
     #[test]
     fn seeds_change_members_not_counts(seed in any::<u64>()) {
         let labels: Vec<usize> = (0..40).map(|i| i % 4).collect();
-        let splits: Vec<_> = (0..4).map(|k| stratified_split(&labels, 0.4, seed.wrapping_add(k)).unwrap()).collect();
+        let splits: Vec<_> = (0..4).map(|k| stratified_split(&labels, 0.4, 1, seed.wrapping_add(k)).unwrap()).collect();
         prop_assert!(splits.windows(2).any(|w| w[0] != w[1]));
         for s in &splits {
             prop_assert_eq!(s.train.len(), 16);
@@ -166,7 +177,7 @@ proptest! {
 fn invalid_ratios_are_refused() {
     for r in [0.0, 1.0, -0.5, 1.5, f64::NAN] {
         assert!(matches!(
-            stratified_split(&[0, 0, 1, 1], r, 1),
+            stratified_split(&[0, 0, 1, 1], r, 1, 1),
             Err(EvalError::InvalidRatio { .. })
         ));
     }

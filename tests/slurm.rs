@@ -177,10 +177,14 @@ fn slurm_array_of_four_shards_and_final_job_match_a_one_process_build() {
         )
     });
     let fin: serde_json::Value = serde_json::from_str(&text).expect("final.json is JSON");
-    // The shards computed every per-shape artifact; the final job only the dataset stages.
+    // The shards computed the scale-free per-shape artifacts; the final job derives
+    // dataset.scale = "auto" from them and computes the descriptors and dataset stages.
     let shapes = reference["shapes"].as_u64().unwrap();
-    for s in ["mesh", "laplacian", "eigen", "wks", "sihks"] {
+    for s in ["mesh", "laplacian", "eigen"] {
         assert_eq!(stage(&fin, s), (0, shapes), "stage {s} in the final job");
+    }
+    for s in ["wks", "sihks"] {
+        assert_eq!(stage(&fin, s), (shapes, 0), "stage {s} in the final job");
     }
     assert!(stage(&fin, "lmnn").0 > 0);
     assert_eq!(

@@ -163,8 +163,13 @@ fn concurrent_shards_fill_the_cache_for_an_identical_final_build() {
         "--json",
         "--quiet",
     ]));
-    for st in ["mesh", "laplacian", "eigen", "wks", "sihks", "pooled"] {
+    // With dataset.scale = "auto" (the default) shards compute the scale-free stages; the
+    // final build derives the factor and computes only the descriptors and dataset stages.
+    for st in ["mesh", "laplacian", "eigen"] {
         assert_eq!(stage(&fin, st).0, 0, "{st} recomputed after the shards");
+    }
+    for st in ["wks", "sihks"] {
+        assert_eq!(stage(&fin, st), (18, 0), "{st} after the shards");
     }
     assert_eq!(
         format!("{}{}", one["baseline"], one["learned"]),

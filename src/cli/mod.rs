@@ -161,6 +161,15 @@ pub struct SpectrumArgs {
     /// ~1e-13.
     #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u32).range(0..=8))]
     pub slices: u32,
+    /// The operator (`laplacian.kind`).
+    #[arg(long, default_value = "robust", value_parser = ["robust", "cotan"])]
+    pub laplacian: String,
+    /// Which connected components to keep (`mesh.components`).
+    #[arg(long, default_value = "largest", value_parser = ["largest", "all"])]
+    pub components: String,
+    /// Close boundary loops of at most this many edges (`mesh.fill_holes`; 0: none).
+    #[arg(long, default_value_t = crate::engine::config::DEFAULT_FILL_HOLES)]
+    pub fill_holes: usize,
     #[arg(long)]
     pub json: bool,
 }
@@ -331,12 +340,8 @@ fn write_report(path: &Path, html: &str, quiet: bool) -> anyhow::Result<()> {
     let dir = path.parent().unwrap_or(Path::new("."));
     std::fs::create_dir_all(dir)
         .map_err(|e| anyhow::anyhow!("{}: cannot create: {e}", dir.display()))?;
-    let mut tmp = tempfile::NamedTempFile::new_in(dir)
-        .map_err(|e| anyhow::anyhow!("{}: {e}", dir.display()))?;
-    std::io::Write::write_all(&mut tmp, html.as_bytes())
+    crate::atomic_file::write_atomic(path, |f| std::io::Write::write_all(f, html.as_bytes()))
         .map_err(|e| anyhow::anyhow!("{}: cannot write: {e}", path.display()))?;
-    tmp.persist(path)
-        .map_err(|e| anyhow::anyhow!("{}: cannot write: {}", path.display(), e.error))?;
     if !quiet {
         eprintln!("report written to {}", path.display());
     }
@@ -348,18 +353,43 @@ fn write_json<T: serde::Serialize>(path: &Path, value: &T) -> anyhow::Result<()>
     let dir = path.parent().unwrap_or(Path::new("."));
     std::fs::create_dir_all(dir)
         .map_err(|e| anyhow::anyhow!("{}: cannot create: {e}", dir.display()))?;
-    let mut tmp = tempfile::NamedTempFile::new_in(dir)
-        .map_err(|e| anyhow::anyhow!("{}: {e}", dir.display()))?;
-    serde_json::to_writer_pretty(&mut tmp, value)?;
-    tmp.persist(path)
-        .map_err(|e| anyhow::anyhow!("{}: cannot write: {}", path.display(), e.error))?;
+    crate::atomic_file::write_atomic(path, |f| {
+        serde_json::to_writer_pretty(f, value).map_err(std::io::Error::other)
+    })
+    .map_err(|e| anyhow::anyhow!("{}: cannot write: {e}", path.display()))?;
     Ok(())
 }
 
 fn spectrum(a: SpectrumArgs) -> anyhow::Result<()> {
     let at = a.mesh.display().to_string();
+    use crate::engine::config::{ComponentsCfg, LaplacianCfg, LaplacianKind, MeshCfg};
+    let mesh_cfg = MeshCfg {
+        components: if a.components == "all" {
+            ComponentsCfg::All
+        } else {
+            ComponentsCfg::Largest
+        },
+        fill_holes: a.fill_holes,
+        target_faces: None,
+    };
+    let laplacian = LaplacianCfg {
+        kind: if a.laplacian == "cotan" {
+            LaplacianKind::Cotan
+        } else {
+            LaplacianKind::Robust
+        },
+        ..LaplacianCfg::default()
+    };
     let s = on_pool(|| {
-        crate::engine::spectrum::spectrum(&a.mesh, a.k, a.scale, a.shift, a.slices as usize)
+        crate::engine::spectrum::spectrum(
+            &a.mesh,
+            a.k,
+            a.scale,
+            a.shift,
+            a.slices as usize,
+            &mesh_cfg,
+            &laplacian,
+        )
     })?
     .map_err(|e| anyhow::anyhow!("{at}: {e}"))?;
     for n in &s.notes {

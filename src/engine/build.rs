@@ -1,12 +1,12 @@
 //! The build driver: sets the salsa inputs from a pipeline, runs the per-shape chains in
 //! parallel, then the dataset stages, and assembles the [`Summary`].
-use super::config::{Descriptor, LearnMethod, LoadedPipeline, Pipeline};
+use super::config::{Descriptor, LearnMethod, LoadedPipeline, Pipeline, ScaleCfg};
 use super::dataset::{self, ResolvedDataset};
 use super::key::Key;
 use super::log::Observer;
 use super::queries::{
-    self as q, Computed, Database, DatasetInput, Db, ImportInput, SearchArtifact, Settings,
-    ShapeInput, ShapeKeys, SplitId, StageError, View,
+    self as q, ChainPart, Computed, Database, DatasetInput, Db, ImportInput, SearchArtifact,
+    Settings, ShapeInput, ShapeKeys, SplitId, StageError, View,
 };
 use super::store::Store;
 use super::summary::{
@@ -205,6 +205,20 @@ impl Engine {
         Ok(())
     }
 
+    /// Checks the split protocol against the class sizes and logs its notes.
+    fn protocol_notes(
+        &self,
+        p: &Pipeline,
+        ds: &ResolvedDataset,
+        origin: &str,
+    ) -> Result<(), BuildError> {
+        for n in dataset::check_protocol(p, ds, origin).map_err(BuildError::Dataset)? {
+            self.db.ctx().log.note(n.clone());
+            self.observer.note(&n);
+        }
+        Ok(())
+    }
+
     /// Resolves the dataset and hashes its files; sets the salsa inputs.
     fn prepare(
         &mut self,
@@ -213,13 +227,13 @@ impl Engine {
     ) -> Result<(ResolvedDataset, Settings, Vec<ShapeInput>), BuildError> {
         if p.dataset.descriptors.is_some() {
             let ds = dataset::resolve_labels_only(p).map_err(BuildError::Dataset)?;
-            dataset::check_protocol(p, &ds, origin).map_err(BuildError::Dataset)?;
+            self.protocol_notes(p, &ds, origin)?;
             let settings = self.sync_settings(p);
             return Ok((ds, settings, Vec::new()));
         }
         self.generate_if_asked(p)?;
         let ds = dataset::resolve(p).map_err(BuildError::Dataset)?;
-        dataset::check_protocol(p, &ds, origin).map_err(BuildError::Dataset)?;
+        self.protocol_notes(p, &ds, origin)?;
         let hashes: Vec<Result<Key, String>> = self.pool.install(|| {
             ds.files
                 .par_iter()
@@ -325,8 +339,9 @@ impl Engine {
         let Some(s) = self.settings else {
             let s = Settings::new(
                 &self.db,
-                p.dataset.scale,
+                fixed_scale(p).unwrap_or(1.0),
                 p.mesh.clone(),
+                p.laplacian.clone(),
                 p.eigen.clone(),
                 d.wks.clone(),
                 d.sihks.clone(),
@@ -337,11 +352,17 @@ impl Engine {
             return s;
         };
         let db = &mut self.db;
-        if s.scale(db) != p.dataset.scale {
-            s.set_scale(db).to(p.dataset.scale);
+        // "auto" is resolved once the eigenpairs exist (`run_chains`).
+        if let Some(f) = fixed_scale(p) {
+            if s.scale(db) != f {
+                s.set_scale(db).to(f);
+            }
         }
         if *s.mesh(db) != p.mesh {
             s.set_mesh(db).to(p.mesh.clone());
+        }
+        if *s.laplacian(db) != p.laplacian {
+            s.set_laplacian(db).to(p.laplacian.clone());
         }
         if *s.eigen(db) != p.eigen {
             s.set_eigen(db).to(p.eigen.clone());
@@ -409,33 +430,129 @@ impl Engine {
     }
 
     /// Runs the per-shape chains; returns what each shape computed or its error, in shape
-    /// order.
-    pub fn run_shapes(
+    /// order. With `dataset.scale = "auto"` the scale-free stages run first for every shape,
+    /// then the factor is derived from their eigenvalues ([`q::auto_scale`], logged), then
+    /// the descriptors; `spectral_only` stops after the first part (a shard cannot know the
+    /// dataset's factor).
+    pub fn run_chains(
+        &mut self,
+        p: &Pipeline,
+        settings: Settings,
+        shapes: &[ShapeInput],
+        spectral_only: bool,
+        keep_going: bool,
+    ) -> Vec<Result<Computed, StageError>> {
+        if fixed_scale(p).is_some() {
+            return self.run_shapes(settings, shapes, ChainPart::All);
+        }
+        let first = self.run_shapes(settings, shapes, ChainPart::Spectral);
+        if !keep_going && first.iter().any(|r| r.is_err()) {
+            return first;
+        }
+        if spectral_only {
+            let note = "dataset.scale = auto: a shard computes the scale-free stages (mesh, \
+                        laplacian, eigen); the final build derives the factor and the descriptors";
+            self.db.ctx().log.note(note.to_string());
+            self.observer.note(note);
+            return first;
+        }
+        let ok: Vec<ShapeInput> = shapes
+            .iter()
+            .zip(&first)
+            .filter(|(_, r)| r.is_ok())
+            .map(|(&s, _)| s)
+            .collect();
+        let chosen = self.auto_scale(settings, &ok);
+        if let Some(f) = chosen.factor {
+            if settings.scale(&self.db) != f {
+                settings.set_scale(&mut self.db).to(f);
+            }
+            let sihks = &p.descriptors.sihks;
+            let note = format!(
+                "dataset.scale = auto: {f:.6} (√(median first non-zero eigenvalue × siHKS window \
+                 centre {:.4}), over {} shapes)",
+                sihks.alpha.powf(0.5 * (sihks.t[0] + sihks.t[1])),
+                chosen.shapes
+            );
+            self.db.ctx().log.note(note.clone());
+            self.observer.note(&note);
+        }
+        let mut second = self
+            .run_shapes(settings, &ok, ChainPart::Descriptors)
+            .into_iter();
+        first
+            .into_iter()
+            .map(|r| {
+                let a = r?;
+                let b = second.next().expect("one result per successful shape")?;
+                Ok(Computed(a.0 | b.0))
+            })
+            .collect()
+    }
+
+    /// The "auto" factor of `shapes` (whose eigenpairs exist): the stored scale artifact, or
+    /// computed from their eigenvalues in parallel and stored (a dry run stores nothing).
+    fn auto_scale(&self, settings: Settings, shapes: &[ShapeInput]) -> q::ScaleArtifact {
+        let key = q::auto_scale_key(&self.db, settings, shapes);
+        let store = &self.db.ctx().store;
+        if let Ok(Some(a)) = store.get::<q::ScaleArtifact>("scale", &key) {
+            return (*a).clone();
+        }
+        let db = self.db.clone();
+        let lambdas: Vec<f64> = self.pool.install(|| {
+            shapes
+                .par_iter()
+                .map_with(db, |db, &s| q::stored_first_nonzero(db, settings, s))
+                .collect::<Vec<_>>()
+                .into_iter()
+                .flatten()
+                .collect()
+        });
+        let a = q::ScaleArtifact {
+            factor: q::auto_scale(&lambdas, settings.sihks(&self.db)),
+            shapes: lambdas.len(),
+        };
+        // Only a complete set is stored: a failed eigen load must not fix the factor.
+        if !self.db.ctx().dry_run && lambdas.len() == shapes.len() {
+            let _ = store.put("scale", &key, &a);
+        }
+        a
+    }
+
+    /// One part of the per-shape chains of `shapes`, in parallel, in shape order.
+    fn run_shapes(
         &self,
         settings: Settings,
         shapes: &[ShapeInput],
+        part: ChainPart,
     ) -> Vec<Result<Computed, StageError>> {
         let n = shapes.len() as u64;
-        for stage in ["mesh", "laplacian", "eigen"] {
+        let mut stages: Vec<&'static str> = Vec::new();
+        if part != ChainPart::Descriptors {
+            stages.extend(["mesh", "laplacian", "eigen"]);
+        }
+        if part != ChainPart::Spectral {
+            for d in settings.descriptors(&self.db) {
+                stages.push(q::point_stage(*d));
+            }
+        }
+        for &stage in &stages {
             self.observer.stage_started(stage, n);
         }
-        for d in settings.descriptors(&self.db) {
-            self.observer.stage_started(q::point_stage(*d), n);
+        if part != ChainPart::Spectral {
+            self.observer
+                .stage_started("pooled", n * settings.descriptors(&self.db).len() as u64);
+            stages.push("pooled");
         }
-        self.observer
-            .stage_started("pooled", n * settings.descriptors(&self.db).len() as u64);
         let db = self.db.clone();
         let out = self.pool.install(|| {
             shapes
                 .par_iter()
-                .map_with(db, |db, &shape| q::ensure_shape(db, settings, shape))
+                .map_with(db, |db, &shape| q::ensure_shape(db, settings, shape, part))
                 .collect()
         });
-        for stage in ["mesh", "laplacian", "eigen", "pooled"] {
+        for stage in stages {
             self.observer.stage_finished(stage);
-        }
-        for d in settings.descriptors(&self.db) {
-            self.observer.stage_finished(q::point_stage(*d));
         }
         out
     }
@@ -453,7 +570,7 @@ impl Engine {
         let (ds, settings, shapes) = self.prepare(p, &origin)?;
 
         let t_shapes = Instant::now();
-        let results = self.run_shapes(settings, &shapes);
+        let results = self.run_chains(p, settings, &shapes, false, opts.keep_going);
         let shape_seconds = t_shapes.elapsed().as_secs_f64();
 
         // Dataset-level keys the build needs (per-shape ones are counted from `chain`).
@@ -525,6 +642,7 @@ impl Engine {
         } else {
             kept.labels.clone()
         };
+        let class_split = dataset::class_splits(p, &kept.class_names, &good_labels);
         self.last = Some(kept);
         let dsi = self.sync_dataset(
             p,
@@ -678,6 +796,8 @@ impl Engine {
                 .collect(),
             skipped,
             notes,
+            scale: settings.scale(&self.db),
+            class_split,
             ablation,
         })
     }
@@ -700,7 +820,7 @@ impl Engine {
             .filter(|s| shard_of(&s.content(&self.db), shard.count) == shard.index)
             .collect();
         let t_shapes = Instant::now();
-        let results = self.run_shapes(settings, &mine);
+        let results = self.run_chains(p, settings, &mine, true, opts.keep_going);
         let shape_seconds = t_shapes.elapsed().as_secs_f64();
         let mut skipped = Vec::new();
         let mut failures = Vec::new();
@@ -837,7 +957,7 @@ impl Engine {
         // On a pool thread, so the shape's fixed two-way splits can use a second core.
         let db = self.db.clone();
         self.pool
-            .install(move || q::ensure_shape(&db, settings, shape))
+            .install(move || q::ensure_shape(&db, settings, shape, ChainPart::All))
             .map_err(stage)?;
         let db = &self.db;
         let x = q::shape_descriptor(db, settings, shape, &lp.pipeline.pooling.combine)
@@ -918,12 +1038,20 @@ impl Engine {
         let mut needed: BTreeMap<&'static str, BTreeSet<Key>> = BTreeMap::new();
         let mut good = Vec::new();
         let mut labels = Vec::new();
-        for (i, r) in self.run_shapes(settings, &shapes).into_iter().enumerate() {
+        for (i, r) in self
+            .run_chains(p, settings, &shapes, false, true)
+            .into_iter()
+            .enumerate()
+        {
             if r.is_ok() {
                 add_shape_keys(&mut needed, &q::shape_keys(&self.db, settings, shapes[i]));
                 good.push(shapes[i]);
                 labels.push(ds.labels[i]);
             }
+        }
+        if fixed_scale(p).is_none() && p.dataset.descriptors.is_none() {
+            let key = q::auto_scale_key(&self.db, settings, &good);
+            needed.entry("scale").or_default().insert(key);
         }
         let (labels, imported) = if p.dataset.descriptors.is_some() {
             (ds.labels.clone(), self.prepare_imports(p, &ds, &origin)?)
@@ -1177,4 +1305,12 @@ fn shapes_error(mut failures: Vec<StageError>) -> BuildError {
         (n, None) => format!(" (and {n} more failing shapes; --keep-going skips them)"),
     };
     BuildError::Shapes { first, more }
+}
+
+/// `dataset.scale` when it is a number; `None` for "auto".
+fn fixed_scale(p: &Pipeline) -> Option<f64> {
+    match p.dataset.scale {
+        ScaleCfg::Factor(f) => Some(f),
+        ScaleCfg::Auto => None,
+    }
 }

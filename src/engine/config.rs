@@ -31,6 +31,8 @@ pub struct Pipeline {
     #[serde(default)]
     pub mesh: MeshCfg,
     #[serde(default)]
+    pub laplacian: LaplacianCfg,
+    #[serde(default)]
     pub eigen: EigenCfg,
     #[serde(default)]
     pub descriptors: DescriptorsCfg,
@@ -51,9 +53,10 @@ pub struct DatasetCfg {
     pub labels: Option<PathBuf>,
     /// Alternative to `labels`: the first capture group of the file stem is the class.
     pub label_regex: Option<String>,
-    /// One global factor applied to all vertex coordinates.
-    #[serde(default = "one")]
-    pub scale: f64,
+    /// One global factor applied to all vertex coordinates, or "auto" (derived from the
+    /// dataset's spectra, see [`ScaleCfg`]).
+    #[serde(default)]
+    pub scale: ScaleCfg,
     /// Write the built-in procedural dataset into `meshes` (and `labels`) before building.
     pub generate: Option<GenerateCfg>,
     /// Alternative start: precomputed pooled descriptors per kind, CSV files without header,
@@ -84,13 +87,134 @@ fn default_twin_spread() -> f64 {
     crate::mesh::demo::TWIN_SPREAD
 }
 
-/// Mesh preprocessing after the standard repairs.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+/// `dataset.scale`: the one global shape constant of PAPER.md §1.
+///
+/// `Auto` (the default) picks one factor for the whole dataset so that the siHKS time window
+/// covers its spectra: s = √(median λ₁ · α^((τ₀+τ₁)/2)), λ₁ the first non-zero eigenvalue of
+/// each shape in file units and α^τ the siHKS times, so that the median shape's e^{−λ₁t}
+/// decays at the centre of the window (see `engine::queries::auto_scale`).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub enum ScaleCfg {
+    #[default]
+    Auto,
+    Factor(f64),
+}
+
+impl fmt::Display for ScaleCfg {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            ScaleCfg::Auto => f.write_str("auto"),
+            ScaleCfg::Factor(v) => write!(f, "{v}"),
+        }
+    }
+}
+
+impl Serialize for ScaleCfg {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        match self {
+            ScaleCfg::Auto => s.serialize_str("auto"),
+            ScaleCfg::Factor(v) => s.serialize_f64(*v),
+        }
+    }
+}
+
+impl<'de> Deserialize<'de> for ScaleCfg {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct V;
+        impl serde::de::Visitor<'_> for V {
+            type Value = ScaleCfg;
+            fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+                f.write_str("a number > 0 or \"auto\"")
+            }
+            fn visit_f64<E: serde::de::Error>(self, v: f64) -> Result<ScaleCfg, E> {
+                Ok(ScaleCfg::Factor(v))
+            }
+            fn visit_i64<E: serde::de::Error>(self, v: i64) -> Result<ScaleCfg, E> {
+                Ok(ScaleCfg::Factor(v as f64))
+            }
+            fn visit_u64<E: serde::de::Error>(self, v: u64) -> Result<ScaleCfg, E> {
+                Ok(ScaleCfg::Factor(v as f64))
+            }
+            fn visit_str<E: serde::de::Error>(self, v: &str) -> Result<ScaleCfg, E> {
+                if v == "auto" {
+                    Ok(ScaleCfg::Auto)
+                } else {
+                    Err(E::custom(format!(
+                        "expected a number > 0 or \"auto\", got \"{v}\""
+                    )))
+                }
+            }
+        }
+        d.deserialize_any(V)
+    }
+}
+
+/// `mesh.components`: which connected components reach the Laplacian.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ComponentsCfg {
+    /// The component of largest area (scan debris and stray parts are dropped and logged).
+    #[default]
+    Largest,
+    /// Every component (each adds a zero eigenvalue).
+    All,
+}
+
+/// `laplacian.kind`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum LaplacianKind {
+    /// Cotangent weights on the mesh as given (PAPER.md §1).
+    Cotan,
+    /// Sharp & Crane (SGP 2020): intrinsic Delaunay on the tufted cover, mollified.
+    #[default]
+    Robust,
+}
+
+/// The `[laplacian]` section.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct LaplacianCfg {
+    pub kind: LaplacianKind,
+    /// Robust only: mollification δ relative to the mean edge length (robust-laplacian's
+    /// `mollify_factor`).
+    pub mollify: f64,
+}
+
+impl Default for LaplacianCfg {
+    fn default() -> Self {
+        LaplacianCfg {
+            kind: LaplacianKind::default(),
+            mollify: 1e-5,
+        }
+    }
+}
+
+/// Default of `mesh.fill_holes`: boundary loops of up to this many edges are closed.
+pub const DEFAULT_FILL_HOLES: usize = 100;
+
+/// Mesh preprocessing after reading: welding and the standard repairs always run; these
+/// keys choose the rest.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct MeshCfg {
+    /// Keep the largest component (by area) or all of them.
+    pub components: ComponentsCfg,
+    /// Close boundary loops of at most this many edges (0: fill none).
+    pub fill_holes: usize,
     /// Decimate to about this many faces (quadric edge collapse, as the paper's Meshlab
     /// step to 20k), then keep the largest connected component. Absent: no decimation.
     pub target_faces: Option<usize>,
+}
+
+impl Default for MeshCfg {
+    fn default() -> Self {
+        MeshCfg {
+            components: ComponentsCfg::default(),
+            fill_holes: DEFAULT_FILL_HOLES,
+            target_faces: None,
+        }
+    }
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -279,11 +403,19 @@ pub struct EvalCfg {
     pub knn: Tunable,
 }
 
-fn one() -> f64 {
-    1.0
-}
 fn default_resolution() -> usize {
     48
+}
+
+impl LearnCfg {
+    /// Training shapes per class that learning needs: LMNN with k target neighbours needs
+    /// k + 1 (with k = "auto", the smallest k the search tries, 1); 1 without learning.
+    pub fn min_train(&self) -> usize {
+        match self.method {
+            LearnMethod::Lmnn => self.k.fixed().unwrap_or(1) + 1,
+            LearnMethod::None => 1,
+        }
+    }
 }
 
 impl EigenCfg {
@@ -493,11 +625,17 @@ impl Pipeline {
                 );
             }
         }
-        if !(ds.scale.is_finite() && ds.scale > 0.0) {
-            return bad(
-                "dataset.scale",
-                format!("must be a finite number > 0, got {}", ds.scale),
-            );
+        if let ScaleCfg::Factor(f) = ds.scale {
+            if !(f.is_finite() && f > 0.0) {
+                return bad(
+                    "dataset.scale",
+                    format!("must be a finite number > 0 or \"auto\", got {f}"),
+                );
+            }
+        }
+        let m = self.laplacian.mollify;
+        if !(m.is_finite() && (0.0..0.1).contains(&m)) {
+            return bad("laplacian.mollify", format!("must be in [0, 0.1), got {m}"));
         }
         let e = &self.eigen;
         if e.k < 3 {
@@ -788,11 +926,12 @@ pub fn known_keys() -> BTreeMap<String, String> {
             meshes: None,
             labels: None,
             label_regex: None,
-            scale: 1.0,
+            scale: ScaleCfg::Auto,
             generate: None,
             descriptors: None,
         },
         mesh: Default::default(),
+        laplacian: Default::default(),
         eigen: Default::default(),
         descriptors: Default::default(),
         pooling: Default::default(),
@@ -846,6 +985,47 @@ labels = "m/x.cla"
         assert_eq!(x.combined_dim(), 150);
         assert_eq!(grid_len(x.descriptors.sihks.t), 96);
         assert_eq!(x.dataset.meshes.unwrap(), Path::new("/base/m"));
+    }
+
+    #[test]
+    fn real_world_defaults_and_their_keys() {
+        let x = p(MIN, &[]).unwrap();
+        assert_eq!(x.dataset.scale, ScaleCfg::Auto);
+        assert_eq!(x.mesh.components, ComponentsCfg::Largest);
+        assert_eq!(x.mesh.fill_holes, DEFAULT_FILL_HOLES);
+        assert_eq!(x.laplacian.kind, LaplacianKind::Robust);
+        let x = p(
+            MIN,
+            &[
+                "dataset.scale=53.7",
+                "mesh.components=all",
+                "laplacian.kind=cotan",
+                "mesh.fill_holes=0",
+            ],
+        )
+        .unwrap();
+        assert_eq!(x.dataset.scale, ScaleCfg::Factor(53.7));
+        assert_eq!(x.mesh.components, ComponentsCfg::All);
+        assert_eq!(x.laplacian.kind, LaplacianKind::Cotan);
+        assert_eq!(x.mesh.fill_holes, 0);
+        assert_eq!(
+            p(MIN, &["dataset.scale=2"]).unwrap().dataset.scale,
+            ScaleCfg::Factor(2.0)
+        );
+        assert_eq!(
+            p(MIN, &["dataset.scale=auto"]).unwrap().dataset.scale,
+            ScaleCfg::Auto
+        );
+        for bad in ["dataset.scale=0", "dataset.scale=-1", "dataset.scale=big"] {
+            let e = p(MIN, &[bad]).unwrap_err().to_string();
+            assert!(e.contains("dataset.scale"), "{bad}: {e}");
+        }
+        let e = p(MIN, &["laplacian.kind=fancy"]).unwrap_err().to_string();
+        assert!(e.contains("fancy"), "{e}");
+        assert_eq!(
+            flat_value(&x, "dataset.scale"),
+            Some(serde_json::json!(53.7))
+        );
     }
 
     #[test]

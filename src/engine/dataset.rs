@@ -1,5 +1,6 @@
 //! Resolving a pipeline's dataset: which mesh files, in which order, with which classes.
 use super::config::Pipeline;
+use crate::eval::splits::train_count;
 use crate::mesh::labels::{self, ClassLabels};
 use crate::mesh::MeshFormat;
 use std::collections::BTreeMap;
@@ -171,16 +172,65 @@ fn check_classes(d: &ResolvedDataset, origin: String) -> Result<(), String> {
     Ok(())
 }
 
+/// Per class: (shapes, training shapes of every split), by [`eval::splits::train_count`].
+pub fn split_counts(p: &Pipeline, d: &ResolvedDataset) -> Vec<(usize, usize)> {
+    let min_train = p.learn.min_train();
+    d.class_counts()
+        .into_iter()
+        .map(|n| (n, train_count(n, p.eval.train_ratio, min_train)))
+        .collect()
+}
+
+/// The summary's per-class split table for the shapes that were built (`labels`).
+pub fn class_splits(
+    p: &Pipeline,
+    class_names: &[String],
+    labels: &[usize],
+) -> Vec<super::summary::ClassSplit> {
+    let mut counts = vec![0usize; class_names.len()];
+    for &l in labels {
+        counts[l] += 1;
+    }
+    let min_train = p.learn.min_train();
+    counts
+        .into_iter()
+        .zip(class_names)
+        .map(|(n, name)| {
+            let train = train_count(n, p.eval.train_ratio, min_train);
+            super::summary::ClassSplit {
+                class: name.clone(),
+                shapes: n,
+                train,
+                test: n - train,
+            }
+        })
+        .collect()
+}
+
 /// Checks the evaluation parameters against the class sizes, naming the key at fault.
-pub fn check_protocol(p: &Pipeline, d: &ResolvedDataset, origin: &str) -> Result<(), String> {
-    let counts = d.class_counts();
-    let ratio = p.eval.train_ratio;
+/// Returns the build-log notes: the classes that go wholly to training (too small to keep a
+/// test shape once learning has its k + 1).
+pub fn check_protocol(
+    p: &Pipeline,
+    d: &ResolvedDataset,
+    origin: &str,
+) -> Result<Vec<String>, String> {
+    let counts = split_counts(p, d);
+    let mut notes = Vec::new();
+    if counts.iter().all(|&(n, t)| t == n) {
+        return Err(format!(
+            "{origin}: no class is large enough to keep a test shape (eval.train_ratio = {}, \
+             learning needs {} training shapes per class); add shapes or lower learn.k",
+            p.eval.train_ratio,
+            p.learn.min_train()
+        ));
+    }
     let (mut min_train, mut min_class) = (usize::MAX, 0);
-    for (c, &n) in counts.iter().enumerate() {
-        let train = ((ratio * n as f64).ceil() as usize).min(n);
+    for (c, &(n, train)) in counts.iter().enumerate() {
         if train == n {
-            return Err(format!(
-                "{origin}: eval.train_ratio = {ratio} leaves no test shape in class {} ({n} shapes)",
+            notes.push(format!(
+                "{origin}: class {} has {n} shapes, too few to keep a test shape: all {n} are \
+                 training shapes in every split",
                 d.class_names[c]
             ));
         }
@@ -200,11 +250,12 @@ pub fn check_protocol(p: &Pipeline, d: &ResolvedDataset, origin: &str) -> Result
     if let Some(k) = p.learn.k.fixed() {
         if p.learn.method == super::config::LearnMethod::Lmnn && k + 1 > min_train {
             return Err(format!(
-                "{origin}: learn.k = {k} needs {} training shapes per class, but class {} has {min_train}",
+                "{origin}: learn.k = {k} needs {} shapes per class, but class {} has {min_train}; \
+                 lower learn.k",
                 k + 1,
                 d.class_names[min_class]
             ));
         }
     }
-    Ok(())
+    Ok(notes)
 }

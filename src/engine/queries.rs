@@ -12,8 +12,8 @@
 //! `load_*` functions fetch a stage's value (verified by its content hash) and recompute it
 //! when the stored file is missing or corrupt.
 use super::config::{
-    Descriptor, EigenCfg, EvalCfg, HksCfg, LearnCfg, LearnMethod, MeshCfg, SihksCfg, Tunable,
-    WksCfg,
+    Descriptor, EigenCfg, EvalCfg, HksCfg, LaplacianCfg, LaplacianKind, LearnCfg, LearnMethod,
+    MeshCfg, SihksCfg, Tunable, WksCfg,
 };
 use super::key::Key;
 use super::log::{BuildLog, Observer};
@@ -33,18 +33,19 @@ use std::time::Instant;
 
 /// Algorithm versions: bump one when its stage's output changes for the same inputs.
 pub mod version {
-    pub const MESH: u32 = 1;
+    pub const MESH: u32 = 2;
     pub const LAPLACIAN: u32 = 1;
-    pub const EIGEN: u32 = 4;
-    pub const WKS: u32 = 2;
-    pub const SIHKS: u32 = 2;
-    pub const HKS: u32 = 2;
+    pub const EIGEN: u32 = 5;
+    pub const WKS: u32 = 3;
+    pub const SIHKS: u32 = 3;
+    pub const HKS: u32 = 3;
     pub const POOLED: u32 = 1;
     pub const LMNN: u32 = 2;
     pub const METRICS: u32 = 1;
     pub const IMPORT: u32 = 1;
     pub const SEARCH: u32 = 2;
     pub const TRIAL: u32 = 2;
+    pub const SCALE: u32 = 1;
 }
 
 /// A failure of one stage, for one shape or for the dataset; never stored in the cache.
@@ -127,10 +128,14 @@ pub struct ShapeInput {
 /// invalidates only the queries that read `wks`.
 #[salsa::input(debug)]
 pub struct Settings {
+    /// `dataset.scale`, resolved (see [`auto_scale`]); read only from the point descriptors
+    /// on: meshes, Laplacians and eigenpairs are scale-free.
     #[returns(copy)]
     pub scale: f64,
     #[returns(ref)]
     pub mesh: MeshCfg,
+    #[returns(ref)]
+    pub laplacian: LaplacianCfg,
     #[returns(ref)]
     pub eigen: EigenCfg,
     #[returns(ref)]
@@ -174,7 +179,7 @@ pub struct SplitId<'db> {
 // ---------------------------------------------------------------------------------------
 // Artifact types (what the store holds).
 
-/// The cleaned, scaled mesh and what the repairs did.
+/// The cleaned mesh (in file units) and what the repairs did.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct MeshArtifact {
     pub mesh: Mesh,
@@ -182,20 +187,28 @@ pub struct MeshArtifact {
 }
 
 /// Eigenpairs as stored: values in f64, vectors in f32 (see ARCHITECTURE.md, "precision").
+///
+/// Scale-free: the pairs are those of the shape rescaled to unit total area (mass divided by
+/// `area`, the total mass in file units). A mesh scaled by s has mass s²·area·B₁, so its pairs
+/// are λ = λ₁/(s²·area) and mass-normalised φ = φ₁/(s·√area) ([`StoredEigen::at_scale`]):
+/// changing `dataset.scale` recomputes no eigenpair.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct StoredEigen {
     pub values: Vec<f64>,
     pub n: usize,
     pub vectors: Vec<f32>,
+    /// Total mass (surface area) of the mesh in file units.
+    pub area: f64,
     pub stats: EigenStats,
 }
 
 impl StoredEigen {
-    fn from_pairs(e: &Eigenpairs) -> Self {
+    fn from_pairs(e: &Eigenpairs, area: f64) -> Self {
         StoredEigen {
             values: e.values.clone(),
             n: e.n,
             vectors: e.vectors.iter().map(|&v| v as f32).collect(),
+            area,
             // The factorisation's wall time is not a function of the key: stored as 0 so
             // that every writer of a key writes the same bytes.
             stats: EigenStats {
@@ -204,9 +217,24 @@ impl StoredEigen {
             },
         }
     }
-    /// The eigenvectors widened back to f64 (column-major n×k), as descriptors use them.
-    pub fn vectors_f64(&self) -> Vec<f64> {
-        self.vectors.iter().map(|&v| v as f64).collect()
+    /// The eigenpairs of the mesh scaled by `s` about the origin: values λ₁/(s²·area) and
+    /// vectors (column-major n×k, widened to f64) φ₁/(s·√area), as descriptors use them.
+    pub fn at_scale(&self, s: f64) -> (Vec<f64>, Vec<f64>) {
+        let to_area = s * s * self.area;
+        let values = self.values.iter().map(|&l| l / to_area).collect();
+        let c = 1.0 / to_area.sqrt();
+        let vectors = self.vectors.iter().map(|&v| v as f64 * c).collect();
+        (values, vectors)
+    }
+
+    /// The first eigenvalue above the null space in file units (`None` if all are ≈ 0):
+    /// the one figure [`auto_scale`] reads. "≈ 0" is below 1e-8 of the largest computed value.
+    pub fn first_nonzero(&self) -> Option<f64> {
+        let top = self.values.last().copied().unwrap_or(0.0);
+        self.values
+            .iter()
+            .find(|&&l| l > 1e-8 * top)
+            .map(|&l| l / self.area)
     }
 }
 
@@ -295,20 +323,15 @@ fn origin(db: &dyn Db, shape: ShapeInput) -> String {
 // keys derives them the same way, so salsa records its reads of the settings and of each
 // shape's content, and it re-runs exactly when one of those changes.
 
-/// Key of the cleaned, scaled mesh.
+/// Key of the cleaned mesh: the file's content and the `[mesh]` section (the scale is not
+/// in it: it is applied from the point descriptors on).
 pub fn mesh_key(db: &dyn Db, settings: Settings, shape: ShapeInput) -> Key {
-    let content = [shape.content(db)];
-    // Without decimation the parameters are the scale alone, as before `mesh.target_faces`
-    // existed, so existing caches stay valid; with it, the target is part of the key.
-    match settings.mesh(db).target_faces {
-        None => Key::derive("mesh", version::MESH, &settings.scale(db), &content),
-        Some(n) => Key::derive(
-            "mesh",
-            version::MESH,
-            &(settings.scale(db), "decimate", n),
-            &content,
-        ),
-    }
+    Key::derive(
+        "mesh",
+        version::MESH,
+        settings.mesh(db),
+        &[shape.content(db)],
+    )
 }
 
 pub fn load_mesh(
@@ -340,17 +363,33 @@ fn compute_mesh(
         StageError::new(
             &at,
             "mesh",
-            "unknown mesh format (expected .obj, .off or .ply)",
+            "unknown mesh format (expected .obj, .off, .ply or .stl)",
         )
     })?;
     let raw = mesh::parse_mesh(&bytes, format).map_err(|e| StageError::new(&at, "mesh", e))?;
-    let (mut m, report) = mesh::repair::repair(raw).map_err(|e| StageError::new(&at, "mesh", e))?;
     let mut notes = Vec::new();
+    let m = prepare_mesh(raw, settings.mesh(db), &at, &mut notes)?;
+    for n in &notes {
+        db.ctx().log.note(n.clone());
+        db.ctx().observer.note(n);
+    }
+    Ok(MeshArtifact { mesh: m, notes })
+}
+
+/// The mesh stage's work on a parsed mesh (also what `csd spectrum` and `csd bench` run):
+/// weld, standard repairs, components, holes, decimation; each change is one note.
+pub fn prepare_mesh(
+    raw: Mesh,
+    cfg: &MeshCfg,
+    at: &str,
+    notes: &mut Vec<String>,
+) -> Result<Mesh, StageError> {
+    let (mut m, report) = mesh::repair::repair(raw).map_err(|e| StageError::new(at, "mesh", e))?;
     if !report.is_empty() {
         notes.push(format!("{at}: repaired: {report}"));
     }
-    if let Some(target) = settings.mesh(db).target_faces {
-        m = decimate_mesh(m, target, &at, &mut notes)?;
+    if let Some(target) = cfg.target_faces {
+        m = decimate_mesh(m, target, at, notes)?;
     }
     let components = mesh::repair::connected_components(&m);
     if components > 1 {
@@ -362,12 +401,7 @@ fn compute_mesh(
     if nm > 0 {
         notes.push(format!("{at}: note: {nm} non-manifold edges"));
     }
-    mesh::repair::scale(&mut m, settings.scale(db));
-    for n in &notes {
-        db.ctx().log.note(n.clone());
-        db.ctx().observer.note(n);
-    }
-    Ok(MeshArtifact { mesh: m, notes })
+    Ok(m)
 }
 
 /// `mesh.target_faces`: quadric edge collapse, then the largest component, then the
@@ -398,17 +432,27 @@ fn decimate_mesh(
     Ok(d)
 }
 
-fn laplacian_key_of(mesh: Key) -> Key {
-    Key::derive(
-        "laplacian",
-        version::LAPLACIAN,
-        &"cotangent+lumped",
-        &[mesh],
-    )
+fn laplacian_key_of(db: &dyn Db, settings: Settings, mesh: Key) -> Key {
+    let c = settings.laplacian(db);
+    match c.kind {
+        // The cotangent operator's key is what it was before `laplacian.kind` existed.
+        LaplacianKind::Cotan => Key::derive(
+            "laplacian",
+            version::LAPLACIAN,
+            &"cotangent+lumped",
+            &[mesh],
+        ),
+        LaplacianKind::Robust => Key::derive(
+            "laplacian",
+            version::LAPLACIAN,
+            &("robust", c.mollify),
+            &[mesh],
+        ),
+    }
 }
 
 pub fn laplacian_key(db: &dyn Db, settings: Settings, shape: ShapeInput) -> Key {
-    laplacian_key_of(mesh_key(db, settings, shape))
+    laplacian_key_of(db, settings, mesh_key(db, settings, shape))
 }
 
 pub fn load_laplacian(
@@ -428,8 +472,16 @@ fn compute_laplacian(
     shape: ShapeInput,
 ) -> Result<Laplacian, StageError> {
     let m = load_mesh(db, settings, shape)?;
-    spectral::cotangent_laplacian(&m.mesh)
+    laplacian_of(&m.mesh, settings.laplacian(db))
         .map_err(|e| StageError::new(origin(db, shape), "laplacian", e))
+}
+
+/// The operator `laplacian.kind` names.
+pub fn laplacian_of(m: &Mesh, c: &LaplacianCfg) -> Result<Laplacian, spectral::SpectralError> {
+    match c.kind {
+        LaplacianKind::Cotan => spectral::cotangent_laplacian(m),
+        LaplacianKind::Robust => spectral::robust_laplacian(m, c.mollify),
+    }
 }
 
 fn eigen_key_of(db: &dyn Db, settings: Settings, laplacian: Key) -> Key {
@@ -464,9 +516,23 @@ fn compute_eigen(
         );
         return Err(StageError::new(origin(db, shape), "eigen", msg));
     }
-    let pairs = spectral::smallest_eigenpairs(&lap, &cfg.params())
+    let (pairs, area) = unit_area_eigenpairs(&lap, &cfg.params())
         .map_err(|e| StageError::new(origin(db, shape), "eigen", e))?;
-    Ok(StoredEigen::from_pairs(&pairs))
+    Ok(StoredEigen::from_pairs(&pairs, area))
+}
+
+/// The smallest eigenpairs of the shape rescaled to unit area (mass B / area, area = Σ B):
+/// the stored, scale-free form (see [`StoredEigen`]). Returns them with the area.
+pub fn unit_area_eigenpairs(
+    lap: &Laplacian,
+    params: &spectral::EigenParams,
+) -> Result<(Eigenpairs, f64), spectral::SpectralError> {
+    let area: f64 = lap.mass.iter().sum();
+    let unit = Laplacian {
+        stiffness: lap.stiffness.clone(),
+        mass: lap.mass.iter().map(|&m| m / area).collect(),
+    };
+    Ok((spectral::smallest_eigenpairs(&unit, params)?, area))
 }
 
 /// The stage name of a point descriptor.
@@ -475,10 +541,13 @@ pub fn point_stage(d: Descriptor) -> &'static str {
 }
 
 fn point_key_of(db: &dyn Db, settings: Settings, d: Descriptor, eigen: Key) -> Key {
+    let s = settings.scale(db);
     match d {
-        Descriptor::Wks => Key::derive("wks", version::WKS, settings.wks(db), &[eigen]),
-        Descriptor::Sihks => Key::derive("sihks", version::SIHKS, settings.sihks(db), &[eigen]),
-        Descriptor::Hks => Key::derive("hks", version::HKS, settings.hks(db), &[eigen]),
+        Descriptor::Wks => Key::derive("wks", version::WKS, &(settings.wks(db), s), &[eigen]),
+        Descriptor::Sihks => {
+            Key::derive("sihks", version::SIHKS, &(settings.sihks(db), s), &[eigen])
+        }
+        Descriptor::Hks => Key::derive("hks", version::HKS, &(settings.hks(db), s), &[eigen]),
     }
 }
 
@@ -512,7 +581,7 @@ fn compute_point(
     d: Descriptor,
 ) -> Result<PointDescriptors, StageError> {
     let e = load_eigen(db, settings, shape)?;
-    let vectors = e.vectors_f64();
+    let (values, vectors) = e.at_scale(settings.scale(db));
     let at = origin(db, shape);
     match d {
         Descriptor::Wks => {
@@ -521,7 +590,7 @@ fn compute_point(
                 dim: c.dim,
                 variance: c.variance,
             };
-            descriptors::wks(&e.values, &vectors, e.n, &p)
+            descriptors::wks(&values, &vectors, e.n, &p)
         }
         Descriptor::Sihks => {
             let c = settings.sihks(db);
@@ -530,12 +599,12 @@ fn compute_point(
                 t: c.t,
                 freqs: c.freqs,
             };
-            descriptors::sihks(&e.values, &vectors, e.n, &p)
+            descriptors::sihks(&values, &vectors, e.n, &p)
         }
         Descriptor::Hks => {
             let c = settings.hks(db);
             let p = descriptors::HksParams { t: c.t };
-            descriptors::hks(&e.values, &vectors, e.n, &p)
+            descriptors::hks(&values, &vectors, e.n, &p)
         }
     }
     .map_err(|e| StageError::new(&at, point_stage(d), e))
@@ -623,7 +692,7 @@ impl ShapeKeys {
 /// The keys of one shape's chain, derived without I/O.
 pub fn shape_keys(db: &dyn Db, settings: Settings, shape: ShapeInput) -> ShapeKeys {
     let mesh = mesh_key(db, settings, shape);
-    let laplacian = laplacian_key_of(mesh);
+    let laplacian = laplacian_key_of(db, settings, mesh);
     let eigen = eigen_key_of(db, settings, laplacian);
     let mut point = Vec::new();
     let mut pooled = Vec::new();
@@ -655,20 +724,37 @@ impl Computed {
 /// Makes sure every artifact of one shape's chain is stored, computing the missing ones in
 /// dataflow order (an artifact's compute loads its inputs, recomputing a corrupt one).
 /// Returns what was computed for this shape; the build log keeps no per-shape keys.
+/// Which part of a shape's chain [`ensure_shape`] runs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ChainPart {
+    All,
+    /// The scale-free stages (mesh, laplacian, eigen): what a build with
+    /// `dataset.scale = "auto"` needs of every shape before the factor is known.
+    Spectral,
+    /// Point descriptors and pooling (their inputs are loaded, recomputed if missing).
+    Descriptors,
+}
+
 pub fn ensure_shape(
     db: &dyn Db,
     settings: Settings,
     shape: ShapeInput,
+    part: ChainPart,
 ) -> Result<Computed, StageError> {
     let keys = shape_keys(db, settings, shape);
     let chain = || -> Result<(), StageError> {
-        ensure(db, "mesh", keys.mesh, || compute_mesh(db, settings, shape))?;
-        ensure(db, "laplacian", keys.laplacian, || {
-            compute_laplacian(db, settings, shape)
-        })?;
-        ensure(db, "eigen", keys.eigen, || {
-            compute_eigen(db, settings, shape)
-        })?;
+        if part != ChainPart::Descriptors {
+            ensure(db, "mesh", keys.mesh, || compute_mesh(db, settings, shape))?;
+            ensure(db, "laplacian", keys.laplacian, || {
+                compute_laplacian(db, settings, shape)
+            })?;
+            ensure(db, "eigen", keys.eigen, || {
+                compute_eigen(db, settings, shape)
+            })?;
+        }
+        if part == ChainPart::Spectral {
+            return Ok(());
+        }
         for (&(d, point), &(_, pooled)) in keys.point.iter().zip(&keys.pooled) {
             ensure(db, point_stage(d), point, || {
                 compute_point(db, settings, shape, d)
@@ -683,6 +769,66 @@ pub fn ensure_shape(
     // Taken also on failure, so that the log does not grow with failing shapes.
     let computed = Computed(db.ctx().log.take_computed(keys.artifacts()));
     result.map(|()| computed)
+}
+
+/// The first non-zero eigenvalue of a shape in file units (`None` if all its values are ≈ 0
+/// or it fails). Loads the eigen artifact, recomputing a corrupt one, so that the factor
+/// [`auto_scale`] derives never depends on the state of the cache; a dry run (gc) computes
+/// nothing and reads what is stored.
+pub fn stored_first_nonzero(db: &dyn Db, settings: Settings, shape: ShapeInput) -> Option<f64> {
+    if db.ctx().dry_run {
+        let key = eigen_key(db, settings, shape);
+        return match db.ctx().store.get::<StoredEigen>("eigen", &key) {
+            Ok(Some(e)) => e.first_nonzero(),
+            _ => None,
+        };
+    }
+    load_eigen(db, settings, shape).ok()?.first_nonzero()
+}
+
+/// The factor `dataset.scale = "auto"` derived, stored as a dataset-level artifact keyed by
+/// every shape's eigen key and the siHKS window, so a warm build reads one small file instead
+/// of every eigenbasis.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct ScaleArtifact {
+    /// `None` when no shape has a non-zero eigenvalue.
+    pub factor: Option<f64>,
+    /// Shapes whose first non-zero eigenvalue entered the median.
+    pub shapes: usize,
+}
+
+pub fn auto_scale_key(db: &dyn Db, settings: Settings, shapes: &[ShapeInput]) -> Key {
+    let eigen: Vec<Key> = shapes.iter().map(|&s| eigen_key(db, settings, s)).collect();
+    let c = settings.sihks(db);
+    Key::derive("scale", version::SCALE, &(c.alpha, c.t[0], c.t[1]), &eigen)
+}
+
+/// `dataset.scale = "auto"`: s = √(median λ₁ · α^((τ₀+τ₁)/2)) over the shapes' first non-zero
+/// eigenvalues λ₁ in file units, where α^τ₀ … α^τ₁ are the siHKS times (`descriptors.sihks`).
+/// Scaling by s gives λ₁/s², so the median shape's slowest mode e^{−λ₁t} decays at the
+/// geometric centre of the window: siHKS then sees the whole decay of the spectrum (at
+/// PAPER.md's window 2¹…2²⁰ the centre is 2^10.5 ≈ 1448; a 1.7 m human, λ₁ ≈ 2.4 m⁻², gets
+/// s ≈ 59, against the hand-picked 50–100 of `pipelines/humans.toml` and the issue's
+/// measurements). One factor for the dataset keeps relative sizes, which the descriptors
+/// compare. `None` when no shape has a non-zero eigenvalue.
+pub fn auto_scale(first_nonzero: &[f64], sihks: &SihksCfg) -> Option<f64> {
+    let mut l: Vec<f64> = first_nonzero
+        .iter()
+        .copied()
+        .filter(|x| x.is_finite() && *x > 0.0)
+        .collect();
+    if l.is_empty() {
+        return None;
+    }
+    l.sort_by(f64::total_cmp);
+    let m = l.len();
+    let median = if m % 2 == 1 {
+        l[m / 2]
+    } else {
+        0.5 * (l[m / 2 - 1] + l[m / 2])
+    };
+    let centre = sihks.alpha.powf(0.5 * (sihks.t[0] + sihks.t[1]));
+    Some((median * centre).sqrt())
 }
 
 // ---------------------------------------------------------------------------------------
@@ -1050,7 +1196,8 @@ fn split_seed(ds_eval: &EvalCfg, s: u32) -> u64 {
 
 fn compute_split(db: &dyn Db, ds: DatasetInput, s: u32) -> Result<Split, StageError> {
     let e = ds.eval(db);
-    eval::stratified_split(ds.labels(db), e.train_ratio, split_seed(e, s))
+    let min_train = ds.learn(db).min_train();
+    eval::stratified_split(ds.labels(db), e.train_ratio, min_train, split_seed(e, s))
         .map_err(|x| StageError::new("dataset", "lmnn", x))
 }
 

@@ -1,5 +1,6 @@
 //! `csd spectrum`: one mesh's smallest eigenvalues, without the cache.
-use crate::engine::config::EigenCfg;
+use crate::engine::config::{EigenCfg, LaplacianCfg, MeshCfg};
+use crate::engine::queries::{laplacian_of, prepare_mesh};
 use crate::mesh::{self, MeshFormat};
 use crate::spectral;
 
@@ -11,7 +12,8 @@ pub struct Spectrum {
     pub notes: Vec<String>,
 }
 
-/// Reads, repairs and scales the mesh, then solves for the `k` smallest eigenpairs.
+/// Runs the pipeline's mesh stage (`mesh`: weld, repairs, components, holes) on the file,
+/// scales it, builds the `laplacian` operator and solves for the `k` smallest eigenpairs.
 /// Errors are one line without the path (the caller prefixes it).
 pub fn spectrum(
     path: &std::path::Path,
@@ -19,19 +21,19 @@ pub fn spectrum(
     scale: f64,
     shift: f64,
     slices: usize,
+    mesh_cfg: &MeshCfg,
+    laplacian: &LaplacianCfg,
 ) -> Result<Spectrum, String> {
     if !(scale.is_finite() && scale > 0.0) {
         return Err(format!("--scale must be a finite number > 0, got {scale}"));
     }
-    let format =
-        MeshFormat::from_path(path).ok_or("unknown mesh format (expected .obj, .off or .ply)")?;
+    let format = MeshFormat::from_path(path)
+        .ok_or("unknown mesh format (expected .obj, .off, .ply or .stl)")?;
     let bytes = std::fs::read(path).map_err(|e| format!("cannot read: {e}"))?;
     let raw = mesh::parse_mesh(&bytes, format).map_err(|e| e.to_string())?;
-    let (mut m, report) = mesh::repair::repair(raw).map_err(|e| e.to_string())?;
     let mut notes = Vec::new();
-    if !report.is_empty() {
-        notes.push(format!("{}: repaired: {report}", path.display()));
-    }
+    let at = path.display().to_string();
+    let mut m = prepare_mesh(raw, mesh_cfg, &at, &mut notes).map_err(|e| e.message)?;
     mesh::repair::scale(&mut m, scale);
     let n = m.vertices.len();
     if k == 0 || k >= n {
@@ -39,7 +41,7 @@ pub fn spectrum(
             "--k {k} must be in 1..{n} (the mesh has {n} vertices)"
         ));
     }
-    let lap = spectral::cotangent_laplacian(&m).map_err(|e| e.to_string())?;
+    let lap = laplacian_of(&m, laplacian).map_err(|e| e.to_string())?;
     let params = EigenCfg {
         k,
         shift,

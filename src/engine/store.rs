@@ -104,10 +104,7 @@ impl Store {
         };
         let dir = path.parent().unwrap_or(&self.root);
         fs::create_dir_all(dir).map_err(werr)?;
-        let mut tmp = tempfile::Builder::new()
-            .prefix(".tmp-")
-            .tempfile_in(dir)
-            .map_err(werr)?;
+        let mut tmp = crate::atomic_file::temp_file_in(dir, ".tmp-").map_err(werr)?;
         let mut header = Vec::with_capacity(HEADER);
         header.extend_from_slice(MAGIC);
         header.extend_from_slice(&FORMAT.to_le_bytes());

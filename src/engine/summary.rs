@@ -184,6 +184,16 @@ impl Learned {
     }
 }
 
+/// How every split divides one class (the counts do not depend on the seed).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ClassSplit {
+    pub class: String,
+    pub shapes: usize,
+    pub train: usize,
+    /// 0 when the class is too small to keep a test shape (it is then training only).
+    pub test: usize,
+}
+
 /// A shape left out by `--keep-going`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Skipped {
@@ -210,6 +220,12 @@ pub struct Summary {
     pub skipped: Vec<Skipped>,
     /// Build-log lines: repairs, recomputed corrupt artifacts.
     pub notes: Vec<String>,
+    /// The factor applied to every mesh (`dataset.scale`, resolved when "auto").
+    #[serde(default)]
+    pub scale: f64,
+    /// Per class, in class order: shapes and the train/test counts of every split.
+    #[serde(default)]
+    pub class_split: Vec<ClassSplit>,
     /// `learn.ablation = true`: WKS, siHKS and CSD, each without and with LMNN (Table 3).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub ablation: Option<Vec<AblationRow>>,

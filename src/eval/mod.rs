@@ -29,17 +29,9 @@ pub enum EvalError {
     /// No shapes at all.
     #[error("no labels given: the evaluated set is empty")]
     NoLabels,
-    /// A class too small to leave a test shape after taking ceil(ratio · count) for training.
-    #[error(
-        "class {class} has {count} shape(s): ceil({ratio} · {count}) = {train} go to training, \
-         none is left for testing"
-    )]
-    EmptyTestClass {
-        class: usize,
-        count: usize,
-        train: usize,
-        ratio: f64,
-    },
+    /// Every class went wholly to training.
+    #[error("no class is large enough to keep a test shape after {min_train} training shapes")]
+    NoTestShapes { min_train: usize },
     /// Every class has a single training shape, so the validation part would be empty.
     #[error("validation part would be empty: every class has a single training shape")]
     EmptyValidation,

@@ -1,4 +1,5 @@
-//! Seeded stratified splits (PAPER.md §5: 40 % of each class, rounded up, for training).
+//! Seeded stratified splits (PAPER.md §5: 40 % of each class, rounded up, for training, and
+//! at least what learning needs).
 use std::collections::BTreeMap;
 
 use rand::seq::SliceRandom;
@@ -40,13 +41,32 @@ fn by_class(indices: impl Iterator<Item = usize>, labels: &[usize]) -> BTreeMap<
     classes
 }
 
-/// Stratified train/test split (PAPER.md §5): for each class with `count` members,
-/// ceil(train_ratio · count) go to training, the rest to testing. One ChaCha8Rng seeded with
-/// `seed` shuffles each class's members (taken in ascending index order), classes visited in
-/// ascending class index; the first ceil(·) shuffled members are the training part. The result
-/// depends only on (labels, train_ratio, seed).
-/// Errors: ratio not in (0, 1), no labels, a class that would have no test shape.
-pub fn stratified_split(labels: &[usize], train_ratio: f64, seed: u64) -> Result<Split, EvalError> {
+/// Training shapes of a class of `count` shapes: max(⌈ratio · count⌉, `min_train`), capped at
+/// `count − 1` so that the class keeps a test shape; a class of at most `min_train` shapes
+/// cannot keep one and goes wholly to training. `min_train` is what learning needs (LMNN with
+/// k target neighbours: k + 1; the reference protocol, pylmnn's examples, takes the same
+/// max); 1 without learning.
+pub fn train_count(count: usize, ratio: f64, min_train: usize) -> usize {
+    let min_train = min_train.max(1);
+    if count <= min_train {
+        count
+    } else {
+        ceil_part(ratio, count).max(min_train).min(count - 1)
+    }
+}
+
+/// Stratified train/test split (PAPER.md §5): for each class, [`train_count`] of its
+/// members go to training, the rest to testing. One ChaCha8Rng seeded with `seed` shuffles
+/// each class's members (taken in ascending index order), classes visited in ascending class
+/// index; the first `train_count` shuffled members are the training part. The result depends
+/// only on (labels, train_ratio, min_train, seed).
+/// Errors: ratio not in (0, 1), no labels, no test shape at all (every class too small).
+pub fn stratified_split(
+    labels: &[usize],
+    train_ratio: f64,
+    min_train: usize,
+    seed: u64,
+) -> Result<Split, EvalError> {
     check_ratio("train_ratio", train_ratio)?;
     if labels.is_empty() {
         return Err(EvalError::NoLabels);
@@ -56,20 +76,14 @@ pub fn stratified_split(labels: &[usize], train_ratio: f64, seed: u64) -> Result
         train: Vec::new(),
         test: Vec::new(),
     };
-    for (class, mut members) in by_class(0..labels.len(), labels) {
-        let count = members.len();
-        let train = ceil_part(train_ratio, count);
-        if train >= count {
-            return Err(EvalError::EmptyTestClass {
-                class,
-                count,
-                train,
-                ratio: train_ratio,
-            });
-        }
+    for (_, mut members) in by_class(0..labels.len(), labels) {
+        let train = train_count(members.len(), train_ratio, min_train);
         members.shuffle(&mut rng);
         split.train.extend_from_slice(&members[..train]);
         split.test.extend_from_slice(&members[train..]);
+    }
+    if split.test.is_empty() {
+        return Err(EvalError::NoTestShapes { min_train });
     }
     split.train.sort_unstable();
     split.test.sort_unstable();
@@ -145,7 +159,7 @@ mod tests {
     fn stratified_split_properties() {
         let l = labels();
         assert_eq!((count(&(0..22).collect::<Vec<_>>(), &l, 0)), 10);
-        let s = stratified_split(&l, 0.4, 7).unwrap();
+        let s = stratified_split(&l, 0.4, 1, 7).unwrap();
         // ceil(0.4 · 10) = 4, ceil(0.4 · 5) = 2, ceil(0.4 · 7) = ceil(2.8) = 3.
         assert_eq!(count(&s.train, &l, 0), 4);
         assert_eq!(count(&s.train, &l, 1), 2);
@@ -156,11 +170,11 @@ mod tests {
         assert_eq!(all, (0..22).collect::<Vec<_>>());
         assert!(s.train.windows(2).all(|w| w[0] < w[1]));
         assert!(s.test.windows(2).all(|w| w[0] < w[1]));
-        assert_eq!(stratified_split(&l, 0.4, 7).unwrap(), s);
-        assert_ne!(stratified_split(&l, 0.4, 8).unwrap(), s);
+        assert_eq!(stratified_split(&l, 0.4, 1, 7).unwrap(), s);
+        assert_ne!(stratified_split(&l, 0.4, 1, 8).unwrap(), s);
         // 0.7 · 10 is 7.000000000000001 in floating point: still 7.
         assert_eq!(
-            count(&stratified_split(&l, 0.7, 1).unwrap().train, &l, 0),
+            count(&stratified_split(&l, 0.7, 1, 1).unwrap().train, &l, 0),
             7
         );
     }
@@ -170,22 +184,48 @@ mod tests {
         let l = labels();
         for r in [0.0, 1.0, -0.5, f64::NAN] {
             assert!(matches!(
-                stratified_split(&l, r, 0),
+                stratified_split(&l, r, 1, 0),
                 Err(EvalError::InvalidRatio { .. })
             ));
         }
-        let e = stratified_split(&[0, 0, 1], 0.4, 0).unwrap_err();
+        let e = stratified_split(&[0, 0, 1, 1, 1], 0.4, 3, 0).unwrap_err();
         assert_eq!(
             e.to_string(),
-            "class 1 has 1 shape(s): ceil(0.4 · 1) = 1 go to training, none is left for testing"
+            "no class is large enough to keep a test shape after 3 training shapes"
         );
-        assert_eq!(stratified_split(&[], 0.4, 0), Err(EvalError::NoLabels));
+        assert_eq!(stratified_split(&[], 0.4, 1, 0), Err(EvalError::NoLabels));
+    }
+
+    #[test]
+    fn small_classes_take_what_learning_needs() {
+        // The reference protocol: max(⌈0.4·n⌉, k + 1), a test shape kept where possible.
+        assert_eq!(train_count(20, 0.4, 3), 8);
+        assert_eq!(train_count(5, 0.4, 3), 3); // ⌈2⌉ = 2 < k + 1
+        assert_eq!(train_count(4, 0.4, 3), 3);
+        assert_eq!(train_count(3, 0.4, 3), 3); // too small: wholly training
+        assert_eq!(train_count(2, 0.4, 3), 2);
+        assert_eq!(train_count(2, 0.9, 1), 1); // capped at n − 1
+        assert_eq!(train_count(1, 0.4, 1), 1);
+        // Classes of 12, 5, 3 and 2 shapes with k = 2.
+        let l: Vec<usize> = (0..22).map(|i| [0, 0, 1, 0, 2, 0, 1, 3][i % 8]).collect();
+        let counts: Vec<usize> = (0..4)
+            .map(|c| l.iter().filter(|&&x| x == c).count())
+            .collect();
+        let s = stratified_split(&l, 0.4, 3, 5).unwrap();
+        for (c, &n) in counts.iter().enumerate() {
+            assert_eq!(
+                count(&s.train, &l, c),
+                train_count(n, 0.4, 3),
+                "class {c} of {n}"
+            );
+        }
+        assert!(counts.iter().any(|&n| n <= 3), "{counts:?}");
     }
 
     #[test]
     fn validation_split_properties() {
         let l = labels();
-        let s = stratified_split(&l, 0.6, 3).unwrap();
+        let s = stratified_split(&l, 0.6, 1, 3).unwrap();
         let v = validation_split(&s.train, &l, 0.25, 3).unwrap();
         // Training counts 6, 3, 5 → validation ceil(1.5) = 2, ceil(0.75) = 1, ceil(1.25) = 2.
         assert_eq!(count(&v.test, &l, 0), 2);

@@ -774,14 +774,14 @@ pub fn write_demo(dir: &Path, spec: &DemoSpec) -> std::io::Result<DemoFiles> {
             let mut bytes = Vec::with_capacity(mesh.vertices.len() * 64 + mesh.faces.len() * 20);
             write_obj(&mesh, &mut bytes)?;
             let path = &meshes[model];
-            let changed = write_if_changed(dir, path, &bytes)?;
+            let changed = write_if_changed(path, &bytes)?;
             Ok((path.clone(), changed))
         })
         .collect::<std::io::Result<_>>()?;
-    let cla_changed = write_if_changed(dir, &cla, cla_text(spec.classes, &labels).as_bytes())?;
+    let cla_changed = write_if_changed(&cla, cla_text(spec.classes, &labels).as_bytes())?;
     let rewritten = written.iter().filter(|w| w.1).count() + usize::from(cla_changed);
     if let Ok(text) = stamp_with_hashes(&stamp, &meshes, &cla) {
-        write_if_changed(dir, &stamp_path, text.as_bytes())?;
+        write_if_changed(&stamp_path, text.as_bytes())?;
     }
     Ok(DemoFiles {
         meshes: written.into_iter().map(|w| w.0).collect(),
@@ -834,16 +834,13 @@ fn cla_text(classes: usize, labels: &[usize]) -> String {
 
 /// Replaces `path` by `bytes` atomically unless it already holds exactly them; returns
 /// whether it wrote.
-fn write_if_changed(dir: &Path, path: &Path, bytes: &[u8]) -> std::io::Result<bool> {
+fn write_if_changed(path: &Path, bytes: &[u8]) -> std::io::Result<bool> {
     if let Ok(old) = std::fs::read(path) {
         if old == bytes {
             return Ok(false);
         }
     }
-    let mut tmp = tempfile::NamedTempFile::new_in(dir)?;
-    tmp.write_all(bytes)?;
-    tmp.flush()?;
-    tmp.persist(path).map_err(|e| e.error)?;
+    crate::atomic_file::write_atomic(path, |f| f.write_all(bytes))?;
     Ok(true)
 }
 
