@@ -26,15 +26,19 @@ use std::io::Write as _;
 pub const TARGET_VERTICES: (usize, usize) = (4000, 12000);
 /// Edge split position `t` along the edge (uniform), refinement splits.
 pub const SPLIT_T: (f64, f64) = (0.3, 0.7);
-/// Each refinement split takes the longest of this many random edges.
-pub const SPLIT_TOURNAMENT: usize = 3;
+/// Each refinement split takes this many random faces, the longest of their longest edges,
+/// and follows the longest-edge propagation path to an edge that is the longest of both its
+/// faces (Rivara), which it splits: the triangles' angles are kept.
+pub const SPLIT_TOURNAMENT: usize = 4;
 /// Edge flips: attempts per edge (each attempt a random edge).
-pub const FLIP_ATTEMPTS_PER_EDGE: f64 = 0.25;
+pub const FLIP_ATTEMPTS_PER_EDGE: f64 = 0.5;
 /// A flip needs a dihedral angle below this (degrees) before and after the flip.
 pub const FLIP_MAX_DIHEDRAL_DEG: f64 = 10.0;
-/// A flip needs both new triangles' quality `4√3·area / Σ edge²` (1 = equilateral) at least
-/// this (about a 6° smallest angle).
-pub const FLIP_MIN_QUALITY: f64 = 0.1;
+/// A flip needs the worse new triangle's quality `q = 4√3·area / Σ edge²` (1 = equilateral,
+/// 0 = degenerate) to be at least min(worse old q, this): triangles at least this good (about
+/// a 10° isosceles) are scrambled freely, worse ones may only improve, so flips never make
+/// slivers.
+pub const FLIP_QUALITY_CAP: f64 = 0.3;
 /// Debris: number of floating triangles (inclusive range).
 pub const DEBRIS_COUNT: (usize, usize) = (16, 24);
 /// Debris: triangle edge length as a fraction of the bounding-box diagonal.
@@ -489,6 +493,36 @@ impl Surface {
         (f[k], f[(k + 1) % 3])
     }
 
+    /// The longest edge of face `fi` (the first of equals), as a directed edge of the face.
+    fn longest_edge(&self, fi: usize) -> (u32, u32) {
+        let f = self.f[fi];
+        let mut best = (f[0], f[1]);
+        for k in 1..3 {
+            let e = (f[k], f[(k + 1) % 3]);
+            if self.edge_len(e.0, e.1) > self.edge_len(best.0, best.1) {
+                best = e;
+            }
+        }
+        best
+    }
+
+    /// Rivara's longest-edge propagation path from directed edge `e`: while the face on the
+    /// other side has a longer edge, move to it; ends on an edge that is the longest of both
+    /// its faces, whose split keeps the smallest angles.
+    fn terminal_edge(&self, mut e: (u32, u32)) -> (u32, u32) {
+        for _ in 0..256 {
+            let Some(&f2) = self.he.get(&key(e.1, e.0)) else {
+                break;
+            };
+            let e2 = self.longest_edge(f2 as usize);
+            if e2 == (e.1, e.0) || self.edge_len(e2.0, e2.1) <= self.edge_len(e.0, e.1) {
+                break;
+            }
+            e = e2;
+        }
+        e
+    }
+
     fn edge_len(&self, a: u32, b: u32) -> f64 {
         norm(sub(self.v[a as usize], self.v[b as usize]))
     }
@@ -531,9 +565,9 @@ impl Surface {
         if dot(m1, m2) < cos_max || dot(m1, avg) <= 0.0 || dot(m2, avg) <= 0.0 {
             return false;
         }
-        if quality(p(c), p(a), p(d)) < FLIP_MIN_QUALITY
-            || quality(p(d), p(b), p(c)) < FLIP_MIN_QUALITY
-        {
+        let old = quality(p(a), p(b), p(c)).min(quality(p(b), p(a), p(d)));
+        let new = quality(p(c), p(a), p(d)).min(quality(p(d), p(b), p(c)));
+        if new < old.min(FLIP_QUALITY_CAP) || new <= 0.0 {
             return false;
         }
         self.set_face(f1, [c, a, d]);
@@ -617,13 +651,14 @@ pub fn retriangulate(m: &Mesh, rng: &mut ChaCha8Rng) -> Result<(Mesh, Retri), St
     } else {
         let mut s = Surface::new(m)?;
         while s.v.len() < target {
-            let mut best = s.random_edge(rng);
+            let mut best = s.longest_edge(rng.random_range(0..s.f.len()));
             for _ in 1..SPLIT_TOURNAMENT {
-                let e = s.random_edge(rng);
+                let e = s.longest_edge(rng.random_range(0..s.f.len()));
                 if s.edge_len(e.0, e.1) > s.edge_len(best.0, best.1) {
                     best = e;
                 }
             }
+            let best = s.terminal_edge(best);
             let t = rng.random_range(SPLIT_T.0..SPLIT_T.1);
             s.split(best.0, best.1, t).ok_or("split of a boundary edge")?;
             r.splits += 1;
