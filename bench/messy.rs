@@ -22,8 +22,12 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::Mutex;
 use std::time::Instant;
 
-const USAGE: &str = "usage: messy SRC_DIR OUT_DIR [--seed S] [--per-class N] [--only KIND] [--jobs J]\n\
+const USAGE: &str =
+    "usage: messy SRC_DIR OUT_DIR [--seed S] [--per-class N] [--only KIND] [--jobs J]\n\
                      kinds: clean unwelded stl debris holes nonmanifold flipped";
+
+/// A generated file's manifest line, vertices and faces, or why it failed.
+type Outcome = Result<(String, usize, usize), String>;
 
 struct Args {
     src: PathBuf,
@@ -44,7 +48,11 @@ fn parse_args() -> Result<Args, String> {
     while let Some(a) = it.next() {
         let mut value = |name: &str| it.next().ok_or(format!("{name} needs a value"));
         match a.as_str() {
-            "--seed" => seed = value("--seed")?.parse().map_err(|e| format!("--seed: {e}"))?,
+            "--seed" => {
+                seed = value("--seed")?
+                    .parse()
+                    .map_err(|e| format!("--seed: {e}"))?
+            }
             "--per-class" => {
                 per_class = Some(
                     value("--per-class")?
@@ -93,7 +101,10 @@ fn scan(dir: &Path) -> Result<(PathBuf, BTreeMap<u64, PathBuf>), String> {
         if ext == "cla" {
             cla.push(p);
         } else if csd::mesh::MeshFormat::from_path(&p).is_some() {
-            let id = p.file_stem().and_then(|s| s.to_str()).and_then(|s| s.parse().ok());
+            let id = p
+                .file_stem()
+                .and_then(|s| s.to_str())
+                .and_then(|s| s.parse().ok());
             if let Some(id) = id {
                 if let Some(other) = meshes.insert(id, p.clone()) {
                     return Err(format!(
@@ -118,8 +129,8 @@ fn scan(dir: &Path) -> Result<(PathBuf, BTreeMap<u64, PathBuf>), String> {
 fn run(args: Args) -> Result<(), String> {
     let t0 = Instant::now();
     let (cla_path, meshes) = scan(&args.src)?;
-    let cla_text = std::fs::read_to_string(&cla_path)
-        .map_err(|e| format!("{}: {e}", cla_path.display()))?;
+    let cla_text =
+        std::fs::read_to_string(&cla_path).map_err(|e| format!("{}: {e}", cla_path.display()))?;
     let listing =
         messy_gen::cla_listing(&cla_text).map_err(|e| format!("{}: {e}", cla_path.display()))?;
     let jobs = messy_gen::plan(&listing, args.per_class, args.only);
@@ -139,9 +150,8 @@ fn run(args: Args) -> Result<(), String> {
     std::fs::create_dir_all(&args.out).map_err(|e| format!("{}: {e}", args.out.display()))?;
 
     let next = AtomicUsize::new(0);
-    let results: Mutex<Vec<Option<Result<(String, usize, usize), String>>>> =
-        Mutex::new(vec![None; jobs.len()]);
-    let work = |job: &Job| -> Result<(String, usize, usize), String> {
+    let results: Mutex<Vec<Option<Outcome>>> = Mutex::new(vec![None; jobs.len()]);
+    let work = |job: &Job| -> Outcome {
         let path = &meshes[&job.id];
         let stem = path
             .file_stem()
@@ -154,7 +164,11 @@ fn run(args: Args) -> Result<(), String> {
         let file = format!("{stem}.{}", g.ext);
         messy_gen::write_file(&args.out.join(&file), &g.bytes)
             .map_err(|e| format!("{file}: {e}"))?;
-        Ok((messy_gen::manifest_line(job, &file, &g), g.vertices, g.faces))
+        Ok((
+            messy_gen::manifest_line(job, &file, &g),
+            g.vertices,
+            g.faces,
+        ))
     };
     std::thread::scope(|s| {
         for _ in 0..args.jobs.min(jobs.len()).max(1) {

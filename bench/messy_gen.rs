@@ -153,10 +153,7 @@ pub fn cla_listing(text: &str) -> Result<Vec<(String, Vec<u64>)>, String> {
         let count: usize = t.last().and_then(|c| c.parse().ok()).ok_or("bad class")?;
         let mut ids = Vec::with_capacity(count);
         for _ in 0..count {
-            let id = lines
-                .next()
-                .and_then(|x| x.parse().ok())
-                .ok_or("bad id")?;
+            let id = lines.next().and_then(|x| x.parse().ok()).ok_or("bad id")?;
             ids.push(id);
         }
         out.push((t[0].to_owned(), ids));
@@ -205,7 +202,11 @@ pub fn cla_text(listing: &[(String, Vec<u64>)], jobs: &[Job]) -> String {
     let classes: Vec<(&str, Vec<u64>)> = listing
         .iter()
         .map(|(name, ids)| {
-            let kept = ids.iter().copied().filter(|i| planned.contains(i)).collect();
+            let kept = ids
+                .iter()
+                .copied()
+                .filter(|i| planned.contains(i))
+                .collect();
             (name.as_str(), kept)
         })
         .filter(|(_, ids): &(&str, Vec<u64>)| !ids.is_empty())
@@ -660,7 +661,8 @@ pub fn retriangulate(m: &Mesh, rng: &mut ChaCha8Rng) -> Result<(Mesh, Retri), St
             }
             let best = s.terminal_edge(best);
             let t = rng.random_range(SPLIT_T.0..SPLIT_T.1);
-            s.split(best.0, best.1, t).ok_or("split of a boundary edge")?;
+            s.split(best.0, best.1, t)
+                .ok_or("split of a boundary edge")?;
             r.splits += 1;
         }
         s
@@ -757,9 +759,7 @@ pub fn add_debris(m: &Mesh, rng: &mut ChaCha8Rng) -> (Mesh, usize, f64) {
         let base = out.vertices.len() as u32;
         let mut corners = [[0.0; 3]; 3];
         for (k, corner) in corners.iter_mut().enumerate() {
-            let ang = phase
-                + k as f64 * std::f64::consts::TAU / 3.0
-                + rng.random_range(-0.3..0.3);
+            let ang = phase + k as f64 * std::f64::consts::TAU / 3.0 + rng.random_range(-0.3..0.3);
             *corner = add(
                 c,
                 add(mul(u, radius * ang.cos()), mul(w, radius * ang.sin())),
@@ -794,8 +794,8 @@ pub fn punch_holes(m: &Mesh, rng: &mut ChaCha8Rng) -> Result<(Mesh, usize, usize
     };
     while holes < want && tries < 50 * want {
         tries += 1;
-        let size = (rng.random_range(HOLE_FRACTION.0..HOLE_FRACTION.1) * nf as f64).round()
-            as usize;
+        let size =
+            (rng.random_range(HOLE_FRACTION.0..HOLE_FRACTION.1) * nf as f64).round() as usize;
         let seed = rng.random_range(0..nf);
         if blocked[seed] {
             continue;
@@ -966,17 +966,13 @@ pub fn add_nonmanifold(m: &Mesh, rng: &mut ChaCha8Rng) -> Result<(Mesh, usize, u
 /// length from a random endpoint (needle triangles, the surface unchanged), then reverses
 /// the winding of [`FLIP_WINDING_FRACTION`] of the faces. Returns the mesh, the needle
 /// split count and the reversed face count.
-pub fn flip_and_needles(
-    m: &Mesh,
-    rng: &mut ChaCha8Rng,
-) -> Result<(Mesh, usize, usize), String> {
+pub fn flip_and_needles(m: &Mesh, rng: &mut ChaCha8Rng) -> Result<(Mesh, usize, usize), String> {
     let mut s = Surface::new(m)?;
-    let mut edges: Vec<(u32, u32)> = s
-        .f
-        .iter()
-        .flat_map(|f| (0..3).map(move |k| (f[k], f[(k + 1) % 3])))
-        .filter(|(a, b)| a < b)
-        .collect();
+    let mut edges: Vec<(u32, u32)> =
+        s.f.iter()
+            .flat_map(|f| (0..3).map(move |k| (f[k], f[(k + 1) % 3])))
+            .filter(|(a, b)| a < b)
+            .collect();
     let needles = (NEEDLE_EDGE_FRACTION * edges.len() as f64).round() as usize;
     let (chosen, _) = edges.partial_shuffle(rng, needles);
     let chosen = chosen.to_vec();
@@ -1091,7 +1087,7 @@ pub fn generate(src: &Mesh, job: &Job, seed: u64, stem: &str) -> Result<Generate
             ("obj", obj_bytes(&u), u.vertices.len(), u.faces.len())
         }
         Kind::Stl => {
-            let binary = job.index % 2 == 0;
+            let binary = job.index.is_multiple_of(2);
             let _ = write!(
                 detail,
                 " stl={},welded_vertices={}",
