@@ -233,14 +233,40 @@ pub(crate) fn effective_shift(shift: f64, mass: &[f64]) -> f64 {
 /// iteration cannot match), one shift is used instead. The path depends only on the
 /// input and the parameters, so a given input always gets the same bits.
 ///
-/// Errors: invalid parameters or k ≥ n, a malformed Laplacian, K not positive definite
-/// (the shift is too large), no convergence within `params.max_restarts` restarts.
+/// Bounds, whatever the spectrum (multiplicities in the thousands, clusters wider than the
+/// block, a null space of any size). With r = `params.max_restarts`, b = [`DEFAULT_BLOCK`]
+/// (narrowed only when n is tiny) and m = min(max(⌊2.5k⌋, k + 4b), n − k − b) the active
+/// basis:
+/// - λ = 0 of multiplicity ≥ k (one per connected component of the stiffness graph,
+///   counted in O(nnz(A)) before any factorisation): [`SpectralError::TooManyComponents`],
+///   since the k smallest pairs would be an arbitrary basis of the null space.
+/// - Dense path (n < 200 or n ≤ 2k + 32): n² values of memory, O(n³) time.
+/// - One shift: at most R = ⌈k/b⌉ + 3 rounds (fresh deflated starts that find copies of
+///   repeated eigenvalues; past them the verified pairs are returned) and r + R restart
+///   cycles of at most ⌊m/b⌋ block steps, so `stats.iterations` ≤ (r + R)·⌊m/b⌋. A step is
+///   one block solve (O(nnz(L)·b)) and one orthogonalisation (O(n·(k + m + b)·b)); a cycle
+///   adds a dense EVD (O(m³)) and Ritz vectors (O(n·m²)). Memory: the factor plus
+///   n·(k + 2m + 3b + 8) + (m + b)² values, independent of any multiplicity.
+/// - S slices: at most 4S + 9 numeric factorisations (inertia counts, nudged retries and
+///   the slices' operators). If more than
+///   2k + 8 eigenvalues ([`slicing::max_sliced_count`]) lie below the top shift, slicing
+///   stops ([`SpectralError::SliceCountTooLarge`]) and the one shift runs. Otherwise slice
+///   i holds c_i ≤ 2k + 8 eigenvalues (Σ c_i ≤ 2k + 8), with basis m_i = min(max(⌊2.5c_i⌋,
+///   c_i + 16), n − c_i − 4), at most (c_i + 1)·4 rounds and (r + 4(c_i + 1))·⌊m_i/4⌋ block
+///   steps of width 4; memory 2S factors plus Σ_i n·(c_i + 2m_i + 20) + (m_i + 4)² values.
+///
+/// [`max_block_steps`] evaluates the bound on `stats.iterations`.
+///
+/// Errors: invalid parameters or k ≥ n, a malformed Laplacian, λ = 0 of multiplicity ≥ k
+/// ([`SpectralError::TooManyComponents`]), K not positive definite (the shift is too
+/// large), no convergence within `params.max_restarts` restarts.
 pub fn smallest_eigenpairs(
     lap: &Laplacian,
     params: &EigenParams,
 ) -> Result<Eigenpairs, SpectralError> {
     let n = check_laplacian(lap)?;
     params.validate(n)?;
+    check_null_space(lap, params.k)?;
     if n < 200 || n <= 2 * params.k + 32 {
         return dense::dense_eigenpairs(lap, params.k);
     }
@@ -311,6 +337,62 @@ pub(crate) fn check_laplacian(lap: &Laplacian) -> Result<usize, SpectralError> {
         }
     }
     Ok(n)
+}
+
+/// A lower bound on the multiplicity of λ = 0: the connected components of the stiffness
+/// graph (i ~ j when A_ij ≠ 0) whose rows all sum to zero, to rounding (|Σ_j A_ij| ≤
+/// 1e−8 · Σ_j |A_ij|). Each such component's indicator vector is a null vector of A, and
+/// the indicators of different components are B-orthogonal. For the cotangent Laplacian
+/// this is exactly the multiplicity (A is positive semi-definite and its null space is
+/// the functions constant on each connected component of the mesh). One pass over A,
+/// union–find: O(nnz(A)) time, O(n) memory, no factorisation.
+pub(crate) fn null_components(a: &SymCsc) -> usize {
+    let n = a.n;
+    let mut parent: Vec<usize> = (0..n).collect();
+    fn root(parent: &mut [usize], mut i: usize) -> usize {
+        while parent[i] != i {
+            parent[i] = parent[parent[i]];
+            i = parent[i];
+        }
+        i
+    }
+    let mut zero_sum = vec![true; n];
+    for col in 0..n {
+        let (lo, hi) = (a.colptr[col], a.colptr[col + 1]);
+        let (mut sum, mut abs) = (0.0f64, 0.0f64);
+        for (&row, &v) in a.rowidx[lo..hi].iter().zip(&a.vals[lo..hi]) {
+            sum += v;
+            abs += v.abs();
+            if row < col && v != 0.0 {
+                let (ri, rj) = (root(&mut parent, row), root(&mut parent, col));
+                if ri != rj {
+                    parent[ri.max(rj)] = ri.min(rj);
+                }
+            }
+        }
+        zero_sum[col] = sum.abs() <= 1e-8 * abs;
+    }
+    // A component counts only if every one of its rows sums to zero.
+    let mut comp_ok = vec![true; n];
+    let mut is_root = vec![false; n];
+    for i in 0..n {
+        let r = root(&mut parent, i);
+        is_root[r] = true;
+        comp_ok[r] &= zero_sum[i];
+    }
+    (0..n).filter(|&r| is_root[r] && comp_ok[r]).count()
+}
+
+/// Fails with [`SpectralError::TooManyComponents`] when λ = 0 has multiplicity ≥ k
+/// ([`null_components`]): the k smallest pairs would then be an arbitrary basis of the null
+/// space, and finding them by Krylov iteration inside a cluster of thousands of equal
+/// eigenvalues (a triangle soup: one per face) is what made the solver run without bound.
+pub(crate) fn check_null_space(lap: &Laplacian, k: usize) -> Result<(), SpectralError> {
+    let components = null_components(&SymCsc::new(lap));
+    if components >= k {
+        return Err(SpectralError::TooManyComponents { components, k });
+    }
+    Ok(())
 }
 
 /// Compressed-column view of the symmetric stiffness. A CSR matrix is read as the CSC of
@@ -835,6 +917,75 @@ pub(crate) struct Run {
 /// gives up (the count then disagrees with what the Krylov spaces find).
 const MAX_EMPTY_ROUNDS: usize = 3;
 
+/// Last round index of a request run (not an exact count) for k pairs with block width b:
+/// ⌈k/b⌉ + 2. A round that goes on found ≥ b copies of one eigenvalue, and no eigenvalue
+/// needs more than k copies, so ⌈k/b⌉ fresh rounds after round 0 find every copy the k
+/// smallest pairs hold (two more for slack). Past it, the locked pairs (each verified by
+/// its residual) are returned: further rounds could only swap copies of an eigenvalue
+/// whose multiplicity exceeds what the k pairs hold, e.g. the null space of a mesh of
+/// many identical pieces.
+fn max_request_rounds(k: usize, b: usize) -> usize {
+    k.div_ceil(b.max(1)) + 2
+}
+
+/// Block width and active basis size (b, m_max) of a Lanczos run for `count` pairs with
+/// block width `block` on n rows (n ≥ 2·count + 4).
+fn run_shape(n: usize, count: usize, block: usize) -> (usize, usize) {
+    let b = block.clamp(1, ((n - 2 * count - 2) / 2).max(1));
+    let m_max = ((BASIS_FACTOR * count as f64) as usize)
+        .max(count + 4 * b)
+        .min(n - count - b)
+        .max(count + b);
+    (b, m_max)
+}
+
+/// The most block steps one [`lanczos_run`] for `count` pairs can take (see
+/// [`smallest_eigenpairs`] for the derivation): (max_restarts + R) · ⌊m_max/b⌋ with R the
+/// number of rounds allowed, ⌈count/b⌉ + 3 for a request and
+/// (count + 1)·(MAX_EMPTY_ROUNDS + 1) for an exact count.
+fn run_step_bound(n: usize, count: usize, block: usize, exact: bool, max_restarts: usize) -> usize {
+    if n < 2 * count + 4 {
+        return 0;
+    }
+    let (b, m_max) = run_shape(n, count, block);
+    let rounds = if exact {
+        (count + 1) * (MAX_EMPTY_ROUNDS + 1)
+    } else {
+        max_request_rounds(count, b) + 1
+    };
+    (max_restarts + rounds) * (m_max / b)
+}
+
+/// An upper bound on [`EigenStats::iterations`] (block Lanczos steps, each one block solve
+/// and one orthogonalisation against at most k + m_max + b vectors) of
+/// [`smallest_eigenpairs`] with `params` on an operator of n rows, whatever its spectrum:
+/// the larger of the one-shift bound and the sliced bound (see [`smallest_eigenpairs`]).
+/// The work of a failed slicing before the one-shift fallback is at most the sliced bound
+/// more (not counted in the returned stats). 0 on the dense path.
+pub fn max_block_steps(n: usize, params: &EigenParams) -> usize {
+    let k = params.k;
+    if k == 0 || k >= n || n < 200 || n <= 2 * k + 32 {
+        return 0;
+    }
+    let single = run_step_bound(n, k, DEFAULT_BLOCK, false, params.max_restarts);
+    let slices = match params.slices {
+        0 => AUTO_SLICES,
+        s => s,
+    };
+    let sliced = if slices > 1 {
+        // Each slice holds at most max_sliced_count(k) eigenvalues (the bound is not
+        // monotone in the count once n caps the basis: take the largest).
+        let per_slice = (1..=slicing::max_sliced_count(k))
+            .map(|c| run_step_bound(n, c, slicing::SLICE_BLOCK, true, params.max_restarts))
+            .max()
+            .unwrap_or(0);
+        slices * per_slice
+    } else {
+        0
+    };
+    single.max(sliced)
+}
+
 /// The thick-restart block Lanczos iteration on one factorised operator.
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn lanczos_run(
@@ -853,11 +1004,7 @@ pub(crate) fn lanczos_run(
     if n < 2 * k + 4 {
         return Err(SpectralError::TooManyEigenpairs { k, n });
     }
-    let b = block.clamp(1, ((n - 2 * k - 2) / 2).max(1));
-    let m_max = ((BASIS_FACTOR * k as f64) as usize)
-        .max(k + 4 * b)
-        .min(n - k - b)
-        .max(k + b);
+    let (b, m_max) = run_shape(n, k, block);
     let ld = m_max + b;
     let cap = k + m_max + b;
     let mut v = vec![0.0f64; n * cap];
@@ -1115,7 +1262,7 @@ pub(crate) fn lanczos_run(
                 .fold(0.0, f64::max);
             if round > 0 && found.is_empty() {
                 done = true;
-            } else if has_large_cluster(&found, b, scale) {
+            } else if round < max_request_rounds(k, b) && has_large_cluster(&found, b, scale) {
                 new_round = true;
             } else {
                 done = true;

@@ -69,6 +69,31 @@ pub enum SpectralError {
         count: usize,
         found: usize,
     },
+    /// λ = 0 has multiplicity at least `components` ≥ k (one per connected component of
+    /// the stiffness graph): the k smallest pairs would be an arbitrary basis of the null
+    /// space. Raised by [`smallest_eigenpairs`] and [`slicing::sliced_eigenpairs`] before
+    /// any factorisation.
+    #[error(
+        "the Laplacian has {components} connected components, so the eigenvalue 0 has \
+         multiplicity at least {components} >= k = {k} and the {k} smallest eigenpairs would \
+         be an arbitrary basis of its null space (an unwelded triangle soup has one component \
+         per face): weld the mesh's duplicate vertices or keep its largest connected component"
+    )]
+    TooManyComponents { components: usize, k: usize },
+    /// The inertia count at the top of the sliced range exceeds what a sliced solve holds
+    /// ([`slicing::max_sliced_count`]): a cluster far wider than k straddles λ_k.
+    /// [`smallest_eigenpairs`] then solves from one shift instead.
+    #[error(
+        "the inertia count says {count} eigenvalues below {upper:e}, more than the {max} a \
+         sliced solve for k = {k} may hold (a cluster of repeated eigenvalues straddles \
+         the k-th); solve with one slice"
+    )]
+    SliceCountTooLarge {
+        count: usize,
+        upper: f64,
+        k: usize,
+        max: usize,
+    },
 }
 
 #[cfg(test)]

@@ -22,8 +22,9 @@
 //! products, with a proven bound on the residuals it changes; a Rayleigh–Ritz on the
 //! union is the fallback when E is not small.
 use super::eigen::{
-    check_laplacian, effective_shift, lanczos_run, rayleigh_quotient, scaled_residual, Analysis,
-    EigenParams, EigenPhases, EigenStats, Eigenpairs, Run, SymCsc, Target, SEED,
+    check_laplacian, check_null_space, effective_shift, lanczos_run, rayleigh_quotient,
+    scaled_residual, Analysis, EigenParams, EigenPhases, EigenStats, Eigenpairs, Run, SymCsc,
+    Target, SEED,
 };
 use super::factor::ShiftInvert;
 use super::{dense, Laplacian, SpectralError};
@@ -42,7 +43,15 @@ const UPPER_TRIES: usize = 12;
 
 /// Block width of a slice's Lanczos run: a slice's basis is small, and narrow blocks
 /// need the fewest operator applications there (measured with `csd bench`: 4 against 8).
-const SLICE_BLOCK: usize = 4;
+pub(crate) const SLICE_BLOCK: usize = 4;
+
+/// Most eigenvalues a sliced solve for k pairs may hold below its top shift: 2k + 8. The
+/// slices' exact-count runs need bases (and rounds) that grow with their counts, so a
+/// cluster much wider than k straddling λ_k (many identical pieces) is left to the one
+/// shift, whose basis and rounds depend on k only.
+pub fn max_sliced_count(k: usize) -> usize {
+    2 * k + 2 * SLICE_BLOCK
+}
 
 /// The k smallest eigenpairs by `slices` spectrum slices (see the module doc), λ ascending,
 /// φ B-orthonormal. Slices run in parallel on the current rayon pool; each is
@@ -54,6 +63,7 @@ pub fn sliced_eigenpairs(
 ) -> Result<Eigenpairs, SpectralError> {
     let n = check_laplacian(lap)?;
     params.validate(n)?;
+    check_null_space(lap, params.k)?;
     sliced_on(&Analysis::new(lap)?, lap, params, slices)
 }
 
@@ -103,6 +113,14 @@ pub(crate) fn sliced_on(
             "no shift below {tau:e} has {k} eigenvalues below it"
         ))
     })?;
+    if top > max_sliced_count(k) {
+        return Err(SpectralError::SliceCountTooLarge {
+            count: top,
+            upper: tau,
+            k,
+            max: max_sliced_count(k),
+        });
+    }
 
     // Boundaries of equal width in λ (about equal counts, by Weyl); each interior one is
     // factorised for its inertia, each slice above the bottom for its midpoint shift.

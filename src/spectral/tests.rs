@@ -1011,3 +1011,275 @@ fn sliced_result_does_not_depend_on_the_thread_count() {
         Err(SpectralError::InvalidParams(_))
     ));
 }
+
+// ------------------------------------------- bounded work on huge null spaces -------
+
+/// Every face with its own three vertex copies: one connected component per face.
+fn unweld(m: &Mesh) -> Mesh {
+    let mut vertices = Vec::with_capacity(3 * m.faces.len());
+    let mut faces = Vec::with_capacity(m.faces.len());
+    for f in &m.faces {
+        let b = vertices.len() as u32;
+        vertices.extend(f.iter().map(|&v| m.vertices[v as usize]));
+        faces.push([b, b + 1, b + 2]);
+    }
+    Mesh { vertices, faces }
+}
+
+fn scaled(m: &Mesh, s: f64) -> Mesh {
+    Mesh {
+        vertices: m.vertices.iter().map(|p| p.map(|x| x * s)).collect(),
+        faces: m.faces.clone(),
+    }
+}
+
+fn tetrahedron() -> Mesh {
+    Mesh {
+        vertices: vec![
+            [1.0, 1.0, 1.0],
+            [1.0, -1.0, -1.0],
+            [-1.0, 1.0, -1.0],
+            [-1.0, -1.0, 1.0],
+        ],
+        faces: vec![[0, 1, 2], [0, 3, 1], [0, 2, 3], [1, 3, 2]],
+    }
+}
+
+#[test]
+fn null_components_count_the_pieces() {
+    let s = icosphere(1);
+    let one = cotangent_laplacian(&s).unwrap();
+    assert_eq!(eigen::null_components(&eigen::SymCsc::new(&one)), 1);
+    let three = disjoint_union(&[
+        s.clone(),
+        translate_mesh(&s, [3.0, 0.0, 0.0]),
+        translate_mesh(&tetrahedron(), [0.0, 3.0, 0.0]),
+    ])
+    .unwrap();
+    let lap = cotangent_laplacian(&three).unwrap();
+    assert_eq!(eigen::null_components(&eigen::SymCsc::new(&lap)), 3);
+    let soup = cotangent_laplacian(&unweld(&s)).unwrap();
+    assert_eq!(
+        eigen::null_components(&eigen::SymCsc::new(&soup)),
+        s.faces.len()
+    );
+}
+
+#[test]
+fn soup_fails_before_any_factorisation_with_a_clear_message() {
+    // icosphere(3): 1280 faces, so 3840 vertices and 1280 components; k = 10.
+    let lap = cotangent_laplacian(&unweld(&icosphere(3))).unwrap();
+    for slices in [0, 1, 3] {
+        let params = EigenParams {
+            slices,
+            ..EigenParams::new(10)
+        };
+        let err = smallest_eigenpairs(&lap, &params).unwrap_err();
+        assert_eq!(
+            err,
+            SpectralError::TooManyComponents {
+                components: 1280,
+                k: 10
+            }
+        );
+        let msg = err.to_string();
+        assert!(!msg.contains('\n'), "{msg}");
+        assert!(
+            msg.contains("1280 connected components") && msg.contains("weld"),
+            "{msg}"
+        );
+    }
+    let err = slicing::sliced_eigenpairs(&lap, &EigenParams::new(10), 3).unwrap_err();
+    assert!(matches!(err, SpectralError::TooManyComponents { .. }));
+    // Exactly k components is refused too; k − 1 is solved (k − 1 zeros, then the rest).
+    let pieces: Vec<Mesh> = (0..6)
+        .map(|i| translate_mesh(&icosphere(1), [3.0 * i as f64, 0.0, 0.0]))
+        .collect();
+    let lap = cotangent_laplacian(&disjoint_union(&pieces).unwrap()).unwrap();
+    assert!(matches!(
+        smallest_eigenpairs(&lap, &EigenParams::new(6)),
+        Err(SpectralError::TooManyComponents {
+            components: 6,
+            k: 6
+        })
+    ));
+    let e = smallest_eigenpairs(&lap, &EigenParams::new(7)).unwrap();
+    assert!(
+        e.values[5].abs() < 1e-8 && e.values[6] > 1.0,
+        "{:?}",
+        e.values
+    );
+    check_pairs(&lap, &e, EigenParams::DEFAULT_TOL);
+}
+
+#[test]
+fn cluster_far_wider_than_k_falls_back_to_one_shift_within_its_bound() {
+    // 20 identical icospheres: λ = 0 twenty times, the l = 1 triple sixty times. With
+    // k = 25 the count below the slicing's top exceeds 2k + 8, so the sliced solve refuses
+    // and the one shift, with its rounds bounded by k, returns 20 zeros and 5 copies.
+    let s = icosphere(1);
+    let pieces: Vec<Mesh> = (0..20)
+        .map(|i| translate_mesh(&s, [3.0 * i as f64, 0.0, 0.0]))
+        .collect();
+    let lap = cotangent_laplacian(&disjoint_union(&pieces).unwrap()).unwrap();
+    let params = EigenParams {
+        slices: 3,
+        ..EigenParams::new(25)
+    };
+    assert!(matches!(
+        slicing::sliced_eigenpairs(&lap, &params, 3),
+        Err(SpectralError::SliceCountTooLarge { k: 25, max: 58, .. })
+    ));
+    let e = smallest_eigenpairs(&lap, &params).unwrap();
+    check_pairs(&lap, &e, params.tol);
+    let zeros = e.values.iter().filter(|v| v.abs() < 1e-8).count();
+    assert_eq!(zeros, 20, "{:?}", e.values);
+    for w in e.values[20..].windows(2) {
+        assert!(rel_close(w[0], w[1], 1e-9, 1.0), "{:?}", e.values);
+    }
+    assert!(e.stats.iterations <= eigen::max_block_steps(lap.n(), &params));
+}
+
+/// `../shared/data/humans/0000.obj` beside the repository (or beside a worktree folder).
+fn shared_human() -> Option<std::path::PathBuf> {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    [
+        "../shared/data/humans/0000.obj",
+        "../../shared/data/humans/0000.obj",
+    ]
+    .iter()
+    .map(|p| root.join(p))
+    .find(|p| p.is_file())
+}
+
+#[test]
+fn unwelded_human_fails_fast() {
+    let Some(path) = shared_human() else {
+        println!("skipped: ../shared/data/humans/0000.obj is not present beside the repository");
+        return;
+    };
+    let mesh = crate::mesh::read_mesh(&path).unwrap();
+    let soup = unweld(&mesh);
+    let lap = cotangent_laplacian(&soup).unwrap();
+    for slices in [0, 1, 3] {
+        let t0 = std::time::Instant::now();
+        let params = EigenParams {
+            slices,
+            ..EigenParams::new(10)
+        };
+        let err = smallest_eigenpairs(&lap, &params).unwrap_err();
+        println!(
+            "unwelded human, {} vertices, slices {slices}: {err} ({:.1} ms)",
+            lap.n(),
+            t0.elapsed().as_secs_f64() * 1e3
+        );
+        assert_eq!(
+            err,
+            SpectralError::TooManyComponents {
+                components: mesh.faces.len(),
+                k: 10
+            }
+        );
+    }
+}
+
+/// A random triangle p, p + u, p + v with |u × v| ≥ 0.2 (well shaped enough that its
+/// nonzero eigenvalues are far from 0).
+fn random_triangle(rng: &mut rand_chacha::ChaCha8Rng) -> [[f64; 3]; 3] {
+    use rand::Rng;
+    let mut unit = || (rng.next_u64() >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0;
+    loop {
+        let p = [unit() * 10.0, unit() * 10.0, unit() * 10.0];
+        let u = [unit(), unit(), unit()];
+        let v = [unit(), unit(), unit()];
+        let c = [
+            u[1] * v[2] - u[2] * v[1],
+            u[2] * v[0] - u[0] * v[2],
+            u[0] * v[1] - u[1] * v[0],
+        ];
+        if (c[0] * c[0] + c[1] * c[1] + c[2] * c[2]).sqrt() >= 0.2 {
+            return [
+                p,
+                std::array::from_fn(|d| p[d] + u[d]),
+                std::array::from_fn(|d| p[d] + v[d]),
+            ];
+        }
+    }
+}
+
+/// `pieces` disjoint components: random triangles (kind 0), tetrahedra (1) or
+/// icospheres(1) (2), the solids of one size (`identical`, so clusters of multiplicity
+/// pieces × the piece's own) or of random sizes in [0.5, 2].
+fn many_pieces(kind: u8, pieces: usize, identical: bool, seed: u64) -> Mesh {
+    use rand::{Rng, SeedableRng};
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    if kind == 0 {
+        let mut vertices = Vec::new();
+        let mut faces = Vec::new();
+        for _ in 0..pieces {
+            let b = vertices.len() as u32;
+            vertices.extend(random_triangle(&mut rng));
+            faces.push([b, b + 1, b + 2]);
+        }
+        return Mesh { vertices, faces };
+    }
+    let base = if kind == 1 {
+        tetrahedron()
+    } else {
+        icosphere(1)
+    };
+    let parts: Vec<Mesh> = (0..pieces)
+        .map(|i| {
+            let s = if identical {
+                1.0
+            } else {
+                0.5 + 1.5 * (rng.next_u64() >> 11) as f64 / (1u64 << 53) as f64
+            };
+            translate_mesh(&scaled(&base, s), [5.0 * i as f64, 0.0, 0.0])
+        })
+        .collect();
+    disjoint_union(&parts).unwrap()
+}
+
+proptest::proptest! {
+    #![proptest_config(proptest::prelude::ProptestConfig::with_cases(96))]
+
+    /// Soups and meshes of many pieces: the solver returns k verified pairs with exactly
+    /// one zero eigenvalue per piece when there are fewer pieces than k, the component
+    /// error otherwise, and never more block steps than its documented bound.
+    #[test]
+    fn many_components_give_k_pairs_or_the_component_error(
+        kind in 0u8..3,
+        pieces in proptest::prop_oneof![1usize..30, 1usize..200],
+        k in 3usize..30,
+        identical in proptest::bool::ANY,
+        slices in proptest::sample::select(vec![0usize, 1, 3]),
+        seed in proptest::num::u64::ANY,
+    ) {
+        let mesh = many_pieces(kind, pieces, identical, seed);
+        let lap = cotangent_laplacian(&mesh).unwrap();
+        let n = lap.n();
+        proptest::prop_assume!(k < n);
+        let params = EigenParams { slices, ..EigenParams::new(k) };
+        match smallest_eigenpairs(&lap, &params) {
+            Ok(e) => {
+                proptest::prop_assert!(pieces < k, "{pieces} pieces, k = {k}: no error");
+                proptest::prop_assert_eq!(e.k(), k);
+                check_pairs(&lap, &e, params.tol);
+                let zeros = e.values.iter().filter(|v| v.abs() < 1e-6).count();
+                proptest::prop_assert_eq!(zeros, pieces, "{:?}", e.values);
+                proptest::prop_assert!(e.values[pieces] > 1e-2, "{:?}", e.values);
+                proptest::prop_assert!(
+                    e.stats.iterations <= eigen::max_block_steps(n, &params),
+                    "{} block steps above the bound {}",
+                    e.stats.iterations,
+                    eigen::max_block_steps(n, &params)
+                );
+            }
+            Err(err) => proptest::prop_assert_eq!(
+                err,
+                SpectralError::TooManyComponents { components: pieces, k }
+            ),
+        }
+    }
+}
