@@ -357,7 +357,7 @@ pub(crate) fn null_components(a: &SymCsc) -> usize {
         i
     }
     let mut zero_sum = vec![true; n];
-    for col in 0..n {
+    for (col, zero) in zero_sum.iter_mut().enumerate() {
         let (lo, hi) = (a.colptr[col], a.colptr[col + 1]);
         let (mut sum, mut abs) = (0.0f64, 0.0f64);
         for (&row, &v) in a.rowidx[lo..hi].iter().zip(&a.vals[lo..hi]) {
@@ -370,15 +370,15 @@ pub(crate) fn null_components(a: &SymCsc) -> usize {
                 }
             }
         }
-        zero_sum[col] = sum.abs() <= 1e-8 * abs;
+        *zero = sum.abs() <= 1e-8 * abs;
     }
     // A component counts only if every one of its rows sums to zero.
     let mut comp_ok = vec![true; n];
     let mut is_root = vec![false; n];
-    for i in 0..n {
+    for (i, &zero) in zero_sum.iter().enumerate() {
         let r = root(&mut parent, i);
         is_root[r] = true;
-        comp_ok[r] &= zero_sum[i];
+        comp_ok[r] &= zero;
     }
     (0..n).filter(|&r| is_root[r] && comp_ok[r]).count()
 }
