@@ -224,7 +224,7 @@ pub(crate) fn effective_shift(shift: f64, mass: &[f64]) -> f64 {
 /// best Ritz vectors; pairs passing the residual test ‖Aφ − λBφ‖₂ ≤ tol·(|λ| + ‖A‖₁)·‖φ‖_B
 /// (‖A‖₁ = max absolute column sum) are locked. An eigenvalue of multiplicity ≥ the block
 /// width triggers another pass from a fresh random block, deflated against the locked
-/// vectors, so all copies are found. The start block is a fixed-seed ChaCha8 stream: results
+/// vectors, so all copies are found (at most ⌈k/b⌉ + 2 such passes: see the bounds below). The start block is a fixed-seed ChaCha8 stream: results
 /// are deterministic. Small problems (n < 200 or n ≤ 2k + 32) use the dense path
 /// ([`dense::dense_eigenpairs`]). With `params.slices` > 1 (or 0 and [`auto_slices`]
 /// choosing slices) the spectrum is cut into slices solved in parallel, with inertia
