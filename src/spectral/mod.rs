@@ -85,8 +85,8 @@ pub enum SpectralError {
     #[error(
         "the Laplacian has {components} connected components, so the eigenvalue 0 has \
          multiplicity at least {components} >= k = {k} and the {k} smallest eigenpairs would \
-         be an arbitrary basis of its null space (an unwelded triangle soup has one component \
-         per face): weld the mesh's duplicate vertices or keep its largest connected component"
+         be an arbitrary basis of its null space: set mesh.components = \"largest\" (the \
+         default) or lower eigen.k"
     )]
     TooManyComponents { components: usize, k: usize },
     /// The inertia count at the top of the sliced range exceeds what a sliced solve holds
