@@ -75,8 +75,8 @@ pub struct ClassSummary {
     pub eigen_phases: spectral::EigenPhases,
 }
 
-/// Mesh files under `paths`: files as given, folders listed (not recursively) for .obj, .off
-/// and .ply, sorted by path.
+/// Mesh files under `paths`: files as given, folders listed (not recursively) for .obj, .off,
+/// .ply and .stl, sorted by path.
 pub fn collect_meshes(paths: &[PathBuf]) -> Result<Vec<PathBuf>, String> {
     let mut out = Vec::new();
     for p in paths {
@@ -92,7 +92,7 @@ pub fn collect_meshes(paths: &[PathBuf]) -> Result<Vec<PathBuf>, String> {
         } else if p.is_file() {
             if MeshFormat::from_path(p).is_none() {
                 return Err(format!(
-                    "{}: unknown mesh format (expected .obj, .off or .ply)",
+                    "{}: unknown mesh format (expected .obj, .off, .ply or .stl)",
                     p.display()
                 ));
             }
@@ -102,7 +102,7 @@ pub fn collect_meshes(paths: &[PathBuf]) -> Result<Vec<PathBuf>, String> {
         }
     }
     if out.is_empty() {
-        return Err("no mesh files (.obj, .off, .ply) found".to_string());
+        return Err("no mesh files (.obj, .off, .ply, .stl) found".to_string());
     }
     Ok(out)
 }
@@ -139,7 +139,7 @@ pub fn bench_shape(path: &Path, opts: &BenchOptions) -> Result<ShapeTiming, Stri
     let at = path.display();
     let t = Instant::now();
     let format = MeshFormat::from_path(path)
-        .ok_or_else(|| format!("{at}: unknown mesh format (expected .obj, .off or .ply)"))?;
+        .ok_or_else(|| format!("{at}: unknown mesh format (expected .obj, .off, .ply or .stl)"))?;
     let bytes = std::fs::read(path).map_err(|e| format!("{at}: cannot read: {e}"))?;
     let raw = mesh::parse_mesh(&bytes, format).map_err(|e| format!("{at}: {e}"))?;
     let (mut m, _report) = mesh::repair::repair(raw).map_err(|e| format!("{at}: {e}"))?;

@@ -238,7 +238,10 @@ fn missing_files_are_named() {
     fails(
         &d,
         &out,
-        &[meshes.to_str().unwrap(), "no .obj, .off or .ply files"],
+        &[
+            meshes.to_str().unwrap(),
+            "no .obj, .off, .ply or .stl files",
+        ],
         "empty mesh folder",
     );
 }

@@ -6,7 +6,7 @@ use std::path::PathBuf;
 
 #[derive(Args, Debug)]
 pub struct BenchArgs {
-    /// Mesh files or folders of meshes (.obj, .off, .ply).
+    /// Mesh files or folders of meshes (.obj, .off, .ply, .stl).
     #[arg(required = true)]
     pub paths: Vec<PathBuf>,
     /// Eigenpairs per shape.

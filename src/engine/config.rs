@@ -45,7 +45,7 @@ pub struct Pipeline {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct DatasetCfg {
-    /// Folder of .obj/.off/.ply files (relative to the pipeline file).
+    /// Folder of .obj/.off/.ply/.stl files (relative to the pipeline file).
     pub meshes: Option<PathBuf>,
     /// PSB .cla file; model id = file stem as an integer.
     pub labels: Option<PathBuf>,

@@ -40,7 +40,7 @@ pub fn list_meshes(dir: &Path) -> Result<Vec<PathBuf>, String> {
     out.sort();
     if out.is_empty() {
         return Err(format!(
-            "{}: no .obj, .off or .ply files in the mesh folder",
+            "{}: no .obj, .off, .ply or .stl files in the mesh folder",
             dir.display()
         ));
     }
@@ -113,7 +113,7 @@ pub fn resolve(p: &Pipeline) -> Result<ResolvedDataset, String> {
         };
         for &(id, class) in &cla.models {
             let f = by_id.remove(&id).ok_or_else(|| {
-                format!("{}: model {id} has no mesh file in {} (expected a file named {id}.obj/.off/.ply, leading zeros allowed)", cla_path.display(), dir.display())
+                format!("{}: model {id} has no mesh file in {} (expected a file named {id}.obj/.off/.ply/.stl, leading zeros allowed)", cla_path.display(), dir.display())
             })?;
             out.files.push(f);
             out.model_ids.push(id);

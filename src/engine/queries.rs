@@ -340,7 +340,7 @@ fn compute_mesh(
         StageError::new(
             &at,
             "mesh",
-            "unknown mesh format (expected .obj, .off or .ply)",
+            "unknown mesh format (expected .obj, .off, .ply or .stl)",
         )
     })?;
     let raw = mesh::parse_mesh(&bytes, format).map_err(|e| StageError::new(&at, "mesh", e))?;

@@ -23,8 +23,8 @@ pub fn spectrum(
     if !(scale.is_finite() && scale > 0.0) {
         return Err(format!("--scale must be a finite number > 0, got {scale}"));
     }
-    let format =
-        MeshFormat::from_path(path).ok_or("unknown mesh format (expected .obj, .off or .ply)")?;
+    let format = MeshFormat::from_path(path)
+        .ok_or("unknown mesh format (expected .obj, .off, .ply or .stl)")?;
     let bytes = std::fs::read(path).map_err(|e| format!("cannot read: {e}"))?;
     let raw = mesh::parse_mesh(&bytes, format).map_err(|e| e.to_string())?;
     let (mut m, report) = mesh::repair::repair(raw).map_err(|e| e.to_string())?;

@@ -12,10 +12,13 @@ pub enum MeshFormat {
     Off,
     /// Stanford PLY (ascii, binary little endian or binary big endian).
     Ply,
+    /// STL (binary or ascii): a triangle soup, three vertex copies per facet.
+    Stl,
 }
 
 impl MeshFormat {
-    /// The format named by a path's extension (`obj`, `off`, `ply`, compared case-insensitively);
+    /// The format named by a path's extension (`obj`, `off`, `ply`, `stl`, compared
+    /// case-insensitively);
     /// `None` for any other or a missing extension.
     pub fn from_path(path: &Path) -> Option<MeshFormat> {
         let ext = path.extension()?.to_str()?;
@@ -25,6 +28,8 @@ impl MeshFormat {
             Some(MeshFormat::Off)
         } else if ext.eq_ignore_ascii_case("ply") {
             Some(MeshFormat::Ply)
+        } else if ext.eq_ignore_ascii_case("stl") {
+            Some(MeshFormat::Stl)
         } else {
             None
         }
@@ -37,6 +42,7 @@ impl fmt::Display for MeshFormat {
             MeshFormat::Obj => "obj",
             MeshFormat::Off => "off",
             MeshFormat::Ply => "ply",
+            MeshFormat::Stl => "stl",
         })
     }
 }
@@ -44,13 +50,14 @@ impl fmt::Display for MeshFormat {
 /// Where in a file (or in a hand-built mesh) an error was found.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Location {
-    /// A 1-based line number of a text file (OBJ, OFF, ascii PLY).
+    /// A 1-based line number of a text file (OBJ, OFF, ascii PLY, ascii STL).
     Line(usize),
     /// A 0-based vertex position (binary PLY, hand-built meshes).
     Vertex(usize),
-    /// A 0-based face position (binary PLY, hand-built meshes).
+    /// A 0-based face position (binary PLY, binary STL facets, hand-built meshes).
     Face(usize),
-    /// A 0-based byte offset into the file (binary PLY data outside any element).
+    /// A 0-based byte offset into the file (binary PLY data outside any element, bytes after
+    /// the last facet of a binary STL).
     Byte(usize),
 }
 
@@ -72,8 +79,8 @@ pub enum MeshError {
     /// The file could not be read.
     #[error("cannot read mesh file: {0}")]
     Io(String),
-    /// The extension is not one of obj, off, ply.
-    #[error("unsupported mesh file extension {0:?} (expected obj, off or ply)")]
+    /// The extension is not one of obj, off, ply, stl.
+    #[error("unsupported mesh file extension {0:?} (expected obj, off, ply or stl)")]
     UnknownExtension(String),
     /// The file has no bytes (or only whitespace and comments).
     #[error("file is empty")]
@@ -107,6 +114,24 @@ pub enum MeshError {
         at: Location,
         expected: &'static str,
         token: String,
+    },
+    /// A keyword or record other than the one the format requires here (ascii STL).
+    #[error("{at}: expected {expected}, found {found}")]
+    UnexpectedRecord {
+        at: Location,
+        expected: &'static str,
+        /// The offending text, quoted and clipped, or `end of file`.
+        found: String,
+    },
+    /// Bytes after the data a binary header announced (binary STL).
+    #[error(
+        "{at}: {count} bytes after the last of the {facets} facets the binary STL header \
+         declares (corrupt file?)"
+    )]
+    TrailingBytes {
+        at: Location,
+        count: usize,
+        facets: u64,
     },
     /// A record with fewer values than it needs (e.g. a vertex with two coordinates).
     #[error("{at}: {what} has {found} values, expected at least {expected}")]
@@ -182,6 +207,10 @@ impl MeshError {
             | MeshError::DegeneratePolygon {
                 at: Location::Line(n),
                 ..
+            }
+            | MeshError::UnexpectedRecord {
+                at: Location::Line(n),
+                ..
             } => Some(*n),
             _ => None,
         }
@@ -214,12 +243,15 @@ impl From<std::io::Error> for MeshError {
 ///
 /// Polygons with more than 3 vertices are fan-triangulated `(v0, v_i, v_{i+1})`; indices in the
 /// result are 0-based; coordinates are `f64`. Several OBJ objects/groups merge into one mesh
-/// with the file's vertex order kept. No repairs are done here (see `mesh::repair`).
+/// with the file's vertex order kept. STL gives the raw soup (facet `i` is the face
+/// `[3i, 3i+1, 3i+2]`, three vertex copies per facet); welding is `mesh::weld`'s job. No
+/// repairs are done here (see `mesh::repair`, `mesh::clean`).
 pub fn parse_mesh(bytes: &[u8], format: MeshFormat) -> Result<Mesh, MeshError> {
     match format {
         MeshFormat::Obj => super::obj::parse_obj(bytes),
         MeshFormat::Off => super::off::parse_off(bytes),
         MeshFormat::Ply => super::ply::parse_ply(bytes),
+        MeshFormat::Stl => super::stl::parse_stl(bytes),
     }
     .map_err(|e| flag_cut_last_line(bytes, e))
 }
@@ -403,7 +435,11 @@ mod tests {
             MeshFormat::from_path(Path::new("c.Ply")),
             Some(MeshFormat::Ply)
         );
-        assert_eq!(MeshFormat::from_path(Path::new("c.stl")), None);
+        assert_eq!(
+            MeshFormat::from_path(Path::new("c.StL")),
+            Some(MeshFormat::Stl)
+        );
+        assert_eq!(MeshFormat::from_path(Path::new("c.stp")), None);
         assert_eq!(MeshFormat::from_path(Path::new("obj")), None);
     }
 
@@ -419,11 +455,20 @@ mod tests {
             std::fs::write(&path, bytes).unwrap();
             assert_eq!(read_mesh(&path).unwrap(), mesh, "{name}");
         }
-        let stl = dir.path().join("m.stl");
-        std::fs::write(&stl, b"solid").unwrap();
+        let stl = dir.path().join("m.STL");
+        let tri = Mesh {
+            vertices: vec![[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]],
+            faces: vec![[0, 1, 2]],
+        };
+        let mut bytes = Vec::new();
+        crate::mesh::write::write_stl_binary(&tri, &mut bytes).unwrap();
+        std::fs::write(&stl, bytes).unwrap();
+        assert_eq!(read_mesh(&stl).unwrap(), tri);
+        let step = dir.path().join("m.step");
+        std::fs::write(&step, b"solid").unwrap();
         assert_eq!(
-            read_mesh(&stl).unwrap_err(),
-            MeshError::UnknownExtension("stl".into())
+            read_mesh(&step).unwrap_err(),
+            MeshError::UnknownExtension("step".into())
         );
         let missing = dir.path().join("missing.obj");
         let err = read_mesh(&missing).unwrap_err();
@@ -515,7 +560,7 @@ mod tests {
 
         #[test]
         fn arbitrary_bytes_never_panic(bytes in proptest::collection::vec(any::<u8>(), 0..400)) {
-            for format in [MeshFormat::Obj, MeshFormat::Off, MeshFormat::Ply] {
+            for format in [MeshFormat::Obj, MeshFormat::Off, MeshFormat::Ply, MeshFormat::Stl] {
                 let _ = parse_mesh(&bytes, format);
             }
             // With a valid header in front, the payload parsers see the random bytes.

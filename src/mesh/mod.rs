@@ -1,4 +1,4 @@
-//! Triangle meshes: reading OBJ/OFF/PLY, validation and standard repairs, class labels,
+//! Triangle meshes: reading OBJ/OFF/PLY/STL, validation and standard repairs, class labels,
 //! and the procedural demo dataset. No numerics beyond what checks need.
 use serde::{Deserialize, Serialize};
 
@@ -14,12 +14,15 @@ mod ply;
 pub mod primitives;
 pub mod repair;
 mod sdf;
+mod stl;
 pub mod write;
 
 pub use format::{parse_mesh, read_mesh, Location, MeshError, MeshFormat};
 pub use labels::{labels_from_regex, parse_cla, ClassLabels, LabelError};
 pub use repair::{connected_components, non_manifold_edges, repair, scale, RepairReport};
-pub use write::{write_obj, write_off, write_ply_ascii, write_ply_binary};
+pub use write::{
+    write_obj, write_off, write_ply_ascii, write_ply_binary, write_stl_ascii, write_stl_binary,
+};
 
 /// A triangle mesh. Indices are 0-based into `vertices`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

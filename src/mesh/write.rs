@@ -1,6 +1,7 @@
 //! Mesh writers (OBJ, OFF, PLY ascii and binary little endian) that round-trip exactly through
 //! [`parse_mesh`](super::parse_mesh): coordinates are written with `{}` (shortest string that
-//! parses back to the same `f64`) or as raw doubles.
+//! parses back to the same `f64`) or as raw doubles. The STL writers (binary, ascii) round-trip
+//! at f32 precision, as a soup (three vertex copies per face), the only thing STL stores.
 use super::Mesh;
 use std::io::{self, Write};
 
@@ -89,5 +90,89 @@ pub fn write_ply_ascii(mesh: &Mesh, w: &mut impl Write) -> io::Result<()> {
     for [a, b, c] in &mesh.faces {
         writeln!(out, "3 {a} {b} {c}")?;
     }
+    out.flush()
+}
+
+/// The f32 corners and unit normal (zero for a degenerate facet) of face `f` as STL stores
+/// them; `InvalidInput` for an out-of-range index or a coordinate outside the f32 range.
+fn stl_facet(mesh: &Mesh, f: &[u32; 3]) -> io::Result<([f32; 3], [[f32; 3]; 3])> {
+    let mut corners = [[0f32; 3]; 3];
+    for (corner, &i) in corners.iter_mut().zip(f) {
+        let v = mesh.vertices.get(i as usize).ok_or_else(|| {
+            io::Error::new(io::ErrorKind::InvalidInput, "face index out of range")
+        })?;
+        *corner = v.map(|c| c as f32);
+        if corner.iter().any(|c| !c.is_finite()) {
+            return Err(io::Error::new(
+                io::ErrorKind::InvalidInput,
+                "vertex coordinate is not a finite f32 (STL stores single precision)",
+            ));
+        }
+    }
+    let [a, b, c] = corners.map(|p| p.map(f64::from));
+    let u = [b[0] - a[0], b[1] - a[1], b[2] - a[2]];
+    let v = [c[0] - a[0], c[1] - a[1], c[2] - a[2]];
+    let n = [
+        u[1] * v[2] - u[2] * v[1],
+        u[2] * v[0] - u[0] * v[2],
+        u[0] * v[1] - u[1] * v[0],
+    ];
+    let len = (n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt();
+    let normal = if len > 0.0 && len.is_finite() {
+        n.map(|x| (x / len) as f32)
+    } else {
+        [0.0; 3]
+    };
+    Ok((normal, corners))
+}
+
+/// Writes `mesh` as binary STL: an 80-byte header (not starting with `solid`), the facet
+/// count, then per face its unit normal, three corners as little-endian f32 and a zero
+/// attribute word. Coordinates are rounded to f32 (STL has no other precision); reading the
+/// file back gives the soup of those f32 values exactly. Fails with `InvalidInput` for more
+/// than `u32::MAX` faces, an out-of-range index, or a coordinate outside the f32 range.
+pub fn write_stl_binary(mesh: &Mesh, w: &mut impl Write) -> io::Result<()> {
+    let n = u32::try_from(mesh.faces.len()).map_err(|_| {
+        io::Error::new(
+            io::ErrorKind::InvalidInput,
+            "more faces than a binary STL facet count can hold",
+        )
+    })?;
+    let mut out = io::BufWriter::new(w);
+    let text = b"binary STL written by csd";
+    let mut header = [b' '; 80];
+    header[..text.len()].copy_from_slice(text);
+    out.write_all(&header)?;
+    out.write_all(&n.to_le_bytes())?;
+    for f in &mesh.faces {
+        let (normal, corners) = stl_facet(mesh, f)?;
+        for c in normal.iter().chain(corners.iter().flatten()) {
+            out.write_all(&c.to_le_bytes())?;
+        }
+        out.write_all(&[0, 0])?;
+    }
+    out.flush()
+}
+
+/// Writes `mesh` as ascii STL (`solid csd`, one `facet normal ... endfacet` block per face,
+/// `endsolid csd`). Coordinates are rounded to f32 as in [`write_stl_binary`] and written as
+/// the shortest decimal of that value as an f64, so they read back exactly.
+pub fn write_stl_ascii(mesh: &Mesh, w: &mut impl Write) -> io::Result<()> {
+    let mut out = io::BufWriter::new(w);
+    writeln!(out, "solid csd")?;
+    for f in &mesh.faces {
+        let (n, corners) = stl_facet(mesh, f)?;
+        writeln!(
+            out,
+            "  facet normal {} {} {}\n    outer loop",
+            n[0], n[1], n[2]
+        )?;
+        for p in corners {
+            let [x, y, z] = p.map(f64::from);
+            writeln!(out, "      vertex {x} {y} {z}")?;
+        }
+        writeln!(out, "    endloop\n  endfacet")?;
+    }
+    writeln!(out, "endsolid csd")?;
     out.flush()
 }
