@@ -15,6 +15,7 @@ pub mod primitives;
 pub mod repair;
 mod sdf;
 mod stl;
+pub mod weld;
 pub mod write;
 
 pub use format::{parse_mesh, read_mesh, Location, MeshError, MeshFormat};
