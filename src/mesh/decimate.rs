@@ -1,6 +1,6 @@
 //! Decimation as the paper's preprocessing (PAPER.md: Meshlab quadric edge collapse to 20k
 //! faces), through meshoptimizer's simplifier (quadric error metric, edge collapse), and
-//! the largest-component filter applied after it. Deterministic for a given input.
+//! the largest-component filter (by area) applied after it. Deterministic for a given input.
 use super::Mesh;
 
 /// What [`decimate`] and [`largest_component`] did, for the build log.
@@ -37,7 +37,7 @@ pub fn decimate(mesh: &Mesh, target_faces: usize) -> (Mesh, Decimation) {
         None,
     );
     let faces: Vec<[u32; 3]> = out.chunks_exact(3).map(|t| [t[0], t[1], t[2]]).collect();
-    let m = compact(&mesh.vertices, faces);
+    let m = super::components::compact(&mesh.vertices, faces);
     let d = Decimation {
         faces_before: before,
         faces_after: m.faces.len(),
@@ -45,73 +45,13 @@ pub fn decimate(mesh: &Mesh, target_faces: usize) -> (Mesh, Decimation) {
     (m, d)
 }
 
-/// Keeps the connected component (faces linked through shared vertices) with the most
-/// faces (the lowest-numbered one on ties); returns it and how many components were
-/// dropped. Face order and relative vertex order are kept.
+/// Keeps the connected component of largest area (faces linked through shared vertices;
+/// ties: the lowest first face) and returns it with the number of components dropped: the
+/// one implementation, [`components::largest_component`](super::components::largest_component),
+/// with its report cut to the count. Face order and relative vertex order are kept.
 pub fn largest_component(mesh: &Mesh) -> (Mesh, usize) {
-    let n = mesh.vertices.len();
-    let mut parent: Vec<usize> = (0..n).collect();
-    fn find(parent: &mut [usize], mut x: usize) -> usize {
-        while parent[x] != x {
-            parent[x] = parent[parent[x]];
-            x = parent[x];
-        }
-        x
-    }
-    let valid = |f: &[u32; 3]| f.iter().all(|&k| (k as usize) < n);
-    for f in mesh.faces.iter().filter(|f| valid(f)) {
-        let [a, b, c] = f.map(|k| k as usize);
-        for o in [b, c] {
-            let (ra, ro) = (find(&mut parent, a), find(&mut parent, o));
-            if ra != ro {
-                parent[ra.max(ro)] = ra.min(ro);
-            }
-        }
-    }
-    let mut faces_of = vec![0usize; n];
-    for f in mesh.faces.iter().filter(|f| valid(f)) {
-        let r = find(&mut parent, f[0] as usize);
-        faces_of[r] += 1;
-    }
-    let components = faces_of.iter().filter(|&&c| c > 0).count();
-    // max_by_key keeps the last maximum; iterate in reverse so ties go to the lowest root.
-    let Some(best) = (0..n).rev().max_by_key(|&r| faces_of[r]) else {
-        return (mesh.clone(), 0);
-    };
-    if components <= 1 {
-        return (mesh.clone(), 0);
-    }
-    let faces: Vec<[u32; 3]> = mesh
-        .faces
-        .iter()
-        .filter(|f| valid(f) && find(&mut parent, f[0] as usize) == best)
-        .copied()
-        .collect();
-    (compact(&mesh.vertices, faces), components - 1)
-}
-
-/// The mesh of `faces` over the vertices they use, renumbered in their original order.
-fn compact(vertices: &[[f64; 3]], faces: Vec<[u32; 3]>) -> Mesh {
-    let mut used = vec![false; vertices.len()];
-    for &k in faces.iter().flatten() {
-        used[k as usize] = true;
-    }
-    let mut new_index = vec![0u32; vertices.len()];
-    let mut out = Vec::new();
-    for (i, v) in vertices.iter().enumerate() {
-        if used[i] {
-            new_index[i] = out.len() as u32;
-            out.push(*v);
-        }
-    }
-    let faces = faces
-        .into_iter()
-        .map(|f| f.map(|k| new_index[k as usize]))
-        .collect();
-    Mesh {
-        vertices: out,
-        faces,
-    }
+    let (m, report) = super::components::largest_component(mesh);
+    (m, report.dropped_components)
 }
 
 #[cfg(test)]

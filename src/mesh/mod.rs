@@ -3,6 +3,8 @@
 use serde::{Deserialize, Serialize};
 
 pub mod blob;
+pub mod clean;
+pub mod components;
 pub mod decimate;
 pub mod demo;
 pub mod format;

@@ -68,24 +68,8 @@ impl fmt::Display for RepairReport {
 /// mass. Each face is counted under the first rule that removes it. Fails with
 /// [`MeshError::NoFacesAfterRepair`] if no face remains.
 pub fn repair(mesh: Mesh) -> Result<(Mesh, RepairReport), MeshError> {
+    validate(&mesh)?;
     let Mesh { vertices, faces } = mesh;
-    for (i, v) in vertices.iter().enumerate() {
-        if let Some(bad) = v.iter().find(|c| !c.is_finite()) {
-            return Err(MeshError::NonFinite {
-                at: Location::Vertex(i),
-                value: bad.to_string(),
-            });
-        }
-    }
-    for (i, f) in faces.iter().enumerate() {
-        if let Some(&bad) = f.iter().find(|&&k| k as usize >= vertices.len()) {
-            return Err(MeshError::IndexOutOfRange {
-                at: Location::Face(i),
-                index: i128::from(bad),
-                count: vertices.len(),
-            });
-        }
-    }
     // Indices are valid from here on.
     let pos = |k: u32| vertices[k as usize];
     let mut report = RepairReport::default();
@@ -152,6 +136,29 @@ pub fn repair(mesh: Mesh) -> Result<(Mesh, RepairReport), MeshError> {
         },
         report,
     ))
+}
+
+/// Rule 1 of [`repair`]: every coordinate finite, every face index `< vertices.len()`; the
+/// first violation is the error.
+pub fn validate(mesh: &Mesh) -> Result<(), MeshError> {
+    for (i, v) in mesh.vertices.iter().enumerate() {
+        if let Some(bad) = v.iter().find(|c| !c.is_finite()) {
+            return Err(MeshError::NonFinite {
+                at: Location::Vertex(i),
+                value: bad.to_string(),
+            });
+        }
+    }
+    for (i, f) in mesh.faces.iter().enumerate() {
+        if let Some(&bad) = f.iter().find(|&&k| k as usize >= mesh.vertices.len()) {
+            return Err(MeshError::IndexOutOfRange {
+                at: Location::Face(i),
+                index: i128::from(bad),
+                count: mesh.vertices.len(),
+            });
+        }
+    }
+    Ok(())
 }
 
 /// Area of the triangle `abc`: `|(b - a) x (c - a)| / 2`.
