@@ -1,5 +1,6 @@
 //! Shared by the mesh targets: parse, and when the parse succeeds check the mesh is
-//! well-formed and that repair and the checks run on it without panicking.
+//! well-formed and that repair, clean and the checks run on it without panicking.
+use csd::mesh::clean::{clean, CleanParams, Components};
 use csd::mesh::{connected_components, non_manifold_edges, parse_mesh, repair, MeshFormat};
 
 pub fn check(data: &[u8], format: MeshFormat) {
@@ -12,6 +13,20 @@ pub fn check(data: &[u8], format: MeshFormat) {
     assert!(mesh.faces.iter().flatten().all(|&k| (k as usize) < n));
     let _ = connected_components(&mesh);
     let _ = non_manifold_edges(&mesh);
+    for components in [Components::Largest, Components::All] {
+        let params = CleanParams {
+            components,
+            ..CleanParams::default()
+        };
+        if let Ok((cleaned, _report)) = clean(mesh.clone(), &params) {
+            // Nothing left for repair to do, and at most one component with Largest.
+            let (again, r) = repair(cleaned.clone()).expect("a cleaned mesh repairs");
+            assert!(r.is_empty() && again == cleaned, "clean left {r}");
+            if components == Components::Largest {
+                assert_eq!(connected_components(&cleaned), 1);
+            }
+        }
+    }
     if let Ok((fixed, _report)) = repair(mesh) {
         let n = fixed.vertices.len();
         assert!(!fixed.faces.is_empty());

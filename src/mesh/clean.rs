@@ -355,4 +355,49 @@ mod tests {
         assert!(toml::from_str::<Cfg>("components = \"Largest\"").is_err());
         assert_eq!(Components::default(), Components::Largest);
     }
+
+    fn arb_mesh() -> impl proptest::strategy::Strategy<Value = Mesh> {
+        use proptest::prelude::*;
+        // Coordinates on a coarse grid, some nudged below the tolerance: welds, duplicates,
+        // degenerate and zero-area faces and several components all happen often.
+        let coord = prop_oneof![
+            (0i32..4).prop_map(f64::from),
+            (0i32..4).prop_map(|c| f64::from(c) + 1e-9),
+        ];
+        (3usize..14).prop_flat_map(move |n| {
+            let vertices =
+                proptest::collection::vec([coord.clone(), coord.clone(), coord.clone()], n);
+            let faces = proptest::collection::vec([0..n as u32, 0..n as u32, 0..n as u32], 1..16);
+            (vertices, faces).prop_map(|(vertices, faces)| Mesh { vertices, faces })
+        })
+    }
+
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(512))]
+
+        #[test]
+        fn cleaned_meshes_need_nothing_more(mesh in arb_mesh()) {
+            for components in [Components::Largest, Components::All] {
+                let p = CleanParams { components, ..CleanParams::default() };
+                let Ok((m, r)) = clean(mesh.clone(), &p) else { continue };
+                let (again, rr) = repair(m.clone()).unwrap();
+                proptest::prop_assert!(rr.is_empty(), "{}", rr);
+                proptest::prop_assert_eq!(&again, &m);
+                if components == Components::Largest {
+                    proptest::prop_assert_eq!(connected_components(&m), 1);
+                    proptest::prop_assert_eq!(
+                        r.components.dropped_components + 1,
+                        r.components.components
+                    );
+                }
+                // Positions are input positions (representatives, never averages), in order.
+                let mut pos = mesh.vertices.iter();
+                for v in &m.vertices {
+                    proptest::prop_assert!(pos.any(|p| p == v));
+                }
+                // Deterministic.
+                proptest::prop_assert_eq!(clean(mesh.clone(), &p).unwrap(), (m, r));
+            }
+        }
+    }
 }
