@@ -6,6 +6,7 @@ pub mod blob;
 pub mod decimate;
 pub mod demo;
 pub mod format;
+pub mod holes;
 mod isosurface;
 pub mod labels;
 mod obj;

@@ -1,0 +1,1481 @@
+//! Closing the small holes of scanned meshes (Liepa 2003), keeping every original vertex and
+//! face. Deterministic: the output depends only on the input bytes, never on hashing order.
+//!
+//! # Method
+//!
+//! P. Liepa, "Filling holes in meshes", Eurographics Symposium on Geometry Processing 2003:
+//!
+//! 1. **Boundary loops.** A boundary edge is an undirected edge used by exactly one face
+//!    (faces with a repeated or out-of-range index are ignored). Loops are traced along the
+//!    faces' edge direction, from the smallest unvisited boundary half-edge. A vertex with
+//!    one incoming and one outgoing boundary edge is followed through. A vertex with two of
+//!    each (two holes touching at a vertex) is resolved through the face fans: walking
+//!    around the vertex from an incoming boundary edge through manifold, consistently
+//!    oriented edges reaches the outgoing edge of the same fan, and the loop continues
+//!    along the *other* fan's outgoing edge (the hole lies between the two fans). Any
+//!    other vertex (three or more fans, fans that cannot be walked) stops the trace. The
+//!    boundary edges left over are joined undirected through vertices with exactly two of
+//!    them; such a loop has faces of inconsistent orientation, and the direction of the
+//!    strict majority of its edges is used (a tie is skipped). Edges on no clean loop are
+//!    counted in [`HoleReport::untraced_edges`], never filled.
+//! 2. **Triangulation.** Liepa's dynamic program over the polygon (O(m³) for m edges): the
+//!    triangulation minimising, lexicographically, the largest dihedral angle between
+//!    adjacent triangles (new–new and new–old across the loop) and then the total area.
+//!    Triangles of (nearly) zero area (area ≤ 1e−10·longest edge²) and diagonals that are
+//!    already edges of the mesh are forbidden; a loop without an admissible triangulation
+//!    (e.g. collinear) is skipped. New faces are oriented like the faces around the loop.
+//! 3. **Refinement.** Liepa's rule: every loop vertex gets the density σ = mean length of
+//!    its original edges; a triangle is split at its centroid c (σ_c the mean of its
+//!    corners) when √2·|c − v| exceeds both σ_c and σ_v for each corner v; after each split
+//!    and after each pass the patch edges are relaxed by flips (an edge is flipped when the
+//!    opposite vertex lies inside the circumsphere of a triangle, the flip neither folds
+//!    nor creates an existing edge). Passes repeat until no triangle splits, so the new
+//!    edges end up about as long as the surrounding ones.
+//! 4. **Fairing.** The new vertices minimise the thin-plate energy Σ_r |U(r)|² over the new
+//!    vertices and the loop vertices r, U the uniform umbrella Laplacian
+//!    U(r) = mean(neighbours) − r on the whole mesh. The loop vertices and their original
+//!    neighbours are fixed, so the rows at the loop use one ring of the surrounding surface:
+//!    the minimiser (a discrete bi-Laplacian ΔU = 0) continues the surface's slope into the
+//!    hole, where a membrane (Laplacian fairing) would be flat at its rim and dent the
+//!    patch. A hole cut from a sphere is refilled within about 1% of its radius where the
+//!    membrane sags by several per cent (see the tests). Uniform rather than cotangent
+//!    weights keep the problem linear and always well posed (the initial triangulation
+//!    can hold obtuse triangles, whose cotangent weights go negative), and on the refined
+//!    patch, whose edges are nearly uniform, they differ little. The symmetric positive
+//!    definite normal equations are solved by a sparse Cholesky factorisation (faer,
+//!    simplicial, AMD, `Par::Seq`).
+//! 5. **Checks.** A patch with a face of (numerically) zero area after fairing falls back
+//!    to its unfaired positions; if that still has one, the loop is skipped.
+//!
+//! # `max_edges`
+//!
+//! Loops with more than `max_edges` boundary edges are left open: the real border of an open
+//! surface, or a hole too large to guess. [`DEFAULT_MAX_EDGES`] is chosen from the figures
+//! of `examples/holes_measure.rs` (human meshes, patches of 0.5–10% of the faces cut out
+//! and refilled); the measured figures are quoted on the constant.
+use super::repair::{triangle_area, ZERO_AREA_REL};
+use super::Mesh;
+use faer::dyn_stack::{MemBuffer, MemStack};
+use faer::linalg::cholesky::llt::factor::LltRegularization;
+use faer::sparse::linalg::cholesky::{
+    factorize_symbolic_cholesky, CholeskySymbolicParams, LltRef, SymmetricOrdering,
+};
+use faer::sparse::linalg::SupernodalThreshold;
+use faer::sparse::{SparseColMatRef, SymbolicSparseColMatRef};
+use faer::{Conj, MatMut, Par, Side};
+use std::collections::HashMap;
+use std::fmt;
+
+/// Default largest hole (in boundary edges) that [`fill_holes`] closes; see the measured
+/// figures in `examples/holes_measure.rs` and the module documentation.
+pub const DEFAULT_MAX_EDGES: usize = 100;
+
+/// Loops longer than this are never filled, whatever `max_edges` says: the dynamic program
+/// holds m² entries and takes O(m³) time (m = 1000: ~50 MB, a few seconds).
+pub const MAX_EDGES_LIMIT: usize = 1000;
+
+/// A triangle is degenerate when its area is at most this times its longest edge squared.
+const SLIVER: f64 = 1e-10;
+/// Liepa's density factor α.
+const DENSITY: f64 = std::f64::consts::SQRT_2;
+/// Refinement passes (each pass at least triples the split triangles' count; the density
+/// rule stops far earlier on any sensible input).
+const MAX_REFINE_PASSES: usize = 40;
+/// Relaxation passes over all patch edges after a refinement pass.
+const MAX_RELAX_PASSES: usize = 50;
+/// Dihedral angles (radians) closer than this count as equal in the triangulation order,
+/// so that exact ties are decided by area and then by the first candidate, not by rounding.
+const ANGLE_TIE: f64 = 1e-9;
+/// Relative area difference below which two candidates tie.
+const AREA_TIE: f64 = 1e-10;
+
+/// What [`fill_holes`] found and did. Edge counts are boundary edges of the loops, in the
+/// order the loops were traced.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct HoleReport {
+    /// Boundary loops traced (filled, left open and skipped together).
+    pub loops: usize,
+    /// Edge counts of the loops filled.
+    pub filled: Vec<usize>,
+    /// Edge counts of the loops left open because they have more than `max_edges` edges.
+    pub open: Vec<usize>,
+    /// Edge counts of the loops traced but not filled: a vertex repeated along the loop, a
+    /// tie of orientations, a triangle that would duplicate a face, non-finite coordinates,
+    /// or no triangulation without degenerate triangles.
+    pub skipped: Vec<usize>,
+    /// Boundary edges on no loop that could be traced cleanly (vertices with more than two
+    /// boundary edges that the face fans do not resolve).
+    pub untraced_edges: usize,
+    /// Filled loops whose surrounding faces were inconsistently oriented (the majority's
+    /// orientation was used).
+    pub reoriented: usize,
+    /// Vertices appended.
+    pub new_vertices: usize,
+    /// Faces appended.
+    pub new_faces: usize,
+}
+
+impl HoleReport {
+    /// True if the mesh had no boundary at all.
+    pub fn is_closed(&self) -> bool {
+        self.loops == 0 && self.untraced_edges == 0
+    }
+}
+
+fn list(v: &[usize]) -> String {
+    v.iter().map(|x| x.to_string()).collect::<Vec<_>>().join(", ")
+}
+
+fn plural(n: usize, one: &str, many: &str) -> String {
+    format!("{n} {}", if n == 1 { one } else { many })
+}
+
+impl fmt::Display for HoleReport {
+    /// For example `filled 3 holes (8, 12, 31 boundary edges; 57 new faces, 21 new
+    /// vertices), left 1 boundary of 412 edges open`; `no holes` for a closed mesh.
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let mut parts = Vec::new();
+        if !self.filled.is_empty() {
+            parts.push(format!(
+                "filled {} ({} boundary edges; {}, {})",
+                plural(self.filled.len(), "hole", "holes"),
+                list(&self.filled),
+                plural(self.new_faces, "new face", "new faces"),
+                plural(self.new_vertices, "new vertex", "new vertices"),
+            ));
+        }
+        if self.reoriented > 0 {
+            parts.push(format!(
+                "{} inconsistently oriented faces",
+                plural(self.reoriented, "filled hole had", "filled holes had")
+            ));
+        }
+        if !self.open.is_empty() {
+            parts.push(format!(
+                "left {} of {} edges open",
+                plural(self.open.len(), "boundary", "boundaries"),
+                list(&self.open)
+            ));
+        }
+        if !self.skipped.is_empty() {
+            parts.push(format!(
+                "skipped {} of {} edges (ambiguous or degenerate)",
+                plural(self.skipped.len(), "loop", "loops"),
+                list(&self.skipped)
+            ));
+        }
+        if self.untraced_edges > 0 {
+            parts.push(format!(
+                "{} on no clean loop",
+                plural(self.untraced_edges, "boundary edge", "boundary edges")
+            ));
+        }
+        if parts.is_empty() {
+            f.write_str("no holes")
+        } else {
+            f.write_str(&parts.join(", "))
+        }
+    }
+}
+
+// ---------------------------------------------------------------------------------------
+// Small vector helpers.
+
+type V3 = [f64; 3];
+
+fn sub(a: V3, b: V3) -> V3 {
+    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
+}
+fn add(a: V3, b: V3) -> V3 {
+    [a[0] + b[0], a[1] + b[1], a[2] + b[2]]
+}
+fn mul(a: V3, s: f64) -> V3 {
+    [a[0] * s, a[1] * s, a[2] * s]
+}
+fn dot(a: V3, b: V3) -> f64 {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+fn cross(a: V3, b: V3) -> V3 {
+    [
+        a[1] * b[2] - a[2] * b[1],
+        a[2] * b[0] - a[0] * b[2],
+        a[0] * b[1] - a[1] * b[0],
+    ]
+}
+fn norm(a: V3) -> f64 {
+    dot(a, a).sqrt()
+}
+fn unit(a: V3) -> V3 {
+    let n = norm(a);
+    if n > 0.0 {
+        mul(a, 1.0 / n)
+    } else {
+        [0.0; 3]
+    }
+}
+/// Angle between two unit vectors, accurate near 0 and π.
+fn angle(a: V3, b: V3) -> f64 {
+    norm(cross(a, b)).atan2(dot(a, b))
+}
+fn normal(a: V3, b: V3, c: V3) -> V3 {
+    cross(sub(b, a), sub(c, a))
+}
+fn longest_sq(a: V3, b: V3, c: V3) -> f64 {
+    let d = |p: V3, q: V3| dot(sub(p, q), sub(p, q));
+    d(a, b).max(d(b, c)).max(d(c, a))
+}
+/// Not (numerically) degenerate: area above [`SLIVER`] times the longest edge squared.
+fn proper(a: V3, b: V3, c: V3) -> bool {
+    let area = 0.5 * norm(normal(a, b, c));
+    area > SLIVER * longest_sq(a, b, c)
+}
+
+// ---------------------------------------------------------------------------------------
+// Topology of the input.
+
+/// One directed half-edge of a face: `from → to` in face `face`; `count` faces share the
+/// undirected edge.
+#[derive(Clone, Copy, Debug)]
+struct Half {
+    from: u32,
+    to: u32,
+    face: usize,
+    count: usize,
+}
+
+struct Topology {
+    /// All half-edges sorted by (from, to, face).
+    halves: Vec<Half>,
+    /// Undirected vertex adjacency (CSR, neighbours ascending).
+    adj_ptr: Vec<usize>,
+    adj: Vec<u32>,
+}
+
+/// A face whose indices are all in range and distinct.
+fn valid_face(f: &[u32; 3], n: usize) -> bool {
+    f.iter().all(|&k| (k as usize) < n) && f[0] != f[1] && f[1] != f[2] && f[0] != f[2]
+}
+
+impl Topology {
+    fn new(mesh: &Mesh) -> Topology {
+        let n = mesh.vertices.len();
+        // (lo, hi, from, to, face) grouped by the undirected edge.
+        let mut und: Vec<(u32, u32, u32, u32, usize)> = Vec::with_capacity(3 * mesh.faces.len());
+        for (fi, f) in mesh.faces.iter().enumerate() {
+            if !valid_face(f, n) {
+                continue;
+            }
+            for (a, b) in [(f[0], f[1]), (f[1], f[2]), (f[2], f[0])] {
+                und.push((a.min(b), a.max(b), a, b, fi));
+            }
+        }
+        und.sort_unstable();
+        let mut halves = Vec::with_capacity(und.len());
+        let mut degree = vec![0usize; n + 1];
+        let mut pairs: Vec<(u32, u32)> = Vec::new();
+        for run in und.chunk_by(|x, y| (x.0, x.1) == (y.0, y.1)) {
+            for &(_, _, from, to, face) in run {
+                halves.push(Half {
+                    from,
+                    to,
+                    face,
+                    count: run.len(),
+                });
+            }
+            let (lo, hi) = (run[0].0, run[0].1);
+            pairs.push((lo, hi));
+            pairs.push((hi, lo));
+            degree[lo as usize] += 1;
+            degree[hi as usize] += 1;
+        }
+        halves.sort_unstable_by_key(|h| (h.from, h.to, h.face));
+        pairs.sort_unstable();
+        let mut adj_ptr = Vec::with_capacity(n + 1);
+        adj_ptr.push(0);
+        for d in degree.iter().take(n) {
+            adj_ptr.push(adj_ptr.last().copied().unwrap_or(0) + d);
+        }
+        let adj = pairs.iter().map(|p| p.1).collect();
+        Topology {
+            halves,
+            adj_ptr,
+            adj,
+        }
+    }
+
+    fn neighbours(&self, v: u32) -> &[u32] {
+        &self.adj[self.adj_ptr[v as usize]..self.adj_ptr[v as usize + 1]]
+    }
+
+    fn has_edge(&self, a: u32, b: u32) -> bool {
+        self.neighbours(a).binary_search(&b).is_ok()
+    }
+
+    /// The half-edges `from → to`.
+    fn directed(&self, from: u32, to: u32) -> &[Half] {
+        let lo = self.halves.partition_point(|h| (h.from, h.to) < (from, to));
+        let hi = self.halves.partition_point(|h| (h.from, h.to) <= (from, to));
+        &self.halves[lo..hi]
+    }
+}
+
+/// The vertex after `v` in face `f` (`v` must be a corner).
+fn after(f: &[u32; 3], v: u32) -> u32 {
+    if f[0] == v {
+        f[1]
+    } else if f[1] == v {
+        f[2]
+    } else {
+        f[0]
+    }
+}
+
+/// A boundary loop: `verts[i] → verts[i+1]` is an edge of face `faces[i]`, in that face's
+/// direction unless `flipped[i]`.
+struct Loop {
+    verts: Vec<u32>,
+    faces: Vec<usize>,
+    flipped: Vec<bool>,
+}
+
+/// Traces the boundary loops (module doc, step 1). Returns the loops and the number of
+/// boundary edges on none.
+fn trace_loops(mesh: &Mesh, topo: &Topology) -> (Vec<Loop>, usize) {
+    let n = mesh.vertices.len();
+    // Boundary half-edges, sorted by (from, to).
+    let bnd: Vec<Half> = topo.halves.iter().copied().filter(|h| h.count == 1).collect();
+    let mut out_ptr = vec![0usize; n + 1];
+    let mut in_count = vec![0usize; n];
+    for h in &bnd {
+        out_ptr[h.from as usize + 1] += 1;
+        in_count[h.to as usize] += 1;
+    }
+    for v in 0..n {
+        out_ptr[v + 1] += out_ptr[v];
+    }
+    let outs = |v: u32| out_ptr[v as usize]..out_ptr[v as usize + 1];
+    let faces = &mesh.faces;
+
+    // Walks the fan of `v` from boundary half-edge `h` (ending at v) to the outgoing
+    // boundary half-edge of the same fan.
+    let fan_out = |h: usize| -> Option<usize> {
+        let v = bnd[h].to;
+        let mut f = bnd[h].face;
+        let limit = topo.neighbours(v).len() + 1;
+        for _ in 0..limit {
+            let x = after(&faces[f], v);
+            let fwd = topo.directed(v, x);
+            if fwd.len() != 1 {
+                return None;
+            }
+            if fwd[0].count == 1 {
+                let r = outs(v);
+                return (r.start..r.end).find(|&k| bnd[k].to == x);
+            }
+            let back = topo.directed(x, v);
+            if fwd[0].count != 2 || back.len() != 1 || back[0].face == f {
+                return None;
+            }
+            f = back[0].face;
+        }
+        None
+    };
+    // Boundary half-edges ending at each vertex.
+    let mut in_list: Vec<usize> = (0..bnd.len()).collect();
+    in_list.sort_unstable_by_key(|&k| (bnd[k].to, bnd[k].from));
+    let ins = |v: u32| {
+        let lo = in_list.partition_point(|&k| bnd[k].to < v);
+        let hi = in_list.partition_point(|&k| bnd[k].to <= v);
+        &in_list[lo..hi]
+    };
+    let next = |h: usize| -> Option<usize> {
+        let v = bnd[h].to;
+        let r = outs(v);
+        match (r.len(), in_count[v as usize]) {
+            (1, 1) => Some(r.start),
+            (2, 2) => {
+                // Two fans: continue along the other fan's outgoing edge, provided the
+                // other incoming edge walks to the other outgoing one.
+                let same = fan_out(h)?;
+                let other = if same == r.start { r.start + 1 } else { r.start };
+                let &h2 = ins(v).iter().find(|&&k| k != h)?;
+                (fan_out(h2)? == other).then_some(other)
+            }
+            _ => None,
+        }
+    };
+
+    let mut state = vec![0u8; bnd.len()]; // 0 untouched, 1 on a loop, 2 failed
+    let mut loops = Vec::new();
+    for h0 in 0..bnd.len() {
+        if state[h0] != 0 {
+            continue;
+        }
+        let mut chain = vec![h0];
+        state[h0] = 2;
+        let mut cur = h0;
+        let closed = loop {
+            match next(cur) {
+                Some(x) if x == h0 => break true,
+                Some(x) if state[x] == 0 => {
+                    state[x] = 2;
+                    chain.push(x);
+                    cur = x;
+                }
+                _ => break false,
+            }
+        };
+        if closed {
+            for &k in &chain {
+                state[k] = 1;
+            }
+            loops.push(Loop {
+                verts: chain.iter().map(|&k| bnd[k].from).collect(),
+                faces: chain.iter().map(|&k| bnd[k].face).collect(),
+                flipped: vec![false; chain.len()],
+            });
+        }
+    }
+
+    // Leftovers: undirected cycles through vertices with exactly two leftover edges.
+    let rest: Vec<usize> = (0..bnd.len()).filter(|&k| state[k] == 2).collect();
+    let mut deg = vec![0usize; n];
+    for &k in &rest {
+        deg[bnd[k].from as usize] += 1;
+        deg[bnd[k].to as usize] += 1;
+    }
+    // Incident leftover edges per vertex (only needed where deg == 2).
+    let mut inc: HashMap<u32, Vec<usize>> = HashMap::new();
+    for &k in &rest {
+        inc.entry(bnd[k].from).or_default().push(k);
+        inc.entry(bnd[k].to).or_default().push(k);
+    }
+    let mut used = vec![false; bnd.len()];
+    let mut untraced = 0;
+    for &k0 in &rest {
+        if used[k0] {
+            continue;
+        }
+        // Walk from k0 in its own direction until back at its start or stuck.
+        let start = bnd[k0].from;
+        let mut verts = vec![start];
+        let mut edges = vec![k0];
+        let mut at = bnd[k0].to;
+        let mut prev = k0;
+        let ok = loop {
+            if at == start {
+                break true;
+            }
+            if deg[at as usize] != 2 || edges.len() > rest.len() {
+                break false;
+            }
+            let e = &inc[&at];
+            let nx = if e[0] == prev { e[1] } else { e[0] };
+            if used[nx] || nx == k0 {
+                break false;
+            }
+            verts.push(at);
+            edges.push(nx);
+            at = if bnd[nx].from == at {
+                bnd[nx].to
+            } else {
+                bnd[nx].from
+            };
+            prev = nx;
+        };
+        if !ok || deg[start as usize] != 2 {
+            // Mark the whole connected piece walked so far; the rest is found from its
+            // own start and fails the same way.
+            for &e in &edges {
+                used[e] = true;
+            }
+            untraced += edges.len();
+            continue;
+        }
+        for &e in &edges {
+            used[e] = true;
+        }
+        let m = verts.len();
+        let flipped: Vec<bool> = (0..m).map(|i| bnd[edges[i]].from != verts[i]).collect();
+        loops.push(Loop {
+            verts,
+            faces: edges.iter().map(|&e| bnd[e].face).collect(),
+            flipped,
+        });
+    }
+    (loops, untraced)
+}
+
+// ---------------------------------------------------------------------------------------
+// Triangulation (Liepa's dynamic program).
+
+#[derive(Clone, Copy, Debug)]
+struct Cost {
+    angle: f64,
+    area: f64,
+}
+
+const INFEASIBLE: Cost = Cost {
+    angle: f64::INFINITY,
+    area: f64::INFINITY,
+};
+
+/// Lexicographic (largest dihedral angle, area), with ties up to rounding.
+fn better(a: Cost, b: Cost) -> bool {
+    if a.angle < b.angle - ANGLE_TIE {
+        true
+    } else if a.angle > b.angle + ANGLE_TIE {
+        false
+    } else {
+        a.area < b.area * (1.0 - AREA_TIE)
+    }
+}
+
+/// Triangulates the polygon `p[0..m]` (edge j = p[j] → p[j+1], closing edge p[m−1] → p[0])
+/// without new vertices. `outer[j]` is the unit normal of the old face across edge j
+/// (oriented like the polygon's triangles); `diagonal_ok(i, k)` says whether the diagonal
+/// between polygon vertices i and k may be used. Returns triangles of polygon indices, each
+/// (i, j, k) with i < j < k, or `None` if every triangulation has a degenerate triangle or a
+/// forbidden diagonal.
+fn triangulate(
+    p: &[V3],
+    outer: &[V3],
+    diagonal_ok: impl Fn(usize, usize) -> bool,
+) -> Option<Vec<[usize; 3]>> {
+    let m = p.len();
+    if m < 3 {
+        return None;
+    }
+    let at = |i: usize, k: usize| i * m + k;
+    let mut w = vec![INFEASIBLE; m * m];
+    let mut apex = vec![usize::MAX; m * m];
+    let mut tri_n = vec![[0.0f64; 3]; m * m];
+    for i in 0..m - 1 {
+        w[at(i, i + 1)] = Cost {
+            angle: 0.0,
+            area: 0.0,
+        };
+    }
+    for len in 2..m {
+        for i in 0..m - len {
+            let k = i + len;
+            let closing = i == 0 && k == m - 1;
+            if !closing && !diagonal_ok(i, k) {
+                continue;
+            }
+            let mut best = INFEASIBLE;
+            let mut best_j = usize::MAX;
+            let mut best_n = [0.0; 3];
+            for j in i + 1..k {
+                let (wl, wr) = (w[at(i, j)], w[at(j, k)]);
+                if !wl.angle.is_finite() || !wr.angle.is_finite() {
+                    continue;
+                }
+                if !proper(p[i], p[j], p[k]) {
+                    continue;
+                }
+                let nrm = normal(p[i], p[j], p[k]);
+                let nu = unit(nrm);
+                let left = if j == i + 1 { outer[i] } else { tri_n[at(i, j)] };
+                let right = if k == j + 1 { outer[j] } else { tri_n[at(j, k)] };
+                let mut a = angle(nu, left).max(angle(nu, right));
+                if closing {
+                    a = a.max(angle(nu, outer[m - 1]));
+                }
+                let c = Cost {
+                    angle: a.max(wl.angle).max(wr.angle),
+                    area: wl.area + wr.area + 0.5 * norm(nrm),
+                };
+                if better(c, best) {
+                    best = c;
+                    best_j = j;
+                    best_n = nu;
+                }
+            }
+            w[at(i, k)] = best;
+            apex[at(i, k)] = best_j;
+            tri_n[at(i, k)] = best_n;
+        }
+    }
+    if !w[at(0, m - 1)].angle.is_finite() {
+        return None;
+    }
+    let mut tris = Vec::with_capacity(m - 2);
+    let mut stack = vec![(0usize, m - 1)];
+    while let Some((i, k)) = stack.pop() {
+        if k - i < 2 {
+            continue;
+        }
+        let j = apex[at(i, k)];
+        tris.push([i, j, k]);
+        stack.push((i, j));
+        stack.push((j, k));
+    }
+    tris.sort_unstable();
+    Some(tris)
+}
+
+// ---------------------------------------------------------------------------------------
+// The patch: refinement and relaxation on local vertex indices (0..m the polygon, then
+// the new vertices).
+
+struct Patch<'a> {
+    pos: Vec<V3>,
+    sigma: Vec<f64>,
+    faces: Vec<[usize; 3]>,
+    /// Directed edge → face holding it.
+    edge_face: HashMap<(usize, usize), usize>,
+    /// Polygon size: local indices below `m` are loop vertices.
+    m: usize,
+    /// Whether two loop vertices (local) are joined by an original edge.
+    orig_edge: &'a dyn Fn(usize, usize) -> bool,
+}
+
+impl Patch<'_> {
+    fn edges(t: [usize; 3]) -> [(usize, usize); 3] {
+        [(t[0], t[1]), (t[1], t[2]), (t[2], t[0])]
+    }
+
+    fn push_face(&mut self, t: [usize; 3]) {
+        let f = self.faces.len();
+        self.faces.push(t);
+        for e in Self::edges(t) {
+            self.edge_face.insert(e, f);
+        }
+    }
+
+    fn set_face(&mut self, f: usize, t: [usize; 3]) {
+        for e in Self::edges(self.faces[f]) {
+            if self.edge_face.get(&e) == Some(&f) {
+                self.edge_face.remove(&e);
+            }
+        }
+        self.faces[f] = t;
+        for e in Self::edges(t) {
+            self.edge_face.insert(e, f);
+        }
+    }
+
+    fn has_edge(&self, a: usize, b: usize) -> bool {
+        self.edge_face.contains_key(&(a, b))
+            || self.edge_face.contains_key(&(b, a))
+            || (a < self.m && b < self.m && (self.orig_edge)(a, b))
+    }
+
+    /// Splits face `f` at its centroid if Liepa's density rule asks for it.
+    fn maybe_split(&mut self, f: usize) -> bool {
+        let [a, b, c] = self.faces[f];
+        let (pa, pb, pc) = (self.pos[a], self.pos[b], self.pos[c]);
+        let cen = mul(add(add(pa, pb), pc), 1.0 / 3.0);
+        let sc = (self.sigma[a] + self.sigma[b] + self.sigma[c]) / 3.0;
+        let wants = [a, b, c].iter().all(|&v| {
+            let d = DENSITY * norm(sub(cen, self.pos[v]));
+            d > sc && d > self.sigma[v]
+        });
+        if !wants || !proper(pa, pb, cen) || !proper(pb, pc, cen) || !proper(pc, pa, cen) {
+            return false;
+        }
+        let d = self.pos.len();
+        self.pos.push(cen);
+        self.sigma.push(sc);
+        self.set_face(f, [a, b, d]);
+        self.push_face([b, c, d]);
+        self.push_face([c, a, d]);
+        for (x, y) in [(a, b), (b, c), (c, a)] {
+            self.relax(x, y);
+        }
+        true
+    }
+
+    /// Flips the interior edge a–b if the opposite vertex of one side lies inside the
+    /// circumsphere of the other side's triangle and the flip is admissible.
+    fn relax(&mut self, a: usize, b: usize) -> bool {
+        let (Some(&f1), Some(&f2)) = (self.edge_face.get(&(a, b)), self.edge_face.get(&(b, a)))
+        else {
+            return false;
+        };
+        let c = after_usize(&self.faces[f1], b);
+        let d = after_usize(&self.faces[f2], a);
+        if c == d || self.has_edge(c, d) {
+            return false;
+        }
+        let [pa, pb, pc, pd] = [a, b, c, d].map(|v| self.pos[v]);
+        let inside = |x: V3, y: V3, z: V3, q: V3| match circumsphere(x, y, z) {
+            Some((cc, r)) => norm(sub(q, cc)) < r * (1.0 - 1e-9),
+            None => false,
+        };
+        if !inside(pa, pb, pc, pd) && !inside(pb, pa, pd, pc) {
+            return false;
+        }
+        // f1 = (a, b, c), f2 = (b, a, d) become (c, a, d) and (d, b, c).
+        let up = add(unit(normal(pa, pb, pc)), unit(normal(pb, pa, pd)));
+        let (n1, n2) = (normal(pc, pa, pd), normal(pd, pb, pc));
+        if dot(n1, up) <= 0.0 || dot(n2, up) <= 0.0 || !proper(pc, pa, pd) || !proper(pd, pb, pc)
+        {
+            return false;
+        }
+        self.set_face(f1, [c, a, d]);
+        self.set_face(f2, [d, b, c]);
+        true
+    }
+
+    fn relax_all(&mut self) {
+        for _ in 0..MAX_RELAX_PASSES {
+            let mut any = false;
+            for f in 0..self.faces.len() {
+                for e in 0..3 {
+                    let t = self.faces[f];
+                    let (a, b) = (t[e], t[(e + 1) % 3]);
+                    if a < b && self.relax(a, b) {
+                        any = true;
+                    }
+                }
+            }
+            if !any {
+                break;
+            }
+        }
+    }
+
+    /// Liepa's refinement: centroid splits with relaxation until the density rule holds,
+    /// at most `cap` vertices in all.
+    fn refine(&mut self, cap: usize) {
+        for _ in 0..MAX_REFINE_PASSES {
+            let mut any = false;
+            for f in 0..self.faces.len() {
+                if self.pos.len() >= cap {
+                    return;
+                }
+                any |= self.maybe_split(f);
+            }
+            if !any {
+                break;
+            }
+            self.relax_all();
+        }
+    }
+}
+
+fn after_usize(f: &[usize; 3], v: usize) -> usize {
+    if f[0] == v {
+        f[1]
+    } else if f[1] == v {
+        f[2]
+    } else {
+        f[0]
+    }
+}
+
+/// Centre and radius of the smallest sphere through a, b, c (centre in their plane).
+fn circumsphere(a: V3, b: V3, c: V3) -> Option<(V3, f64)> {
+    let (ab, ac) = (sub(b, a), sub(c, a));
+    let n = cross(ab, ac);
+    let nn = dot(n, n);
+    if nn <= 0.0 {
+        return None;
+    }
+    let t = add(
+        mul(cross(n, ab), dot(ac, ac)),
+        mul(cross(ac, n), dot(ab, ab)),
+    );
+    let off = mul(t, 0.5 / nn);
+    Some((add(a, off), norm(off)))
+}
+
+// ---------------------------------------------------------------------------------------
+// Fairing.
+
+/// Moves the new vertices (local ≥ m) to the minimiser of Σ_r |U(r)|² over the new and the
+/// loop vertices r (module doc, step 4). `outside[j]` lists the original neighbours of loop
+/// vertex j (global ids, with positions from `mesh`); `global[j]` is the global id of loop
+/// vertex j. Returns `None` if the system cannot be factorised.
+fn fair(patch: &Patch, mesh: &Mesh, global: &[u32], outside: &[&[u32]]) -> Option<Vec<V3>> {
+    let m = patch.m;
+    let total = patch.pos.len();
+    let nfree = total - m;
+    if nfree == 0 {
+        return Some(patch.pos.clone());
+    }
+    // Key of a vertex in the combined mesh: loop and outside vertices by global id, new
+    // ones after every original index.
+    let nv = mesh.vertices.len();
+    let key = |local: usize| -> usize {
+        if local < m {
+            global[local] as usize
+        } else {
+            nv + (local - m)
+        }
+    };
+    let mut nb: Vec<Vec<usize>> = vec![Vec::new(); total];
+    for t in &patch.faces {
+        for (a, b) in Patch::edges(*t) {
+            nb[a].push(key(b));
+            nb[b].push(key(a));
+        }
+    }
+    for (j, out) in outside.iter().enumerate() {
+        nb[j].extend(out.iter().map(|&g| g as usize));
+    }
+    for l in &mut nb {
+        l.sort_unstable();
+        l.dedup();
+    }
+    // Normal equations N x = rhs, N = Σ_r u_rᵀ u_r over the free columns of row r.
+    let mut trip: Vec<(usize, usize, f64)> = Vec::new();
+    let mut rhs = vec![0.0f64; 3 * nfree];
+    let mut free_coef: Vec<(usize, f64)> = Vec::new();
+    for (r, l) in nb.iter().enumerate() {
+        if l.is_empty() {
+            continue;
+        }
+        let inv = 1.0 / l.len() as f64;
+        free_coef.clear();
+        let mut fixed = [0.0f64; 3];
+        let mut term = |k: usize, c: f64, free_coef: &mut Vec<(usize, f64)>| {
+            if k >= nv {
+                free_coef.push((k - nv, c));
+            } else {
+                fixed = add(fixed, mul(mesh.vertices[k], c));
+            }
+        };
+        term(key(r), -1.0, &mut free_coef);
+        for &k in l {
+            term(k, inv, &mut free_coef);
+        }
+        for &(i, ci) in &free_coef {
+            for d in 0..3 {
+                rhs[d * nfree + i] -= ci * fixed[d];
+            }
+            for &(j, cj) in &free_coef {
+                if i >= j {
+                    trip.push((j, i, ci * cj));
+                }
+            }
+        }
+    }
+    // Lower-triangular CSC (column j, rows i ≥ j ascending), duplicates summed in order.
+    trip.sort_by_key(|&(j, i, _)| (j, i));
+    let mut colptr = vec![0usize; nfree + 1];
+    let mut rowidx = Vec::with_capacity(trip.len());
+    let mut vals: Vec<f64> = Vec::with_capacity(trip.len());
+    let mut last: Option<(usize, usize)> = None;
+    for &(j, i, v) in &trip {
+        if last == Some((j, i)) {
+            *vals.last_mut()? += v;
+        } else {
+            rowidx.push(i);
+            vals.push(v);
+            colptr[j + 1] += 1;
+            last = Some((j, i));
+        }
+    }
+    for j in 0..nfree {
+        colptr[j + 1] += colptr[j];
+    }
+    let structure = SymbolicSparseColMatRef::new_checked(nfree, nfree, &colptr, None, &rowidx);
+    let symbolic = factorize_symbolic_cholesky(
+        structure,
+        Side::Lower,
+        SymmetricOrdering::Amd,
+        CholeskySymbolicParams {
+            supernodal_flop_ratio_threshold: SupernodalThreshold::FORCE_SIMPLICIAL,
+            ..Default::default()
+        },
+    )
+    .ok()?;
+    let mut lvals = vec![0.0f64; symbolic.len_val()];
+    let mut mem = MemBuffer::try_new(
+        symbolic.factorize_numeric_llt_scratch::<f64>(Par::Seq, Default::default()),
+    )
+    .ok()?;
+    symbolic
+        .factorize_numeric_llt(
+            &mut lvals,
+            SparseColMatRef::new(structure, &vals),
+            Side::Lower,
+            LltRegularization::default(),
+            Par::Seq,
+            MemStack::new(&mut mem),
+            Default::default(),
+        )
+        .ok()?;
+    let mut smem = MemBuffer::try_new(symbolic.solve_in_place_scratch::<f64>(3, Par::Seq)).ok()?;
+    LltRef::<usize, f64>::new(&symbolic, &lvals).solve_in_place_with_conj(
+        Conj::No,
+        MatMut::from_column_major_slice_mut(&mut rhs, nfree, 3),
+        Par::Seq,
+        MemStack::new(&mut smem),
+    );
+    let mut pos = patch.pos.clone();
+    for i in 0..nfree {
+        let p = [rhs[i], rhs[nfree + i], rhs[2 * nfree + i]];
+        if !p.iter().all(|x| x.is_finite()) {
+            return None;
+        }
+        pos[m + i] = p;
+    }
+    Some(pos)
+}
+
+// ---------------------------------------------------------------------------------------
+// Driver.
+
+/// Closes the boundary loops of `mesh` with at most `max_edges` edges (module doc: Liepa's
+/// triangulation, refinement and bi-Laplacian fairing). The result keeps every original
+/// vertex and face, with the same indices and order, and appends the new vertices and
+/// faces loop by loop. Never panics; faces with an out-of-range or repeated index are kept
+/// but ignored for the topology, and loops that cannot be filled cleanly are left as they
+/// are and counted in the report.
+pub fn fill_holes(mesh: &Mesh, max_edges: usize) -> (Mesh, HoleReport) {
+    let max_edges = max_edges.min(MAX_EDGES_LIMIT);
+    let topo = Topology::new(mesh);
+    let (loops, untraced) = trace_loops(mesh, &topo);
+    let mut report = HoleReport {
+        loops: loops.len(),
+        untraced_edges: untraced,
+        ..Default::default()
+    };
+    let n = mesh.vertices.len();
+    // Zero-area threshold of `repair`, on the vertices faces use.
+    let mut lo = [f64::INFINITY; 3];
+    let mut hi = [f64::NEG_INFINITY; 3];
+    for f in &mesh.faces {
+        if !valid_face(f, n) {
+            continue;
+        }
+        for &k in f {
+            let p = mesh.vertices[k as usize];
+            for d in 0..3 {
+                lo[d] = lo[d].min(p[d]);
+                hi[d] = hi[d].max(p[d]);
+            }
+        }
+    }
+    let diag2: f64 = (0..3).map(|d| (hi[d] - lo[d]).powi(2)).sum();
+    let min_area = ZERO_AREA_REL * diag2;
+
+    let mut out = mesh.clone();
+    for lp in loops {
+        let m = lp.verts.len();
+        if m > max_edges {
+            report.open.push(m);
+            continue;
+        }
+        match fill_loop(mesh, &topo, lp, out.vertices.len(), min_area) {
+            Some(Filled {
+                vertices,
+                faces,
+                reoriented,
+            }) => {
+                report.filled.push(m);
+                report.reoriented += usize::from(reoriented);
+                report.new_vertices += vertices.len();
+                report.new_faces += faces.len();
+                out.vertices.extend(vertices);
+                out.faces.extend(faces);
+            }
+            None => report.skipped.push(m),
+        }
+    }
+    (out, report)
+}
+
+struct Filled {
+    vertices: Vec<V3>,
+    faces: Vec<[u32; 3]>,
+    reoriented: bool,
+}
+
+/// Fills one loop; new vertices are numbered from `first_new`.
+fn fill_loop(
+    mesh: &Mesh,
+    topo: &Topology,
+    lp: Loop,
+    first_new: usize,
+    min_area: f64,
+) -> Option<Filled> {
+    let m = lp.verts.len();
+    if m < 3 {
+        return None;
+    }
+    // Orientation: the strict majority of the faces along the loop.
+    let against = lp.flipped.iter().filter(|&&f| f).count();
+    let reoriented = against > 0 && against < m;
+    if 2 * against == m {
+        return None;
+    }
+    // The polygon runs against the loop's face direction, so that each new face holds the
+    // reverse of its old neighbour's edge: p[j] = verts[m−1−j] and polygon edge j is the
+    // loop edge m−2−j reversed.
+    let along = 2 * against < m;
+    let (poly, edge_of): (Vec<u32>, Vec<usize>) = if along {
+        (
+            (0..m).map(|j| lp.verts[m - 1 - j]).collect(),
+            (0..m).map(|j| (2 * m - 2 - j) % m).collect(),
+        )
+    } else {
+        ((0..m).map(|j| lp.verts[j]).collect(), (0..m).collect())
+    };
+    let mut sorted = poly.clone();
+    sorted.sort_unstable();
+    if sorted.windows(2).any(|w| w[0] == w[1]) {
+        return None;
+    }
+    let pos = |v: u32| mesh.vertices[v as usize];
+    let outside: Vec<&[u32]> = poly.iter().map(|&v| topo.neighbours(v)).collect();
+    if outside
+        .iter()
+        .flat_map(|l| l.iter())
+        .chain(poly.iter())
+        .any(|&v| !pos(v).iter().all(|x| x.is_finite()))
+    {
+        return None;
+    }
+    if m == 3 {
+        // A triangle: it must not repeat an existing face (a lone triangle's boundary).
+        let dup = topo
+            .directed(poly[0], poly[1])
+            .iter()
+            .chain(topo.directed(poly[1], poly[0]))
+            .any(|h| {
+                let f = mesh.faces[h.face];
+                f.contains(&poly[2])
+            });
+        if dup {
+            return None;
+        }
+    }
+    let p: Vec<V3> = poly.iter().map(|&v| pos(v)).collect();
+    // Unit normal of the old face across each polygon edge, oriented like the new faces
+    // (the faces the majority disagrees with are turned over).
+    let outer: Vec<V3> = (0..m)
+        .map(|j| {
+            let i = edge_of[j];
+            let [a, b, c] = mesh.faces[lp.faces[i]].map(pos);
+            let nrm = unit(normal(a, b, c));
+            if lp.flipped[i] == along {
+                mul(nrm, -1.0)
+            } else {
+                nrm
+            }
+        })
+        .collect();
+    let diagonal_ok = |i: usize, k: usize| !topo.has_edge(poly[i], poly[k]);
+    let tris = triangulate(&p, &outer, diagonal_ok)?;
+
+    let sigma: Vec<f64> = poly
+        .iter()
+        .map(|&v| {
+            let l = topo.neighbours(v);
+            l.iter().map(|&u| norm(sub(pos(u), pos(v)))).sum::<f64>() / l.len().max(1) as f64
+        })
+        .collect();
+    let orig_edge = |i: usize, k: usize| topo.has_edge(poly[i], poly[k]);
+    let mut patch = Patch {
+        pos: p,
+        sigma,
+        faces: Vec::new(),
+        edge_face: HashMap::new(),
+        m,
+        orig_edge: &orig_edge,
+    };
+    for t in tris {
+        patch.push_face(t);
+    }
+    patch.relax_all();
+    patch.refine(m + 8 * m * m + 64);
+
+    let area_ok = |pos: &[V3], faces: &[[usize; 3]]| {
+        faces.iter().all(|t| {
+            let [a, b, c] = t.map(|v| pos[v]);
+            triangle_area(a, b, c) > min_area && proper(a, b, c)
+        })
+    };
+    let faired = fair(&patch, mesh, &poly, &outside);
+    let final_pos = match faired {
+        Some(q) if area_ok(&q, &patch.faces) => q,
+        _ if area_ok(&patch.pos, &patch.faces) => patch.pos.clone(),
+        _ => return None,
+    };
+    let nnew = final_pos.len() - m;
+    u32::try_from(first_new + nnew).ok()?;
+    let global = |v: usize| -> u32 {
+        if v < m {
+            poly[v]
+        } else {
+            (first_new + v - m) as u32
+        }
+    };
+    Some(Filled {
+        vertices: final_pos[m..].to_vec(),
+        faces: patch.faces.iter().map(|t| t.map(global)).collect(),
+        reoriented,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::mesh::primitives::{grid_square, icosphere};
+    use crate::mesh::repair::surface_area;
+
+    /// Every undirected edge has exactly two faces, used once in each direction.
+    fn closed_and_oriented(m: &Mesh) -> bool {
+        let mut d: Vec<(u32, u32)> = m
+            .faces
+            .iter()
+            .flat_map(|f| [(f[0], f[1]), (f[1], f[2]), (f[2], f[0])])
+            .collect();
+        d.sort_unstable();
+        let unique = d.windows(2).all(|w| w[0] != w[1]);
+        unique && d.iter().all(|&(a, b)| d.binary_search(&(b, a)).is_ok())
+    }
+
+    /// V − E + F over the vertices faces use.
+    fn euler(m: &Mesh) -> i64 {
+        let mut used: Vec<u32> = m.faces.iter().flatten().copied().collect();
+        used.sort_unstable();
+        used.dedup();
+        let mut e: Vec<(u32, u32)> = m
+            .faces
+            .iter()
+            .flat_map(|f| [(f[0], f[1]), (f[1], f[2]), (f[2], f[0])])
+            .map(|(a, b)| (a.min(b), a.max(b)))
+            .collect();
+        e.sort_unstable();
+        e.dedup();
+        used.len() as i64 - e.len() as i64 + m.faces.len() as i64
+    }
+
+    fn without_faces(m: &Mesh, drop: impl Fn(&[u32; 3]) -> bool) -> Mesh {
+        Mesh {
+            vertices: m.vertices.clone(),
+            faces: m.faces.iter().copied().filter(|f| !drop(f)).collect(),
+        }
+    }
+
+    fn centroid(m: &Mesh, f: &[u32; 3]) -> V3 {
+        let [a, b, c] = f.map(|k| m.vertices[k as usize]);
+        mul(add(add(a, b), c), 1.0 / 3.0)
+    }
+
+    /// The icosphere with the faces whose centroid has z > h removed (a cap).
+    fn sphere_with_cap(s: u32, h: f64) -> Mesh {
+        let m = icosphere(s);
+        without_faces(&m, |f| centroid(&m, f)[2] > h)
+    }
+
+    fn assert_prefix(input: &Mesh, output: &Mesh) {
+        assert_eq!(output.vertices[..input.vertices.len()], input.vertices[..]);
+        assert_eq!(output.faces[..input.faces.len()], input.faces[..]);
+    }
+
+    #[test]
+    fn closed_mesh_is_unchanged() {
+        let m = icosphere(2);
+        let (out, report) = fill_holes(&m, DEFAULT_MAX_EDGES);
+        assert_eq!(out, m);
+        assert!(report.is_closed());
+        assert_eq!(report, HoleReport::default());
+        assert_eq!(report.to_string(), "no holes");
+    }
+
+    #[test]
+    fn vertex_star_is_filled_closed_and_oriented() {
+        let sphere = icosphere(3);
+        let holed = without_faces(&sphere, |f| f.contains(&0));
+        assert!(!closed_and_oriented(&holed));
+        let (out, report) = fill_holes(&holed, DEFAULT_MAX_EDGES);
+        assert_eq!(report.loops, 1);
+        assert_eq!(report.filled, vec![5]);
+        assert!(report.open.is_empty() && report.skipped.is_empty());
+        assert_eq!(report.untraced_edges, 0);
+        assert_eq!(report.new_faces, out.faces.len() - holed.faces.len());
+        assert_eq!(report.new_vertices, out.vertices.len() - holed.vertices.len());
+        assert_prefix(&holed, &out);
+        assert!(closed_and_oriented(&out));
+        assert_eq!(euler(&holed), 1);
+        assert_eq!(euler(&out), 2);
+        let (a0, a1) = (surface_area(&sphere), surface_area(&out));
+        assert!((a1 - a0).abs() / a0 < 0.01, "area {a1} vs {a0}");
+        // Outwards like the sphere.
+        for f in &out.faces[holed.faces.len()..] {
+            let [a, b, c] = f.map(|k| out.vertices[k as usize]);
+            assert!(dot(normal(a, b, c), centroid(&out, f)) > 0.0);
+        }
+        assert_eq!(
+            report.to_string(),
+            format!(
+                "filled 1 hole (5 boundary edges; {}, {})",
+                plural(report.new_faces, "new face", "new faces"),
+                plural(report.new_vertices, "new vertex", "new vertices")
+            )
+        );
+    }
+
+    #[test]
+    fn large_cap_is_left_open() {
+        let holed = sphere_with_cap(3, 0.5);
+        let (out, report) = fill_holes(&holed, 20);
+        assert_eq!(out, holed);
+        assert_eq!(report.loops, 1);
+        assert_eq!(report.open.len(), 1);
+        let m = report.open[0];
+        assert!(m > 20, "{m}");
+        assert!(report.filled.is_empty());
+        assert_eq!(report.to_string(), format!("left 1 boundary of {m} edges open"));
+        // The same loop under a larger limit is filled.
+        let (out, report) = fill_holes(&holed, m);
+        assert_eq!(report.filled, vec![m]);
+        assert!(closed_and_oriented(&out));
+    }
+
+    #[test]
+    fn open_grid_is_unchanged() {
+        let g = grid_square(10, 10);
+        let (out, report) = fill_holes(&g, 30);
+        assert_eq!(out, g);
+        assert_eq!(report.open, vec![40]);
+        assert_eq!(report.loops, 1);
+    }
+
+    #[test]
+    fn two_holes() {
+        let sphere = icosphere(3);
+        // Vertex 0 and the vertex farthest from it.
+        let far = (0..sphere.vertices.len())
+            .max_by(|&i, &j| {
+                let d = |k: usize| norm(sub(sphere.vertices[k], sphere.vertices[0]));
+                d(i).total_cmp(&d(j))
+            })
+            .unwrap() as u32;
+        let holed = without_faces(&sphere, |f| f.contains(&0) || f.contains(&far));
+        let (out, report) = fill_holes(&holed, DEFAULT_MAX_EDGES);
+        assert_eq!(report.filled, vec![5, 5]);
+        assert!(closed_and_oriented(&out));
+        assert_eq!(euler(&out), 2);
+        assert!(report.to_string().starts_with("filled 2 holes (5, 5 boundary edges;"));
+    }
+
+    #[test]
+    fn faired_patch_follows_the_sphere() {
+        // A cap of about 16% of the sphere's height: the loop is a circle at z ≈ 0.8.
+        let holed = sphere_with_cap(4, 0.8);
+        let (out, report) = fill_holes(&holed, 200);
+        assert_eq!(report.filled.len(), 1, "{report}");
+        assert!(closed_and_oriented(&out));
+        let new = &out.vertices[holed.vertices.len()..];
+        assert!(new.len() > 20, "{} new vertices", new.len());
+        for p in new.iter().take(400).step_by(7) {
+            eprintln!("r {:.4} z {:.4} rho {:.4}", norm(*p), p[2], (p[0]*p[0]+p[1]*p[1]).sqrt());
+        }
+        let dev: Vec<f64> = new.iter().map(|p| (norm(*p) - 1.0).abs()).collect();
+        let max = dev.iter().copied().fold(0.0, f64::max);
+        let mean = dev.iter().sum::<f64>() / dev.len() as f64;
+        // A flat (membrane) patch would lie 0.2 below the sphere at its centre.
+        assert!(max < 0.02 && mean < 0.01, "radius deviation max {max}, mean {mean}");
+        let a0 = surface_area(&icosphere(4));
+        let a1 = surface_area(&out);
+        assert!((a1 - a0).abs() / a0 < 0.01, "area {a1} vs {a0}");
+        // Edge lengths of the patch are close to the surrounding ones.
+        let len = |f: &[u32; 3]| {
+            let [a, b, c] = f.map(|k| out.vertices[k as usize]);
+            (norm(sub(a, b)) + norm(sub(b, c)) + norm(sub(c, a))) / 3.0
+        };
+        let mean_old = holed.faces.iter().map(len).sum::<f64>() / holed.faces.len() as f64;
+        let patch = &out.faces[holed.faces.len()..];
+        let mean_new = patch.iter().map(len).sum::<f64>() / patch.len() as f64;
+        assert!((mean_new / mean_old - 1.0).abs() < 0.3, "{mean_new} vs {mean_old}");
+    }
+
+    #[test]
+    fn deterministic() {
+        let holed = sphere_with_cap(3, 0.6);
+        let (a, ra) = fill_holes(&holed, 200);
+        let (b, rb) = fill_holes(&holed, 200);
+        assert_eq!(ra, rb);
+        assert_eq!(a.faces, b.faces);
+        let bits = |m: &Mesh| -> Vec<u64> {
+            m.vertices.iter().flatten().map(|x| x.to_bits()).collect()
+        };
+        assert_eq!(bits(&a), bits(&b));
+        assert!(!ra.filled.is_empty());
+    }
+
+    #[test]
+    fn rigid_motion_invariance() {
+        // An irregular input: an ellipsoid with an off-centre hole.
+        let mut m = icosphere(3);
+        for v in &mut m.vertices {
+            *v = [v[0] * 1.3, v[1], v[2] * 0.7];
+        }
+        let c = unit([0.3, 0.5, 0.8]);
+        let holed = without_faces(&m, |f| dot(unit(centroid(&m, f)), c) > 0.93);
+        let (a, ra) = fill_holes(&holed, 200);
+        assert_eq!(ra.filled.len(), 1);
+        let (s, co) = (0.7f64.sin(), 0.7f64.cos());
+        let motion = |p: V3| [co * p[0] - s * p[1] + 3.0, s * p[0] + co * p[1] - 1.0, p[2] + 0.5];
+        let moved = Mesh {
+            vertices: holed.vertices.iter().map(|&p| motion(p)).collect(),
+            faces: holed.faces.clone(),
+        };
+        let (b, rb) = fill_holes(&moved, 200);
+        assert_eq!(ra, rb);
+        assert_eq!(a.faces, b.faces);
+        for (p, q) in a.vertices.iter().zip(&b.vertices) {
+            assert!(norm(sub(motion(*p), *q)) < 1e-9);
+        }
+    }
+
+    #[test]
+    fn holes_touching_at_a_vertex() {
+        // Remove two faces of vertex 0 that share only that vertex: two triangular holes
+        // meet at vertex 0 (two incoming and two outgoing boundary edges there).
+        let sphere = icosphere(2);
+        let star: Vec<usize> = (0..sphere.faces.len())
+            .filter(|&i| sphere.faces[i].contains(&0))
+            .collect();
+        let shares_edge = |i: usize, j: usize| {
+            let common = sphere.faces[i]
+                .iter()
+                .filter(|v| sphere.faces[j].contains(v))
+                .count();
+            common >= 2
+        };
+        let (i, j) = star
+            .iter()
+            .flat_map(|&i| star.iter().map(move |&j| (i, j)))
+            .find(|&(i, j)| i < j && !shares_edge(i, j))
+            .unwrap();
+        let mut holed = sphere.clone();
+        holed.faces = (0..sphere.faces.len())
+            .filter(|&k| k != i && k != j)
+            .map(|k| sphere.faces[k])
+            .collect();
+        let (out, report) = fill_holes(&holed, DEFAULT_MAX_EDGES);
+        assert_eq!(report.filled, vec![3, 3], "{report}");
+        assert_eq!(report.untraced_edges, 0);
+        assert!(closed_and_oriented(&out));
+        let norm_face = |f: [u32; 3]| {
+            let r = (0..3).min_by_key(|&k| f[k]).unwrap();
+            [f[r], f[(r + 1) % 3], f[(r + 2) % 3]]
+        };
+        let mut got: Vec<[u32; 3]> = out.faces[holed.faces.len()..]
+            .iter()
+            .map(|&f| norm_face(f))
+            .collect();
+        let mut want = vec![norm_face(sphere.faces[i]), norm_face(sphere.faces[j])];
+        got.sort_unstable();
+        want.sort_unstable();
+        assert_eq!(got, want);
+    }
+
+    #[test]
+    fn flipped_face_beside_a_hole_uses_the_majority() {
+        let sphere = icosphere(3);
+        let mut holed = without_faces(&sphere, |f| f.contains(&0));
+        // Turn over one face on the rim of the hole.
+        let ring: Vec<u32> = sphere
+            .faces
+            .iter()
+            .filter(|f| f.contains(&0))
+            .flat_map(|f| f.iter().copied().filter(|&v| v != 0))
+            .collect();
+        let k = holed
+            .faces
+            .iter()
+            .position(|f| f.iter().filter(|v| ring.contains(v)).count() == 2)
+            .unwrap();
+        holed.faces[k].swap(0, 1);
+        let (out, report) = fill_holes(&holed, DEFAULT_MAX_EDGES);
+        assert_eq!(report.filled, vec![5], "{report}");
+        assert_eq!(report.reoriented, 1);
+        assert!(report.to_string().contains("1 filled hole had inconsistently oriented faces"));
+        // Orientation of the patch follows the majority: outwards.
+        for f in &out.faces[holed.faces.len()..] {
+            let [a, b, c] = f.map(|i| out.vertices[i as usize]);
+            assert!(dot(normal(a, b, c), centroid(&out, f)) > 0.0);
+        }
+        // Closed, and oriented once the flipped face is turned back.
+        assert!(!closed_and_oriented(&out));
+        let mut fixed = out.clone();
+        fixed.faces[k].swap(0, 1);
+        assert!(closed_and_oriented(&fixed));
+    }
+
+    #[test]
+    fn collinear_loop_is_skipped() {
+        // Three faces around the degenerate triangle A, B, C (collinear): its loop has no
+        // proper triangulation. The outer hexagon is over the limit.
+        let m = Mesh {
+            vertices: vec![
+                [0.0, 0.0, 0.0], // A
+                [1.0, 0.0, 0.0], // B
+                [2.0, 0.0, 0.0], // C
+                [0.5, 1.0, 0.0], // P
+                [1.5, 1.0, 0.0], // Q
+                [1.0, -1.0, 0.0], // R
+            ],
+            faces: vec![[1, 0, 3], [2, 1, 4], [0, 2, 5]],
+        };
+        let (out, report) = fill_holes(&m, 5);
+        assert_eq!(out, m);
+        assert_eq!(report.loops, 2);
+        assert_eq!(report.skipped, vec![3]);
+        assert_eq!(report.open, vec![6]);
+        assert_eq!(
+            report.to_string(),
+            "left 1 boundary of 6 edges open, skipped 1 loop of 3 edges (ambiguous or degenerate)"
+        );
+    }
+
+    #[test]
+    fn lone_triangle_is_not_doubled() {
+        let m = Mesh {
+            vertices: vec![[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]],
+            faces: vec![[0, 1, 2]],
+        };
+        let (out, report) = fill_holes(&m, 10);
+        assert_eq!(out, m);
+        assert_eq!(report.skipped, vec![3]);
+    }
+
+    #[test]
+    fn messy_inputs_do_not_panic() {
+        // Random faces on few vertices (non-manifold edges, flips, repeated and
+        // out-of-range indices): no panic, the input is a prefix, new faces are proper.
+        let mut state = 0x9e37_79b9_7f4a_7c15u64;
+        let mut rnd = |k: u64| {
+            state = state
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (state >> 33) % k
+        };
+        for case in 0..300 {
+            let nv = 4 + rnd(12) as usize;
+            let vertices: Vec<V3> = (0..nv)
+                .map(|_| [rnd(7) as f64, rnd(7) as f64, rnd(3) as f64])
+                .collect();
+            let nf = 1 + rnd(20) as usize;
+            let faces: Vec<[u32; 3]> = (0..nf)
+                .map(|_| {
+                    let r = |x: u64| x as u32;
+                    [r(rnd(nv as u64 + 1)), r(rnd(nv as u64)), r(rnd(nv as u64))]
+                })
+                .collect();
+            let m = Mesh { vertices, faces };
+            let (out, report) = fill_holes(&m, 20);
+            assert_prefix(&m, &out);
+            assert_eq!(out.faces.len() - m.faces.len(), report.new_faces, "case {case}");
+            for f in &out.faces[m.faces.len()..] {
+                let [a, b, c] = f.map(|k| out.vertices[k as usize]);
+                assert!(triangle_area(a, b, c) > 0.0, "case {case}");
+            }
+        }
+        // Non-finite coordinates on the rim: skipped, no panic.
+        let mut holed = without_faces(&icosphere(2), |f| f.contains(&0));
+        let rim = holed.faces[0][0];
+        holed.vertices[rim as usize] = [f64::NAN, 0.0, 0.0];
+        let _ = fill_holes(&holed, DEFAULT_MAX_EDGES);
+    }
+}
