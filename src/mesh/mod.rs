@@ -8,6 +8,7 @@ pub mod components;
 pub mod decimate;
 pub mod demo;
 pub mod format;
+pub mod holes;
 mod isosurface;
 pub mod labels;
 mod obj;
