@@ -11,9 +11,16 @@ pub fn summary_table(s: &Summary) -> String {
     let mut o = String::new();
     let _ = writeln!(
         o,
-        "{}: {} shapes, {} classes, {:.2} s",
-        s.pipeline, s.shapes, s.classes, s.seconds
+        "{}: {} shapes, {} classes, scale {:.6}, {:.2} s",
+        s.pipeline, s.shapes, s.classes, s.scale, s.seconds
     );
+    if let Some(n) = s
+        .notes
+        .iter()
+        .find(|n| n.starts_with("dataset.scale = auto"))
+    {
+        let _ = writeln!(o, "{n}");
+    }
     let _ = writeln!(
         o,
         "\n{:<10} {:>9} {:>7} {:>9}",

@@ -453,7 +453,6 @@ impl Engine {
             let note = "dataset.scale = auto: a shard computes the scale-free stages (mesh, \
                         laplacian, eigen); the final build derives the factor and the descriptors";
             self.db.ctx().log.note(note.to_string());
-            self.observer.note(note);
             return first;
         }
         let ok: Vec<ShapeInput> = shapes
@@ -474,8 +473,8 @@ impl Engine {
                 sihks.alpha.powf(0.5 * (sihks.t[0] + sihks.t[1])),
                 chosen.shapes
             );
-            self.db.ctx().log.note(note.clone());
-            self.observer.note(&note);
+            // In the summary and the table, not on stderr: it is no repair or warning.
+            self.db.ctx().log.note(note);
         }
         let mut second = self
             .run_shapes(settings, &ok, ChainPart::Descriptors)

@@ -149,16 +149,9 @@ impl<'de> Deserialize<'de> for ScaleCfg {
     }
 }
 
-/// `mesh.components`: which connected components reach the Laplacian.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum ComponentsCfg {
-    /// The component of largest area (scan debris and stray parts are dropped and logged).
-    #[default]
-    Largest,
-    /// Every component (each adds a zero eigenvalue).
-    All,
-}
+/// `mesh.components`: which connected components reach the Laplacian ("largest", the
+/// default, or "all").
+pub use crate::mesh::clean::Components as ComponentsCfg;
 
 /// `laplacian.kind`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Serialize, Deserialize)]

@@ -225,6 +225,23 @@ pub fn check_protocol(
             p.learn.min_train()
         ));
     }
+    if counts.iter().all(|&(n, t)| n - t < 2) {
+        // Whose fault: the ratio alone, or the k + 1 training shapes learning needs.
+        let by_ratio = counts
+            .iter()
+            .all(|&(n, _)| n - train_count(n, p.eval.train_ratio, 1) < 2);
+        let cause = match (p.learn.method, p.learn.k.fixed()) {
+            (super::config::LearnMethod::Lmnn, Some(k)) if !by_ratio => format!(
+                "learn.k = {k} needs {} training shapes per class, which leaves",
+                k + 1
+            ),
+            _ => format!("eval.train_ratio = {} leaves", p.eval.train_ratio),
+        };
+        return Err(format!(
+            "{origin}: {cause} no test shape for retrieval in any class (it needs 2 test \
+             shapes of a class); lower learn.k or eval.train_ratio"
+        ));
+    }
     let (mut min_train, mut min_class) = (usize::MAX, 0);
     for (c, &(n, train)) in counts.iter().enumerate() {
         if train == n {

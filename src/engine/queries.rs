@@ -376,17 +376,32 @@ fn compute_mesh(
     Ok(MeshArtifact { mesh: m, notes })
 }
 
-/// The mesh stage's work on a parsed mesh (also what `csd spectrum` and `csd bench` run):
-/// weld, standard repairs, components, holes, decimation; each change is one note.
+/// The mesh stage's work on a parsed mesh (also what `csd spectrum` runs), each change one
+/// note: weld coincident vertices (within `mesh::weld::WELD_TOL_REL` of the bounding-box
+/// diagonal), the standard repairs, the largest component (`mesh.components`), hole filling
+/// (`mesh.fill_holes`), decimation (`mesh.target_faces`). Isolated vertices and zero-area
+/// remnants never reach the Laplacian.
 pub fn prepare_mesh(
     raw: Mesh,
     cfg: &MeshCfg,
     at: &str,
     notes: &mut Vec<String>,
 ) -> Result<Mesh, StageError> {
-    let (mut m, report) = mesh::repair::repair(raw).map_err(|e| StageError::new(at, "mesh", e))?;
+    let params = mesh::clean::CleanParams {
+        components: cfg.components,
+        ..Default::default()
+    };
+    let (mut m, report) =
+        mesh::clean::clean(raw, &params).map_err(|e| StageError::new(at, "mesh", e))?;
     if !report.is_empty() {
         notes.push(format!("{at}: repaired: {report}"));
+    }
+    if cfg.fill_holes > 0 {
+        let (filled, holes) = mesh::holes::fill_holes(&m, cfg.fill_holes);
+        if !holes.is_closed() {
+            notes.push(format!("{at}: {holes}"));
+        }
+        m = filled;
     }
     if let Some(target) = cfg.target_faces {
         m = decimate_mesh(m, target, at, notes)?;

@@ -123,7 +123,10 @@ impl HoleReport {
 }
 
 fn list(v: &[usize]) -> String {
-    v.iter().map(|x| x.to_string()).collect::<Vec<_>>().join(", ")
+    v.iter()
+        .map(|x| x.to_string())
+        .collect::<Vec<_>>()
+        .join(", ")
 }
 
 fn plural(n: usize, one: &str, many: &str) -> String {
@@ -314,7 +317,9 @@ impl Topology {
     /// The half-edges `from → to`.
     fn directed(&self, from: u32, to: u32) -> &[Half] {
         let lo = self.halves.partition_point(|h| (h.from, h.to) < (from, to));
-        let hi = self.halves.partition_point(|h| (h.from, h.to) <= (from, to));
+        let hi = self
+            .halves
+            .partition_point(|h| (h.from, h.to) <= (from, to));
         &self.halves[lo..hi]
     }
 }
@@ -343,7 +348,12 @@ struct Loop {
 fn trace_loops(mesh: &Mesh, topo: &Topology) -> (Vec<Loop>, usize) {
     let n = mesh.vertices.len();
     // Boundary half-edges, sorted by (from, to).
-    let bnd: Vec<Half> = topo.halves.iter().copied().filter(|h| h.count == 1).collect();
+    let bnd: Vec<Half> = topo
+        .halves
+        .iter()
+        .copied()
+        .filter(|h| h.count == 1)
+        .collect();
     let mut out_ptr = vec![0usize; n + 1];
     let mut in_count = vec![0usize; n];
     for h in &bnd {
@@ -397,7 +407,11 @@ fn trace_loops(mesh: &Mesh, topo: &Topology) -> (Vec<Loop>, usize) {
                 // Two fans: continue along the other fan's outgoing edge, provided the
                 // other incoming edge walks to the other outgoing one.
                 let same = fan_out(h)?;
-                let other = if same == r.start { r.start + 1 } else { r.start };
+                let other = if same == r.start {
+                    r.start + 1
+                } else {
+                    r.start
+                };
                 let &h2 = ins(v).iter().find(|&&k| k != h)?;
                 (fan_out(h2)? == other).then_some(other)
             }
@@ -576,8 +590,16 @@ fn triangulate(
                 }
                 let nrm = normal(p[i], p[j], p[k]);
                 let nu = unit(nrm);
-                let left = if j == i + 1 { outer[i] } else { tri_n[at(i, j)] };
-                let right = if k == j + 1 { outer[j] } else { tri_n[at(j, k)] };
+                let left = if j == i + 1 {
+                    outer[i]
+                } else {
+                    tri_n[at(i, j)]
+                };
+                let right = if k == j + 1 {
+                    outer[j]
+                } else {
+                    tri_n[at(j, k)]
+                };
                 let mut a = angle(nu, left).max(angle(nu, right));
                 if closing {
                     a = a.max(angle(nu, outer[m - 1]));
@@ -710,8 +732,7 @@ impl Patch<'_> {
         // f1 = (a, b, c), f2 = (b, a, d) become (c, a, d) and (d, b, c).
         let up = add(unit(normal(pa, pb, pc)), unit(normal(pb, pa, pd)));
         let (n1, n2) = (normal(pc, pa, pd), normal(pd, pb, pc));
-        if dot(n1, up) <= 0.0 || dot(n2, up) <= 0.0 || !proper(pc, pa, pd) || !proper(pd, pb, pc)
-        {
+        if dot(n1, up) <= 0.0 || dot(n2, up) <= 0.0 || !proper(pc, pa, pd) || !proper(pd, pb, pc) {
             return false;
         }
         self.set_face(f1, [c, a, d]);
@@ -1191,7 +1212,10 @@ mod tests {
         assert!(report.open.is_empty() && report.skipped.is_empty());
         assert_eq!(report.untraced_edges, 0);
         assert_eq!(report.new_faces, out.faces.len() - holed.faces.len());
-        assert_eq!(report.new_vertices, out.vertices.len() - holed.vertices.len());
+        assert_eq!(
+            report.new_vertices,
+            out.vertices.len() - holed.vertices.len()
+        );
         assert_prefix(&holed, &out);
         assert!(closed_and_oriented(&out));
         assert_eq!(euler(&holed), 1);
@@ -1223,7 +1247,10 @@ mod tests {
         let m = report.open[0];
         assert!(m > 20, "{m}");
         assert!(report.filled.is_empty());
-        assert_eq!(report.to_string(), format!("left 1 boundary of {m} edges open"));
+        assert_eq!(
+            report.to_string(),
+            format!("left 1 boundary of {m} edges open")
+        );
         // The same loop under a larger limit is filled.
         let (out, report) = fill_holes(&holed, m);
         assert_eq!(report.filled, vec![m]);
@@ -1254,7 +1281,9 @@ mod tests {
         assert_eq!(report.filled, vec![5, 5]);
         assert!(closed_and_oriented(&out));
         assert_eq!(euler(&out), 2);
-        assert!(report.to_string().starts_with("filled 2 holes (5, 5 boundary edges;"));
+        assert!(report
+            .to_string()
+            .starts_with("filled 2 holes (5, 5 boundary edges;"));
     }
 
     #[test]
@@ -1267,13 +1296,21 @@ mod tests {
         let new = &out.vertices[holed.vertices.len()..];
         assert!(new.len() > 20, "{} new vertices", new.len());
         for p in new.iter().take(400).step_by(7) {
-            eprintln!("r {:.4} z {:.4} rho {:.4}", norm(*p), p[2], (p[0]*p[0]+p[1]*p[1]).sqrt());
+            eprintln!(
+                "r {:.4} z {:.4} rho {:.4}",
+                norm(*p),
+                p[2],
+                (p[0] * p[0] + p[1] * p[1]).sqrt()
+            );
         }
         let dev: Vec<f64> = new.iter().map(|p| (norm(*p) - 1.0).abs()).collect();
         let max = dev.iter().copied().fold(0.0, f64::max);
         let mean = dev.iter().sum::<f64>() / dev.len() as f64;
         // A flat (membrane) patch would lie 0.2 below the sphere at its centre.
-        assert!(max < 0.02 && mean < 0.01, "radius deviation max {max}, mean {mean}");
+        assert!(
+            max < 0.02 && mean < 0.01,
+            "radius deviation max {max}, mean {mean}"
+        );
         let a0 = surface_area(&icosphere(4));
         let a1 = surface_area(&out);
         assert!((a1 - a0).abs() / a0 < 0.01, "area {a1} vs {a0}");
@@ -1285,7 +1322,10 @@ mod tests {
         let mean_old = holed.faces.iter().map(len).sum::<f64>() / holed.faces.len() as f64;
         let patch = &out.faces[holed.faces.len()..];
         let mean_new = patch.iter().map(len).sum::<f64>() / patch.len() as f64;
-        assert!((mean_new / mean_old - 1.0).abs() < 0.3, "{mean_new} vs {mean_old}");
+        assert!(
+            (mean_new / mean_old - 1.0).abs() < 0.3,
+            "{mean_new} vs {mean_old}"
+        );
     }
 
     #[test]
@@ -1295,9 +1335,8 @@ mod tests {
         let (b, rb) = fill_holes(&holed, 200);
         assert_eq!(ra, rb);
         assert_eq!(a.faces, b.faces);
-        let bits = |m: &Mesh| -> Vec<u64> {
-            m.vertices.iter().flatten().map(|x| x.to_bits()).collect()
-        };
+        let bits =
+            |m: &Mesh| -> Vec<u64> { m.vertices.iter().flatten().map(|x| x.to_bits()).collect() };
         assert_eq!(bits(&a), bits(&b));
         assert!(!ra.filled.is_empty());
     }
@@ -1314,7 +1353,13 @@ mod tests {
         let (a, ra) = fill_holes(&holed, 200);
         assert_eq!(ra.filled.len(), 1);
         let (s, co) = (0.7f64.sin(), 0.7f64.cos());
-        let motion = |p: V3| [co * p[0] - s * p[1] + 3.0, s * p[0] + co * p[1] - 1.0, p[2] + 0.5];
+        let motion = |p: V3| {
+            [
+                co * p[0] - s * p[1] + 3.0,
+                s * p[0] + co * p[1] - 1.0,
+                p[2] + 0.5,
+            ]
+        };
         let moved = Mesh {
             vertices: holed.vertices.iter().map(|&p| motion(p)).collect(),
             faces: holed.faces.clone(),
@@ -1390,7 +1435,9 @@ mod tests {
         let (out, report) = fill_holes(&holed, DEFAULT_MAX_EDGES);
         assert_eq!(report.filled, vec![5], "{report}");
         assert_eq!(report.reoriented, 1);
-        assert!(report.to_string().contains("1 filled hole had inconsistently oriented faces"));
+        assert!(report
+            .to_string()
+            .contains("1 filled hole had inconsistently oriented faces"));
         // Orientation of the patch follows the majority: outwards.
         for f in &out.faces[holed.faces.len()..] {
             let [a, b, c] = f.map(|i| out.vertices[i as usize]);
@@ -1409,11 +1456,11 @@ mod tests {
         // proper triangulation. The outer hexagon is over the limit.
         let m = Mesh {
             vertices: vec![
-                [0.0, 0.0, 0.0], // A
-                [1.0, 0.0, 0.0], // B
-                [2.0, 0.0, 0.0], // C
-                [0.5, 1.0, 0.0], // P
-                [1.5, 1.0, 0.0], // Q
+                [0.0, 0.0, 0.0],  // A
+                [1.0, 0.0, 0.0],  // B
+                [2.0, 0.0, 0.0],  // C
+                [0.5, 1.0, 0.0],  // P
+                [1.5, 1.0, 0.0],  // Q
                 [1.0, -1.0, 0.0], // R
             ],
             faces: vec![[1, 0, 3], [2, 1, 4], [0, 2, 5]],
@@ -1466,7 +1513,11 @@ mod tests {
             let m = Mesh { vertices, faces };
             let (out, report) = fill_holes(&m, 20);
             assert_prefix(&m, &out);
-            assert_eq!(out.faces.len() - m.faces.len(), report.new_faces, "case {case}");
+            assert_eq!(
+                out.faces.len() - m.faces.len(),
+                report.new_faces,
+                "case {case}"
+            );
             for f in &out.faces[m.faces.len()..] {
                 let [a, b, c] = f.map(|k| out.vertices[k as usize]);
                 assert!(triangle_area(a, b, c) > 0.0, "case {case}");
