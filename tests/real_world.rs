@@ -159,3 +159,126 @@ fn written_files_honour_the_umask() {
         }
     }
 }
+
+/// A stretched, slightly wobbled icosphere with coordinates exactly representable in f32
+/// (so STL stores it without loss).
+fn body() -> csd::mesh::Mesh {
+    let mut m = csd::mesh::primitives::icosphere(3);
+    for (i, v) in m.vertices.iter_mut().enumerate() {
+        let w = 1.0 + 0.03 * ((i as f64) * 0.7).sin();
+        *v = [
+            (v[0] * 1.4 * w) as f32 as f64,
+            (v[1] * w) as f32 as f64,
+            (v[2] * 0.7 * w) as f32 as f64,
+        ];
+    }
+    m
+}
+
+/// Every face with its own three vertex copies, as STL files and many exporters write it.
+fn soup(m: &csd::mesh::Mesh) -> csd::mesh::Mesh {
+    let mut vertices = Vec::new();
+    let mut faces = Vec::new();
+    for f in &m.faces {
+        let b = vertices.len() as u32;
+        vertices.extend(f.iter().map(|&i| m.vertices[i as usize]));
+        faces.push([b, b + 1, b + 2]);
+    }
+    csd::mesh::Mesh { vertices, faces }
+}
+
+fn spectrum_of(path: &Path, extra: &[&str]) -> Vec<f64> {
+    let mut args = vec!["spectrum", path.to_str().unwrap(), "--json"];
+    if !extra.contains(&"--k") {
+        args.extend(["--k", "12"]);
+    }
+    args.extend(extra);
+    let v = json(&csd(&args));
+    v["eigenvalues"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_f64().unwrap())
+        .collect()
+}
+
+fn assert_same_spectrum(a: &[f64], b: &[f64], what: &str) {
+    assert_eq!(a.len(), b.len(), "{what}");
+    for (x, y) in a.iter().zip(b) {
+        assert!(
+            (x - y).abs() <= 1e-10 * (1.0 + x.abs()),
+            "{what}: {a:?} vs {b:?}"
+        );
+    }
+}
+
+#[test]
+fn soups_and_stl_give_the_welded_spectrum() {
+    let dir = tempfile::tempdir().unwrap();
+    let m = body();
+    let write = |name: &str, f: &dyn Fn(&mut std::fs::File) -> std::io::Result<()>| {
+        let p = dir.path().join(name);
+        f(&mut std::fs::File::create(&p).unwrap()).unwrap();
+        p
+    };
+    let welded = write("welded.obj", &|f| csd::mesh::write_obj(&m, f));
+    let s = soup(&m);
+    let unwelded = write("soup.obj", &|f| csd::mesh::write_obj(&s, f));
+    let stl_bin = write("soup.stl", &|f| csd::mesh::write_stl_binary(&m, f));
+    let stl_txt = write("ascii.stl", &|f| csd::mesh::write_stl_ascii(&m, f));
+    for kind in ["robust", "cotan"] {
+        let reference = spectrum_of(&welded, &["--laplacian", kind]);
+        assert!(
+            reference[0].abs() < 1e-8 && reference[1] > 0.1,
+            "{reference:?}"
+        );
+        for p in [&unwelded, &stl_bin, &stl_txt] {
+            let got = spectrum_of(p, &["--laplacian", kind]);
+            assert_same_spectrum(&reference, &got, &format!("{} ({kind})", p.display()));
+        }
+    }
+}
+
+#[test]
+fn floating_debris_is_dropped_by_default() {
+    let dir = tempfile::tempdir().unwrap();
+    let m = body();
+    let clean = dir.path().join("clean.obj");
+    csd::mesh::write_obj(&m, &mut std::fs::File::create(&clean).unwrap()).unwrap();
+    // 20 tiny triangles around the body (far below 1% of its area).
+    let mut d = m.clone();
+    for i in 0..20u32 {
+        let c = [3.0 + i as f64 * 0.1, (i % 3) as f64, -(i as f64) * 0.05];
+        let b = d.vertices.len() as u32;
+        d.vertices
+            .extend([c, [c[0] + 0.02, c[1], c[2]], [c[0], c[1] + 0.02, c[2]]]);
+        d.faces.push([b, b + 1, b + 2]);
+    }
+    let debris = dir.path().join("debris.obj");
+    csd::mesh::write_obj(&d, &mut std::fs::File::create(&debris).unwrap()).unwrap();
+    assert_same_spectrum(
+        &spectrum_of(&clean, &[]),
+        &spectrum_of(&debris, &[]),
+        "debris",
+    );
+    // Kept, each piece adds a zero eigenvalue: 21 zeros, then the body's spectrum.
+    let all = spectrum_of(&debris, &["--components", "all", "--k", "30"]);
+    assert!(all[..21].iter().all(|l| l.abs() < 1e-6), "{all:?}");
+    assert!(all[21] > 0.1, "{all:?}");
+    // With no more pairs asked than pieces, it is refused at once, not solved for ever.
+    let out = csd(&[
+        "spectrum",
+        debris.to_str().unwrap(),
+        "--k",
+        "12",
+        "--components",
+        "all",
+    ]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(err.trim().lines().count(), 1, "{err}");
+    assert!(
+        err.contains("21 connected components") && err.contains("mesh.components"),
+        "{err}"
+    );
+}

@@ -1626,3 +1626,76 @@ fn compute_split_metrics(
         test: split.test.clone(),
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A stretched icosphere: a spectrum without the sphere's multiplicities.
+    fn ellipsoid() -> Mesh {
+        let mut m = mesh::primitives::icosphere(3);
+        for v in &mut m.vertices {
+            *v = [v[0] * 1.5, v[1], v[2] * 0.6];
+        }
+        m
+    }
+
+    #[test]
+    fn stored_pairs_are_scale_free_and_exact_under_scaling() {
+        let m = ellipsoid();
+        let params = spectral::EigenParams::new(12);
+        let lap = spectral::cotangent_laplacian(&m).unwrap();
+        let (unit, area) = unit_area_eigenpairs(&lap, &params).unwrap();
+        let stored = StoredEigen::from_pairs(&unit, area);
+        for s in [0.01, 1.0, 53.7] {
+            let mut scaled = m.clone();
+            mesh::repair::scale(&mut scaled, s);
+            let direct = spectral::smallest_eigenpairs(
+                &spectral::cotangent_laplacian(&scaled).unwrap(),
+                &params,
+            )
+            .unwrap();
+            let (values, vectors) = stored.at_scale(s);
+            for (a, b) in values.iter().zip(&direct.values).skip(1) {
+                assert!((a - b).abs() <= 1e-8 * b, "scale {s}: {a} vs {b}");
+            }
+            // Mass-normalised vectors: φ_s = φ₁/(s√area), up to sign (f32 storage: 1e-6).
+            let n = m.vertices.len();
+            for j in [1, 5] {
+                let (x, y) = (
+                    &vectors[j * n..(j + 1) * n],
+                    &direct.vectors[j * n..(j + 1) * n],
+                );
+                let sign = if x.iter().zip(y).map(|(a, b)| a * b).sum::<f64>() < 0.0 {
+                    -1.0
+                } else {
+                    1.0
+                };
+                let top = y.iter().fold(0.0f64, |t, v| t.max(v.abs()));
+                for (a, b) in x.iter().zip(y) {
+                    assert!((sign * a - b).abs() <= 1e-5 * top, "scale {s}, pair {j}");
+                }
+            }
+        }
+        // The first non-zero eigenvalue in file units is the direct one at scale 1.
+        let direct = spectral::smallest_eigenpairs(&lap, &params).unwrap();
+        let l1 = stored.first_nonzero().unwrap();
+        assert!((l1 - direct.values[1]).abs() <= 1e-8 * l1);
+    }
+
+    #[test]
+    fn auto_scale_centres_the_median_first_eigenvalue_in_the_window() {
+        let sihks = SihksCfg::default(); // α = 2, τ from 1 to 20: centre 2^10.5
+        let centre = 2f64.powf(10.5);
+        let s = auto_scale(&[4.0, 1.0, 2.0], &sihks).unwrap();
+        assert!((s - (2.0 * centre).sqrt()).abs() < 1e-12 * s);
+        // Even count: the mean of the middle two; zeros and NaN are ignored.
+        let s = auto_scale(&[1.0, 3.0, 0.0, f64::NAN, 100.0, 2.0], &sihks).unwrap();
+        assert!((s - (2.5 * centre).sqrt()).abs() < 1e-12 * s);
+        assert_eq!(auto_scale(&[0.0], &sihks), None);
+        // After scaling by s, the median λ₁ times the window centre is 1.
+        let l = [2.4, 2.1, 2.9];
+        let s = auto_scale(&l, &sihks).unwrap();
+        assert!((2.4 / (s * s) * centre - 1.0).abs() < 1e-12);
+    }
+}
