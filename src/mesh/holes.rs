@@ -123,7 +123,10 @@ impl HoleReport {
 }
 
 fn list(v: &[usize]) -> String {
-    v.iter().map(|x| x.to_string()).collect::<Vec<_>>().join(", ")
+    v.iter()
+        .map(|x| x.to_string())
+        .collect::<Vec<_>>()
+        .join(", ")
 }
 
 fn plural(n: usize, one: &str, many: &str) -> String {
@@ -311,10 +314,19 @@ impl Topology {
         self.neighbours(a).binary_search(&b).is_ok()
     }
 
+    /// The half-edges leaving `from`.
+    fn directed_from(&self, from: u32) -> &[Half] {
+        let lo = self.halves.partition_point(|h| h.from < from);
+        let hi = self.halves.partition_point(|h| h.from <= from);
+        &self.halves[lo..hi]
+    }
+
     /// The half-edges `from → to`.
     fn directed(&self, from: u32, to: u32) -> &[Half] {
         let lo = self.halves.partition_point(|h| (h.from, h.to) < (from, to));
-        let hi = self.halves.partition_point(|h| (h.from, h.to) <= (from, to));
+        let hi = self
+            .halves
+            .partition_point(|h| (h.from, h.to) <= (from, to));
         &self.halves[lo..hi]
     }
 }
@@ -343,7 +355,12 @@ struct Loop {
 fn trace_loops(mesh: &Mesh, topo: &Topology) -> (Vec<Loop>, usize) {
     let n = mesh.vertices.len();
     // Boundary half-edges, sorted by (from, to).
-    let bnd: Vec<Half> = topo.halves.iter().copied().filter(|h| h.count == 1).collect();
+    let bnd: Vec<Half> = topo
+        .halves
+        .iter()
+        .copied()
+        .filter(|h| h.count == 1)
+        .collect();
     let mut out_ptr = vec![0usize; n + 1];
     let mut in_count = vec![0usize; n];
     for h in &bnd {
@@ -397,7 +414,11 @@ fn trace_loops(mesh: &Mesh, topo: &Topology) -> (Vec<Loop>, usize) {
                 // Two fans: continue along the other fan's outgoing edge, provided the
                 // other incoming edge walks to the other outgoing one.
                 let same = fan_out(h)?;
-                let other = if same == r.start { r.start + 1 } else { r.start };
+                let other = if same == r.start {
+                    r.start + 1
+                } else {
+                    r.start
+                };
                 let &h2 = ins(v).iter().find(|&&k| k != h)?;
                 (fan_out(h2)? == other).then_some(other)
             }
@@ -576,8 +597,16 @@ fn triangulate(
                 }
                 let nrm = normal(p[i], p[j], p[k]);
                 let nu = unit(nrm);
-                let left = if j == i + 1 { outer[i] } else { tri_n[at(i, j)] };
-                let right = if k == j + 1 { outer[j] } else { tri_n[at(j, k)] };
+                let left = if j == i + 1 {
+                    outer[i]
+                } else {
+                    tri_n[at(i, j)]
+                };
+                let right = if k == j + 1 {
+                    outer[j]
+                } else {
+                    tri_n[at(j, k)]
+                };
                 let mut a = angle(nu, left).max(angle(nu, right));
                 if closing {
                     a = a.max(angle(nu, outer[m - 1]));
@@ -710,8 +739,7 @@ impl Patch<'_> {
         // f1 = (a, b, c), f2 = (b, a, d) become (c, a, d) and (d, b, c).
         let up = add(unit(normal(pa, pb, pc)), unit(normal(pb, pa, pd)));
         let (n1, n2) = (normal(pc, pa, pd), normal(pd, pb, pc));
-        if dot(n1, up) <= 0.0 || dot(n2, up) <= 0.0 || !proper(pc, pa, pd) || !proper(pd, pb, pc)
-        {
+        if dot(n1, up) <= 0.0 || dot(n2, up) <= 0.0 || !proper(pc, pa, pd) || !proper(pd, pb, pc) {
             return false;
         }
         self.set_face(f1, [c, a, d]);
@@ -785,16 +813,26 @@ fn circumsphere(a: V3, b: V3, c: V3) -> Option<(V3, f64)> {
 // ---------------------------------------------------------------------------------------
 // Fairing.
 
-/// Moves the new vertices (local ≥ m) to the minimiser of Σ_r |U(r)|² over the new and the
-/// loop vertices r (module doc, step 4). `outside[j]` lists the original neighbours of loop
-/// vertex j (global ids, with positions from `mesh`); `global[j]` is the global id of loop
-/// vertex j. Returns `None` if the system cannot be factorised.
-fn fair(patch: &Patch, mesh: &Mesh, global: &[u32], outside: &[&[u32]]) -> Option<Vec<V3>> {
-    let m = patch.m;
-    let total = patch.pos.len();
+/// One row of the fairing energy: vertex key, (neighbour key, weight) pairs, row weight.
+type Row = (usize, Vec<(usize, f64)>, f64);
+
+/// Positions of the new vertices (local ≥ m) minimising Σ_r ρ_r |L_r x|² over the new and
+/// the loop vertices r (module doc, step 4), with the cotangent weights and masses of the
+/// geometry `pos` (patch) and `mesh` (the old faces at the loop). `global[j]` is the global
+/// id of loop vertex j. Returns `None` if the system cannot be factorised or the solution is
+/// not finite.
+fn fair(
+    pos: &[V3],
+    faces: &[[usize; 3]],
+    m: usize,
+    mesh: &Mesh,
+    topo: &Topology,
+    global: &[u32],
+) -> Option<Vec<V3>> {
+    let total = pos.len();
     let nfree = total - m;
     if nfree == 0 {
-        return Some(patch.pos.clone());
+        return Some(pos.to_vec());
     }
     // Key of a vertex in the combined mesh: loop and outside vertices by global id, new
     // ones after every original index.
@@ -806,29 +844,62 @@ fn fair(patch: &Patch, mesh: &Mesh, global: &[u32], outside: &[&[u32]]) -> Optio
             nv + (local - m)
         }
     };
-    let mut nb: Vec<Vec<usize>> = vec![Vec::new(); total];
-    for t in &patch.faces {
-        for (a, b) in Patch::edges(*t) {
-            nb[a].push(key(b));
-            nb[b].push(key(a));
+    let pos_of = |k: usize| -> V3 {
+        if k < nv {
+            mesh.vertices[k]
+        } else {
+            pos[m + (k - nv)]
         }
-    }
-    for (j, out) in outside.iter().enumerate() {
-        nb[j].extend(out.iter().map(|&g| g as usize));
-    }
-    for l in &mut nb {
-        l.sort_unstable();
-        l.dedup();
-    }
-    // Normal equations N x = rhs, N = Σ_r u_rᵀ u_r over the free columns of row r.
+    };
+    // Rows r (new and loop vertices): L_r x = Σ_j w_rj (x_j − x_r), energy weight ρ_r.
+    let rows: Vec<Row> = {
+        // Faces around the rows: the patch, and the old faces at the loop vertices.
+        let mut tris: Vec<[usize; 3]> = faces.iter().map(|t| t.map(key)).collect();
+        let mut old: Vec<usize> = global
+            .iter()
+            .flat_map(|&v| topo.directed_from(v).iter().map(|h| h.face))
+            .collect();
+        old.sort_unstable();
+        old.dedup();
+        tris.extend(old.iter().map(|&f| mesh.faces[f].map(|k| k as usize)));
+        let mut w: std::collections::BTreeMap<(usize, usize), f64> = Default::default();
+        let mut mass: std::collections::BTreeMap<usize, f64> = Default::default();
+        for t in &tris {
+            let p = t.map(pos_of);
+            let area2 = norm(normal(p[0], p[1], p[2]));
+            for c in 0..3 {
+                let (i, j) = ((c + 1) % 3, (c + 2) % 3);
+                let (u, v) = (sub(p[i], p[c]), sub(p[j], p[c]));
+                let cot = if area2 > 0.0 { dot(u, v) / area2 } else { 0.0 };
+                let e = (t[i].min(t[j]), t[i].max(t[j]));
+                *w.entry(e).or_default() += 0.5 * cot;
+                *mass.entry(t[c]).or_default() += area2 / 6.0;
+            }
+        }
+        let floor = 1e-3 * w.values().map(|x| x.abs()).sum::<f64>() / w.len().max(1) as f64;
+        let mut nb: std::collections::BTreeMap<usize, Vec<(usize, f64)>> = Default::default();
+        for (&(a, b), &x) in &w {
+            let x = x.max(floor);
+            nb.entry(a).or_default().push((b, x));
+            nb.entry(b).or_default().push((a, x));
+        }
+        (0..total)
+            .map(|r| {
+                let k = key(r);
+                let l = nb.remove(&k).unwrap_or_default();
+                let a = mass.get(&k).copied().unwrap_or(0.0);
+                (k, l, if a > 0.0 { 1.0 / a } else { 0.0 })
+            })
+            .collect()
+    };
+    // Normal equations N x = rhs, N = Σ_r ρ_r u_rᵀ u_r over the free columns of row r.
     let mut trip: Vec<(usize, usize, f64)> = Vec::new();
     let mut rhs = vec![0.0f64; 3 * nfree];
     let mut free_coef: Vec<(usize, f64)> = Vec::new();
-    for (r, l) in nb.iter().enumerate() {
+    for (r, l, rho) in &rows {
         if l.is_empty() {
             continue;
         }
-        let inv = 1.0 / l.len() as f64;
         free_coef.clear();
         let mut fixed = [0.0f64; 3];
         let mut term = |k: usize, c: f64, free_coef: &mut Vec<(usize, f64)>| {
@@ -838,10 +909,16 @@ fn fair(patch: &Patch, mesh: &Mesh, global: &[u32], outside: &[&[u32]]) -> Optio
                 fixed = add(fixed, mul(mesh.vertices[k], c));
             }
         };
-        term(key(r), -1.0, &mut free_coef);
-        for &k in l {
-            term(k, inv, &mut free_coef);
+        let wsum: f64 = l.iter().map(|x| x.1).sum();
+        term(*r, -wsum, &mut free_coef);
+        for &(k, wk) in l {
+            term(k, wk, &mut free_coef);
         }
+        let sr = rho.sqrt();
+        for c in free_coef.iter_mut() {
+            c.1 *= sr;
+        }
+        fixed = mul(fixed, sr);
         for &(i, ci) in &free_coef {
             for d in 0..3 {
                 rhs[d * nfree + i] -= ci * fixed[d];
@@ -906,7 +983,7 @@ fn fair(patch: &Patch, mesh: &Mesh, global: &[u32], outside: &[&[u32]]) -> Optio
         Par::Seq,
         MemStack::new(&mut smem),
     );
-    let mut pos = patch.pos.clone();
+    let mut pos = pos.to_vec();
     for i in 0..nfree {
         let p = [rhs[i], rhs[nfree + i], rhs[2 * nfree + i]];
         if !p.iter().all(|x| x.is_finite()) {
@@ -1091,7 +1168,9 @@ fn fill_loop(
             triangle_area(a, b, c) > min_area && proper(a, b, c)
         })
     };
-    let faired = fair(&patch, mesh, &poly, &outside);
+    // Cotangent weights of the flat patch, then once more of the faired one.
+    let faired = fair(&patch.pos, &patch.faces, m, mesh, topo, &poly)
+        .and_then(|q| fair(&q, &patch.faces, m, mesh, topo, &poly));
     let final_pos = match faired {
         Some(q) if area_ok(&q, &patch.faces) => q,
         _ if area_ok(&patch.pos, &patch.faces) => patch.pos.clone(),
@@ -1191,7 +1270,10 @@ mod tests {
         assert!(report.open.is_empty() && report.skipped.is_empty());
         assert_eq!(report.untraced_edges, 0);
         assert_eq!(report.new_faces, out.faces.len() - holed.faces.len());
-        assert_eq!(report.new_vertices, out.vertices.len() - holed.vertices.len());
+        assert_eq!(
+            report.new_vertices,
+            out.vertices.len() - holed.vertices.len()
+        );
         assert_prefix(&holed, &out);
         assert!(closed_and_oriented(&out));
         assert_eq!(euler(&holed), 1);
@@ -1223,7 +1305,10 @@ mod tests {
         let m = report.open[0];
         assert!(m > 20, "{m}");
         assert!(report.filled.is_empty());
-        assert_eq!(report.to_string(), format!("left 1 boundary of {m} edges open"));
+        assert_eq!(
+            report.to_string(),
+            format!("left 1 boundary of {m} edges open")
+        );
         // The same loop under a larger limit is filled.
         let (out, report) = fill_holes(&holed, m);
         assert_eq!(report.filled, vec![m]);
@@ -1254,7 +1339,9 @@ mod tests {
         assert_eq!(report.filled, vec![5, 5]);
         assert!(closed_and_oriented(&out));
         assert_eq!(euler(&out), 2);
-        assert!(report.to_string().starts_with("filled 2 holes (5, 5 boundary edges;"));
+        assert!(report
+            .to_string()
+            .starts_with("filled 2 holes (5, 5 boundary edges;"));
     }
 
     #[test]
@@ -1266,14 +1353,18 @@ mod tests {
         assert!(closed_and_oriented(&out));
         let new = &out.vertices[holed.vertices.len()..];
         assert!(new.len() > 20, "{} new vertices", new.len());
-        for p in new.iter().take(400).step_by(7) {
-            eprintln!("r {:.4} z {:.4} rho {:.4}", norm(*p), p[2], (p[0]*p[0]+p[1]*p[1]).sqrt());
-        }
         let dev: Vec<f64> = new.iter().map(|p| (norm(*p) - 1.0).abs()).collect();
         let max = dev.iter().copied().fold(0.0, f64::max);
         let mean = dev.iter().sum::<f64>() / dev.len() as f64;
+        eprintln!(
+            "cap fill: {} new vertices, radius deviation max {max:.4}, mean {mean:.4}",
+            new.len()
+        );
         // A flat (membrane) patch would lie 0.2 below the sphere at its centre.
-        assert!(max < 0.02 && mean < 0.01, "radius deviation max {max}, mean {mean}");
+        assert!(
+            max < 0.02 && mean < 0.01,
+            "radius deviation max {max}, mean {mean}"
+        );
         let a0 = surface_area(&icosphere(4));
         let a1 = surface_area(&out);
         assert!((a1 - a0).abs() / a0 < 0.01, "area {a1} vs {a0}");
@@ -1285,7 +1376,10 @@ mod tests {
         let mean_old = holed.faces.iter().map(len).sum::<f64>() / holed.faces.len() as f64;
         let patch = &out.faces[holed.faces.len()..];
         let mean_new = patch.iter().map(len).sum::<f64>() / patch.len() as f64;
-        assert!((mean_new / mean_old - 1.0).abs() < 0.3, "{mean_new} vs {mean_old}");
+        assert!(
+            (mean_new / mean_old - 1.0).abs() < 0.3,
+            "{mean_new} vs {mean_old}"
+        );
     }
 
     #[test]
@@ -1295,9 +1389,8 @@ mod tests {
         let (b, rb) = fill_holes(&holed, 200);
         assert_eq!(ra, rb);
         assert_eq!(a.faces, b.faces);
-        let bits = |m: &Mesh| -> Vec<u64> {
-            m.vertices.iter().flatten().map(|x| x.to_bits()).collect()
-        };
+        let bits =
+            |m: &Mesh| -> Vec<u64> { m.vertices.iter().flatten().map(|x| x.to_bits()).collect() };
         assert_eq!(bits(&a), bits(&b));
         assert!(!ra.filled.is_empty());
     }
@@ -1314,7 +1407,13 @@ mod tests {
         let (a, ra) = fill_holes(&holed, 200);
         assert_eq!(ra.filled.len(), 1);
         let (s, co) = (0.7f64.sin(), 0.7f64.cos());
-        let motion = |p: V3| [co * p[0] - s * p[1] + 3.0, s * p[0] + co * p[1] - 1.0, p[2] + 0.5];
+        let motion = |p: V3| {
+            [
+                co * p[0] - s * p[1] + 3.0,
+                s * p[0] + co * p[1] - 1.0,
+                p[2] + 0.5,
+            ]
+        };
         let moved = Mesh {
             vertices: holed.vertices.iter().map(|&p| motion(p)).collect(),
             faces: holed.faces.clone(),
@@ -1390,7 +1489,9 @@ mod tests {
         let (out, report) = fill_holes(&holed, DEFAULT_MAX_EDGES);
         assert_eq!(report.filled, vec![5], "{report}");
         assert_eq!(report.reoriented, 1);
-        assert!(report.to_string().contains("1 filled hole had inconsistently oriented faces"));
+        assert!(report
+            .to_string()
+            .contains("1 filled hole had inconsistently oriented faces"));
         // Orientation of the patch follows the majority: outwards.
         for f in &out.faces[holed.faces.len()..] {
             let [a, b, c] = f.map(|i| out.vertices[i as usize]);
@@ -1409,11 +1510,11 @@ mod tests {
         // proper triangulation. The outer hexagon is over the limit.
         let m = Mesh {
             vertices: vec![
-                [0.0, 0.0, 0.0], // A
-                [1.0, 0.0, 0.0], // B
-                [2.0, 0.0, 0.0], // C
-                [0.5, 1.0, 0.0], // P
-                [1.5, 1.0, 0.0], // Q
+                [0.0, 0.0, 0.0],  // A
+                [1.0, 0.0, 0.0],  // B
+                [2.0, 0.0, 0.0],  // C
+                [0.5, 1.0, 0.0],  // P
+                [1.5, 1.0, 0.0],  // Q
                 [1.0, -1.0, 0.0], // R
             ],
             faces: vec![[1, 0, 3], [2, 1, 4], [0, 2, 5]],
@@ -1466,7 +1567,11 @@ mod tests {
             let m = Mesh { vertices, faces };
             let (out, report) = fill_holes(&m, 20);
             assert_prefix(&m, &out);
-            assert_eq!(out.faces.len() - m.faces.len(), report.new_faces, "case {case}");
+            assert_eq!(
+                out.faces.len() - m.faces.len(),
+                report.new_faces,
+                "case {case}"
+            );
             for f in &out.faces[m.faces.len()..] {
                 let [a, b, c] = f.map(|k| out.vertices[k as usize]);
                 assert!(triangle_area(a, b, c) > 0.0, "case {case}");
