@@ -658,6 +658,9 @@ struct Patch<'a> {
     m: usize,
     /// Whether two loop vertices (local) are joined by an original edge.
     orig_edge: &'a dyn Fn(usize, usize) -> bool,
+    /// For each loop vertex, the local indices of the same vertex (a loop that passes a
+    /// vertex twice holds it twice).
+    copies: Vec<Vec<usize>>,
 }
 
 impl Patch<'_> {
@@ -685,10 +688,18 @@ impl Patch<'_> {
         }
     }
 
+    /// Whether a–b is an edge already (of the patch or the mesh) or joins a vertex to itself.
     fn has_edge(&self, a: usize, b: usize) -> bool {
-        self.edge_face.contains_key(&(a, b))
-            || self.edge_face.contains_key(&(b, a))
-            || (a < self.m && b < self.m && (self.orig_edge)(a, b))
+        let (sa, sb) = ([a], [b]);
+        let ca: &[usize] = if a < self.m { &self.copies[a] } else { &sa };
+        let cb: &[usize] = if b < self.m { &self.copies[b] } else { &sb };
+        ca.iter().any(|&x| {
+            cb.iter().any(|&y| {
+                x == y
+                    || self.edge_face.contains_key(&(x, y))
+                    || self.edge_face.contains_key(&(y, x))
+            })
+        }) || (a < self.m && b < self.m && (self.orig_edge)(a, b))
     }
 
     /// Splits face `f` at its centroid if Liepa's density rule asks for it.
@@ -1093,11 +1104,12 @@ fn fill_loop(
     } else {
         ((0..m).map(|j| lp.verts[j]).collect(), (0..m).collect())
     };
-    let mut sorted = poly.clone();
-    sorted.sort_unstable();
-    if sorted.windows(2).any(|w| w[0] == w[1]) {
-        return None;
-    }
+    // A loop through a vertex twice (a hole pinched at a vertex) keeps both copies as
+    // polygon corners; nothing may join them, and the final check rejects a fill that
+    // would use one edge from both.
+    let copies: Vec<Vec<usize>> = (0..m)
+        .map(|j| (0..m).filter(|&k| poly[k] == poly[j]).collect())
+        .collect();
     let pos = |v: u32| mesh.vertices[v as usize];
     let outside: Vec<&[u32]> = poly.iter().map(|&v| topo.neighbours(v)).collect();
     if outside
@@ -1137,7 +1149,7 @@ fn fill_loop(
             }
         })
         .collect();
-    let diagonal_ok = |i: usize, k: usize| !topo.has_edge(poly[i], poly[k]);
+    let diagonal_ok = |i: usize, k: usize| poly[i] != poly[k] && !topo.has_edge(poly[i], poly[k]);
     let tris = triangulate(&p, &outer, diagonal_ok)?;
 
     let sigma: Vec<f64> = poly
@@ -1155,6 +1167,7 @@ fn fill_loop(
         edge_face: HashMap::new(),
         m,
         orig_edge: &orig_edge,
+        copies,
     };
     for t in tris {
         patch.push_face(t);
@@ -1185,10 +1198,32 @@ fn fill_loop(
             (first_new + v - m) as u32
         }
     };
+    let faces: Vec<[u32; 3]> = patch.faces.iter().map(|t| t.map(global)).collect();
+    if !closes_manifold(topo, &faces) {
+        return None;
+    }
     Some(Filled {
         vertices: final_pos[m..].to_vec(),
-        faces: patch.faces.iter().map(|t| t.map(global)).collect(),
+        faces,
         reoriented,
+    })
+}
+
+/// Whether adding `faces` leaves every one of their edges with exactly two faces, no new
+/// directed edge repeated (so new faces are consistently oriented among themselves).
+fn closes_manifold(topo: &Topology, faces: &[[u32; 3]]) -> bool {
+    let mut d: Vec<(u32, u32)> = faces
+        .iter()
+        .flat_map(|f| [(f[0], f[1]), (f[1], f[2]), (f[2], f[0])])
+        .collect();
+    d.sort_unstable();
+    if d.windows(2).any(|w| w[0] == w[1]) || d.iter().any(|&(a, b)| a == b) {
+        return false;
+    }
+    d.iter().all(|&(a, b)| {
+        let new = usize::from(d.binary_search(&(b, a)).is_ok()) + 1;
+        let old = topo.directed(a, b).len() + topo.directed(b, a).len();
+        new + old == 2
     })
 }
 
@@ -1467,6 +1502,48 @@ mod tests {
         got.sort_unstable();
         want.sort_unstable();
         assert_eq!(got, want);
+    }
+
+    /// Undirected edges with exactly one face.
+    fn boundary_edges(m: &Mesh) -> usize {
+        let mut e: Vec<(u32, u32)> = m
+            .faces
+            .iter()
+            .flat_map(|f| [(f[0], f[1]), (f[1], f[2]), (f[2], f[0])])
+            .map(|(a, b)| (a.min(b), a.max(b)))
+            .collect();
+        e.sort_unstable();
+        e.chunk_by(|a, b| a == b).filter(|r| r.len() == 1).count()
+    }
+
+    #[test]
+    fn pinched_hole_is_filled_as_one() {
+        // A ring of grid cells around cell (4, 3) whose ends, cells (3, 3) and (4, 4),
+        // touch at vertex v = (4, 4) only: one hole whose loop passes v twice, with the
+        // island cell (4, 3) hanging at v.
+        let g = grid_square(8, 8);
+        let cut = [(3, 3), (3, 2), (4, 2), (5, 2), (5, 3), (5, 4), (4, 4)];
+        let cell = |f: &[u32; 3]| {
+            let x = f.iter().map(|&k| k % 9).min().unwrap();
+            let y = f.iter().map(|&k| k / 9).min().unwrap();
+            (x, y)
+        };
+        let holed = without_faces(&g, |f| cut.contains(&cell(f)));
+        assert_eq!(holed.faces.len(), g.faces.len() - 14);
+        let (out, report) = fill_holes(&holed, 30);
+        assert_eq!(report.open, vec![32], "{report}");
+        assert_eq!(report.filled.len(), 1, "{report}");
+        assert_eq!(report.untraced_edges, 0);
+        // 4 edges around the island and 12 around the 3 × 3 block less its notch (3, 4).
+        assert_eq!(report.filled[0], 16);
+        assert_eq!(boundary_edges(&out), 32);
+        assert_eq!(euler(&out), 1);
+        assert!(
+            (surface_area(&out) - 1.0).abs() < 1e-9,
+            "{}",
+            surface_area(&out)
+        );
+        assert!(out.vertices.iter().all(|p| p[2].abs() < 1e-12));
     }
 
     #[test]
