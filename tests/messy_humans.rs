@@ -3,9 +3,9 @@
 //! holes, non-manifold fins and a crack, flipped winding with needles, or none), built with
 //! the default settings, against the same re-triangulated shapes without corruption.
 //! Skips with a message when `../shared` is absent.
+mod common;
 #[path = "../bench/messy_gen.rs"]
 mod messy_gen;
-mod common;
 use common::*;
 use std::path::Path;
 
@@ -46,13 +46,21 @@ fn messy_humans_build_with_defaults_and_match_the_clean_set() {
         csd::mesh::write_obj(&g.retriangulated, &mut obj).unwrap();
         clean.push((format!("{stem}.obj"), obj));
     }
-    assert_eq!(kinds.len(), 7, "every corruption is in the subset: {kinds:?}");
+    assert_eq!(
+        kinds.len(),
+        7,
+        "every corruption is in the subset: {kinds:?}"
+    );
     let cla = messy_gen::cla_text(&listing, &jobs);
     let dir = tempfile::tempdir().unwrap();
     let cache = dir.path().join("cache");
     let run = |name: &str, files: &[(String, Vec<u8>)]| {
         let p = write_set(&dir.path().join(name), &cla, files);
-        json(&csd(&build_args(&p, &cache, &dir.path().join(format!("out-{name}")))))
+        json(&csd(&build_args(
+            &p,
+            &cache,
+            &dir.path().join(format!("out-{name}")),
+        )))
     };
     let c = run("clean", &clean);
     let m = run("messy", &messy);
@@ -69,7 +77,11 @@ fn messy_humans_build_with_defaults_and_match_the_clean_set() {
         jobs.len(),
         m["seconds"].as_f64().unwrap()
     );
-    assert_eq!(m["shapes"].as_u64(), Some(jobs.len() as u64), "every messy shape built");
+    assert_eq!(
+        m["shapes"].as_u64(),
+        Some(jobs.len() as u64),
+        "every messy shape built"
+    );
     assert!(m["skipped"].as_array().unwrap().is_empty());
     // Within noise: 30 test shapes per split, so one shape is 0.033. Before this work the
     // soups never finished and debris alone cost 0.11.
@@ -92,7 +104,9 @@ fn spectral_deviation_per_kind() {
     };
     let cla = std::fs::read_to_string(src.join("humans.cla")).unwrap();
     let listing = messy_gen::cla_listing(&cla).unwrap();
-    let only = std::env::var("MESSY_KIND").ok().and_then(|k| messy_gen::Kind::from_name(&k));
+    let only = std::env::var("MESSY_KIND")
+        .ok()
+        .and_then(|k| messy_gen::Kind::from_name(&k));
     let jobs = messy_gen::plan(&listing, Some(2), only);
     let cfg = MeshCfg {
         fill_holes: std::env::var("MESSY_FILL")

@@ -314,6 +314,13 @@ impl Topology {
         self.neighbours(a).binary_search(&b).is_ok()
     }
 
+    /// The half-edges leaving `from`.
+    fn directed_from(&self, from: u32) -> &[Half] {
+        let lo = self.halves.partition_point(|h| h.from < from);
+        let hi = self.halves.partition_point(|h| h.from <= from);
+        &self.halves[lo..hi]
+    }
+
     /// The half-edges `from → to`.
     fn directed(&self, from: u32, to: u32) -> &[Half] {
         let lo = self.halves.partition_point(|h| (h.from, h.to) < (from, to));
@@ -651,6 +658,9 @@ struct Patch<'a> {
     m: usize,
     /// Whether two loop vertices (local) are joined by an original edge.
     orig_edge: &'a dyn Fn(usize, usize) -> bool,
+    /// For each loop vertex, the local indices of the same vertex (a loop that passes a
+    /// vertex twice holds it twice).
+    copies: Vec<Vec<usize>>,
 }
 
 impl Patch<'_> {
@@ -678,10 +688,18 @@ impl Patch<'_> {
         }
     }
 
+    /// Whether a–b is an edge already (of the patch or the mesh) or joins a vertex to itself.
     fn has_edge(&self, a: usize, b: usize) -> bool {
-        self.edge_face.contains_key(&(a, b))
-            || self.edge_face.contains_key(&(b, a))
-            || (a < self.m && b < self.m && (self.orig_edge)(a, b))
+        let (sa, sb) = ([a], [b]);
+        let ca: &[usize] = if a < self.m { &self.copies[a] } else { &sa };
+        let cb: &[usize] = if b < self.m { &self.copies[b] } else { &sb };
+        ca.iter().any(|&x| {
+            cb.iter().any(|&y| {
+                x == y
+                    || self.edge_face.contains_key(&(x, y))
+                    || self.edge_face.contains_key(&(y, x))
+            })
+        }) || (a < self.m && b < self.m && (self.orig_edge)(a, b))
     }
 
     /// Splits face `f` at its centroid if Liepa's density rule asks for it.
@@ -806,16 +824,26 @@ fn circumsphere(a: V3, b: V3, c: V3) -> Option<(V3, f64)> {
 // ---------------------------------------------------------------------------------------
 // Fairing.
 
-/// Moves the new vertices (local ≥ m) to the minimiser of Σ_r |U(r)|² over the new and the
-/// loop vertices r (module doc, step 4). `outside[j]` lists the original neighbours of loop
-/// vertex j (global ids, with positions from `mesh`); `global[j]` is the global id of loop
-/// vertex j. Returns `None` if the system cannot be factorised.
-fn fair(patch: &Patch, mesh: &Mesh, global: &[u32], outside: &[&[u32]]) -> Option<Vec<V3>> {
-    let m = patch.m;
-    let total = patch.pos.len();
+/// One row of the fairing energy: vertex key, (neighbour key, weight) pairs, row weight.
+type Row = (usize, Vec<(usize, f64)>, f64);
+
+/// Positions of the new vertices (local ≥ m) minimising Σ_r ρ_r |L_r x|² over the new and
+/// the loop vertices r (module doc, step 4), with the cotangent weights and masses of the
+/// geometry `pos` (patch) and `mesh` (the old faces at the loop). `global[j]` is the global
+/// id of loop vertex j. Returns `None` if the system cannot be factorised or the solution is
+/// not finite.
+fn fair(
+    pos: &[V3],
+    faces: &[[usize; 3]],
+    m: usize,
+    mesh: &Mesh,
+    topo: &Topology,
+    global: &[u32],
+) -> Option<Vec<V3>> {
+    let total = pos.len();
     let nfree = total - m;
     if nfree == 0 {
-        return Some(patch.pos.clone());
+        return Some(pos.to_vec());
     }
     // Key of a vertex in the combined mesh: loop and outside vertices by global id, new
     // ones after every original index.
@@ -827,29 +855,62 @@ fn fair(patch: &Patch, mesh: &Mesh, global: &[u32], outside: &[&[u32]]) -> Optio
             nv + (local - m)
         }
     };
-    let mut nb: Vec<Vec<usize>> = vec![Vec::new(); total];
-    for t in &patch.faces {
-        for (a, b) in Patch::edges(*t) {
-            nb[a].push(key(b));
-            nb[b].push(key(a));
+    let pos_of = |k: usize| -> V3 {
+        if k < nv {
+            mesh.vertices[k]
+        } else {
+            pos[m + (k - nv)]
         }
-    }
-    for (j, out) in outside.iter().enumerate() {
-        nb[j].extend(out.iter().map(|&g| g as usize));
-    }
-    for l in &mut nb {
-        l.sort_unstable();
-        l.dedup();
-    }
-    // Normal equations N x = rhs, N = Σ_r u_rᵀ u_r over the free columns of row r.
+    };
+    // Rows r (new and loop vertices): L_r x = Σ_j w_rj (x_j − x_r), energy weight ρ_r.
+    let rows: Vec<Row> = {
+        // Faces around the rows: the patch, and the old faces at the loop vertices.
+        let mut tris: Vec<[usize; 3]> = faces.iter().map(|t| t.map(key)).collect();
+        let mut old: Vec<usize> = global
+            .iter()
+            .flat_map(|&v| topo.directed_from(v).iter().map(|h| h.face))
+            .collect();
+        old.sort_unstable();
+        old.dedup();
+        tris.extend(old.iter().map(|&f| mesh.faces[f].map(|k| k as usize)));
+        let mut w: std::collections::BTreeMap<(usize, usize), f64> = Default::default();
+        let mut mass: std::collections::BTreeMap<usize, f64> = Default::default();
+        for t in &tris {
+            let p = t.map(pos_of);
+            let area2 = norm(normal(p[0], p[1], p[2]));
+            for c in 0..3 {
+                let (i, j) = ((c + 1) % 3, (c + 2) % 3);
+                let (u, v) = (sub(p[i], p[c]), sub(p[j], p[c]));
+                let cot = if area2 > 0.0 { dot(u, v) / area2 } else { 0.0 };
+                let e = (t[i].min(t[j]), t[i].max(t[j]));
+                *w.entry(e).or_default() += 0.5 * cot;
+                *mass.entry(t[c]).or_default() += area2 / 6.0;
+            }
+        }
+        let floor = 1e-3 * w.values().map(|x| x.abs()).sum::<f64>() / w.len().max(1) as f64;
+        let mut nb: std::collections::BTreeMap<usize, Vec<(usize, f64)>> = Default::default();
+        for (&(a, b), &x) in &w {
+            let x = x.max(floor);
+            nb.entry(a).or_default().push((b, x));
+            nb.entry(b).or_default().push((a, x));
+        }
+        (0..total)
+            .map(|r| {
+                let k = key(r);
+                let l = nb.remove(&k).unwrap_or_default();
+                let a = mass.get(&k).copied().unwrap_or(0.0);
+                (k, l, if a > 0.0 { 1.0 / a } else { 0.0 })
+            })
+            .collect()
+    };
+    // Normal equations N x = rhs, N = Σ_r ρ_r u_rᵀ u_r over the free columns of row r.
     let mut trip: Vec<(usize, usize, f64)> = Vec::new();
     let mut rhs = vec![0.0f64; 3 * nfree];
     let mut free_coef: Vec<(usize, f64)> = Vec::new();
-    for (r, l) in nb.iter().enumerate() {
+    for (r, l, rho) in &rows {
         if l.is_empty() {
             continue;
         }
-        let inv = 1.0 / l.len() as f64;
         free_coef.clear();
         let mut fixed = [0.0f64; 3];
         let mut term = |k: usize, c: f64, free_coef: &mut Vec<(usize, f64)>| {
@@ -859,10 +920,16 @@ fn fair(patch: &Patch, mesh: &Mesh, global: &[u32], outside: &[&[u32]]) -> Optio
                 fixed = add(fixed, mul(mesh.vertices[k], c));
             }
         };
-        term(key(r), -1.0, &mut free_coef);
-        for &k in l {
-            term(k, inv, &mut free_coef);
+        let wsum: f64 = l.iter().map(|x| x.1).sum();
+        term(*r, -wsum, &mut free_coef);
+        for &(k, wk) in l {
+            term(k, wk, &mut free_coef);
         }
+        let sr = rho.sqrt();
+        for c in free_coef.iter_mut() {
+            c.1 *= sr;
+        }
+        fixed = mul(fixed, sr);
         for &(i, ci) in &free_coef {
             for d in 0..3 {
                 rhs[d * nfree + i] -= ci * fixed[d];
@@ -927,7 +994,7 @@ fn fair(patch: &Patch, mesh: &Mesh, global: &[u32], outside: &[&[u32]]) -> Optio
         Par::Seq,
         MemStack::new(&mut smem),
     );
-    let mut pos = patch.pos.clone();
+    let mut pos = pos.to_vec();
     for i in 0..nfree {
         let p = [rhs[i], rhs[nfree + i], rhs[2 * nfree + i]];
         if !p.iter().all(|x| x.is_finite()) {
@@ -1037,11 +1104,12 @@ fn fill_loop(
     } else {
         ((0..m).map(|j| lp.verts[j]).collect(), (0..m).collect())
     };
-    let mut sorted = poly.clone();
-    sorted.sort_unstable();
-    if sorted.windows(2).any(|w| w[0] == w[1]) {
-        return None;
-    }
+    // A loop through a vertex twice (a hole pinched at a vertex) keeps both copies as
+    // polygon corners; nothing may join them, and the final check rejects a fill that
+    // would use one edge from both.
+    let copies: Vec<Vec<usize>> = (0..m)
+        .map(|j| (0..m).filter(|&k| poly[k] == poly[j]).collect())
+        .collect();
     let pos = |v: u32| mesh.vertices[v as usize];
     let outside: Vec<&[u32]> = poly.iter().map(|&v| topo.neighbours(v)).collect();
     if outside
@@ -1081,7 +1149,7 @@ fn fill_loop(
             }
         })
         .collect();
-    let diagonal_ok = |i: usize, k: usize| !topo.has_edge(poly[i], poly[k]);
+    let diagonal_ok = |i: usize, k: usize| poly[i] != poly[k] && !topo.has_edge(poly[i], poly[k]);
     let tris = triangulate(&p, &outer, diagonal_ok)?;
 
     let sigma: Vec<f64> = poly
@@ -1099,6 +1167,7 @@ fn fill_loop(
         edge_face: HashMap::new(),
         m,
         orig_edge: &orig_edge,
+        copies,
     };
     for t in tris {
         patch.push_face(t);
@@ -1112,7 +1181,9 @@ fn fill_loop(
             triangle_area(a, b, c) > min_area && proper(a, b, c)
         })
     };
-    let faired = fair(&patch, mesh, &poly, &outside);
+    // Cotangent weights of the flat patch, then once more of the faired one.
+    let faired = fair(&patch.pos, &patch.faces, m, mesh, topo, &poly)
+        .and_then(|q| fair(&q, &patch.faces, m, mesh, topo, &poly));
     let final_pos = match faired {
         Some(q) if area_ok(&q, &patch.faces) => q,
         _ if area_ok(&patch.pos, &patch.faces) => patch.pos.clone(),
@@ -1127,10 +1198,32 @@ fn fill_loop(
             (first_new + v - m) as u32
         }
     };
+    let faces: Vec<[u32; 3]> = patch.faces.iter().map(|t| t.map(global)).collect();
+    if !closes_manifold(topo, &faces) {
+        return None;
+    }
     Some(Filled {
         vertices: final_pos[m..].to_vec(),
-        faces: patch.faces.iter().map(|t| t.map(global)).collect(),
+        faces,
         reoriented,
+    })
+}
+
+/// Whether adding `faces` leaves every one of their edges with exactly two faces, no new
+/// directed edge repeated (so new faces are consistently oriented among themselves).
+fn closes_manifold(topo: &Topology, faces: &[[u32; 3]]) -> bool {
+    let mut d: Vec<(u32, u32)> = faces
+        .iter()
+        .flat_map(|f| [(f[0], f[1]), (f[1], f[2]), (f[2], f[0])])
+        .collect();
+    d.sort_unstable();
+    if d.windows(2).any(|w| w[0] == w[1]) || d.iter().any(|&(a, b)| a == b) {
+        return false;
+    }
+    d.iter().all(|&(a, b)| {
+        let new = usize::from(d.binary_search(&(b, a)).is_ok()) + 1;
+        let old = topo.directed(a, b).len() + topo.directed(b, a).len();
+        new + old == 2
     })
 }
 
@@ -1295,17 +1388,13 @@ mod tests {
         assert!(closed_and_oriented(&out));
         let new = &out.vertices[holed.vertices.len()..];
         assert!(new.len() > 20, "{} new vertices", new.len());
-        for p in new.iter().take(400).step_by(7) {
-            eprintln!(
-                "r {:.4} z {:.4} rho {:.4}",
-                norm(*p),
-                p[2],
-                (p[0] * p[0] + p[1] * p[1]).sqrt()
-            );
-        }
         let dev: Vec<f64> = new.iter().map(|p| (norm(*p) - 1.0).abs()).collect();
         let max = dev.iter().copied().fold(0.0, f64::max);
         let mean = dev.iter().sum::<f64>() / dev.len() as f64;
+        eprintln!(
+            "cap fill: {} new vertices, radius deviation max {max:.4}, mean {mean:.4}",
+            new.len()
+        );
         // A flat (membrane) patch would lie 0.2 below the sphere at its centre.
         assert!(
             max < 0.02 && mean < 0.01,
@@ -1413,6 +1502,48 @@ mod tests {
         got.sort_unstable();
         want.sort_unstable();
         assert_eq!(got, want);
+    }
+
+    /// Undirected edges with exactly one face.
+    fn boundary_edges(m: &Mesh) -> usize {
+        let mut e: Vec<(u32, u32)> = m
+            .faces
+            .iter()
+            .flat_map(|f| [(f[0], f[1]), (f[1], f[2]), (f[2], f[0])])
+            .map(|(a, b)| (a.min(b), a.max(b)))
+            .collect();
+        e.sort_unstable();
+        e.chunk_by(|a, b| a == b).filter(|r| r.len() == 1).count()
+    }
+
+    #[test]
+    fn pinched_hole_is_filled_as_one() {
+        // A ring of grid cells around cell (4, 3) whose ends, cells (3, 3) and (4, 4),
+        // touch at vertex v = (4, 4) only: one hole whose loop passes v twice, with the
+        // island cell (4, 3) hanging at v.
+        let g = grid_square(8, 8);
+        let cut = [(3, 3), (3, 2), (4, 2), (5, 2), (5, 3), (5, 4), (4, 4)];
+        let cell = |f: &[u32; 3]| {
+            let x = f.iter().map(|&k| k % 9).min().unwrap();
+            let y = f.iter().map(|&k| k / 9).min().unwrap();
+            (x, y)
+        };
+        let holed = without_faces(&g, |f| cut.contains(&cell(f)));
+        assert_eq!(holed.faces.len(), g.faces.len() - 14);
+        let (out, report) = fill_holes(&holed, 30);
+        assert_eq!(report.open, vec![32], "{report}");
+        assert_eq!(report.filled.len(), 1, "{report}");
+        assert_eq!(report.untraced_edges, 0);
+        // 4 edges around the island and 12 around the 3 × 3 block less its notch (3, 4).
+        assert_eq!(report.filled[0], 16);
+        assert_eq!(boundary_edges(&out), 32);
+        assert_eq!(euler(&out), 1);
+        assert!(
+            (surface_area(&out) - 1.0).abs() < 1e-9,
+            "{}",
+            surface_area(&out)
+        );
+        assert!(out.vertices.iter().all(|p| p[2].abs() < 1e-12));
     }
 
     #[test]
