@@ -92,7 +92,7 @@ fn messy_humans_build_with_defaults_and_match_the_clean_set() {
 /// Diagnostic (`cargo test --release --test messy_humans -- --ignored --nocapture`): per
 /// corruption kind, how far the 30 smallest eigenvalues of the messy file (after the default
 /// mesh stage) are from those of its clean re-triangulation, relative. `MESSY_KIND=holes`
-/// keeps one kind, `MESSY_FILL=N` sets `mesh.fill_holes`.
+/// keeps one kind, `MESSY_FILL=N` sets `mesh.fill_holes`, `MESSY_LAPLACIAN=cotan` the operator.
 #[test]
 #[ignore]
 fn spectral_deviation_per_kind() {
@@ -116,7 +116,10 @@ fn spectral_deviation_per_kind() {
         ..MeshCfg::default()
     };
     let params = csd::spectral::EigenParams::new(30);
-    let lap = LaplacianCfg::default();
+    let mut lap = LaplacianCfg::default();
+    if std::env::var("MESSY_LAPLACIAN").as_deref() == Ok("cotan") {
+        lap.kind = csd::engine::config::LaplacianKind::Cotan;
+    }
     for job in &jobs {
         let stem = format!("{:04}", job.id);
         let mesh = csd::mesh::read_mesh(&src.join(format!("{stem}.obj"))).unwrap();

@@ -184,7 +184,7 @@ impl Default for LaplacianCfg {
 }
 
 /// Default of `mesh.fill_holes`: boundary loops of up to this many edges are closed.
-pub const DEFAULT_FILL_HOLES: usize = 100;
+pub const DEFAULT_FILL_HOLES: usize = 300;
 
 /// Mesh preprocessing after reading: welding and the standard repairs always run; these
 /// keys choose the rest.
