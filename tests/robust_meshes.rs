@@ -577,7 +577,16 @@ fn several_components_work_with_one_zero_eigenvalue_each() {
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("two.obj");
     std::fs::write(&path, &bytes).unwrap();
-    let out = csd(&["spectrum", path.to_str().unwrap(), "--k", "6", "--json"]);
+    // Kept with `--components all` (the default keeps the largest).
+    let out = csd(&[
+        "spectrum",
+        path.to_str().unwrap(),
+        "--k",
+        "6",
+        "--components",
+        "all",
+        "--json",
+    ]);
     assert!(out.status.success(), "{}", stderr(&out));
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     let ev: Vec<f64> = v["eigenvalues"]
@@ -598,7 +607,7 @@ fn several_components_work_with_one_zero_eigenvalue_each() {
         "obj two components",
         "obj",
         &bytes,
-        "2 connected components",
+        "dropped 1 of 2 components",
         false,
     );
 }

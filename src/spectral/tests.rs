@@ -1085,7 +1085,7 @@ fn soup_fails_before_any_factorisation_with_a_clear_message() {
         let msg = err.to_string();
         assert!(!msg.contains('\n'), "{msg}");
         assert!(
-            msg.contains("1280 connected components") && msg.contains("weld"),
+            msg.contains("1280 connected components") && msg.contains("mesh.components"),
             "{msg}"
         );
     }
