@@ -89,41 +89,25 @@ fn messy_humans_build_with_defaults_and_match_the_clean_set() {
     assert!(mn >= cn - 0.1, "no-learning NN messy {mn} vs clean {cn}");
 }
 
-/// Diagnostic (`cargo test --release --test messy_humans -- --ignored --nocapture`): per
-/// corruption kind, how far the 30 smallest eigenvalues of the messy file (after the default
-/// mesh stage) are from those of its clean re-triangulation, relative. `MESSY_KIND=holes`
-/// keeps one kind, `MESSY_FILL=N` sets `mesh.fill_holes`, `MESSY_LAPLACIAN=cotan` the operator.
-#[test]
-#[ignore]
-fn spectral_deviation_per_kind() {
-    use csd::engine::config::{LaplacianCfg, MeshCfg};
+/// Per messy shape of the first `per_class` of each class (optionally of one kind): the
+/// largest relative deviation of its 30 smallest eigenvalues, after the mesh stage `cfg`,
+/// from those of its clean re-triangulation; with the kind and the mesh stage's notes.
+fn deviations(
+    src: &Path,
+    per_class: usize,
+    only: Option<messy_gen::Kind>,
+    cfg: &csd::engine::config::MeshCfg,
+    lap: &csd::engine::config::LaplacianCfg,
+) -> Vec<(String, &'static str, f64, String)> {
     use csd::engine::queries::{laplacian_of, prepare_mesh, unit_area_eigenpairs};
-    let Some(src) = shared_humans() else {
-        eprintln!("skipped: ../shared/data/humans is absent");
-        return;
-    };
     let cla = std::fs::read_to_string(src.join("humans.cla")).unwrap();
     let listing = messy_gen::cla_listing(&cla).unwrap();
-    let only = std::env::var("MESSY_KIND")
-        .ok()
-        .and_then(|k| messy_gen::Kind::from_name(&k));
-    let jobs = messy_gen::plan(&listing, Some(2), only);
-    let cfg = MeshCfg {
-        fill_holes: std::env::var("MESSY_FILL")
-            .ok()
-            .and_then(|v| v.parse().ok())
-            .unwrap_or(MeshCfg::default().fill_holes),
-        ..MeshCfg::default()
-    };
     let params = csd::spectral::EigenParams::new(30);
-    let mut lap = LaplacianCfg::default();
-    if std::env::var("MESSY_LAPLACIAN").as_deref() == Ok("cotan") {
-        lap.kind = csd::engine::config::LaplacianKind::Cotan;
-    }
-    for job in &jobs {
+    let mut out = Vec::new();
+    for job in messy_gen::plan(&listing, Some(per_class), only) {
         let stem = format!("{:04}", job.id);
         let mesh = csd::mesh::read_mesh(&src.join(format!("{stem}.obj"))).unwrap();
-        let g = messy_gen::generate(&mesh, job, 1, &stem).unwrap();
+        let g = messy_gen::generate(&mesh, &job, 1, &stem).unwrap();
         let format = if g.ext == "stl" {
             csd::mesh::MeshFormat::Stl
         } else {
@@ -131,9 +115,9 @@ fn spectral_deviation_per_kind() {
         };
         let raw = csd::mesh::parse_mesh(&g.bytes, format).unwrap();
         let mut notes = Vec::new();
-        let m = prepare_mesh(raw, &cfg, &stem, &mut notes).unwrap();
+        let m = prepare_mesh(raw, cfg, &stem, &mut notes).unwrap();
         let spectrum = |m: &csd::mesh::Mesh| {
-            let (e, _) = unit_area_eigenpairs(&laplacian_of(m, &lap).unwrap(), &params).unwrap();
+            let (e, _) = unit_area_eigenpairs(&laplacian_of(m, lap).unwrap(), &params).unwrap();
             e.values
         };
         let (a, b) = (spectrum(&m), spectrum(&g.retriangulated));
@@ -143,12 +127,78 @@ fn spectral_deviation_per_kind() {
             .skip(1)
             .map(|(x, y)| ((x - y) / y).abs())
             .fold(0.0, f64::max);
-        eprintln!(
-            "{stem} {:<12} max rel. deviation {dev:.4}  λ1 {:.3}/{:.3}  {}",
-            job.kind.name(),
-            a[1],
-            b[1],
-            notes.join(" | ")
-        );
+        out.push((stem, job.kind.name(), dev, notes.join(" | ")));
+    }
+    out
+}
+
+/// What each repair recovers, per corruption kind, on 2 shapes per class: every kind but
+/// holes gives its clean shape's spectrum after the default mesh stage, and filling the
+/// holes brings those shapes closer to their unbroken spectrum than leaving them open.
+#[test]
+fn the_mesh_stage_recovers_each_corruption() {
+    use csd::engine::config::{LaplacianCfg, MeshCfg};
+    let Some(src) = shared_humans() else {
+        eprintln!("skipped: ../shared/data/humans is absent");
+        return;
+    };
+    let lap = LaplacianCfg::default();
+    let devs = deviations(&src, 2, None, &MeshCfg::default(), &lap);
+    let mut kinds = std::collections::BTreeSet::new();
+    for (stem, kind, dev, notes) in &devs {
+        kinds.insert(*kind);
+        let bound = match *kind {
+            "holes" => 0.5,
+            // Fins stay (3 faces on an edge); the crack's vertices are welded shut.
+            "nonmanifold" => 5e-3,
+            _ => 1e-3,
+        };
+        assert!(*dev < bound, "{stem} ({kind}): deviation {dev} ({notes})");
+    }
+    assert_eq!(kinds.len(), 7, "{kinds:?}");
+    let holes = messy_gen::Kind::from_name("holes");
+    let open = MeshCfg {
+        fill_holes: 0,
+        ..MeshCfg::default()
+    };
+    let mean =
+        |v: &[(String, &str, f64, String)]| v.iter().map(|x| x.2).sum::<f64>() / v.len() as f64;
+    let filled = deviations(&src, 2, holes, &MeshCfg::default(), &lap);
+    let unfilled = deviations(&src, 2, holes, &open, &lap);
+    eprintln!(
+        "holes: mean spectral deviation {:.3} filled, {:.3} open",
+        mean(&filled),
+        mean(&unfilled)
+    );
+    assert!(mean(&filled) < 0.6 * mean(&unfilled));
+}
+
+/// Diagnostic (`cargo test --release --test messy_humans -- --ignored --nocapture`): the
+/// deviations of [`deviations`] printed per shape. `MESSY_KIND=holes` keeps one kind,
+/// `MESSY_FILL=N` sets `mesh.fill_holes`, `MESSY_LAPLACIAN=cotan` the operator.
+#[test]
+#[ignore]
+fn spectral_deviation_per_kind() {
+    use csd::engine::config::{LaplacianCfg, LaplacianKind, MeshCfg};
+    let Some(src) = shared_humans() else {
+        eprintln!("skipped: ../shared/data/humans is absent");
+        return;
+    };
+    let only = std::env::var("MESSY_KIND")
+        .ok()
+        .and_then(|k| messy_gen::Kind::from_name(&k));
+    let cfg = MeshCfg {
+        fill_holes: std::env::var("MESSY_FILL")
+            .ok()
+            .and_then(|v| v.parse().ok())
+            .unwrap_or(MeshCfg::default().fill_holes),
+        ..MeshCfg::default()
+    };
+    let mut lap = LaplacianCfg::default();
+    if std::env::var("MESSY_LAPLACIAN").as_deref() == Ok("cotan") {
+        lap.kind = LaplacianKind::Cotan;
+    }
+    for (stem, kind, dev, notes) in deviations(&src, 2, only, &cfg, &lap) {
+        eprintln!("{stem} {kind:<12} max rel. deviation {dev:.4}  {notes}");
     }
 }
