@@ -8,7 +8,7 @@
 //! (defaults: /work/shared/data/humans, 6 meshes, 4 seeds per mesh).
 use csd::mesh::holes::{fill_holes, MAX_EDGES_LIMIT};
 use csd::mesh::repair::surface_area;
-use csd::mesh::{read_mesh, repair, Mesh};
+use csd::mesh::{connected_components, read_mesh, repair, Mesh};
 use csd::spectral::{cotangent_laplacian, smallest_eigenpairs, EigenParams};
 use std::collections::{BinaryHeap, HashMap};
 use std::path::PathBuf;
@@ -185,6 +185,8 @@ fn main() {
     let fractions = [0.005, 0.01, 0.02, 0.05, 0.10];
     // Per fraction: loop sizes, area error, eigen error open / filled, distance, time.
     let mut agg: Vec<Vec<[f64; 9]>> = vec![Vec::new(); fractions.len()];
+    let mut loop_sizes: Vec<Vec<f64>> = vec![Vec::new(); fractions.len()];
+    let mut cut_through = vec![0usize; fractions.len()];
     println!(
         "mesh  frac  loops(edges)        new_v  area_open  area_fill  eig_open(mean/max)  eig_fill(mean/max)  dist/h(mean/max)  ms"
     );
@@ -204,6 +206,12 @@ fn main() {
             }
             s / (3.0 * mesh.faces.len() as f64)
         };
+        println!(
+            "{}: {} vertices, {} faces, area {area0:.3}, mean edge h {h:.4}",
+            path.display(),
+            mesh.vertices.len(),
+            mesh.faces.len()
+        );
         for s in 0..seeds {
             let seed = (s * 2_654_435_761 + 12_345) % mesh.faces.len();
             for (fi, &frac) in fractions.iter().enumerate() {
@@ -262,6 +270,15 @@ fn main() {
                     dmax,
                     ms
                 );
+                // A cut through a limb separates it: no hole filling reconnects that, so
+                // those cases are counted apart.
+                let separated = connected_components(&filled) > 1;
+                if separated {
+                    println!("      (separated a component: not in the medians)");
+                    cut_through[fi] += 1;
+                    continue;
+                }
+                loop_sizes[fi].extend(report.filled.iter().map(|&m| m as f64));
                 let biggest = report.filled.iter().copied().max().unwrap_or(0) as f64;
                 agg[fi].push([
                     biggest,
@@ -277,16 +294,19 @@ fn main() {
             }
         }
     }
-    println!("\nmedians per cut fraction (relative errors; dist in mean edge lengths h):");
-    println!("frac   largest loop (min/med/max)  |area| open -> filled   eig mean err open -> filled   dist mean / max   ms");
+    println!("\nper cut fraction, over the cuts that leave one component (relative errors; dist in mean edge lengths h):");
+    println!("frac   cases  sep  filled loops min/med/max   |area| open -> filled   eig λ1..10 mean err open -> filled (median; max)   dist mean/max (median)  ms (median)");
     for (fi, &frac) in fractions.iter().enumerate() {
         let col = |k: usize| -> Vec<f64> { agg[fi].iter().map(|r| r[k]).collect() };
-        let mut l = col(0);
+        let mx = |v: Vec<f64>| v.iter().copied().fold(0.0, f64::max);
+        let mut l = loop_sizes[fi].clone();
         let lmin = l.iter().copied().fold(f64::INFINITY, f64::min);
-        let lmax = l.iter().copied().fold(0.0, f64::max);
+        let lmax = mx(l.clone());
         println!(
-            "{:>4.1}%  {:>4} / {:>4} / {:>4}            {:.4} -> {:.5}       {:.4} -> {:.5}              {:.3} / {:.3}     {:.1}",
+            "{:>4.1}%  {:>5}  {:>3}  {:>4} / {:>4} / {:>4}         {:.4} -> {:.5}       {:.4} -> {:.5} ({:.3} -> {:.4})                  {:.3} / {:.3}          {:.1}",
             100.0 * frac,
+            agg[fi].len(),
+            cut_through[fi],
             lmin,
             median(&mut l),
             lmax,
@@ -294,6 +314,8 @@ fn main() {
             median(&mut col(2)),
             median(&mut col(3)),
             median(&mut col(4)),
+            mx(col(3)),
+            mx(col(4)),
             median(&mut col(5)),
             median(&mut col(6)),
             median(&mut col(7)),

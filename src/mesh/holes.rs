@@ -13,39 +13,54 @@
 //!    around the vertex from an incoming boundary edge through manifold, consistently
 //!    oriented edges reaches the outgoing edge of the same fan, and the loop continues
 //!    along the *other* fan's outgoing edge (the hole lies between the two fans). Any
-//!    other vertex (three or more fans, fans that cannot be walked) stops the trace. The
-//!    boundary edges left over are joined undirected through vertices with exactly two of
-//!    them; such a loop has faces of inconsistent orientation, and the direction of the
-//!    strict majority of its edges is used (a tie is skipped). Edges on no clean loop are
-//!    counted in [`HoleReport::untraced_edges`], never filled.
-//! 2. **Triangulation.** Liepa's dynamic program over the polygon (O(m³) for m edges): the
-//!    triangulation minimising, lexicographically, the largest dihedral angle between
-//!    adjacent triangles (new–new and new–old across the loop) and then the total area.
-//!    Triangles of (nearly) zero area (area ≤ 1e−10·longest edge²) and diagonals that are
-//!    already edges of the mesh are forbidden; a loop without an admissible triangulation
-//!    (e.g. collinear) is skipped. New faces are oriented like the faces around the loop.
+//!    other vertex (three or more fans, fans that cannot be walked) stops the trace. A loop
+//!    may pass a vertex twice (a hole pinched at a vertex, e.g. a C-shaped hole whose ends
+//!    touch); it is filled as one polygon holding that vertex twice. The boundary edges
+//!    left over are joined undirected through vertices with exactly two of them; such a
+//!    loop has faces of inconsistent orientation, and the direction of the strict majority
+//!    of its edges is used (a tie is skipped). Edges on no clean loop are counted in
+//!    [`HoleReport::untraced_edges`], never filled.
+//! 2. **Triangulation.** Liepa's dynamic program over the polygon (O(m³) time, O(m²)
+//!    memory for m edges): the triangulation minimising, lexicographically, the largest
+//!    dihedral angle between adjacent triangles (new–new and new–old across the loop), then
+//!    the total area. Triangles of (nearly) zero area (area ≤ 1e−10·longest edge²) and
+//!    diagonals that are already edges of the mesh are forbidden; a loop without an
+//!    admissible triangulation (e.g. collinear) is skipped. New faces are oriented like
+//!    the faces around the loop.
 //! 3. **Refinement.** Liepa's rule: every loop vertex gets the density σ = mean length of
 //!    its original edges; a triangle is split at its centroid c (σ_c the mean of its
 //!    corners) when √2·|c − v| exceeds both σ_c and σ_v for each corner v; after each split
 //!    and after each pass the patch edges are relaxed by flips (an edge is flipped when the
-//!    opposite vertex lies inside the circumsphere of a triangle, the flip neither folds
-//!    nor creates an existing edge). Passes repeat until no triangle splits, so the new
-//!    edges end up about as long as the surrounding ones.
-//! 4. **Fairing.** The new vertices minimise the thin-plate energy Σ_r |U(r)|² over the new
-//!    vertices and the loop vertices r, U the uniform umbrella Laplacian
-//!    U(r) = mean(neighbours) − r on the whole mesh. The loop vertices and their original
-//!    neighbours are fixed, so the rows at the loop use one ring of the surrounding surface:
-//!    the minimiser (a discrete bi-Laplacian ΔU = 0) continues the surface's slope into the
-//!    hole, where a membrane (Laplacian fairing) would be flat at its rim and dent the
-//!    patch. A hole cut from a sphere is refilled within about 1% of its radius where the
-//!    membrane sags by several per cent (see the tests). Uniform rather than cotangent
-//!    weights keep the problem linear and always well posed (the initial triangulation
-//!    can hold obtuse triangles, whose cotangent weights go negative), and on the refined
-//!    patch, whose edges are nearly uniform, they differ little. The symmetric positive
-//!    definite normal equations are solved by a sparse Cholesky factorisation (faer,
-//!    simplicial, AMD, `Par::Seq`).
-//! 5. **Checks.** A patch with a face of (numerically) zero area after fairing falls back
-//!    to its unfaired positions; if that still has one, the loop is skipped.
+//!    opposite vertex lies inside the circumsphere of a triangle and the flip neither
+//!    folds, makes a sliver nor creates an existing edge). Passes repeat until no triangle
+//!    splits, so the new edges end up about as long as the surrounding ones.
+//! 4. **Fairing.** The new vertices minimise the discrete thin-plate energy
+//!    Σ_r |Δx(r)|² A_r over the new and the loop vertices r, Δ = A⁻¹L the cotangent
+//!    Laplacian with lumped (barycentric) areas A on the whole mesh (old faces and
+//!    patch). The loop vertices and their original neighbours are fixed, so the rows at the
+//!    loop reach one ring into the surrounding surface: the minimiser (a discrete
+//!    bi-Laplacian, Δ²x = 0 at the new vertices) continues the surface's slope and
+//!    curvature into the hole. Laplacian (membrane) fairing only matches positions: over
+//!    a planar loop it is the flat disc, so a spherical cap cut at height 0.8 would be
+//!    refilled 0.2 below the sphere at its centre; the bi-Laplacian fill of that cap lies
+//!    within 1.2% of the radius (0.4% mean; test `faired_patch_follows_the_sphere`),
+//!    where the uniform umbrella Laplacian instead of the cotangent one gives 4.6% (1.7%
+//!    mean): on the loop vertices, whose neighbours sit unevenly on both sides, uniform
+//!    weights act like a wrong slope. The weights are those of the current patch, then
+//!    recomputed once on the result and solved again (1.9% → 1.2% on that cap); each
+//!    edge weight is clamped to [0.01, 10], which keeps the energy positive definite
+//!    (obtuse triangles give negative cotangents) and stops slivers from dominating. The
+//!    normal equations (symmetric positive definite) are solved by a sparse Cholesky
+//!    factorisation (faer, simplicial, AMD, `Par::Seq`). Refinement and fairing alternate
+//!    up to three rounds: fairing stretches a strongly curved patch, which is then split
+//!    again where the density rule asks for it (on one 2% cut of a human, one round left
+//!    a mean error of λ1..λ10 of 1.5%, three rounds 0.6%).
+//! 5. **Checks.** A faired patch is kept only if every face has non-zero area (repair's
+//!    threshold, and no sliver) and no new vertex lies farther from the loop's centroid
+//!    than twice its farthest loop vertex; otherwise the previous round's positions are
+//!    kept. A patch failing the area check even then is dropped, and so is one that would
+//!    give an edge other than two faces (e.g. a pinched loop joined twice to one vertex),
+//!    and a three-edge loop that is the boundary of an existing face (a lone triangle).
 //!
 //! # `max_edges`
 //!
@@ -81,6 +96,13 @@ const DENSITY: f64 = std::f64::consts::SQRT_2;
 /// Refinement passes (each pass at least triples the split triangles' count; the density
 /// rule stops far earlier on any sensible input).
 const MAX_REFINE_PASSES: usize = 40;
+/// Cotangent edge weights are clamped to this range (angles of about 6° to 90° and
+/// beyond): slivers that fairing produces would otherwise dominate the next solve, and
+/// negative weights would make the energy indefinite.
+const WEIGHT_MIN: f64 = 1e-2;
+const WEIGHT_MAX: f64 = 10.0;
+/// Rounds of refinement and fairing (module doc, steps 3 and 4).
+const FAIR_ROUNDS: usize = 3;
 /// Relaxation passes over all patch edges after a refinement pass.
 const MAX_RELAX_PASSES: usize = 50;
 /// Dihedral angles (radians) closer than this count as equal in the triangulation order,
@@ -887,10 +909,9 @@ fn fair(
                 *mass.entry(t[c]).or_default() += area2 / 6.0;
             }
         }
-        let floor = 1e-3 * w.values().map(|x| x.abs()).sum::<f64>() / w.len().max(1) as f64;
         let mut nb: std::collections::BTreeMap<usize, Vec<(usize, f64)>> = Default::default();
         for (&(a, b), &x) in &w {
-            let x = x.max(floor);
+            let x = x.clamp(WEIGHT_MIN, WEIGHT_MAX);
             nb.entry(a).or_default().push((b, x));
             nb.entry(b).or_default().push((a, x));
         }
@@ -1173,22 +1194,48 @@ fn fill_loop(
         patch.push_face(t);
     }
     patch.relax_all();
-    patch.refine(m + 8 * m * m + 64);
-
     let area_ok = |pos: &[V3], faces: &[[usize; 3]]| {
         faces.iter().all(|t| {
             let [a, b, c] = t.map(|v| pos[v]);
             triangle_area(a, b, c) > min_area && proper(a, b, c)
         })
     };
-    // Cotangent weights of the flat patch, then once more of the faired one.
-    let faired = fair(&patch.pos, &patch.faces, m, mesh, topo, &poly)
-        .and_then(|q| fair(&q, &patch.faces, m, mesh, topo, &poly));
-    let final_pos = match faired {
-        Some(q) if area_ok(&q, &patch.faces) => q,
-        _ if area_ok(&patch.pos, &patch.faces) => patch.pos.clone(),
-        _ => return None,
-    };
+    // Refine and fair, then refine the faired (curved) patch again where fairing
+    // stretched it, up to FAIR_ROUNDS times. Each fairing uses the cotangent weights of
+    // the current patch, then once more those of its result.
+    let cap = m + 8 * m * m + 64;
+    // A faired patch stays near its loop: no new vertex farther from the loop's centroid
+    // than twice the farthest loop vertex.
+    let centre = mul(
+        patch.pos[..m].iter().fold([0.0; 3], |a, &b| add(a, b)),
+        1.0 / m as f64,
+    );
+    let reach = 2.0
+        * patch.pos[..m]
+            .iter()
+            .map(|&p| norm(sub(p, centre)))
+            .fold(0.0, f64::max);
+    let within = |q: &[V3]| q[m..].iter().all(|&p| norm(sub(p, centre)) <= reach);
+    for round in 0..FAIR_ROUNDS {
+        let before = patch.pos.len();
+        patch.refine(cap);
+        if round > 0 && patch.pos.len() == before {
+            break;
+        }
+        let faired = fair(&patch.pos, &patch.faces, m, mesh, topo, &poly)
+            .and_then(|q| fair(&q, &patch.faces, m, mesh, topo, &poly));
+        match faired {
+            Some(q) if area_ok(&q, &patch.faces) && within(&q) => {
+                patch.pos = q;
+                patch.relax_all();
+            }
+            _ => break,
+        }
+    }
+    if !area_ok(&patch.pos, &patch.faces) {
+        return None;
+    }
+    let final_pos = patch.pos;
     let nnew = final_pos.len() - m;
     u32::try_from(first_new + nnew).ok()?;
     let global = |v: usize| -> u32 {
