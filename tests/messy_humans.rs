@@ -24,15 +24,18 @@ fn write_set(dir: &Path, cla: &str, files: &[(String, Vec<u8>)]) -> std::path::P
     p
 }
 
-#[test]
-fn messy_humans_build_with_defaults_and_match_the_clean_set() {
-    let Some(src) = shared_humans() else {
-        eprintln!("skipped: ../shared/data/humans is absent");
-        return;
-    };
+/// Builds the first `per_class` shapes of each class, messy and clean (their
+/// re-triangulations), with the defaults; returns ((CSD+LMNN accuracy, no-learning NN) of
+/// the clean set, the same of the messy set, the messy summary). `skip` leaves out a kind.
+fn compare(
+    src: &Path,
+    per_class: usize,
+    skip: Option<messy_gen::Kind>,
+) -> ((f64, f64), (f64, f64), serde_json::Value) {
     let cla = std::fs::read_to_string(src.join("humans.cla")).unwrap();
     let listing = messy_gen::cla_listing(&cla).unwrap();
-    let jobs = messy_gen::plan(&listing, Some(5), None);
+    let mut jobs = messy_gen::plan(&listing, Some(per_class), None);
+    jobs.retain(|j| Some(j.kind) != skip);
     let mut messy = Vec::new();
     let mut clean = Vec::new();
     let mut kinds = std::collections::BTreeSet::new();
@@ -46,11 +49,7 @@ fn messy_humans_build_with_defaults_and_match_the_clean_set() {
         csd::mesh::write_obj(&g.retriangulated, &mut obj).unwrap();
         clean.push((format!("{stem}.obj"), obj));
     }
-    assert_eq!(
-        kinds.len(),
-        7,
-        "every corruption is in the subset: {kinds:?}"
-    );
+    assert_eq!(kinds.len(), 7 - skip.iter().count(), "{kinds:?}");
     let cla = messy_gen::cla_text(&listing, &jobs);
     let dir = tempfile::tempdir().unwrap();
     let cache = dir.path().join("cache");
@@ -70,23 +69,48 @@ fn messy_humans_build_with_defaults_and_match_the_clean_set() {
             s["baseline"]["nn"].as_f64().unwrap(),
         )
     };
-    let ((ca, cn), (ma, mn)) = (figures(&c), figures(&m));
-    eprintln!(
-        "messy humans subset ({} shapes): CSD+LMNN {ma:.3} (clean {ca:.3}), no-learning NN \
-         {mn:.3} (clean {cn:.3}), messy build {:.1} s",
-        jobs.len(),
-        m["seconds"].as_f64().unwrap()
-    );
     assert_eq!(
         m["shapes"].as_u64(),
         Some(jobs.len() as u64),
         "every messy shape built"
     );
     assert!(m["skipped"].as_array().unwrap().is_empty());
-    // Within noise: 30 test shapes per split, so one shape is 0.033. Before this work the
-    // soups never finished and debris alone cost 0.11.
+    let ((ca, cn), (ma, mn)) = (figures(&c), figures(&m));
+    eprintln!(
+        "messy humans ({} shapes{}): CSD+LMNN {ma:.3} (clean {ca:.3}), no-learning NN {mn:.3} \
+         (clean {cn:.3}), messy build {:.1} s",
+        jobs.len(),
+        skip.map(|k| format!(", without {}", k.name()))
+            .unwrap_or_default(),
+        m["seconds"].as_f64().unwrap()
+    );
+    ((ca, cn), (ma, mn), m)
+}
+
+#[test]
+fn messy_humans_build_with_defaults_and_match_the_clean_set() {
+    let Some(src) = shared_humans() else {
+        eprintln!("skipped: ../shared/data/humans is absent");
+        return;
+    };
+    let ((ca, cn), (ma, mn), _) = compare(&src, 5, None);
+    // 30 test shapes per split, so one shape is 0.033. Before this work the soups never
+    // finished and debris alone cost 0.11; the gap left is the holes' (see below).
     assert!(ma >= ca - 0.1, "CSD+LMNN messy {ma} vs clean {ca}");
     assert!(mn >= cn - 0.1, "no-learning NN messy {mn} vs clean {cn}");
+}
+
+/// The full set against its clean re-triangulation, with and without the holes kind
+/// (`cargo test --release --test messy_humans full_set -- --ignored --nocapture`).
+#[test]
+#[ignore]
+fn full_set_against_the_clean_set() {
+    let Some(src) = shared_humans() else {
+        eprintln!("skipped: ../shared/data/humans is absent");
+        return;
+    };
+    compare(&src, 20, None);
+    compare(&src, 20, messy_gen::Kind::from_name("holes"));
 }
 
 /// Per messy shape of the first `per_class` of each class (optionally of one kind): the
