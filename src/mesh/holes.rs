@@ -65,9 +65,10 @@
 //! # `max_edges`
 //!
 //! Loops with more than `max_edges` boundary edges are left open: the real border of an open
-//! surface, or a hole too large to guess. [`DEFAULT_MAX_EDGES`] is chosen from the figures
-//! of `examples/holes_measure.rs` (human meshes, patches of 0.5–10% of the faces cut out
-//! and refilled); the measured figures are quoted on the constant.
+//! surface, or a hole too large to guess. [`DEFAULT_MAX_EDGES`] (100) is chosen from the
+//! figures of `examples/holes_measure.rs` (human meshes, patches of 0.5–10% of the faces
+//! cut out and refilled), quoted on the constant. Loops above [`MAX_EDGES_LIMIT`] are never
+//! filled.
 use super::repair::{triangle_area, ZERO_AREA_REL};
 use super::Mesh;
 use faer::dyn_stack::{MemBuffer, MemStack};
@@ -81,8 +82,33 @@ use faer::{Conj, MatMut, Par, Side};
 use std::collections::HashMap;
 use std::fmt;
 
-/// Default largest hole (in boundary edges) that [`fill_holes`] closes; see the measured
-/// figures in `examples/holes_measure.rs` and the module documentation.
+/// Default largest hole, in boundary edges, that [`fill_holes`] closes (`mesh.fill_holes`).
+///
+/// Measured with `examples/holes_measure.rs` on 16 of the humans (5002 vertices, 10 000
+/// faces, mean edge h = 0.013–0.020 m), 4 seed faces each: the faces nearest the seed
+/// (Dijkstra over centroids) cut out, refilled, and compared with the closed original.
+/// Errors are medians over the cuts that leave one component (max in brackets); "eig" is
+/// the mean relative error of λ1..λ10 of the cotangent Laplacian, "dist" the distance of
+/// the new vertices to the removed surface in units of h:
+///
+/// | cut | cuts | loop edges min/med/max | area error open → filled | eig open → filled | dist mean/max | time |
+/// |---|---|---|---|---|---|---|
+/// | 0.5% | 64 | 12 / 24 / 30 | 0.07% → 0.005% | 0.13% → 0.009% (2.4% → 0.37%) | 0.05 / 0.12 | 5 ms |
+/// | 1% | 60 | 12 / 34 / 50 | 0.13% → 0.026% | 0.24% → 0.067% (4.6% → 2.1%) | 0.09 / 0.20 | 6 ms |
+/// | 2% | 60 | 24 / 36 / 76 | 0.31% → 0.11% | 0.64% → 0.25% (10% → 6.6%) | 0.12 / 0.33 | 8 ms |
+/// | 5% | 19 | 48 / 60 / 92 | 0.73% → 0.044% | 0.58% → 0.056% (2.2% → 1.1%) | 0.17 / 0.55 | 21 ms |
+/// | 10% | 50 | 16 / 30 / 112 | 4.1% → 3.4% | 12% → 9.4% (19% → 17%) | 0.18 / 0.62 | 7 ms |
+///
+/// (4, 4, 45 and 14 further cuts of 1–10% went through a limb and separated it, which no
+/// filling undoes; the one-component 10% cuts mostly swallowed a hand, foot or the head,
+/// so their loop is the stump's, 16–30 edges, and the cap cannot restore what was cut.)
+/// Filling a disc-like hole always brought the spectrum closer to the closed mesh's, by
+/// 3–14× at the median, up to the largest loops seen (92 edges at 5%); the time stays in
+/// milliseconds. So the default closes every hole of up to about 5% of a body's surface
+/// at this resolution, and a boundary longer than 100 edges — here 1.3–2 m, more than any
+/// cross-section of a body — is taken for the real border of an open surface. Loop sizes
+/// scale with the square root of the face count: at the paper's 20k faces the same holes
+/// have √2 times the edges, and about 140 is the equivalent setting.
 pub const DEFAULT_MAX_EDGES: usize = 100;
 
 /// Loops longer than this are never filled, whatever `max_edges` says: the dynamic program
