@@ -122,9 +122,10 @@ const DENSITY: f64 = std::f64::consts::SQRT_2;
 /// Refinement passes (each pass at least triples the split triangles' count; the density
 /// rule stops far earlier on any sensible input).
 const MAX_REFINE_PASSES: usize = 40;
-/// Cotangent edge weights are clamped to this range (angles of about 6° to 90° and
-/// beyond): slivers that fairing produces would otherwise dominate the next solve, and
-/// negative weights would make the energy indefinite.
+/// Cotangent edge weights (cot α + cot β)/2 are clamped to this range (10: both opposite
+/// angles 5.7°; 0.01: both just under 90°): slivers that fairing produces would otherwise
+/// dominate the next solve, and negative weights (obtuse angles) make the energy
+/// indefinite.
 const WEIGHT_MIN: f64 = 1e-2;
 const WEIGHT_MAX: f64 = 10.0;
 /// Rounds of refinement and fairing (module doc, steps 3 and 4).
@@ -1727,6 +1728,44 @@ mod tests {
                 assert!(triangle_area(a, b, c) > 0.0, "case {case}");
             }
         }
+        // A sphere with random faces removed, turned over or repeated: every new face is
+        // proper and every edge of a new face has exactly two faces.
+        let sphere = icosphere(2);
+        let mut filled_any = 0;
+        for case in 0..200 {
+            let mut m = sphere.clone();
+            let drop = 1 + rnd(40);
+            m.faces.retain(|_| rnd(100) >= drop);
+            for f in m.faces.iter_mut() {
+                if rnd(50) == 0 {
+                    f.swap(0, 1);
+                }
+            }
+            if rnd(4) == 0 && !m.faces.is_empty() {
+                let f = m.faces[rnd(m.faces.len() as u64) as usize];
+                m.faces.push(f);
+            }
+            let (out, report) = fill_holes(&m, 60);
+            assert_prefix(&m, &out);
+            filled_any += report.filled.len();
+            let mut e: Vec<(u32, u32)> = out
+                .faces
+                .iter()
+                .flat_map(|f| [(f[0], f[1]), (f[1], f[2]), (f[2], f[0])])
+                .map(|(a, b)| (a.min(b), a.max(b)))
+                .collect();
+            e.sort_unstable();
+            for f in &out.faces[m.faces.len()..] {
+                let [a, b, c] = f.map(|k| out.vertices[k as usize]);
+                assert!(proper(a, b, c), "case {case}");
+                for (x, y) in [(f[0], f[1]), (f[1], f[2]), (f[2], f[0])] {
+                    let k = (x.min(y), x.max(y));
+                    let n = e.partition_point(|&z| z <= k) - e.partition_point(|&z| z < k);
+                    assert_eq!(n, 2, "case {case}: edge {k:?}");
+                }
+            }
+        }
+        assert!(filled_any > 100, "{filled_any}");
         // Non-finite coordinates on the rim: skipped, no panic.
         let mut holed = without_faces(&icosphere(2), |f| f.contains(&0));
         let rim = holed.faces[0][0];
