@@ -65,9 +65,10 @@
 //! # `max_edges`
 //!
 //! Loops with more than `max_edges` boundary edges are left open: the real border of an open
-//! surface, or a hole too large to guess. [`DEFAULT_MAX_EDGES`] is chosen from the figures
-//! of `examples/holes_measure.rs` (human meshes, patches of 0.5–10% of the faces cut out
-//! and refilled); the measured figures are quoted on the constant.
+//! surface, or a hole too large to guess. [`DEFAULT_MAX_EDGES`] (100) is chosen from the
+//! figures of `examples/holes_measure.rs` (human meshes, patches of 0.5–10% of the faces
+//! cut out and refilled), quoted on the constant. Loops above [`MAX_EDGES_LIMIT`] are never
+//! filled.
 use super::repair::{triangle_area, ZERO_AREA_REL};
 use super::Mesh;
 use faer::dyn_stack::{MemBuffer, MemStack};
@@ -81,8 +82,33 @@ use faer::{Conj, MatMut, Par, Side};
 use std::collections::HashMap;
 use std::fmt;
 
-/// Default largest hole (in boundary edges) that [`fill_holes`] closes; see the measured
-/// figures in `examples/holes_measure.rs` and the module documentation.
+/// Default largest hole, in boundary edges, that [`fill_holes`] closes (`mesh.fill_holes`).
+///
+/// Measured with `examples/holes_measure.rs` on 16 of the humans (5002 vertices, 10 000
+/// faces, mean edge h = 0.013–0.020 m), 4 seed faces each: the faces nearest the seed
+/// (Dijkstra over centroids) cut out, refilled, and compared with the closed original.
+/// Errors are medians over the cuts that leave one component (max in brackets); "eig" is
+/// the mean relative error of λ1..λ10 of the cotangent Laplacian, "dist" the distance of
+/// the new vertices to the removed surface in units of h:
+///
+/// | cut | cuts | loop edges min/med/max | area error open → filled | eig open → filled | dist mean/max | time |
+/// |---|---|---|---|---|---|---|
+/// | 0.5% | 64 | 12 / 24 / 30 | 0.07% → 0.005% | 0.13% → 0.009% (2.4% → 0.37%) | 0.05 / 0.12 | 5 ms |
+/// | 1% | 60 | 12 / 34 / 50 | 0.13% → 0.026% | 0.24% → 0.067% (4.6% → 2.1%) | 0.09 / 0.20 | 6 ms |
+/// | 2% | 60 | 24 / 36 / 76 | 0.31% → 0.11% | 0.64% → 0.25% (10% → 6.6%) | 0.12 / 0.33 | 8 ms |
+/// | 5% | 19 | 48 / 60 / 92 | 0.73% → 0.044% | 0.58% → 0.056% (2.2% → 1.1%) | 0.17 / 0.55 | 21 ms |
+/// | 10% | 50 | 16 / 30 / 112 | 4.1% → 3.4% | 12% → 9.4% (19% → 17%) | 0.18 / 0.62 | 7 ms |
+///
+/// (4, 4, 45 and 14 further cuts of 1–10% went through a limb and separated it, which no
+/// filling undoes; the one-component 10% cuts mostly swallowed a hand, foot or the head,
+/// so their loop is the stump's, 16–30 edges, and the cap cannot restore what was cut.)
+/// Filling a disc-like hole always brought the spectrum closer to the closed mesh's, by
+/// 3–14× at the median, up to the largest loops seen (92 edges at 5%); the time stays in
+/// milliseconds. So the default closes every hole of up to about 5% of a body's surface
+/// at this resolution, and a boundary longer than 100 edges — here 1.3–2 m, more than any
+/// cross-section of a body — is taken for the real border of an open surface. Loop sizes
+/// scale with the square root of the face count: at the paper's 20k faces the same holes
+/// have √2 times the edges, and about 140 is the equivalent setting.
 pub const DEFAULT_MAX_EDGES: usize = 100;
 
 /// Loops longer than this are never filled, whatever `max_edges` says: the dynamic program
@@ -96,9 +122,10 @@ const DENSITY: f64 = std::f64::consts::SQRT_2;
 /// Refinement passes (each pass at least triples the split triangles' count; the density
 /// rule stops far earlier on any sensible input).
 const MAX_REFINE_PASSES: usize = 40;
-/// Cotangent edge weights are clamped to this range (angles of about 6° to 90° and
-/// beyond): slivers that fairing produces would otherwise dominate the next solve, and
-/// negative weights would make the energy indefinite.
+/// Cotangent edge weights (cot α + cot β)/2 are clamped to this range (10: both opposite
+/// angles 5.7°; 0.01: both just under 90°): slivers that fairing produces would otherwise
+/// dominate the next solve, and negative weights (obtuse angles) make the energy
+/// indefinite.
 const WEIGHT_MIN: f64 = 1e-2;
 const WEIGHT_MAX: f64 = 10.0;
 /// Rounds of refinement and fairing (module doc, steps 3 and 4).
@@ -1701,6 +1728,44 @@ mod tests {
                 assert!(triangle_area(a, b, c) > 0.0, "case {case}");
             }
         }
+        // A sphere with random faces removed, turned over or repeated: every new face is
+        // proper and every edge of a new face has exactly two faces.
+        let sphere = icosphere(2);
+        let mut filled_any = 0;
+        for case in 0..200 {
+            let mut m = sphere.clone();
+            let drop = 1 + rnd(40);
+            m.faces.retain(|_| rnd(100) >= drop);
+            for f in m.faces.iter_mut() {
+                if rnd(50) == 0 {
+                    f.swap(0, 1);
+                }
+            }
+            if rnd(4) == 0 && !m.faces.is_empty() {
+                let f = m.faces[rnd(m.faces.len() as u64) as usize];
+                m.faces.push(f);
+            }
+            let (out, report) = fill_holes(&m, 60);
+            assert_prefix(&m, &out);
+            filled_any += report.filled.len();
+            let mut e: Vec<(u32, u32)> = out
+                .faces
+                .iter()
+                .flat_map(|f| [(f[0], f[1]), (f[1], f[2]), (f[2], f[0])])
+                .map(|(a, b)| (a.min(b), a.max(b)))
+                .collect();
+            e.sort_unstable();
+            for f in &out.faces[m.faces.len()..] {
+                let [a, b, c] = f.map(|k| out.vertices[k as usize]);
+                assert!(proper(a, b, c), "case {case}");
+                for (x, y) in [(f[0], f[1]), (f[1], f[2]), (f[2], f[0])] {
+                    let k = (x.min(y), x.max(y));
+                    let n = e.partition_point(|&z| z <= k) - e.partition_point(|&z| z < k);
+                    assert_eq!(n, 2, "case {case}: edge {k:?}");
+                }
+            }
+        }
+        assert!(filled_any > 100, "{filled_any}");
         // Non-finite coordinates on the rim: skipped, no panic.
         let mut holed = without_faces(&icosphere(2), |f| f.contains(&0));
         let rim = holed.faces[0][0];
