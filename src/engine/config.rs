@@ -184,7 +184,7 @@ impl Default for LaplacianCfg {
 }
 
 /// Default of `mesh.fill_holes`: boundary loops of up to this many edges are closed.
-pub const DEFAULT_FILL_HOLES: usize = 300;
+pub const DEFAULT_FILL_HOLES: usize = crate::mesh::holes::DEFAULT_MAX_EDGES;
 
 /// Mesh preprocessing after reading: welding and the standard repairs always run; these
 /// keys choose the rest.
@@ -625,6 +625,16 @@ impl Pipeline {
                     format!("must be a finite number > 0 or \"auto\", got {f}"),
                 );
             }
+        }
+        let limit = crate::mesh::holes::MAX_EDGES_LIMIT;
+        if self.mesh.fill_holes > limit {
+            return bad(
+                "mesh.fill_holes",
+                format!(
+                    "must be at most {limit} boundary edges (0: no filling), got {}",
+                    self.mesh.fill_holes
+                ),
+            );
         }
         let m = self.laplacian.mollify;
         if !(m.is_finite() && (0.0..0.1).contains(&m)) {

@@ -65,7 +65,7 @@
 //! # `max_edges`
 //!
 //! Loops with more than `max_edges` boundary edges are left open: the real border of an open
-//! surface, or a hole too large to guess. [`DEFAULT_MAX_EDGES`] (100) is chosen from the
+//! surface, or a hole too large to guess. [`DEFAULT_MAX_EDGES`] (300) is chosen from the
 //! figures of `examples/holes_measure.rs` (human meshes, patches of 0.5–10% of the faces
 //! cut out and refilled), quoted on the constant. Loops above [`MAX_EDGES_LIMIT`] are never
 //! filled.
@@ -109,7 +109,14 @@ use std::fmt;
 /// cross-section of a body — is taken for the real border of an open surface. Loop sizes
 /// scale with the square root of the face count: at the paper's 20k faces the same holes
 /// have √2 times the edges, and about 140 is the equivalent setting.
-pub const DEFAULT_MAX_EDGES: usize = 100;
+///
+/// The pipeline default is 300 rather than 100: scans are finer than these 5k-vertex
+/// bodies, and on the messy humans (re-triangulated to 4k–12k vertices, 3–6 holes of 1–4% of
+/// the faces each, 16–116 boundary edges; bench/README.md) closing all of them (300) gave
+/// CSD+LMNN 0.954 against 0.937 at 100 and 0.881 open. 300 edges is still far below the
+/// outline of an open scan at that resolution (a face mask's rim is several hundred to
+/// thousands of edges), and the fill of a 300-edge loop takes about 2 s.
+pub const DEFAULT_MAX_EDGES: usize = 300;
 
 /// Loops longer than this are never filled, whatever `max_edges` says: the dynamic program
 /// holds m² entries and takes O(m³) time (m = 1000: ~50 MB, a few seconds).
