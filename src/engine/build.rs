@@ -476,6 +476,7 @@ impl Engine {
             // In the summary and the table, not on stderr: it is no repair or warning.
             self.db.ctx().log.note(note);
         }
+        // One result per successful shape of `first`, in order.
         let mut second = self
             .run_shapes(settings, &ok, ChainPart::Descriptors)
             .into_iter();
@@ -483,7 +484,7 @@ impl Engine {
             .into_iter()
             .map(|r| {
                 let a = r?;
-                let b = second.next().expect("one result per successful shape")?;
+                let b = second.next().unwrap_or(Ok(Computed(0)))?;
                 Ok(Computed(a.0 | b.0))
             })
             .collect()

@@ -124,53 +124,8 @@ mod tests {
     use crate::mesh::format::{parse_mesh, Location, MeshFormat};
     use crate::mesh::primitives::{disjoint_union, icosphere, translate_mesh};
     use crate::mesh::repair::{connected_components, surface_area};
+    use crate::mesh::weld::tests::{first_use_order, humans, soup};
     use crate::mesh::write::{write_stl_ascii, write_stl_binary};
-    use std::path::{Path, PathBuf};
-
-    fn soup(mesh: &Mesh) -> Mesh {
-        let mut vertices = Vec::new();
-        let mut faces = Vec::new();
-        for f in &mesh.faces {
-            let k = vertices.len() as u32;
-            vertices.extend(f.iter().map(|&i| mesh.vertices[i as usize]));
-            faces.push([k, k + 1, k + 2]);
-        }
-        Mesh { vertices, faces }
-    }
-
-    /// `mesh` renumbered in the order faces first use its vertices.
-    fn first_use_order(mesh: &Mesh) -> Mesh {
-        let mut new_index = vec![u32::MAX; mesh.vertices.len()];
-        let mut vertices = Vec::new();
-        let faces = mesh
-            .faces
-            .iter()
-            .map(|f| {
-                f.map(|k| {
-                    if new_index[k as usize] == u32::MAX {
-                        new_index[k as usize] = vertices.len() as u32;
-                        vertices.push(mesh.vertices[k as usize]);
-                    }
-                    new_index[k as usize]
-                })
-            })
-            .collect();
-        Mesh { vertices, faces }
-    }
-
-    fn humans() -> Option<Mesh> {
-        let candidates = [
-            PathBuf::from("/work/shared/data/humans/0000.obj"),
-            Path::new(env!("CARGO_MANIFEST_DIR")).join("shared/data/humans/0000.obj"),
-        ];
-        match candidates.iter().find(|p| p.exists()) {
-            Some(p) => Some(crate::mesh::read_mesh(p).unwrap()),
-            None => {
-                println!("skipped humans: 0000.obj not found in {candidates:?}");
-                None
-            }
-        }
-    }
 
     fn meshes() -> Vec<(&'static str, Mesh)> {
         let mut m = vec![("icosphere 3", icosphere(3))];

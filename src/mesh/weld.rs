@@ -192,7 +192,7 @@ impl Hasher for Premixed {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use crate::mesh::primitives::icosphere;
     use crate::mesh::repair::scale;
@@ -230,10 +230,11 @@ mod tests {
         Mesh { vertices, faces }
     }
 
-    fn humans() -> Option<Mesh> {
+    /// `../shared/data/humans/0000.obj` beside the repository, if present.
+    pub(crate) fn humans() -> Option<Mesh> {
         let candidates = [
             PathBuf::from("/work/shared/data/humans/0000.obj"),
-            Path::new(env!("CARGO_MANIFEST_DIR")).join("shared/data/humans/0000.obj"),
+            Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/data/humans/0000.obj"),
         ];
         match candidates.iter().find(|p| p.exists()) {
             Some(p) => Some(crate::mesh::read_mesh(p).unwrap()),

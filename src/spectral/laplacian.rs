@@ -89,6 +89,18 @@ pub fn cotangent_laplacian(mesh: &Mesh) -> Result<Laplacian, SpectralError> {
     }
 
     // Stable sort keeps triangle order among duplicates: fixed summation order.
+    assemble(n, triplets, mass)
+}
+
+/// The operator from off-diagonal contributions (col, row, value) and the lumped mass:
+/// stably sorts the triplets and sums duplicates in their given order (so a caller that
+/// pushes (i, j) and (j, i) together gets a bitwise symmetric A), sets each diagonal to minus
+/// its column's off-diagonal sum, and checks that every entry and mass is finite.
+pub(super) fn assemble(
+    n: usize,
+    mut triplets: Vec<(usize, usize, f64)>,
+    mass: Vec<f64>,
+) -> Result<Laplacian, SpectralError> {
     triplets.sort_by_key(|&(c, r, _)| (c, r));
     let mut indptr = Vec::with_capacity(n + 1);
     let mut indices = Vec::with_capacity(triplets.len() / 2 + n);
@@ -132,15 +144,15 @@ pub fn cotangent_laplacian(mesh: &Mesh) -> Result<Laplacian, SpectralError> {
     Ok(Laplacian { stiffness, mass })
 }
 
-fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+pub(super) fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
     [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
 }
 
-fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
+pub(super) fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
     a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 }
 
-fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+pub(super) fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
     [
         a[1] * b[2] - a[2] * b[1],
         a[2] * b[0] - a[0] * b[2],
@@ -148,6 +160,6 @@ fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
     ]
 }
 
-fn norm(a: [f64; 3]) -> f64 {
+pub(super) fn norm(a: [f64; 3]) -> f64 {
     dot(a, a).sqrt()
 }

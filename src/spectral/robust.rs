@@ -1,9 +1,9 @@
 //! The robust ("tufted") Laplacian of Sharp & Crane, "A Laplacian for Nonmanifold Triangle
 //! Meshes" (SGP 2020), as computed by geometry-central's `buildTuftedLaplacian` and the PyPI
 //! package `robust-laplacian` (`mesh_laplacian(verts, faces, mollify_factor)`).
+use super::laplacian::{assemble, cross, dot, norm, sub};
 use super::{Laplacian, SpectralError};
 use crate::mesh::Mesh;
-use sprs::CsMat;
 use std::collections::VecDeque;
 
 /// Default relative mollification factor of [`robust_laplacian`] (the paper's and
@@ -486,51 +486,13 @@ impl TuftedCover {
             *m *= 0.5;
         }
 
-        // Stable sort: duplicates (several cover edges between one vertex pair) are summed in
-        // edge order, the same for (i, j) and (j, i), so A is bitwise symmetric.
-        triplets.sort_by_key(|&(c, r, _)| (c, r));
-        let mut indptr = Vec::with_capacity(n + 1);
-        let mut indices = Vec::with_capacity(triplets.len() / 2 + n);
-        let mut data = Vec::with_capacity(triplets.len() / 2 + n);
-        indptr.push(0usize);
-        let mut t = 0usize;
-        for col in 0..n {
-            let start = indices.len();
-            while t < triplets.len() && triplets[t].0 == col {
-                let (_, row, mut v) = triplets[t];
-                t += 1;
-                while t < triplets.len() && triplets[t].0 == col && triplets[t].1 == row {
-                    v += triplets[t].2;
-                    t += 1;
-                }
-                indices.push(row);
-                data.push(v);
-            }
-            let diag: f64 = -data[start..].iter().sum::<f64>();
-            let pos = start + indices[start..].partition_point(|&r| r < col);
-            indices.insert(pos, col);
-            data.insert(pos, diag);
-            indptr.push(indices.len());
-        }
-        for col in 0..n {
-            for p in indptr[col]..indptr[col + 1] {
-                if !data[p].is_finite() {
-                    return Err(SpectralError::NonFiniteEntry {
-                        row: indices[p],
-                        col,
-                    });
-                }
-            }
-        }
-        if let Some(vertex) = mass.iter().position(|m| !m.is_finite()) {
-            return Err(SpectralError::NonFiniteMass { vertex });
-        }
-        if let Some(vertex) = mass.iter().position(|&m| m <= 0.0) {
+        // Duplicates (several cover edges between one vertex pair) are summed in edge order,
+        // the same for (i, j) and (j, i), so A is bitwise symmetric.
+        let lap = assemble(n, triplets, mass)?;
+        if let Some(vertex) = lap.mass.iter().position(|&m| m <= 0.0) {
             return Err(SpectralError::ZeroMass { vertex });
         }
-        let stiffness = CsMat::try_new_csc((n, n), indptr, indices, data)
-            .map_err(|(_, _, _, e)| SpectralError::MalformedLaplacian(e.to_string()))?;
-        Ok(Laplacian { stiffness, mass })
+        Ok(lap)
     }
 }
 
@@ -567,26 +529,6 @@ fn tangent_basis(v: [f64; 3]) -> ([f64; 3], [f64; 3]) {
     let bx = normalize(cross(test, u));
     let by = normalize(cross(u, bx));
     (bx, by)
-}
-
-fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
-}
-
-fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
-    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
-}
-
-fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    [
-        a[1] * b[2] - a[2] * b[1],
-        a[2] * b[0] - a[0] * b[2],
-        a[0] * b[1] - a[1] * b[0],
-    ]
-}
-
-fn norm(a: [f64; 3]) -> f64 {
-    dot(a, a).sqrt()
 }
 
 fn norm2(a: [f64; 2]) -> f64 {
