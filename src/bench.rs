@@ -332,7 +332,7 @@ pub fn peak_rss_bytes() -> Option<u64> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::mesh::primitives::icosphere;
+    use crate::procedural::primitives::icosphere;
 
     #[test]
     fn midpoint_subdivision_counts_and_keeps_the_surface() {

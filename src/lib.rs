@@ -5,7 +5,8 @@
 //! - [`atomic_file`]: atomic writes whose files honour the umask.
 //! - [`linalg`]: the small dense matrix type and the row-halves matrix product shared by
 //!   the numeric layers.
-//! - [`mesh`]: mesh I/O, checks and repairs, class labels, the procedural demo dataset.
+//! - [`mesh`]: mesh I/O, checks and repairs, class labels.
+//! - [`procedural`]: generated datasets (demo humanoids, blobs, primitives).
 //! - [`spectral`]: cotangent Laplace–Beltrami operator and its smallest eigenpairs.
 //! - [`descriptors`]: HKS, WKS, siHKS point descriptors and area-weighted pooling.
 //! - [`learn`]: LMNN metric learning and kNN classification.
@@ -21,5 +22,6 @@ pub mod eval;
 pub mod learn;
 pub mod linalg;
 pub mod mesh;
+pub mod procedural;
 pub mod report;
 pub mod spectral;

@@ -4,8 +4,8 @@
 mod common;
 use common::*;
 use csd::mesh::decimate::{decimate, largest_component};
-use csd::mesh::primitives::icosphere;
 use csd::mesh::Mesh;
+use csd::procedural::primitives::icosphere;
 use csd::spectral::{cotangent_laplacian, smallest_eigenpairs, EigenParams};
 use std::collections::BTreeMap;
 use std::path::Path;

@@ -5,8 +5,8 @@
 #[path = "../bench/messy_gen.rs"]
 mod messy_gen;
 
-use csd::mesh::primitives::icosphere;
 use csd::mesh::{parse_mesh, Mesh, MeshFormat};
+use csd::procedural::primitives::icosphere;
 use messy_gen::{generate, topology, Job, Kind, KINDS};
 
 /// An ellipsoid from the 4-times subdivided icosphere (2,562 vertices): the generator

@@ -163,7 +163,7 @@ fn written_files_honour_the_umask() {
 /// A stretched, slightly wobbled icosphere with coordinates exactly representable in f32
 /// (so STL stores it without loss).
 fn body() -> csd::mesh::Mesh {
-    let mut m = csd::mesh::primitives::icosphere(3);
+    let mut m = csd::procedural::primitives::icosphere(3);
     for (i, v) in m.vertices.iter_mut().enumerate() {
         let w = 1.0 + 0.03 * ((i as f64) * 0.7).sin();
         *v = [

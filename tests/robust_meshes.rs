@@ -7,8 +7,8 @@
 //! summary and keeps every good shape's artifacts (a rerun computes no per-shape artifact).
 #[path = "robust_support.rs"]
 mod support;
-use csd::mesh::primitives::{disjoint_union, translate_mesh};
 use csd::mesh::{write_off, write_ply_ascii, write_ply_binary, Mesh};
+use csd::procedural::primitives::{disjoint_union, translate_mesh};
 use support::*;
 
 /// The mesh every file-level defect is applied to: a perturbed icosphere (162 vertices).

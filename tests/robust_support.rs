@@ -2,8 +2,8 @@
 //! `csd` binary, write small datasets of perturbed icospheres with a `.cla`, and check the
 //! one-line error contract. Compiled on its own as well, where it has no tests.
 #![allow(dead_code)]
-use csd::mesh::primitives::icosphere;
 use csd::mesh::{write_obj, Mesh};
+use csd::procedural::primitives::icosphere;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 

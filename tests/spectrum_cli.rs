@@ -6,7 +6,7 @@ use common::*;
 fn icosphere_spectrum_has_the_spherical_harmonic_pattern() {
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("sphere.obj");
-    let mesh = csd::mesh::primitives::icosphere(5);
+    let mesh = csd::procedural::primitives::icosphere(5);
     assert!(mesh.vertices.len() > 10_000);
     let mut f = std::fs::File::create(&path).unwrap();
     csd::mesh::write::write_obj(&mesh, &mut f).unwrap();

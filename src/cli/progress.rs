@@ -1,11 +1,14 @@
-//! indicatif progress bars on a terminal; nothing in pipes, CI or with `--quiet`.
+//! indicatif progress bars on a terminal; nothing in pipes, CI or with `--quiet`. The
+//! engine announces one bar for the per-shape chain ("shapes", or "spectra" then
+//! "descriptors" with `dataset.scale = "auto"`) and one per dataset stage; per-artifact
+//! events of stages without a bar are ignored.
 use crate::engine::log::Observer;
-use indicatif::{MultiProgress, ProgressBar, ProgressDrawTarget, ProgressStyle};
+use indicatif::{MultiProgress, ProgressBar, ProgressDrawTarget, ProgressState, ProgressStyle};
 use std::collections::BTreeMap;
 use std::io::IsTerminal;
 use std::sync::Mutex;
 
-/// Draws one bar per stage on stderr when it is a terminal; prints notes unless quiet.
+/// Draws the announced bars on stderr when it is a terminal; prints notes unless quiet.
 pub struct Bars {
     multi: Option<MultiProgress>,
     bars: Mutex<BTreeMap<&'static str, ProgressBar>>,
@@ -27,7 +30,14 @@ impl Bars {
 impl Observer for Bars {
     fn stage_started(&self, stage: &'static str, total: u64) {
         let Some(multi) = &self.multi else { return };
-        let style = ProgressStyle::with_template("{prefix:>10} [{bar:30}] {pos}/{len} {elapsed}")
+        let style = ProgressStyle::with_template(
+            "{prefix:>11} [{bar:30}] {human_pos}/{human_len} {rate:>8} eta {eta:>4} elapsed {elapsed}",
+        )
+        .map(|s| {
+            s.with_key("rate", |state: &ProgressState, w: &mut dyn std::fmt::Write| {
+                let _ = write!(w, "{:.1}/s", state.per_sec());
+            })
+        })
             .unwrap_or_else(|_| ProgressStyle::default_bar())
             .progress_chars("=> ");
         let bar = multi.add(ProgressBar::new(total).with_style(style).with_prefix(stage));

@@ -184,17 +184,17 @@ impl Engine {
                 cla.display()
             )));
         }
-        let spec = crate::mesh::demo::DemoSpec {
+        let spec = crate::procedural::demo::DemoSpec {
             classes: g.classes,
             per_class: g.per_class,
             resolution: g.resolution,
             seed: g.seed,
             twin_spread: g.twin_spread,
             kind: g.kind,
-            ..crate::mesh::demo::DemoSpec::default()
+            ..crate::procedural::demo::DemoSpec::default()
         };
         self.pool
-            .install(|| crate::mesh::demo::write_demo(&dir, &spec))
+            .install(|| crate::procedural::demo::write_demo(&dir, &spec))
             .map_err(|e| {
                 BuildError::Dataset(format!(
                     "{}: cannot write the demo dataset: {e}",
@@ -526,34 +526,27 @@ impl Engine {
         shapes: &[ShapeInput],
         part: ChainPart,
     ) -> Vec<Result<Computed, StageError>> {
-        let n = shapes.len() as u64;
-        let mut stages: Vec<&'static str> = Vec::new();
-        if part != ChainPart::Descriptors {
-            stages.extend(["mesh", "laplacian", "eigen"]);
-        }
-        if part != ChainPart::Spectral {
-            for d in settings.descriptors(&self.db) {
-                stages.push(q::point_stage(*d));
-            }
-        }
-        for &stage in &stages {
-            self.observer.stage_started(stage, n);
-        }
-        if part != ChainPart::Spectral {
-            self.observer
-                .stage_started("pooled", n * settings.descriptors(&self.db).len() as u64);
-            stages.push("pooled");
-        }
+        // One progress line for the whole chain: its stages advance together, shape by
+        // shape, so per-stage bars would only move in lockstep.
+        let chain = match part {
+            ChainPart::All => "shapes",
+            ChainPart::Spectral => "spectra",
+            ChainPart::Descriptors => "descriptors",
+        };
+        self.observer.stage_started(chain, shapes.len() as u64);
         let db = self.db.clone();
+        let observer = &self.observer;
         let out = self.pool.install(|| {
             shapes
                 .par_iter()
-                .map_with(db, |db, &shape| q::ensure_shape(db, settings, shape, part))
+                .map_with(db, |db, &shape| {
+                    let r = q::ensure_shape(db, settings, shape, part);
+                    observer.stage_progress(chain);
+                    r
+                })
                 .collect()
         });
-        for stage in stages {
-            self.observer.stage_finished(stage);
-        }
+        self.observer.stage_finished(chain);
         out
     }
 

@@ -65,7 +65,7 @@ pub struct DatasetCfg {
     pub descriptors: Option<BTreeMap<Descriptor, PathBuf>>,
 }
 
-/// Parameters of the built-in procedural dataset (see `mesh::demo`).
+/// Parameters of the built-in procedural dataset (see `procedural::demo`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct GenerateCfg {
@@ -80,11 +80,11 @@ pub struct GenerateCfg {
     pub twin_spread: f64,
     /// `humanoid` (default) or `blob` (cheap bumped spheres for scale tests).
     #[serde(default)]
-    pub kind: crate::mesh::demo::DemoKind,
+    pub kind: crate::procedural::demo::DemoKind,
 }
 
 fn default_twin_spread() -> f64 {
-    crate::mesh::demo::TWIN_SPREAD
+    crate::procedural::demo::TWIN_SPREAD
 }
 
 /// `dataset.scale`: the one global shape constant of PAPER.md §1.

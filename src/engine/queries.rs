@@ -1633,7 +1633,7 @@ mod tests {
 
     /// A stretched icosphere: a spectrum without the sphere's multiplicities.
     fn ellipsoid() -> Mesh {
-        let mut m = mesh::primitives::icosphere(3);
+        let mut m = crate::procedural::primitives::icosphere(3);
         for v in &mut m.vertices {
             *v = [v[0] * 1.5, v[1], v[2] * 0.6];
         }

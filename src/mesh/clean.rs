@@ -1,7 +1,7 @@
 //! The whole input clean-up in one call: validate, weld, repair, keep the largest component.
 //! After it, no isolated vertex, degenerate, zero-area or duplicate face reaches the solver.
 use super::components::{largest_component, ComponentsReport};
-use super::format::MeshError;
+use super::error::MeshError;
 use super::repair::{repair, validate, RepairReport};
 use super::weld::{weld, WELD_TOL_REL};
 use super::Mesh;
@@ -121,11 +121,11 @@ pub fn clean(mesh: Mesh, params: &CleanParams) -> Result<(Mesh, CleanReport), Me
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::mesh::format::{parse_mesh, Location, MeshFormat};
-    use crate::mesh::primitives::{disjoint_union, icosphere, translate_mesh};
     use crate::mesh::repair::{connected_components, surface_area};
     use crate::mesh::weld::tests::{first_use_order, humans, soup};
     use crate::mesh::write::{write_stl_ascii, write_stl_binary};
+    use crate::mesh::{parse_mesh, Location, MeshFormat};
+    use crate::procedural::primitives::{disjoint_union, icosphere, translate_mesh};
 
     fn meshes() -> Vec<(&'static str, Mesh)> {
         let mut m = vec![("icosphere 3", icosphere(3))];

@@ -189,8 +189,8 @@ pub(crate) fn compact(vertices: &[[f64; 3]], faces: Vec<[u32; 3]>) -> Mesh {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::mesh::primitives::{disjoint_union, icosphere, translate_mesh};
     use crate::mesh::repair::{connected_components, scale, surface_area};
+    use crate::procedural::primitives::{disjoint_union, icosphere, translate_mesh};
 
     #[test]
     fn keeps_the_largest_area_not_the_most_faces() {

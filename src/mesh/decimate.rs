@@ -57,7 +57,7 @@ pub fn largest_component(mesh: &Mesh) -> (Mesh, usize) {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::mesh::primitives::{disjoint_union, icosphere, translate_mesh};
+    use crate::procedural::primitives::{disjoint_union, icosphere, translate_mesh};
 
     #[test]
     fn largest_component_keeps_the_biggest_part() {

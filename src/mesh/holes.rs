@@ -1311,8 +1311,8 @@ fn closes_manifold(topo: &Topology, faces: &[[u32; 3]]) -> bool {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::mesh::primitives::{grid_square, icosphere};
     use crate::mesh::repair::surface_area;
+    use crate::procedural::primitives::{grid_square, icosphere};
 
     /// Every undirected edge has exactly two faces, used once in each direction.
     fn closed_and_oriented(m: &Mesh) -> bool {

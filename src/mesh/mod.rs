@@ -1,27 +1,26 @@
-//! Triangle meshes: reading OBJ/OFF/PLY/STL, validation and standard repairs, class labels,
-//! and the procedural demo dataset. No numerics beyond what checks need.
+//! Triangle meshes as files hold them: reading OBJ/OFF/PLY/STL, validation, standard
+//! repairs, welding, components, hole filling, decimation, class labels and writing. No
+//! numerics beyond what checks and repairs need; generated shapes live in `procedural`.
 use serde::{Deserialize, Serialize};
 
-pub mod blob;
 pub mod clean;
 pub mod components;
 pub mod decimate;
-pub mod demo;
+mod error;
 pub mod format;
 pub mod holes;
-mod isosurface;
 pub mod labels;
 mod obj;
 mod off;
+mod parse;
 mod ply;
-pub mod primitives;
 pub mod repair;
-mod sdf;
 mod stl;
 pub mod weld;
 pub mod write;
 
-pub use format::{parse_mesh, read_mesh, Location, MeshError, MeshFormat};
+pub use error::{Location, MeshError};
+pub use format::{parse_mesh, read_mesh, MeshFormat};
 pub use labels::{labels_from_regex, parse_cla, ClassLabels, LabelError};
 pub use repair::{connected_components, non_manifold_edges, repair, scale, RepairReport};
 pub use write::{

@@ -6,7 +6,8 @@
 //! `f 1 2` and `l 1 2 3` into triangles, accepts NaN/inf, treats a texture index 0 as missing,
 //! reports no line numbers, and overflows (a panic in debug builds) on a huge negative texture
 //! index. tobj stays the reference in this module's tests.
-use super::format::{check_vertex_count, fan, parse_coord, text_lines, Location, MeshError};
+use super::error::{Location, MeshError};
+use super::parse::{check_vertex_count, clip, fan, parse_coord, text_lines};
 use super::Mesh;
 
 /// Parses OBJ text: `v x y z [w | r g b]` vertices and `f` polygons whose corners are
@@ -60,7 +61,7 @@ pub(crate) fn parse_obj(bytes: &[u8]) -> Result<Mesh, MeshError> {
                         return Err(MeshError::NotANumber {
                             at,
                             expected: "a number",
-                            token: super::format::clip(token),
+                            token: clip(token),
                         });
                     }
                 }
@@ -104,7 +105,7 @@ fn parse_corner(token: &str, at: Location, defined: usize, total: usize) -> Resu
     let bad = || MeshError::NotANumber {
         at,
         expected: "a vertex index",
-        token: super::format::clip(token),
+        token: clip(token),
     };
     // Texture and normal indices are not used, but they must be integers when present.
     for (k, part) in parts.enumerate() {

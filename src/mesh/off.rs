@@ -1,5 +1,6 @@
 //! Object File Format (OFF) reader, ascii only.
-use super::format::{check_vertex_count, clip, fan, parse_coord, text_lines, Location, MeshError};
+use super::error::{Location, MeshError};
+use super::parse::{check_vertex_count, clip, fan, parse_coord, text_lines};
 use super::Mesh;
 
 /// Smallest number of bytes a vertex line (`0 0 0\n`) and a triangle line (`3 0 1 2\n`) take;

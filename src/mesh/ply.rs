@@ -5,7 +5,8 @@
 //! the last of two same-named properties (misreading binary data). So the header is checked
 //! here first: names are unique, the layout is a triangle-able mesh, and every count fits in
 //! the bytes that follow the header.
-use super::format::{check_vertex_count, clip, fan, Location, MeshError};
+use super::error::{Location, MeshError};
+use super::parse::{check_vertex_count, clip, clip_to, fan};
 use super::Mesh;
 use ply_rs_bw::parser::{ParseError, Parser, Reader};
 use ply_rs_bw::ply::{
@@ -337,7 +338,7 @@ fn payload_error(
         .strip_prefix(&format!("Line {}: ", e.line().unwrap_or(0)))
         .unwrap_or(&text);
     let first = text.split('\n').next().unwrap_or("").trim();
-    let first = super::format::clip_to(first, 120);
+    let first = clip_to(first, 120);
     match e.line() {
         Some(line) if header.encoding == Encoding::Ascii => MeshError::Ply(format!(
             "line {line}: cannot read the {name} element: {first}"

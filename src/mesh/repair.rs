@@ -1,6 +1,6 @@
 //! Validation and the standard repairs applied to every input mesh, plus topology counts the
 //! engine logs. Deterministic: results depend only on the input order, never on hashing.
-use super::format::{Location, MeshError};
+use super::error::{Location, MeshError};
 use super::Mesh;
 use std::collections::HashSet;
 use std::fmt;

@@ -11,7 +11,8 @@
 //! little-endian u32 at byte 80, is binary. Otherwise a file whose first word is `solid` is
 //! parsed as ascii; if that fails and the file is not text (a NUL byte or invalid UTF-8), it
 //! is reported as a binary file of the wrong size, which is what it most likely is.
-use super::format::{check_vertex_count, clip, parse_coord, text_lines, Location, MeshError};
+use super::error::{Location, MeshError};
+use super::parse::{check_vertex_count, clip, parse_coord, text_lines};
 use super::Mesh;
 
 /// Binary STL: 80-byte header, u32 facet count.
@@ -319,9 +320,9 @@ fn parse_ascii(bytes: &[u8]) -> Result<Mesh, MeshError> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::mesh::format::{parse_mesh, MeshFormat};
-    use crate::mesh::primitives::icosphere;
     use crate::mesh::write::{write_stl_ascii, write_stl_binary};
+    use crate::mesh::{parse_mesh, MeshFormat};
+    use crate::procedural::primitives::icosphere;
     use proptest::prelude::*;
 
     type Writer = fn(&Mesh, &mut Vec<u8>) -> std::io::Result<()>;

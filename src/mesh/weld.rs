@@ -194,8 +194,8 @@ impl Hasher for Premixed {
 #[cfg(test)]
 pub(crate) mod tests {
     use super::*;
-    use crate::mesh::primitives::icosphere;
     use crate::mesh::repair::scale;
+    use crate::procedural::primitives::icosphere;
     use std::path::{Path, PathBuf};
 
     /// The soup of `mesh`: three fresh vertex copies per face, in face order.

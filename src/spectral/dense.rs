@@ -2,7 +2,7 @@
 //! problem A φ = λ B φ with B diagonal positive becomes the standard symmetric problem
 //! M u = λ u, M = B^{-1/2} A B^{-1/2}, φ = B^{-1/2} u (PAPER.md §1). faer's dense
 //! self-adjoint EVD with `Par::Seq`.
-use super::eigen::{check_laplacian, scaled_residual, EigenStats, Eigenpairs, SymCsc};
+use super::problem::{check_laplacian, scaled_residual, EigenStats, Eigenpairs, SymCsc};
 use super::{Laplacian, SpectralError};
 use faer::diag::DiagMut;
 use faer::dyn_stack::{MemBuffer, MemStack};
@@ -48,7 +48,7 @@ pub(crate) fn symmetric_evd(a: &[f64], dim: usize) -> Result<(Vec<f64>, Vec<f64>
 /// The `k` smallest eigenpairs of A φ = λ B φ by a dense EVD of M = B^{-1/2} A B^{-1/2}
 /// (O(n³) time, n² memory: meant for n up to a few thousand). Eigenvalues ascending (0-based:
 /// values[0] = λ₀ ≈ 0), φ_j = B^{-1/2} u_j B-orthonormal, stats with zero iterations and the
-/// scaled residuals of [`super::eigen::EigenStats::max_residual`]. Requires 1 ≤ k < n.
+/// scaled residuals of [`super::problem::EigenStats::max_residual`]. Requires 1 ≤ k < n.
 pub fn dense_eigenpairs(lap: &Laplacian, k: usize) -> Result<Eigenpairs, SpectralError> {
     let n = check_laplacian(lap)?;
     if k == 0 {

@@ -8,7 +8,7 @@
 //! the right-hand sides a column at a time; csd's own solve on a row-major copy of the
 //! block ([`RowMajorSolve`]) updates all c columns per nonzero of L: 392 block-8 solves
 //! of a 5k human take 14 ms instead of 25.
-use super::eigen::SymCsc;
+use super::problem::SymCsc;
 use super::SpectralError;
 use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
 use faer::linalg::cholesky::ldlt::factor::LdltRegularization;

@@ -7,7 +7,9 @@
 pub mod dense;
 pub mod eigen;
 mod factor;
+pub(crate) mod lanczos;
 pub mod laplacian;
+pub(crate) mod problem;
 mod robust;
 pub mod slicing;
 

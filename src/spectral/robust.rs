@@ -543,7 +543,7 @@ fn normalize(a: [f64; 3]) -> [f64; 3] {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::mesh::primitives::{grid_square, icosphere};
+    use crate::procedural::primitives::{grid_square, icosphere};
     use crate::spectral::cotangent_laplacian;
     use serde::Deserialize;
 

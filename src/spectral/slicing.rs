@@ -21,19 +21,18 @@
 //! X ← X(I − E/2), E = XᵀX − I, restores B-orthonormality to O(‖E‖²) for two cheap
 //! products, with a proven bound on the residuals it changes; a Rayleigh–Ritz on the
 //! union is the fallback when E is not small.
-use super::eigen::{
-    check_laplacian, check_null_space, effective_shift, lanczos_run, rayleigh_quotient,
-    scaled_residual, Analysis, EigenParams, EigenPhases, EigenStats, Eigenpairs, Run, SymCsc,
-    Target, SEED,
-};
 use super::factor::ShiftInvert;
+use super::lanczos::{lanczos_run, Analysis, Run, Target, SEED};
+use super::problem::{
+    check_laplacian, check_null_space, effective_shift, rayleigh_quotient, scaled_residual,
+    EigenParams, EigenPhases, EigenStats, Eigenpairs, SymCsc,
+};
 use super::{dense, Laplacian, SpectralError};
 use faer::{Accum, MatMut, MatRef, Par};
 use rayon::prelude::*;
 use std::time::Instant;
 
-/// Most slices: each costs two factorisations.
-pub const MAX_SLICES: usize = 8;
+pub use super::problem::MAX_SLICES;
 /// Largest |φ_iᵀ B φ_j − δ_ij| left in the result.
 pub const CROSS_ORTHO_TOL: f64 = 1e-12;
 /// Largest |E_ij| for which the first-order Löwdin step is used (its error is O(‖E‖²)).

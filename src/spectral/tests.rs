@@ -2,10 +2,11 @@
 //! invariances and the dense reference path.
 #![allow(clippy::needless_range_loop)] // index loops mirror the formulas
 use super::dense::dense_eigenpairs;
-use super::eigen::lanczos_eigenpairs;
+use super::lanczos::lanczos_eigenpairs;
 use super::*;
-use crate::mesh::primitives::{disjoint_union, grid_square, icosphere, translate_mesh};
+use super::{lanczos, problem};
 use crate::mesh::Mesh;
+use crate::procedural::primitives::{disjoint_union, grid_square, icosphere, translate_mesh};
 use std::f64::consts::PI;
 
 /// Dense copy of the stiffness (small meshes only).
@@ -560,16 +561,16 @@ fn batched_residual_checks_match_one_at_a_time() {
     // The batch must give every column's λ and residual bit for bit as the scalar path.
     let lap = cotangent_laplacian(&bumpy_sphere(3)).unwrap();
     let n = lap.n();
-    let a = eigen::SymCsc::new(&lap);
+    let a = problem::SymCsc::new(&lap);
     let norm_a = a.norm1();
     let w: Vec<f64> = lap.mass.iter().map(|m| m.sqrt()).collect();
-    let c = eigen::CHECK_BLOCK;
+    let c = lanczos::CHECK_BLOCK;
     let x: Vec<f64> = (0..n * c)
         .map(|i| ((i * 7919) % 1013) as f64 / 1013.0 - 0.5)
         .collect();
     let mut batched = Vec::new();
-    let mut check = eigen::PairCheck::new(n);
-    check.pairs::<{ eigen::CHECK_BLOCK }>(&a, &lap.mass, &w, norm_a, &x, &mut batched);
+    let mut check = lanczos::PairCheck::new(n);
+    check.pairs::<{ lanczos::CHECK_BLOCK }>(&a, &lap.mass, &w, norm_a, &x, &mut batched);
     for (j, &(lambda, residual)) in batched.iter().enumerate() {
         let phi: Vec<f64> = x[j * n..(j + 1) * n]
             .iter()
@@ -578,9 +579,9 @@ fn batched_residual_checks_match_one_at_a_time() {
             .collect();
         let mut aphi = vec![0.0; n];
         a.mul(&phi, &mut aphi);
-        let l = eigen::rayleigh_quotient(&aphi, &lap.mass, &phi);
+        let l = problem::rayleigh_quotient(&aphi, &lap.mass, &phi);
         assert_eq!(lambda.to_bits(), l.to_bits(), "λ of column {j}");
-        let r = eigen::scaled_residual(&aphi, &lap.mass, &phi, l, norm_a);
+        let r = problem::scaled_residual(&aphi, &lap.mass, &phi, l, norm_a);
         assert_eq!(residual.to_bits(), r.to_bits(), "residual of column {j}");
     }
 }
@@ -735,7 +736,7 @@ fn inertia_counts_the_eigenvalues_below_the_shift() {
     let lap = cotangent_laplacian(&bumpy_sphere(2)).unwrap();
     let n = lap.n();
     let de = dense_eigenpairs(&lap, n - 1).unwrap();
-    let a = eigen::SymCsc::new(&lap);
+    let a = problem::SymCsc::new(&lap);
     let pattern = factor::ShiftedPattern::new(&a, &lap.mass);
     let symbolic = pattern.symbolic().unwrap();
     for j in [3usize, 17, 40, 100] {
@@ -753,7 +754,7 @@ fn simplicial_and_supernodal_factors_agree() {
     let lap = cotangent_laplacian(&bumpy_sphere(3)).unwrap();
     let n = lap.n();
     let de = dense_eigenpairs(&lap, 30).unwrap();
-    let a = eigen::SymCsc::new(&lap);
+    let a = problem::SymCsc::new(&lap);
     let pattern = factor::ShiftedPattern::new(&a, &lap.mass);
     let simp = pattern
         .symbolic_with(SupernodalThreshold::FORCE_SIMPLICIAL)
@@ -792,7 +793,7 @@ fn automatic_slices_follow_the_factor_size() {
     // slices = 0 takes the path auto_slices names, bit for bit, on either side of the rule.
     let lap = cotangent_laplacian(&bumpy_sphere(3)).unwrap();
     let n = lap.n();
-    let entries = eigen::Analysis::new(&lap).unwrap().symbolic.len_val();
+    let entries = lanczos::Analysis::new(&lap).unwrap().symbolic.len_val();
     let per_vertex = entries as f64 / n as f64;
     let k_one = (per_vertex / eigen::AUTO_FILL_PER_PAIR) as usize - 4;
     let k_sliced = (per_vertex / eigen::AUTO_FILL_PER_PAIR) as usize + 4;
@@ -1049,7 +1050,7 @@ fn tetrahedron() -> Mesh {
 fn null_components_count_the_pieces() {
     let s = icosphere(1);
     let one = cotangent_laplacian(&s).unwrap();
-    assert_eq!(eigen::null_components(&eigen::SymCsc::new(&one)), 1);
+    assert_eq!(problem::null_components(&problem::SymCsc::new(&one)), 1);
     let three = disjoint_union(&[
         s.clone(),
         translate_mesh(&s, [3.0, 0.0, 0.0]),
@@ -1057,10 +1058,10 @@ fn null_components_count_the_pieces() {
     ])
     .unwrap();
     let lap = cotangent_laplacian(&three).unwrap();
-    assert_eq!(eigen::null_components(&eigen::SymCsc::new(&lap)), 3);
+    assert_eq!(problem::null_components(&problem::SymCsc::new(&lap)), 3);
     let soup = cotangent_laplacian(&unweld(&s)).unwrap();
     assert_eq!(
-        eigen::null_components(&eigen::SymCsc::new(&soup)),
+        problem::null_components(&problem::SymCsc::new(&soup)),
         s.faces.len()
     );
 }

@@ -2,7 +2,7 @@
 //! (Laplace–Beltrami eigenvalues l(l+1), multiplicity 2l+1), the unit square grid (free
 //! boundary, Neumann eigenvalues π²(m²+n²)), plus rigid translation and disjoint union.
 //! All indices are 0-based.
-use super::Mesh;
+use crate::mesh::Mesh;
 use std::collections::HashMap;
 
 /// Largest subdivision level [`icosphere`] builds (10·4¹² + 2 ≈ 168M vertices is already

@@ -5,7 +5,7 @@
 //! Everything here is sequential and uses only correctly rounded operations, so the output
 //! is bit-identical on every machine.
 use super::sdf::{add, cross, dot, norm, scale, sub, ConeUnion, V3};
-use super::Mesh;
+use crate::mesh::Mesh;
 use fast_surface_nets::ndshape::{RuntimeShape, Shape};
 use fast_surface_nets::{surface_nets, SurfaceNetsBuffer};
 

@@ -5,7 +5,7 @@
 //! 642-vertex shape, so datasets of 10⁴–10⁵ meshes are quick to write; the humanoids of
 //! [`super::demo`] are the benchmark of retrieval quality, these of throughput and memory.
 use super::primitives::icosphere;
-use super::Mesh;
+use crate::mesh::Mesh;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -54,7 +54,7 @@ pub fn blob_shape(seed: u64, class: usize, instance: usize, noise: f64) -> Mesh 
             (d, h * (1.0 + noise * (unit(&mut irng) - 0.5)))
         })
         .collect();
-    let rot = super::demo::random_rotation(&mut irng);
+    let rot = super::random::random_rotation(&mut irng);
     let shift = [0; 3].map(|_| unit(&mut irng) - 0.5);
     let mut mesh = icosphere(SUBDIVISIONS);
     let w2 = 0.35f64 * 0.35;
@@ -65,7 +65,7 @@ pub fn blob_shape(seed: u64, class: usize, instance: usize, noise: f64) -> Mesh 
                 .map(|(d, h)| h * ((p[0] * d[0] + p[1] * d[1] + p[2] * d[2] - 1.0) / w2).exp())
                 .sum::<f64>();
         let s = p.map(|c| c * r);
-        let r = super::demo::apply(&rot, s);
+        let r = super::random::apply(&rot, s);
         *p = [0, 1, 2].map(|i| r[i] + shift[i]);
     }
     mesh
