@@ -3,7 +3,8 @@
 //! the cache, and reports medians per mesh size class plus the process's peak memory.
 //! Timings are measurements, not results: nothing here feeds a build.
 use crate::descriptors::{self, SihksParams, WksParams};
-use crate::engine::config::{EigenCfg, SihksCfg, WksCfg};
+use crate::engine::config::{EigenCfg, LaplacianCfg, SihksCfg, WksCfg};
+use crate::engine::queries::laplacian_of;
 use crate::mesh::{self, Mesh, MeshFormat};
 use crate::spectral;
 use serde::Serialize;
@@ -24,6 +25,8 @@ pub struct BenchOptions {
     pub write_dir: Option<PathBuf>,
     /// Spectrum slices of the eigensolver (1: a single shift; the pipeline's eigen.slices).
     pub slices: usize,
+    /// The operator (the pipeline's `[laplacian]`).
+    pub laplacian: LaplacianCfg,
 }
 
 /// Seconds per stage for one shape, and the eigensolver's counters.
@@ -165,7 +168,7 @@ pub fn bench_shape(path: &Path, opts: &BenchOptions) -> Result<ShapeTiming, Stri
     }
 
     let t = Instant::now();
-    let lap = spectral::cotangent_laplacian(&m).map_err(|e| format!("{at}: {e}"))?;
+    let lap = laplacian_of(&m, &opts.laplacian).map_err(|e| format!("{at}: {e}"))?;
     let laplacian = t.elapsed().as_secs_f64();
 
     let params = EigenCfg {
@@ -369,6 +372,7 @@ mod tests {
             subdivide: 0,
             write_dir: None,
             slices: 1,
+            laplacian: LaplacianCfg::default(),
         };
         let files = collect_meshes(std::slice::from_ref(&dir)).unwrap();
         assert_eq!(files, vec![path.clone()]);

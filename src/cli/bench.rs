@@ -28,6 +28,9 @@ pub struct BenchArgs {
     /// from the factor's size, 1 = one shift).
     #[arg(long, default_value_t = 0, value_parser = clap::value_parser!(u32).range(0..=8))]
     pub slices: u32,
+    /// The operator (`laplacian.kind`; the pipeline default is robust).
+    #[arg(long, default_value = "robust", value_parser = ["robust", "cotan"])]
+    pub laplacian: String,
     /// Per-shape timings, eigenvalues and class medians as one JSON object.
     #[arg(long)]
     pub json: bool,
@@ -51,6 +54,7 @@ pub fn run(a: BenchArgs) -> anyhow::Result<()> {
         subdivide: a.subdivide,
         write_dir: a.write.clone(),
         slices: a.slices as usize,
+        laplacian: super::laplacian_cfg(&a.laplacian),
     };
     let mut timings = Vec::with_capacity(files.len());
     let pool = super::worker_pool()?;

@@ -362,7 +362,7 @@ fn write_json<T: serde::Serialize>(path: &Path, value: &T) -> anyhow::Result<()>
 
 fn spectrum(a: SpectrumArgs) -> anyhow::Result<()> {
     let at = a.mesh.display().to_string();
-    use crate::engine::config::{ComponentsCfg, LaplacianCfg, LaplacianKind, MeshCfg};
+    use crate::engine::config::{ComponentsCfg, MeshCfg};
     let mesh_cfg = MeshCfg {
         components: if a.components == "all" {
             ComponentsCfg::All
@@ -372,14 +372,7 @@ fn spectrum(a: SpectrumArgs) -> anyhow::Result<()> {
         fill_holes: a.fill_holes,
         target_faces: None,
     };
-    let laplacian = LaplacianCfg {
-        kind: if a.laplacian == "cotan" {
-            LaplacianKind::Cotan
-        } else {
-            LaplacianKind::Robust
-        },
-        ..LaplacianCfg::default()
-    };
+    let laplacian = laplacian_cfg(&a.laplacian);
     let s = on_pool(|| {
         crate::engine::spectrum::spectrum(
             &a.mesh,
@@ -714,4 +707,17 @@ fn slurm(a: SlurmArgs) -> anyhow::Result<()> {
         );
     }
     Ok(())
+}
+
+/// The `[laplacian]` section a `--laplacian robust|cotan` option names (defaults otherwise).
+pub(crate) fn laplacian_cfg(kind: &str) -> crate::engine::config::LaplacianCfg {
+    use crate::engine::config::{LaplacianCfg, LaplacianKind};
+    LaplacianCfg {
+        kind: if kind == "cotan" {
+            LaplacianKind::Cotan
+        } else {
+            LaplacianKind::Robust
+        },
+        ..LaplacianCfg::default()
+    }
 }
