@@ -1,6 +1,6 @@
 //! The command line: parses arguments, calls the engine, prints. Nothing else.
 mod bench;
-mod progress;
+pub mod progress;
 mod table;
 
 use crate::engine::{self, BuildOptions, Engine};

@@ -1,0 +1,394 @@
+"""csd: non-rigid 3D shape retrieval with CSD + LMNN (Chiotellis et al., ECCV 2016).
+
+Python face of the csd Rust library: the same code as the ``csd`` command, so Python and
+the CLI give identical numbers.
+
+Geometry and descriptors
+    read_mesh, prepare_mesh, laplacian, eigenpairs, wks, sihks, hks, pool, combine
+Metric learning
+    LMNN: a scikit-learn transformer (fit / transform, Pipeline, GridSearchCV)
+Builds
+    build(pipeline) -> the JSON summary as a dict; open(pipeline) -> Dataset, the built
+    pipeline's descriptor matrix, labels, model ids and per-shape eigenpairs from its cache
+
+Heavy work runs with the GIL released. Errors are Python exceptions carrying the CLI's
+one-line messages: OSError / FileNotFoundError for files, ValueError for bad input or
+parameters, RuntimeError for a solver that did not converge.
+"""
+from __future__ import annotations
+
+import builtins
+import json
+import os
+from typing import Iterable, Mapping, Optional, Sequence, Tuple, Union
+
+import numpy as np
+import scipy.sparse as sp
+
+from . import _csd
+from ._lmnn import LMNN
+
+__all__ = [
+    "read_mesh",
+    "prepare_mesh",
+    "laplacian",
+    "eigenpairs",
+    "wks",
+    "sihks",
+    "hks",
+    "pool",
+    "combine",
+    "LMNN",
+    "build",
+    "open",
+    "Dataset",
+]
+
+__version__ = "0.1.0"
+
+PathLike = Union[str, "os.PathLike[str]"]
+
+
+def _mesh_arrays(V, F) -> Tuple[np.ndarray, np.ndarray]:
+    V = np.ascontiguousarray(V, dtype=np.float64)
+    F = np.asarray(F)
+    if V.ndim != 2 or V.shape[1] != 3:
+        raise ValueError(f"V must have shape (n, 3), got {V.shape}")
+    if F.ndim != 2 or F.shape[1] != 3:
+        raise ValueError(f"F must have shape (m, 3) (triangles), got {F.shape}")
+    if F.size and not np.issubdtype(F.dtype, np.integer):
+        raise ValueError(f"F must hold integer vertex indices, got dtype {F.dtype}")
+    return V, np.ascontiguousarray(F, dtype=np.int64)
+
+
+def read_mesh(path: PathLike) -> Tuple[np.ndarray, np.ndarray]:
+    """Reads an OBJ, OFF, PLY or STL file as it is (no repairs).
+
+    Returns ``(V, F)``: vertices ``(n, 3)`` float64 and 0-based triangles ``(m, 3)`` int64
+    (polygons are fan-triangulated; an STL is a raw soup, see :func:`prepare_mesh`).
+    Raises FileNotFoundError / OSError when the file cannot be read and ValueError when it
+    is malformed (the message names the line).
+    """
+    return _csd.read_mesh(os.fspath(path))
+
+
+def prepare_mesh(
+    V,
+    F,
+    components: str = "largest",
+    fill_holes: int = 300,
+    target_faces: Optional[int] = None,
+) -> Tuple[np.ndarray, np.ndarray, list]:
+    """The pipeline's mesh stage: weld, standard repairs, components, hole filling and
+    optional decimation, with the ``[mesh]`` keys and defaults of a pipeline.
+
+    Returns ``(V, F, notes)``, notes saying what each repair did.
+    """
+    V, F = _mesh_arrays(V, F)
+    fill_holes = _count("fill_holes", fill_holes, 0)
+    if target_faces is not None:
+        target_faces = _count("target_faces", target_faces, 1)
+    return _csd.prepare_mesh(V, F, components, fill_holes, target_faces)
+
+
+def laplacian(V, F, kind: str = "robust", mollify: float = 1e-5):
+    """The Laplace–Beltrami operator of a triangle mesh as ``(L, M)``, scipy.sparse CSC.
+
+    ``L`` is the stiffness (symmetric positive semi-definite, rows summing to zero), ``M``
+    the lumped (diagonal) mass, so the eigenproblem is ``L φ = λ M φ``. ``kind="robust"``
+    (the pipeline default) is Sharp & Crane's robust Laplacian with mollification
+    ``mollify`` relative to the mean edge length; ``"cotan"`` is the cotangent operator on
+    the mesh as given.
+    """
+    V, F = _mesh_arrays(V, F)
+    indptr, indices, data, mass = _csd.laplacian(V, F, kind, float(mollify))
+    n = mass.shape[0]
+    L = sp.csc_matrix((data, indices, indptr), shape=(n, n))
+    M = sp.diags(mass, format="csc")
+    return L, M
+
+
+def _mass_vector(M) -> np.ndarray:
+    if sp.issparse(M):
+        M = sp.coo_matrix(M)
+        if M.shape[0] != M.shape[1]:
+            raise ValueError(f"M must be square, got shape {M.shape}")
+        if np.any((M.row != M.col) & (M.data != 0)):
+            raise ValueError("M must be diagonal (a lumped mass matrix)")
+        return np.ascontiguousarray(M.diagonal(), dtype=np.float64)
+    m = np.asarray(M, dtype=np.float64)
+    if m.ndim == 2:
+        if np.count_nonzero(m - np.diag(np.diag(m))):
+            raise ValueError("M must be diagonal (a lumped mass matrix)")
+        m = np.diag(m)
+    if m.ndim != 1:
+        raise ValueError(f"M must be a diagonal matrix or a vector, got shape {m.shape}")
+    return np.ascontiguousarray(m)
+
+
+def eigenpairs(
+    V=None,
+    F=None,
+    k: int = 100,
+    shift: float = -1e-5,
+    tol: float = 1e-8,
+    *,
+    L=None,
+    M=None,
+    kind: str = "robust",
+    mollify: float = 1e-5,
+    slices: int = 0,
+) -> Tuple[np.ndarray, np.ndarray]:
+    """The ``k`` smallest eigenpairs of ``L φ = λ M φ``.
+
+    Give a mesh ``eigenpairs(V, F, k)`` (its Laplacian of ``kind``, see :func:`laplacian`)
+    or an operator ``eigenpairs(L=L, M=M, k=k)`` (also positionally, ``eigenpairs(L, M,
+    k)``, when the first argument is a scipy.sparse matrix): ``L`` symmetric, ``M``
+    diagonal and positive. ``shift`` is the shift-invert σ (below the smallest eigenvalue),
+    ``tol`` the residual tolerance ``‖Lφ − λMφ‖ ≤ tol (|λ| + ‖L‖₁) ‖φ‖_M`` and ``slices``
+    the spectrum slices (0: chosen from the factor's size), as the pipeline's ``[eigen]``
+    keys. Returns ``(evals (k,), evecs (n, k))``, ascending, ``evecs`` M-orthonormal and
+    Fortran-ordered.
+
+    The pipeline's eigen stage solves on the mesh rescaled to unit area and applies
+    ``dataset.scale`` afterwards; this function solves on the geometry as given.
+    """
+    k = _count("k", k, 1)
+    slices = _count("slices", slices, 0)
+    shift, tol = float(shift), float(tol)
+    if sp.issparse(V) and L is None:
+        L, M, V, F = V, F, None, None
+    if L is not None:
+        if V is not None or F is not None:
+            raise ValueError("give either (V, F) or (L, M), not both")
+        if M is None:
+            raise ValueError("L needs its mass matrix M")
+        mass = _mass_vector(M)
+        A = sp.csc_matrix(L, dtype=np.float64)
+        if A.shape != (mass.shape[0], mass.shape[0]):
+            raise ValueError(f"L has shape {A.shape} but M has {mass.shape[0]} entries")
+        A.sum_duplicates()
+        A.sort_indices()
+        asym = abs(A - A.T).max() if A.nnz else 0.0
+        if asym > 1e-12 * max(abs(A).max() if A.nnz else 0.0, 1e-300):
+            raise ValueError("L must be symmetric (both triangles stored)")
+        return _csd.eigenpairs_operator(
+            A.indptr.astype(np.int64),
+            A.indices.astype(np.int64),
+            np.ascontiguousarray(A.data),
+            mass,
+            k,
+            shift,
+            tol,
+            slices,
+        )
+    if V is None or F is None:
+        raise ValueError("give a mesh (V, F) or an operator (L=..., M=...)")
+    V, F = _mesh_arrays(V, F)
+    return _csd.eigenpairs_mesh(V, F, kind, float(mollify), k, shift, tol, slices)
+
+
+def _eigen_arrays(evals, evecs):
+    evals = np.ascontiguousarray(evals, dtype=np.float64).reshape(-1)
+    evecs = np.asarray(evecs, dtype=np.float64)
+    if evecs.ndim != 2:
+        raise ValueError(f"evecs must have shape (n, k), got {evecs.shape}")
+    return evals, np.asfortranarray(evecs)
+
+
+def _grid(name: str, t) -> list:
+    t = [float(x) for x in t]
+    if len(t) != 3:
+        raise ValueError(f"{name} must be [start, end, step], got {t}")
+    return t
+
+
+def wks(evals, evecs, dim: int = 100, variance: float = 6.0) -> np.ndarray:
+    """Wave Kernel Signature per vertex, ``(n, dim)``, as the pipeline's
+    ``[descriptors.wks]`` (``dim`` energies, Gaussian width factor ``variance``)."""
+    evals, evecs = _eigen_arrays(evals, evecs)
+    return _csd.wks(evals, evecs, _count("dim", dim, 0), float(variance))
+
+
+def sihks(
+    evals, evecs, alpha: float = 2.0, t: Sequence[float] = (1.0, 20.0, 0.2), freqs: int = 50
+) -> np.ndarray:
+    """Scale-invariant HKS per vertex, ``(n, freqs)``, as ``[descriptors.sihks]``: log
+    base ``alpha``, log_alpha time grid ``t = [start, end, step]``, |FFT| bins 2..freqs+1."""
+    evals, evecs = _eigen_arrays(evals, evecs)
+    return _csd.sihks(evals, evecs, float(alpha), _grid("t", t), _count("freqs", freqs, 0))
+
+
+def hks(evals, evecs, t: Sequence[float] = (5.0, 16.0, 0.2)) -> np.ndarray:
+    """Heat Kernel Signature per vertex at times 2^τ over the grid ``t``, as
+    ``[descriptors.hks]``."""
+    evals, evecs = _eigen_arrays(evals, evecs)
+    return _csd.hks(evals, evecs, _grid("t", t))
+
+
+def pool(desc, M, normalise_points: bool = False) -> np.ndarray:
+    """Area-weighted pooling of point descriptors ``(n, dim)`` into one L2-normalised
+    vector, weights from the lumped mass ``M`` (matrix or vector). The pipeline normalises
+    each vertex's WKS first (``normalise_points=True``), not siHKS or HKS."""
+    desc = np.ascontiguousarray(desc, dtype=np.float64)
+    if desc.ndim != 2:
+        raise ValueError(f"descriptors must have shape (n, dim), got {desc.shape}")
+    return _csd.pool(desc, _mass_vector(M), bool(normalise_points))
+
+
+def combine(*parts) -> np.ndarray:
+    """The combined descriptor: pooled vectors concatenated and L2-normalised (CSD =
+    ``combine(pooled_wks, pooled_sihks)``)."""
+    return _csd.combine([np.asarray(p, dtype=np.float64).reshape(-1).tolist() for p in parts])
+
+
+def _count(name: str, value, minimum: int) -> int:
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
+        raise TypeError(f"{name} must be an integer, got {value!r}")
+    if value < minimum:
+        raise ValueError(f"{name} must be at least {minimum}, got {value}")
+    return int(value)
+
+
+def _toml(v) -> str:
+    if isinstance(v, np.generic):
+        v = v.item()
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, (int, float)):
+        return repr(v)
+    if isinstance(v, str):
+        return json.dumps(v)
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(_toml(x) for x in v) + "]"
+    raise TypeError(f"cannot pass {v!r} as a pipeline value")
+
+
+def _sets(set) -> list:
+    if set is None:
+        return []
+    if isinstance(set, Mapping):
+        return [f"{k}={_toml(v)}" for k, v in set.items()]
+    if isinstance(set, str):
+        return [set]
+    return [str(s) for s in set]
+
+
+def _jobs(jobs):
+    return None if jobs is None else _count("jobs", jobs, 1)
+
+
+def build(
+    pipeline: PathLike,
+    cache: Optional[PathLike] = None,
+    set: Union[Mapping[str, object], Iterable[str], None] = None,
+    *,
+    jobs: Optional[int] = None,
+    keep_going: bool = False,
+    progress: bool = False,
+    out: Optional[PathLike] = None,
+) -> dict:
+    """Builds a pipeline as ``csd build`` does and returns its summary (DESIGN.md's JSON
+    contract) as a dict.
+
+    ``cache`` defaults to ``$CSD_CACHE``, else ``./cache``. ``set`` overrides pipeline keys
+    (``{"descriptors.wks.variance": 4.5}`` or ``["descriptors.wks.variance=4.5"]``), with
+    the same validation as the file. Progress bars are off unless ``progress=True``. With
+    ``out`` the summary is also written to ``out/summary.json``.
+    """
+    text = _csd.build(
+        os.fspath(pipeline),
+        None if cache is None else os.fspath(cache),
+        _sets(set),
+        _jobs(jobs),
+        bool(keep_going),
+        bool(progress),
+    )
+    summary = json.loads(text)
+    if out is not None:
+        os.makedirs(out, exist_ok=True)
+        path = os.path.join(os.fspath(out), "summary.json")
+        tmp = path + ".tmp"
+        with builtins.open(tmp, "w") as f:
+            f.write(text)
+        os.replace(tmp, path)
+    return summary
+
+
+class Dataset:
+    """A built pipeline opened from its cache (see :func:`open`).
+
+    Attributes: ``summary`` (the build summary of the build that ran on open), ``X`` (the
+    descriptor matrix, shapes × dimension, rows in model-id order), ``y`` (class index of
+    each row), ``classes`` (class names, ``classes[y[i]]``), ``model_ids``, ``files`` (mesh
+    paths) and ``scale`` (the dataset scale the descriptors used).
+    """
+
+    def __init__(self, inner):
+        self._inner = inner
+        self.summary = json.loads(inner.summary_json())
+        self.y = np.asarray(inner.labels(), dtype=np.int64)
+        self.classes = list(inner.class_names())
+        self.model_ids = np.asarray(inner.model_ids(), dtype=np.uint64)
+        self.files = [os.fspath(f) for f in inner.files()]
+        self.scale = inner.scale()
+        self._X = None
+
+    @property
+    def X(self) -> np.ndarray:
+        if self._X is None:
+            self._X = self._inner.descriptor_matrix()
+        return self._X
+
+    def __len__(self) -> int:
+        return len(self.y)
+
+    def eigenpairs(self, i: int, scaled: bool = True) -> Tuple[np.ndarray, np.ndarray]:
+        """Shape ``i``'s stored eigenpairs ``(evals, evecs)`` (evecs ``(n, k)``): at the
+        dataset scale, exactly what the descriptors read (``scaled=True``), or as stored,
+        for the shape rescaled to unit area (``scaled=False``)."""
+        evals, evecs, _area = self._inner.eigenpairs(_count("i", i, 0), bool(scaled))
+        return evals, evecs
+
+    def mesh(self, i: int) -> Tuple[np.ndarray, np.ndarray]:
+        """Shape ``i``'s mesh after the pipeline's mesh stage (file units), as stored."""
+        return self._inner.mesh(_count("i", i, 0))
+
+    def lmnn(self, split: int = 0) -> dict:
+        """The LMNN model of ``split``: ``{"components": L, "train": rows, "test": rows}``
+        (``L`` maps a descriptor row x to ``L @ x``, as ``LMNN.components_``)."""
+        L, train, test = self._inner.lmnn(_count("split", split, 0))
+        return {
+            "components": L,
+            "train": np.asarray(train, dtype=np.int64),
+            "test": np.asarray(test, dtype=np.int64),
+        }
+
+    def __repr__(self) -> str:
+        return (
+            f"<csd.Dataset {self.summary.get('pipeline')!r}: {len(self)} shapes, "
+            f"{len(self.classes)} classes>"
+        )
+
+
+def open(
+    pipeline: PathLike,
+    cache: Optional[PathLike] = None,
+    set: Union[Mapping[str, object], Iterable[str], None] = None,
+    *,
+    jobs: Optional[int] = None,
+    keep_going: bool = False,
+    progress: bool = False,
+) -> Dataset:
+    """Opens a pipeline's build from its cache: builds it as :func:`build` does, which on a
+    built cache computes nothing (``summary["stages"]`` then shows every artifact reused),
+    and returns a :class:`Dataset` whose accessors load the stored artifacts."""
+    inner = _csd.Dataset(
+        os.fspath(pipeline),
+        None if cache is None else os.fspath(cache),
+        _sets(set),
+        _jobs(jobs),
+        bool(keep_going),
+        bool(progress),
+    )
+    return Dataset(inner)

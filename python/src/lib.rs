@@ -1,0 +1,685 @@
+//! `csd._csd`: the Python face of the csd library crate (PyO3 + numpy).
+//!
+//! Every function here converts numpy arrays to the library's types, calls the library with
+//! the GIL released (`Python::detach`) and inside a panic guard, and converts the result
+//! back: owned buffers move into numpy arrays without a copy (eigenvectors column-major as
+//! Fortran-ordered arrays, point descriptors row-major as C-ordered ones). Errors become
+//! Python exceptions carrying the library's one-line messages (the CLI prints the same ones):
+//! `OSError` (and `FileNotFoundError`) for files, `ValueError` for bad input or parameters,
+//! `RuntimeError` for a solver that did not converge or an internal error.
+//!
+//! The pure-Python layer (`python/csd/__init__.py`) validates shapes and dtypes, builds the
+//! scipy.sparse matrices and holds the scikit-learn estimator.
+use std::panic::{catch_unwind, AssertUnwindSafe};
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+use csd::descriptors::{self, HksParams, PointDescriptors, SihksParams, WksParams};
+use csd::engine::build::{BuildError, BuildOptions, Engine};
+use csd::engine::config::{LaplacianCfg, LaplacianKind, LearnMethod, LoadedPipeline, MeshCfg};
+use csd::engine::log::{Observer, Silent};
+use csd::engine::queries as q;
+use csd::learn::{LearnError, LmnnParams};
+use csd::linalg::Matrix;
+use csd::mesh::clean::Components;
+use csd::mesh::{Mesh, MeshError};
+use csd::spectral::{self, EigenParams, Laplacian, SpectralError};
+use numpy::ndarray::{Array2, ShapeBuilder};
+use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1, PyReadonlyArray2};
+use pyo3::exceptions::{PyFileNotFoundError, PyOSError, PyRuntimeError, PyValueError};
+use pyo3::prelude::*;
+
+/// Runs `f` with the GIL released, turning a panic into a `RuntimeError` (never an abort
+/// of the interpreter: the crate is built with `panic = "unwind"`).
+fn heavy<T: Send>(py: Python<'_>, f: impl FnOnce() -> PyResult<T> + Send) -> PyResult<T> {
+    py.detach(|| match catch_unwind(AssertUnwindSafe(f)) {
+        Ok(r) => r,
+        Err(p) => {
+            let msg = p
+                .downcast_ref::<&str>()
+                .map(|s| s.to_string())
+                .or_else(|| p.downcast_ref::<String>().cloned())
+                .unwrap_or_else(|| "unknown panic".to_string());
+            Err(PyRuntimeError::new_err(format!(
+                "internal error in csd (please report it): {msg}"
+            )))
+        }
+    })
+}
+
+fn value_error(e: impl ToString) -> PyErr {
+    PyValueError::new_err(e.to_string())
+}
+
+fn mesh_error(path: &Path, e: MeshError) -> PyErr {
+    let msg = format!("{}: {e}", path.display());
+    match e {
+        MeshError::Io(_) if !path.exists() => PyFileNotFoundError::new_err(msg),
+        MeshError::Io(_) => PyOSError::new_err(msg),
+        _ => PyValueError::new_err(msg),
+    }
+}
+
+fn spectral_error(e: SpectralError) -> PyErr {
+    match e {
+        SpectralError::NoConvergence { .. }
+        | SpectralError::DenseNoConvergence
+        | SpectralError::InertiaMismatch { .. }
+        | SpectralError::Factorization(_) => PyRuntimeError::new_err(e.to_string()),
+        _ => PyValueError::new_err(e.to_string()),
+    }
+}
+
+fn learn_error(e: LearnError) -> PyErr {
+    match e {
+        LearnError::EigenFailed | LearnError::Optimizer(_) => {
+            PyRuntimeError::new_err(e.to_string())
+        }
+        _ => PyValueError::new_err(e.to_string()),
+    }
+}
+
+fn build_error(pipeline: &Path, e: BuildError) -> PyErr {
+    let msg = e.to_string();
+    match e {
+        BuildError::Config(_) if !pipeline.is_file() => PyFileNotFoundError::new_err(msg),
+        BuildError::Store(_) => PyOSError::new_err(msg),
+        BuildError::Threads(..) => PyRuntimeError::new_err(msg),
+        _ => PyValueError::new_err(msg),
+    }
+}
+
+/// A (n, 3) float64 and a (m, 3) int64 array (C-contiguous, checked by the Python layer) as
+/// a library mesh; a negative or too large index is a `ValueError`.
+fn to_mesh(v: &PyReadonlyArray2<'_, f64>, f: &PyReadonlyArray2<'_, i64>) -> PyResult<Mesh> {
+    let (vs, fs) = (v.as_slice()?, f.as_slice()?);
+    if v.shape()[1] != 3 || f.shape()[1] != 3 {
+        return Err(value_error("V must be (n, 3) and F must be (m, 3)"));
+    }
+    let vertices = vs.chunks_exact(3).map(|p| [p[0], p[1], p[2]]).collect();
+    let mut faces = Vec::with_capacity(fs.len() / 3);
+    for (i, t) in fs.chunks_exact(3).enumerate() {
+        let mut face = [0u32; 3];
+        for (slot, &x) in face.iter_mut().zip(t) {
+            *slot = u32::try_from(x).map_err(|_| {
+                value_error(format!(
+                    "triangle {i} has the vertex index {x}, outside 0..{} (0-based)",
+                    u32::MAX
+                ))
+            })?;
+        }
+        faces.push(face);
+    }
+    Ok(Mesh { vertices, faces })
+}
+
+type MeshArrays<'py> = (Bound<'py, PyArray2<f64>>, Bound<'py, PyArray2<i64>>);
+
+fn mesh_arrays(py: Python<'_>, m: Mesh) -> PyResult<MeshArrays<'_>> {
+    let n = m.vertices.len();
+    let v: Vec<f64> = m.vertices.into_iter().flatten().collect();
+    let f: Vec<i64> = m.faces.into_iter().flatten().map(i64::from).collect();
+    let nf = f.len() / 3;
+    Ok((
+        Array2::from_shape_vec((n, 3), v)
+            .map_err(value_error)?
+            .into_pyarray(py),
+        Array2::from_shape_vec((nf, 3), f)
+            .map_err(value_error)?
+            .into_pyarray(py),
+    ))
+}
+
+/// `read_mesh(path) -> (V, F)`: the file as it is (no repairs).
+#[pyfunction]
+fn read_mesh(py: Python<'_>, path: PathBuf) -> PyResult<MeshArrays<'_>> {
+    let m = heavy(py, || {
+        csd::mesh::read_mesh(&path).map_err(|e| mesh_error(&path, e))
+    })?;
+    mesh_arrays(py, m)
+}
+
+/// The pipeline's mesh stage (weld, repairs, components, holes, decimation) on (V, F);
+/// returns the prepared mesh and one note per change.
+#[pyfunction]
+#[pyo3(signature = (v, f, components, fill_holes, target_faces))]
+fn prepare_mesh<'py>(
+    py: Python<'py>,
+    v: PyReadonlyArray2<'py, f64>,
+    f: PyReadonlyArray2<'py, i64>,
+    components: &str,
+    fill_holes: usize,
+    target_faces: Option<usize>,
+) -> PyResult<(Bound<'py, PyArray2<f64>>, Bound<'py, PyArray2<i64>>, Vec<String>)> {
+    let components = match components {
+        "largest" => Components::Largest,
+        "all" => Components::All,
+        c => {
+            return Err(value_error(format!(
+                "components must be \"largest\" or \"all\", got {c:?}"
+            )))
+        }
+    };
+    let mesh = to_mesh(&v, &f)?;
+    let cfg = MeshCfg {
+        components,
+        fill_holes,
+        target_faces,
+    };
+    let (m, notes) = heavy(py, || {
+        let mut notes = Vec::new();
+        let m = q::prepare_mesh(mesh, &cfg, "mesh", &mut notes).map_err(value_error)?;
+        Ok((m, notes))
+    })?;
+    let (v, f) = mesh_arrays(py, m)?;
+    Ok((v, f, notes))
+}
+
+fn laplacian_cfg(kind: &str, mollify: f64) -> PyResult<LaplacianCfg> {
+    let kind = match kind {
+        "robust" => LaplacianKind::Robust,
+        "cotan" => LaplacianKind::Cotan,
+        k => {
+            return Err(value_error(format!(
+                "kind must be \"robust\" or \"cotan\", got {k:?}"
+            )))
+        }
+    };
+    Ok(LaplacianCfg { kind, mollify })
+}
+
+type CscParts<'py> = (
+    Bound<'py, PyArray1<i64>>,
+    Bound<'py, PyArray1<i64>>,
+    Bound<'py, PyArray1<f64>>,
+    Bound<'py, PyArray1<f64>>,
+);
+
+/// `laplacian(V, F, kind, mollify) -> (indptr, indices, data, mass)`: the stiffness A in CSC
+/// form and the lumped mass diagonal (the Python layer makes scipy.sparse matrices of them).
+#[pyfunction]
+fn laplacian<'py>(
+    py: Python<'py>,
+    v: PyReadonlyArray2<'py, f64>,
+    f: PyReadonlyArray2<'py, i64>,
+    kind: &str,
+    mollify: f64,
+) -> PyResult<CscParts<'py>> {
+    let cfg = laplacian_cfg(kind, mollify)?;
+    let mesh = to_mesh(&v, &f)?;
+    let lap = heavy(py, || {
+        q::laplacian_of(&mesh, &cfg).map_err(spectral_error)
+    })?;
+    let (indptr, indices, data) = lap.stiffness.into_raw_storage();
+    Ok((
+        PyArray1::from_vec(py, indptr.into_iter().map(|x| x as i64).collect()),
+        PyArray1::from_vec(py, indices.into_iter().map(|x| x as i64).collect()),
+        PyArray1::from_vec(py, data),
+        PyArray1::from_vec(py, lap.mass),
+    ))
+}
+
+fn eigen_params(k: usize, shift: f64, tol: f64, slices: usize) -> EigenParams {
+    EigenParams {
+        k,
+        shift,
+        tol,
+        slices,
+        ..EigenParams::default()
+    }
+}
+
+type Pairs<'py> = (Bound<'py, PyArray1<f64>>, Bound<'py, PyArray2<f64>>);
+
+/// Eigenvalues (k,) and eigenvectors (n, k) Fortran-ordered, moved without a copy.
+fn pairs_arrays(py: Python<'_>, values: Vec<f64>, n: usize, vectors: Vec<f64>) -> PyResult<Pairs<'_>> {
+    let k = values.len();
+    Ok((
+        PyArray1::from_vec(py, values),
+        Array2::from_shape_vec((n, k).f(), vectors)
+            .map_err(value_error)?
+            .into_pyarray(py),
+    ))
+}
+
+/// The k smallest eigenpairs of A φ = λ B φ for the Laplacian of (V, F).
+#[pyfunction]
+#[allow(clippy::too_many_arguments)]
+fn eigenpairs_mesh<'py>(
+    py: Python<'py>,
+    v: PyReadonlyArray2<'py, f64>,
+    f: PyReadonlyArray2<'py, i64>,
+    kind: &str,
+    mollify: f64,
+    k: usize,
+    shift: f64,
+    tol: f64,
+    slices: usize,
+) -> PyResult<Pairs<'py>> {
+    let cfg = laplacian_cfg(kind, mollify)?;
+    let mesh = to_mesh(&v, &f)?;
+    let params = eigen_params(k, shift, tol, slices);
+    let e = heavy(py, || {
+        let lap = q::laplacian_of(&mesh, &cfg).map_err(spectral_error)?;
+        spectral::smallest_eigenpairs(&lap, &params).map_err(spectral_error)
+    })?;
+    pairs_arrays(py, e.values, e.n, e.vectors)
+}
+
+/// The k smallest eigenpairs of A φ = λ diag(mass) φ for A given in CSC form (symmetric,
+/// both triangles stored, sorted row indices: the Python layer sees to it).
+#[pyfunction]
+#[allow(clippy::too_many_arguments)]
+fn eigenpairs_operator<'py>(
+    py: Python<'py>,
+    indptr: PyReadonlyArray1<'py, i64>,
+    indices: PyReadonlyArray1<'py, i64>,
+    data: PyReadonlyArray1<'py, f64>,
+    mass: PyReadonlyArray1<'py, f64>,
+    k: usize,
+    shift: f64,
+    tol: f64,
+    slices: usize,
+) -> PyResult<Pairs<'py>> {
+    let n = mass.len()?;
+    let to_usize = |a: &[i64], what: &str| -> PyResult<Vec<usize>> {
+        a.iter()
+            .map(|&x| usize::try_from(x).map_err(|_| value_error(format!("L has a negative {what}"))))
+            .collect()
+    };
+    let indptr = to_usize(indptr.as_slice()?, "index pointer")?;
+    let indices = to_usize(indices.as_slice()?, "row index")?;
+    let data = data.as_slice()?.to_vec();
+    let mass = mass.as_slice()?.to_vec();
+    let stiffness = sprs::CsMat::try_new_csc((n, n), indptr, indices, data).map_err(|(_, _, _, e)| {
+        value_error(format!("L is not a valid {n}×{n} sparse matrix matching M: {e}"))
+    })?;
+    let lap = Laplacian { stiffness, mass };
+    let params = eigen_params(k, shift, tol, slices);
+    let e = heavy(py, || {
+        spectral::smallest_eigenpairs(&lap, &params).map_err(spectral_error)
+    })?;
+    pairs_arrays(py, e.values, e.n, e.vectors)
+}
+
+/// Borrowed eigenpairs: values (k,) and the column-major n×k vectors (the Python layer
+/// passes a Fortran-ordered float64 array).
+struct EigenIn<'a> {
+    values: &'a [f64],
+    vectors: &'a [f64],
+    n: usize,
+}
+
+fn eigen_in<'a>(
+    values: &'a PyReadonlyArray1<'_, f64>,
+    vectors: &'a PyReadonlyArray2<'_, f64>,
+) -> PyResult<EigenIn<'a>> {
+    let shape = vectors.shape();
+    let (n, k) = (shape[0], shape[1]);
+    if !vectors.is_fortran_contiguous() && n > 1 && k > 1 {
+        return Err(value_error("evecs must be Fortran-ordered (column-major)"));
+    }
+    let values = values.as_slice()?;
+    if values.len() != k {
+        return Err(value_error(format!(
+            "evals has {} entries but evecs has {k} columns",
+            values.len()
+        )));
+    }
+    Ok(EigenIn {
+        values,
+        vectors: vectors.as_slice()?,
+        n,
+    })
+}
+
+fn point_array(py: Python<'_>, d: PointDescriptors) -> PyResult<Bound<'_, PyArray2<f64>>> {
+    Ok(Array2::from_shape_vec((d.n, d.dim), d.data)
+        .map_err(value_error)?
+        .into_pyarray(py))
+}
+
+/// WKS point descriptors (n, dim).
+#[pyfunction]
+fn wks<'py>(
+    py: Python<'py>,
+    evals: PyReadonlyArray1<'py, f64>,
+    evecs: PyReadonlyArray2<'py, f64>,
+    dim: usize,
+    variance: f64,
+) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    let e = eigen_in(&evals, &evecs)?;
+    let p = WksParams { dim, variance };
+    let d = heavy(py, || {
+        descriptors::wks(e.values, e.vectors, e.n, &p).map_err(value_error)
+    })?;
+    point_array(py, d)
+}
+
+/// siHKS point descriptors (n, freqs).
+#[pyfunction]
+fn sihks<'py>(
+    py: Python<'py>,
+    evals: PyReadonlyArray1<'py, f64>,
+    evecs: PyReadonlyArray2<'py, f64>,
+    alpha: f64,
+    t: [f64; 3],
+    freqs: usize,
+) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    let e = eigen_in(&evals, &evecs)?;
+    let p = SihksParams { alpha, t, freqs };
+    let d = heavy(py, || {
+        descriptors::sihks(e.values, e.vectors, e.n, &p).map_err(value_error)
+    })?;
+    point_array(py, d)
+}
+
+/// HKS point descriptors (n, times).
+#[pyfunction]
+fn hks<'py>(
+    py: Python<'py>,
+    evals: PyReadonlyArray1<'py, f64>,
+    evecs: PyReadonlyArray2<'py, f64>,
+    t: [f64; 3],
+) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    let e = eigen_in(&evals, &evecs)?;
+    let p = HksParams { t };
+    let d = heavy(py, || {
+        descriptors::hks(e.values, e.vectors, e.n, &p).map_err(value_error)
+    })?;
+    point_array(py, d)
+}
+
+/// Area-weighted pooling of C-ordered point descriptors (n, dim) with the lumped mass (n,).
+#[pyfunction]
+fn pool<'py>(
+    py: Python<'py>,
+    desc: PyReadonlyArray2<'py, f64>,
+    mass: PyReadonlyArray1<'py, f64>,
+    normalise_points: bool,
+) -> PyResult<Bound<'py, PyArray1<f64>>> {
+    let shape = desc.shape();
+    let d = PointDescriptors {
+        n: shape[0],
+        dim: shape[1],
+        data: desc.as_slice()?.to_vec(),
+    };
+    let mass = mass.as_slice()?;
+    let y = heavy(py, || {
+        descriptors::pool(&d, mass, normalise_points).map_err(value_error)
+    })?;
+    Ok(PyArray1::from_vec(py, y))
+}
+
+/// The combined descriptor: the parts concatenated, L2-normalised.
+#[pyfunction]
+fn combine<'py>(py: Python<'py>, parts: Vec<Vec<f64>>) -> Bound<'py, PyArray1<f64>> {
+    let slices: Vec<&[f64]> = parts.iter().map(|p| p.as_slice()).collect();
+    PyArray1::from_vec(py, descriptors::combine(&slices))
+}
+
+/// LMNN on the C-ordered rows of `x` with class indices `y`; returns (L, iterations,
+/// initial loss, final loss, active triplets).
+#[pyfunction]
+#[allow(clippy::too_many_arguments)]
+fn lmnn_fit<'py>(
+    py: Python<'py>,
+    x: PyReadonlyArray2<'py, f64>,
+    y: PyReadonlyArray1<'py, i64>,
+    k: usize,
+    outdim: usize,
+    max_iter: usize,
+    mu: f64,
+    grad_tol: f64,
+) -> PyResult<(Bound<'py, PyArray2<f64>>, usize, f64, f64, usize)> {
+    let shape = x.shape();
+    let xm = Matrix {
+        rows: shape[0],
+        cols: shape[1],
+        data: x.as_slice()?.to_vec(),
+    };
+    let labels: Vec<usize> = y
+        .as_slice()?
+        .iter()
+        .map(|&c| usize::try_from(c).map_err(|_| value_error("class indices must be >= 0")))
+        .collect::<PyResult<_>>()?;
+    let params = LmnnParams {
+        k,
+        outdim,
+        max_iter,
+        mu,
+        grad_tol,
+    };
+    let model = heavy(py, || params.fit(&xm, &labels).map_err(learn_error))?;
+    let l = Array2::from_shape_vec((model.l.rows, model.l.cols), model.l.data)
+        .map_err(value_error)?
+        .into_pyarray(py);
+    Ok((
+        l,
+        model.iterations,
+        model.initial_loss,
+        model.final_loss,
+        model.active_triplets,
+    ))
+}
+
+fn observer(progress: bool) -> Arc<dyn Observer> {
+    if progress {
+        Arc::new(csd::cli::progress::Bars::new(false))
+    } else {
+        Arc::new(Silent)
+    }
+}
+
+fn load_pipeline(pipeline: &Path, sets: &[String]) -> PyResult<LoadedPipeline> {
+    csd::engine::load(pipeline, sets).map_err(|e| build_error(pipeline, BuildError::Config(e)))
+}
+
+fn cache_dir(cache: Option<PathBuf>) -> PathBuf {
+    csd::cli::cache_dir(&cache)
+}
+
+/// `build(pipeline, cache, sets, jobs, keep_going, progress) -> summary JSON`: what
+/// `csd build` does.
+#[pyfunction]
+#[pyo3(signature = (pipeline, cache, sets, jobs, keep_going, progress))]
+fn build(
+    py: Python<'_>,
+    pipeline: PathBuf,
+    cache: Option<PathBuf>,
+    sets: Vec<String>,
+    jobs: Option<usize>,
+    keep_going: bool,
+    progress: bool,
+) -> PyResult<String> {
+    heavy(py, || {
+        let lp = load_pipeline(&pipeline, &sets)?;
+        let mut eng = Engine::new(&cache_dir(cache), jobs, observer(progress))
+            .map_err(|e| build_error(&pipeline, e))?;
+        let opts = BuildOptions { jobs, keep_going };
+        let summary = eng.build(&lp, &opts).map_err(|e| build_error(&pipeline, e))?;
+        serde_json::to_string_pretty(&summary).map_err(value_error)
+    })
+}
+
+/// A built pipeline opened from its cache: the build ran on open (computing only what the
+/// cache lacks) and every accessor loads the stored artifacts.
+#[pyclass(module = "csd._csd")]
+struct Dataset {
+    eng: Engine,
+    lp: LoadedPipeline,
+    summary: String,
+}
+
+impl Dataset {
+    fn parts(&self) -> PyResult<(&csd::engine::dataset::ResolvedDataset, q::DatasetInput, q::Settings)> {
+        let none = || PyRuntimeError::new_err("no dataset was built");
+        Ok((
+            self.eng.last_dataset().ok_or_else(none)?,
+            self.eng.dataset_input().ok_or_else(none)?,
+            self.eng.settings().ok_or_else(none)?,
+        ))
+    }
+
+    fn shape(&mut self, i: usize) -> PyResult<q::ShapeInput> {
+        if self.lp.pipeline.dataset.descriptors.is_some() {
+            return Err(value_error(
+                "this pipeline imports precomputed descriptors: it has no meshes or eigenpairs",
+            ));
+        }
+        let (ds, _, _) = self.parts()?;
+        let n = ds.files.len();
+        let path = ds
+            .files
+            .get(i)
+            .cloned()
+            .ok_or_else(|| pyo3::exceptions::PyIndexError::new_err(format!("shape {i} is out of range 0..{n}")))?;
+        let file = self.lp.file.clone();
+        self.eng.shape_input(&path).map_err(|e| build_error(&file, e))
+    }
+}
+
+fn stage_error(e: q::StageError) -> PyErr {
+    value_error(e)
+}
+
+#[pymethods]
+impl Dataset {
+    #[new]
+    #[pyo3(signature = (pipeline, cache, sets, jobs, keep_going, progress))]
+    fn new(
+        py: Python<'_>,
+        pipeline: PathBuf,
+        cache: Option<PathBuf>,
+        sets: Vec<String>,
+        jobs: Option<usize>,
+        keep_going: bool,
+        progress: bool,
+    ) -> PyResult<Dataset> {
+        heavy(py, || {
+            let lp = load_pipeline(&pipeline, &sets)?;
+            let mut eng = Engine::new(&cache_dir(cache), jobs, observer(progress))
+                .map_err(|e| build_error(&pipeline, e))?;
+            let opts = BuildOptions { jobs, keep_going };
+            let summary = eng.build(&lp, &opts).map_err(|e| build_error(&pipeline, e))?;
+            let summary = serde_json::to_string_pretty(&summary).map_err(value_error)?;
+            Ok(Dataset { eng, lp, summary })
+        })
+    }
+
+    /// The build summary (JSON) of the build that ran on open.
+    fn summary_json(&self) -> String {
+        self.summary.clone()
+    }
+
+    /// The descriptor matrix X (shapes × dimension), rows in model-id order.
+    fn descriptor_matrix<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let (_, dsi, _) = self.parts()?;
+        let db = self.eng.db().clone();
+        let m = heavy(py, || q::descriptor_matrix(&db, dsi).map_err(stage_error))?;
+        Ok(Array2::from_shape_vec((m.x.rows, m.x.cols), m.x.data.clone())
+            .map_err(value_error)?
+            .into_pyarray(py))
+    }
+
+    /// Class index of every shape (into `class_names`).
+    fn labels(&self) -> PyResult<Vec<usize>> {
+        Ok(self.parts()?.0.labels.clone())
+    }
+
+    fn class_names(&self) -> PyResult<Vec<String>> {
+        Ok(self.parts()?.0.class_names.clone())
+    }
+
+    fn model_ids(&self) -> PyResult<Vec<u64>> {
+        Ok(self.parts()?.0.model_ids.clone())
+    }
+
+    fn files(&self) -> PyResult<Vec<PathBuf>> {
+        Ok(self.parts()?.0.files.clone())
+    }
+
+    /// The dataset scale the descriptors used.
+    fn scale(&self) -> PyResult<f64> {
+        let (_, _, settings) = self.parts()?;
+        Ok(settings.scale(self.eng.db()))
+    }
+
+    /// Shape `i`'s stored eigenpairs: at the dataset scale (what the descriptors read,
+    /// `scaled = True`) or as stored (unit area); plus the area in file units.
+    fn eigenpairs<'py>(
+        &mut self,
+        py: Python<'py>,
+        i: usize,
+        scaled: bool,
+    ) -> PyResult<(Bound<'py, PyArray1<f64>>, Bound<'py, PyArray2<f64>>, f64)> {
+        let shape = self.shape(i)?;
+        let (_, _, settings) = self.parts()?;
+        let db = self.eng.db().clone();
+        let (values, vectors, n, area) = heavy(py, || {
+            let e = q::load_eigen(&db, settings, shape).map_err(stage_error)?;
+            let (values, vectors) = if scaled {
+                e.at_scale(settings.scale(&db))
+            } else {
+                (e.values.clone(), e.vectors.iter().map(|&v| f64::from(v)).collect())
+            };
+            Ok((values, vectors, e.n, e.area))
+        })?;
+        let (v, f) = pairs_arrays(py, values, n, vectors)?;
+        Ok((v, f, area))
+    }
+
+    /// Shape `i`'s mesh after the mesh stage (file units), as stored.
+    fn mesh<'py>(&mut self, py: Python<'py>, i: usize) -> PyResult<MeshArrays<'py>> {
+        let shape = self.shape(i)?;
+        let (_, _, settings) = self.parts()?;
+        let db = self.eng.db().clone();
+        let m = heavy(py, || {
+            Ok(q::load_mesh(&db, settings, shape).map_err(stage_error)?.mesh.clone())
+        })?;
+        mesh_arrays(py, m)
+    }
+
+    /// The LMNN model of split `s`: (L, train indices, test indices).
+    fn lmnn<'py>(
+        &self,
+        py: Python<'py>,
+        s: u32,
+    ) -> PyResult<(Bound<'py, PyArray2<f64>>, Vec<usize>, Vec<usize>)> {
+        if self.lp.pipeline.learn.method != LearnMethod::Lmnn {
+            return Err(value_error("this pipeline learns no metric (learn.method = \"none\")"));
+        }
+        let splits = self.lp.pipeline.eval.splits as u32;
+        if s >= splits {
+            return Err(pyo3::exceptions::PyIndexError::new_err(format!(
+                "split {s} is out of range 0..{splits}"
+            )));
+        }
+        let (_, dsi, _) = self.parts()?;
+        let db = self.eng.db().clone();
+        let a = heavy(py, || q::load_lmnn(&db, dsi, s).map_err(stage_error))?;
+        let l = Array2::from_shape_vec((a.model.l.rows, a.model.l.cols), a.model.l.data.clone())
+            .map_err(value_error)?
+            .into_pyarray(py);
+        Ok((l, a.split.train.clone(), a.split.test.clone()))
+    }
+}
+
+#[pymodule]
+fn _csd(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_function(wrap_pyfunction!(read_mesh, m)?)?;
+    m.add_function(wrap_pyfunction!(prepare_mesh, m)?)?;
+    m.add_function(wrap_pyfunction!(laplacian, m)?)?;
+    m.add_function(wrap_pyfunction!(eigenpairs_mesh, m)?)?;
+    m.add_function(wrap_pyfunction!(eigenpairs_operator, m)?)?;
+    m.add_function(wrap_pyfunction!(wks, m)?)?;
+    m.add_function(wrap_pyfunction!(sihks, m)?)?;
+    m.add_function(wrap_pyfunction!(hks, m)?)?;
+    m.add_function(wrap_pyfunction!(pool, m)?)?;
+    m.add_function(wrap_pyfunction!(combine, m)?)?;
+    m.add_function(wrap_pyfunction!(lmnn_fit, m)?)?;
+    m.add_function(wrap_pyfunction!(build, m)?)?;
+    m.add_class::<Dataset>()?;
+    m.add("DEFAULT_MOLLIFY", csd::spectral::DEFAULT_MOLLIFY_FACTOR)?;
+    Ok(())
+}

@@ -1,0 +1,109 @@
+"""Shared fixtures: small meshes made here, the csd CLI (CSD_BIN, or the repository's
+release build) and a tiny procedural dataset built once per session by the CLI."""
+import json
+import os
+import shutil
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+REPO = Path(__file__).resolve().parents[2]
+
+
+def torus(nu=40, nv=20, R=1.0, r=0.4):
+    """A closed, slightly irregular torus: nu·nv vertices, 2·nu·nv triangles."""
+    u = 2 * np.pi * np.arange(nu) / nu
+    v = 2 * np.pi * np.arange(nv) / nv
+    uu, vv = np.meshgrid(u, v, indexing="ij")
+    rr = r * (1 + 0.15 * np.cos(3 * uu))  # breaks the rotational symmetry
+    V = np.stack(
+        [(R + rr * np.cos(vv)) * np.cos(uu), (R + rr * np.cos(vv)) * np.sin(uu), rr * np.sin(vv)],
+        axis=-1,
+    ).reshape(-1, 3)
+    idx = lambda i, j: (i % nu) * nv + (j % nv)  # noqa: E731
+    F = []
+    for i in range(nu):
+        for j in range(nv):
+            a, b, c, d = idx(i, j), idx(i + 1, j), idx(i + 1, j + 1), idx(i, j + 1)
+            F += [[a, b, c], [a, c, d]]
+    return V, np.asarray(F, dtype=np.int64)
+
+
+def write_obj(path, V, F):
+    with open(path, "w") as f:
+        for p in V:
+            f.write("v %.17g %.17g %.17g\n" % tuple(p))
+        for t in F:
+            f.write("f %d %d %d\n" % tuple(t + 1))
+    return path
+
+
+def cotan_reference(V, F):
+    """The cotangent stiffness and lumped mass, written out in numpy (PAPER.md §1)."""
+    n = len(V)
+    A = np.zeros((n, n))
+    mass = np.zeros(n)
+    for t in F:
+        for c in range(3):
+            i, j, o = t[(c + 1) % 3], t[(c + 2) % 3], t[c]
+            e1, e2 = V[i] - V[o], V[j] - V[o]
+            cot = e1 @ e2 / np.linalg.norm(np.cross(e1, e2))
+            A[i, j] -= cot / 2
+            A[j, i] -= cot / 2
+        area = np.linalg.norm(np.cross(V[t[1]] - V[t[0]], V[t[2]] - V[t[0]])) / 2
+        mass[t] += area / 3
+    A[np.diag_indices(n)] = -A.sum(axis=1)
+    return A, mass
+
+
+@pytest.fixture(scope="session")
+def csd_bin():
+    b = os.environ.get("CSD_BIN") or shutil.which("csd")
+    if not b:
+        cand = REPO / "target" / "release" / "csd"
+        b = str(cand) if cand.is_file() else None
+    if not b:
+        pytest.skip("the csd CLI is not built (set CSD_BIN or run cargo build --release)")
+    return b
+
+
+def run_cli(csd_bin, *args, check=True):
+    p = subprocess.run([csd_bin, *map(str, args)], capture_output=True, text=True)
+    if check and p.returncode != 0:
+        raise AssertionError(f"csd {' '.join(map(str, args))} failed: {p.stderr}")
+    return p
+
+
+TINY = """name = "tiny"
+[dataset]
+meshes = "data"
+labels = "data/demo.cla"
+[dataset.generate]
+classes = 3
+per_class = 4
+resolution = 24
+seed = 5
+[eigen]
+k = 24
+[learn]
+k = 2
+outdim = 12
+max_iter = 30
+[eval]
+train_ratio = 0.5
+splits = 2
+knn = 1
+"""
+
+
+@pytest.fixture(scope="session")
+def tiny(tmp_path_factory, csd_bin):
+    """A tiny generated dataset built by the CLI: (pipeline path, cache path, CLI summary)."""
+    d = tmp_path_factory.mktemp("tiny")
+    pipeline = d / "tiny.toml"
+    pipeline.write_text(TINY)
+    cache = d / "cache"
+    p = run_cli(csd_bin, "build", pipeline, "--cache", cache, "--out", d / "out", "--json", "--quiet")
+    return pipeline, cache, json.loads(p.stdout)
