@@ -9,7 +9,13 @@
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-const PACKAGES: [&str; 5] = ["maturin>=1.5,<2", "numpy", "scipy", "scikit-learn", "pytest"];
+const PACKAGES: [&str; 5] = [
+    "maturin>=1.5,<2",
+    "numpy",
+    "scipy",
+    "scikit-learn",
+    "pytest",
+];
 
 fn skip(why: &str) {
     println!("skipping the Python package tests: {why}");
@@ -51,6 +57,13 @@ fn venv(root: &Path) -> Result<PathBuf, String> {
     Ok(python)
 }
 
+/// PATH with the venv's bin folder first: maturin's build hook runs `maturin` from PATH.
+fn path_with(python: &Path) -> std::ffi::OsString {
+    let bin = python.parent().unwrap_or(Path::new(".")).to_path_buf();
+    let rest = std::env::var_os("PATH").unwrap_or_default();
+    std::env::join_paths(std::iter::once(bin).chain(std::env::split_paths(&rest))).unwrap_or(rest)
+}
+
 #[test]
 fn python_package_passes_its_tests() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
@@ -65,6 +78,7 @@ fn python_package_passes_its_tests() {
         .args(["-m", "pip", "install", "--quiet", "--no-build-isolation"])
         .args(["--force-reinstall", "--no-deps"])
         .arg(root.join("python"))
+        .env("PATH", path_with(&python))
         .env("CARGO_TARGET_DIR", root.join("target/python")));
     if let Err(e) = install {
         panic!("pip install ./python failed: {e}");

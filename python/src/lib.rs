@@ -12,11 +12,12 @@
 //! scipy.sparse matrices and holds the scikit-learn estimator.
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::path::{Path, PathBuf};
-use std::sync::Arc;
+use std::sync::{Arc, Mutex, MutexGuard};
 
 use csd::descriptors::{self, HksParams, PointDescriptors, SihksParams, WksParams};
 use csd::engine::build::{BuildError, BuildOptions, Engine};
 use csd::engine::config::{LaplacianCfg, LaplacianKind, LearnMethod, LoadedPipeline, MeshCfg};
+use csd::engine::dataset::ResolvedDataset;
 use csd::engine::log::{Observer, Silent};
 use csd::engine::queries as q;
 use csd::learn::{LearnError, LmnnParams};
@@ -25,8 +26,12 @@ use csd::mesh::clean::Components;
 use csd::mesh::{Mesh, MeshError};
 use csd::spectral::{self, EigenParams, Laplacian, SpectralError};
 use numpy::ndarray::{Array2, ShapeBuilder};
-use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1, PyReadonlyArray2};
-use pyo3::exceptions::{PyFileNotFoundError, PyOSError, PyRuntimeError, PyValueError};
+use numpy::{
+    IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods,
+};
+use pyo3::exceptions::{
+    PyFileNotFoundError, PyIndexError, PyOSError, PyRuntimeError, PyValueError,
+};
 use pyo3::prelude::*;
 
 /// Runs `f` with the GIL released, turning a panic into a `RuntimeError` (never an abort
@@ -150,7 +155,11 @@ fn prepare_mesh<'py>(
     components: &str,
     fill_holes: usize,
     target_faces: Option<usize>,
-) -> PyResult<(Bound<'py, PyArray2<f64>>, Bound<'py, PyArray2<i64>>, Vec<String>)> {
+) -> PyResult<(
+    Bound<'py, PyArray2<f64>>,
+    Bound<'py, PyArray2<i64>>,
+    Vec<String>,
+)> {
     let components = match components {
         "largest" => Components::Largest,
         "all" => Components::All,
@@ -207,9 +216,7 @@ fn laplacian<'py>(
 ) -> PyResult<CscParts<'py>> {
     let cfg = laplacian_cfg(kind, mollify)?;
     let mesh = to_mesh(&v, &f)?;
-    let lap = heavy(py, || {
-        q::laplacian_of(&mesh, &cfg).map_err(spectral_error)
-    })?;
+    let lap = heavy(py, || q::laplacian_of(&mesh, &cfg).map_err(spectral_error))?;
     let (indptr, indices, data) = lap.stiffness.into_raw_storage();
     Ok((
         PyArray1::from_vec(py, indptr.into_iter().map(|x| x as i64).collect()),
@@ -232,7 +239,12 @@ fn eigen_params(k: usize, shift: f64, tol: f64, slices: usize) -> EigenParams {
 type Pairs<'py> = (Bound<'py, PyArray1<f64>>, Bound<'py, PyArray2<f64>>);
 
 /// Eigenvalues (k,) and eigenvectors (n, k) Fortran-ordered, moved without a copy.
-fn pairs_arrays(py: Python<'_>, values: Vec<f64>, n: usize, vectors: Vec<f64>) -> PyResult<Pairs<'_>> {
+fn pairs_arrays(
+    py: Python<'_>,
+    values: Vec<f64>,
+    n: usize,
+    vectors: Vec<f64>,
+) -> PyResult<Pairs<'_>> {
     let k = values.len();
     Ok((
         PyArray1::from_vec(py, values),
@@ -281,19 +293,24 @@ fn eigenpairs_operator<'py>(
     tol: f64,
     slices: usize,
 ) -> PyResult<Pairs<'py>> {
-    let n = mass.len()?;
+    let n = mass.len();
     let to_usize = |a: &[i64], what: &str| -> PyResult<Vec<usize>> {
         a.iter()
-            .map(|&x| usize::try_from(x).map_err(|_| value_error(format!("L has a negative {what}"))))
+            .map(|&x| {
+                usize::try_from(x).map_err(|_| value_error(format!("L has a negative {what}")))
+            })
             .collect()
     };
     let indptr = to_usize(indptr.as_slice()?, "index pointer")?;
     let indices = to_usize(indices.as_slice()?, "row index")?;
     let data = data.as_slice()?.to_vec();
     let mass = mass.as_slice()?.to_vec();
-    let stiffness = sprs::CsMat::try_new_csc((n, n), indptr, indices, data).map_err(|(_, _, _, e)| {
-        value_error(format!("L is not a valid {n}×{n} sparse matrix matching M: {e}"))
-    })?;
+    let stiffness =
+        sprs::CsMat::try_new_csc((n, n), indptr, indices, data).map_err(|(_, _, _, e)| {
+            value_error(format!(
+                "L is not a valid {n}×{n} sparse matrix matching M: {e}"
+            ))
+        })?;
     let lap = Laplacian { stiffness, mass };
     let params = eigen_params(k, shift, tol, slices);
     let e = heavy(py, || {
@@ -497,7 +514,9 @@ fn build(
         let mut eng = Engine::new(&cache_dir(cache), jobs, observer(progress))
             .map_err(|e| build_error(&pipeline, e))?;
         let opts = BuildOptions { jobs, keep_going };
-        let summary = eng.build(&lp, &opts).map_err(|e| build_error(&pipeline, e))?;
+        let summary = eng
+            .build(&lp, &opts)
+            .map_err(|e| build_error(&pipeline, e))?;
         serde_json::to_string_pretty(&summary).map_err(value_error)
     })
 }
@@ -506,41 +525,48 @@ fn build(
 /// cache lacks) and every accessor loads the stored artifacts.
 #[pyclass(module = "csd._csd")]
 struct Dataset {
-    eng: Engine,
+    eng: Mutex<Engine>,
     lp: LoadedPipeline,
     summary: String,
+    /// The last build's dataset (shapes kept, model-id order) and its salsa inputs.
+    ds: ResolvedDataset,
+    dsi: q::DatasetInput,
+    settings: q::Settings,
+}
+
+fn stage_error(e: q::StageError) -> PyErr {
+    value_error(e)
 }
 
 impl Dataset {
-    fn parts(&self) -> PyResult<(&csd::engine::dataset::ResolvedDataset, q::DatasetInput, q::Settings)> {
-        let none = || PyRuntimeError::new_err("no dataset was built");
-        Ok((
-            self.eng.last_dataset().ok_or_else(none)?,
-            self.eng.dataset_input().ok_or_else(none)?,
-            self.eng.settings().ok_or_else(none)?,
-        ))
+    fn engine(&self) -> PyResult<MutexGuard<'_, Engine>> {
+        self.eng
+            .lock()
+            .map_err(|_| PyRuntimeError::new_err("an earlier call on this dataset panicked"))
     }
 
-    fn shape(&mut self, i: usize) -> PyResult<q::ShapeInput> {
+    /// Shape `i`'s salsa input (registered by the build) and a database handle.
+    fn shape(&self, i: usize) -> PyResult<(q::ShapeInput, q::Database)> {
         if self.lp.pipeline.dataset.descriptors.is_some() {
             return Err(value_error(
                 "this pipeline imports precomputed descriptors: it has no meshes or eigenpairs",
             ));
         }
-        let (ds, _, _) = self.parts()?;
-        let n = ds.files.len();
-        let path = ds
-            .files
-            .get(i)
-            .cloned()
-            .ok_or_else(|| pyo3::exceptions::PyIndexError::new_err(format!("shape {i} is out of range 0..{n}")))?;
-        let file = self.lp.file.clone();
-        self.eng.shape_input(&path).map_err(|e| build_error(&file, e))
+        let n = self.ds.files.len();
+        let path =
+            self.ds.files.get(i).ok_or_else(|| {
+                PyIndexError::new_err(format!("shape {i} is out of range 0..{n}"))
+            })?;
+        let mut eng = self.engine()?;
+        let shape = eng
+            .shape_input(path)
+            .map_err(|e| build_error(&self.lp.file, e))?;
+        Ok((shape, eng.db().clone()))
     }
-}
 
-fn stage_error(e: q::StageError) -> PyErr {
-    value_error(e)
+    fn db(&self) -> PyResult<q::Database> {
+        Ok(self.engine()?.db().clone())
+    }
 }
 
 #[pymethods]
@@ -561,9 +587,22 @@ impl Dataset {
             let mut eng = Engine::new(&cache_dir(cache), jobs, observer(progress))
                 .map_err(|e| build_error(&pipeline, e))?;
             let opts = BuildOptions { jobs, keep_going };
-            let summary = eng.build(&lp, &opts).map_err(|e| build_error(&pipeline, e))?;
+            let summary = eng
+                .build(&lp, &opts)
+                .map_err(|e| build_error(&pipeline, e))?;
             let summary = serde_json::to_string_pretty(&summary).map_err(value_error)?;
-            Ok(Dataset { eng, lp, summary })
+            let none = || PyRuntimeError::new_err("the build made no dataset");
+            let ds = eng.last_dataset().ok_or_else(none)?.clone();
+            let dsi = eng.dataset_input().ok_or_else(none)?;
+            let settings = eng.settings().ok_or_else(none)?;
+            Ok(Dataset {
+                eng: Mutex::new(eng),
+                lp,
+                summary,
+                ds,
+                dsi,
+                settings,
+            })
         })
     }
 
@@ -574,54 +613,59 @@ impl Dataset {
 
     /// The descriptor matrix X (shapes × dimension), rows in model-id order.
     fn descriptor_matrix<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
-        let (_, dsi, _) = self.parts()?;
-        let db = self.eng.db().clone();
-        let m = heavy(py, || q::descriptor_matrix(&db, dsi).map_err(stage_error))?;
-        Ok(Array2::from_shape_vec((m.x.rows, m.x.cols), m.x.data.clone())
-            .map_err(value_error)?
-            .into_pyarray(py))
+        let db = self.db()?;
+        let dsi = self.dsi;
+        let m = heavy(py, move || {
+            q::descriptor_matrix(&db, dsi).map_err(stage_error)
+        })?;
+        Ok(
+            Array2::from_shape_vec((m.x.rows, m.x.cols), m.x.data.clone())
+                .map_err(value_error)?
+                .into_pyarray(py),
+        )
     }
 
     /// Class index of every shape (into `class_names`).
-    fn labels(&self) -> PyResult<Vec<usize>> {
-        Ok(self.parts()?.0.labels.clone())
+    fn labels(&self) -> Vec<usize> {
+        self.ds.labels.clone()
     }
 
-    fn class_names(&self) -> PyResult<Vec<String>> {
-        Ok(self.parts()?.0.class_names.clone())
+    fn class_names(&self) -> Vec<String> {
+        self.ds.class_names.clone()
     }
 
-    fn model_ids(&self) -> PyResult<Vec<u64>> {
-        Ok(self.parts()?.0.model_ids.clone())
+    fn model_ids(&self) -> Vec<u64> {
+        self.ds.model_ids.clone()
     }
 
-    fn files(&self) -> PyResult<Vec<PathBuf>> {
-        Ok(self.parts()?.0.files.clone())
+    fn files(&self) -> Vec<PathBuf> {
+        self.ds.files.clone()
     }
 
     /// The dataset scale the descriptors used.
     fn scale(&self) -> PyResult<f64> {
-        let (_, _, settings) = self.parts()?;
-        Ok(settings.scale(self.eng.db()))
+        Ok(self.settings.scale(&self.db()?))
     }
 
     /// Shape `i`'s stored eigenpairs: at the dataset scale (what the descriptors read,
     /// `scaled = True`) or as stored (unit area); plus the area in file units.
     fn eigenpairs<'py>(
-        &mut self,
+        &self,
         py: Python<'py>,
         i: usize,
         scaled: bool,
     ) -> PyResult<(Bound<'py, PyArray1<f64>>, Bound<'py, PyArray2<f64>>, f64)> {
-        let shape = self.shape(i)?;
-        let (_, _, settings) = self.parts()?;
-        let db = self.eng.db().clone();
-        let (values, vectors, n, area) = heavy(py, || {
+        let (shape, db) = self.shape(i)?;
+        let settings = self.settings;
+        let (values, vectors, n, area) = heavy(py, move || {
             let e = q::load_eigen(&db, settings, shape).map_err(stage_error)?;
             let (values, vectors) = if scaled {
                 e.at_scale(settings.scale(&db))
             } else {
-                (e.values.clone(), e.vectors.iter().map(|&v| f64::from(v)).collect())
+                (
+                    e.values.clone(),
+                    e.vectors.iter().map(|&v| f64::from(v)).collect(),
+                )
             };
             Ok((values, vectors, e.n, e.area))
         })?;
@@ -630,34 +674,39 @@ impl Dataset {
     }
 
     /// Shape `i`'s mesh after the mesh stage (file units), as stored.
-    fn mesh<'py>(&mut self, py: Python<'py>, i: usize) -> PyResult<MeshArrays<'py>> {
-        let shape = self.shape(i)?;
-        let (_, _, settings) = self.parts()?;
-        let db = self.eng.db().clone();
-        let m = heavy(py, || {
-            Ok(q::load_mesh(&db, settings, shape).map_err(stage_error)?.mesh.clone())
+    fn mesh<'py>(&self, py: Python<'py>, i: usize) -> PyResult<MeshArrays<'py>> {
+        let (shape, db) = self.shape(i)?;
+        let settings = self.settings;
+        let m = heavy(py, move || {
+            Ok(q::load_mesh(&db, settings, shape)
+                .map_err(stage_error)?
+                .mesh
+                .clone())
         })?;
         mesh_arrays(py, m)
     }
 
     /// The LMNN model of split `s`: (L, train indices, test indices).
+    #[allow(clippy::type_complexity)]
     fn lmnn<'py>(
         &self,
         py: Python<'py>,
         s: u32,
     ) -> PyResult<(Bound<'py, PyArray2<f64>>, Vec<usize>, Vec<usize>)> {
         if self.lp.pipeline.learn.method != LearnMethod::Lmnn {
-            return Err(value_error("this pipeline learns no metric (learn.method = \"none\")"));
+            return Err(value_error(
+                "this pipeline learns no metric (learn.method = \"none\")",
+            ));
         }
         let splits = self.lp.pipeline.eval.splits as u32;
         if s >= splits {
-            return Err(pyo3::exceptions::PyIndexError::new_err(format!(
+            return Err(PyIndexError::new_err(format!(
                 "split {s} is out of range 0..{splits}"
             )));
         }
-        let (_, dsi, _) = self.parts()?;
-        let db = self.eng.db().clone();
-        let a = heavy(py, || q::load_lmnn(&db, dsi, s).map_err(stage_error))?;
+        let db = self.db()?;
+        let dsi = self.dsi;
+        let a = heavy(py, move || q::load_lmnn(&db, dsi, s).map_err(stage_error))?;
         let l = Array2::from_shape_vec((a.model.l.rows, a.model.l.cols), a.model.l.data.clone())
             .map_err(value_error)?
             .into_pyarray(py);

@@ -82,8 +82,8 @@ meshes = "data"
 labels = "data/demo.cla"
 [dataset.generate]
 classes = 3
-per_class = 4
-resolution = 24
+per_class = 5
+resolution = 32
 seed = 5
 [eigen]
 k = 24

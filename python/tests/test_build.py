@@ -18,11 +18,11 @@ def stages(summary):
 def test_build_gives_the_cli_summary(tiny, tmp_path):
     pipeline, _, cli = tiny
     s = csd.build(pipeline, cache=tmp_path / "cache", out=tmp_path / "out")
-    assert s["pipeline"] == "tiny" and s["shapes"] == 12 and s["classes"] == 3
+    assert s["pipeline"] == "tiny" and s["shapes"] == 15 and s["classes"] == 3
     assert s["baseline"] == cli["baseline"]
     for m in ["accuracy"] + METRICS:
         assert s["learned"][m] == cli["learned"][m]
-    assert stages(s)["eigen"] == (12, 0)
+    assert stages(s)["eigen"] == (15, 0)
     assert json.loads((tmp_path / "out" / "summary.json").read_text())["baseline"] == s["baseline"]
     # A second build computes nothing; an override recomputes from wks on only.
     again = csd.build(pipeline, cache=tmp_path / "cache")
@@ -30,7 +30,7 @@ def test_build_gives_the_cli_summary(tiny, tmp_path):
     changed = csd.build(pipeline, cache=tmp_path / "cache", set={"descriptors.wks.variance": 4.5})
     st = stages(changed)
     assert st["mesh"][0] == st["laplacian"][0] == st["eigen"][0] == st["sihks"][0] == 0
-    assert st["wks"] == (12, 0)
+    assert st["wks"] == (15, 0)
     assert changed["overrides"] == ["descriptors.wks.variance=4.5"]
 
 
@@ -39,9 +39,9 @@ def test_open_reads_the_cache_and_computes_nothing(tiny):
     ds = csd.open(pipeline, cache=cache)
     assert all(c == 0 for c, _ in stages(ds.summary).values()), stages(ds.summary)
     assert ds.summary["baseline"] == cli["baseline"]
-    assert len(ds) == 12 and ds.X.shape == (12, 150)
+    assert len(ds) == 15 and ds.X.shape == (15, 150)
     assert sorted(set(ds.y.tolist())) == [0, 1, 2] and len(ds.classes) == 3
-    assert len(ds.model_ids) == 12 and all(f.endswith(".obj") for f in ds.files)
+    assert len(ds.model_ids) == 15 and all(f.endswith(".obj") for f in ds.files)
     np.testing.assert_allclose(np.linalg.norm(ds.X, axis=1), 1.0, rtol=1e-12)
 
 
@@ -88,7 +88,7 @@ def test_lmnn_in_python_equals_the_stored_model(tiny):
     with pytest.raises(IndexError):
         ds.lmnn(2)
     with pytest.raises(IndexError):
-        ds.eigenpairs(12)
+        ds.eigenpairs(15)
 
 
 def test_bad_pipeline_raises_the_cli_message(tmp_path, csd_bin):

@@ -69,8 +69,9 @@ def test_bad_eigen_parameters():
     with pytest.raises(TypeError):
         csd.eigenpairs(V, F, k=2.5)
     L, M = csd.laplacian(V, F)
+    V2, F2 = torus(20, 12)  # large enough for the sparse solver
     with pytest.raises(ValueError, match="not positive definite"):
-        csd.eigenpairs(L=L, M=M, k=5, shift=1e3)
+        csd.eigenpairs(V2, F2, k=5, shift=1e3, slices=1)
     with pytest.raises(ValueError, match="symmetric"):
         csd.eigenpairs(L=L + _upper(L), M=M, k=5)
     with pytest.raises(ValueError, match="diagonal"):

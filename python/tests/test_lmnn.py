@@ -1,7 +1,6 @@
 """csd.LMNN as a scikit-learn estimator."""
 import numpy as np
 import pytest
-import sklearn
 from sklearn.base import clone
 from sklearn.model_selection import GridSearchCV, cross_val_score
 from sklearn.neighbors import KNeighborsClassifier
@@ -10,23 +9,17 @@ from sklearn.utils.estimator_checks import parametrize_with_checks
 
 import csd
 
-# Checks that cannot pass, and why (see python/README.md). Every other check runs.
-SMALL_CLASSES = (
-    "the check fits on labels with classes of one or two samples; LMNN needs "
-    "n_neighbors + 1 = 3 samples per class and refuses smaller classes instead of "
-    "silently lowering n_neighbors"
-)
-EXPECTED_FAILED = {
-    "check_fit2d_1feature": SMALL_CLASSES,
-}
+# scikit-learn's checks fit on 2 to 10 features: n_components=None (n_features) there, as
+# the default 44 rows of L cannot exceed n_features (a ValueError, as for PCA).
 
 
 def noisy_blobs(n_per_class=20, classes=4, informative=3, noise=12, seed=0):
     """Classes separated in a few dimensions, hidden under large-variance noise ones:
-    Euclidean kNN does poorly, a learned metric well."""
+    Euclidean kNN does poorly, a learned metric well. The seed draws the samples; the class
+    centres are the same for every seed."""
+    centres = np.random.default_rng(1234).normal(size=(classes, informative)) * 2.0
     rng = np.random.default_rng(seed)
     y = np.repeat(np.arange(classes), n_per_class)
-    centres = rng.normal(size=(classes, informative)) * 2.0
     X = np.hstack(
         [centres[y] + 0.3 * rng.normal(size=(len(y), informative)),
          4.0 * rng.normal(size=(len(y), noise))]
@@ -34,12 +27,7 @@ def noisy_blobs(n_per_class=20, classes=4, informative=3, noise=12, seed=0):
     return X, y
 
 
-def _checks_kwargs():
-    major, minor = (int(x) for x in sklearn.__version__.split(".")[:2])
-    return {"expected_failed_checks": lambda est: EXPECTED_FAILED} if (major, minor) >= (1, 6) else {}
-
-
-@parametrize_with_checks([csd.LMNN(n_components=None)], **_checks_kwargs())
+@parametrize_with_checks([csd.LMNN(n_components=None), csd.LMNN(n_components=1, n_neighbors=1)])
 def test_sklearn_compatible(estimator, check):
     check(estimator)
 
