@@ -274,8 +274,16 @@ def _sets(set) -> list:
     return [str(s) for s in set]
 
 
-def _jobs(jobs):
-    return None if jobs is None else _count("jobs", jobs, 1)
+def _build_args(pipeline, cache, set, jobs, keep_going, progress) -> tuple:
+    """The arguments of _csd.build and _csd.Dataset, checked and converted."""
+    return (
+        os.fspath(pipeline),
+        None if cache is None else os.fspath(cache),
+        _sets(set),
+        None if jobs is None else _count("jobs", jobs, 1),
+        bool(keep_going),
+        bool(progress),
+    )
 
 
 def build(
@@ -296,14 +304,7 @@ def build(
     the same validation as the file. Progress bars are off unless ``progress=True``. With
     ``out`` the summary is also written to ``out/summary.json``.
     """
-    text = _csd.build(
-        os.fspath(pipeline),
-        None if cache is None else os.fspath(cache),
-        _sets(set),
-        _jobs(jobs),
-        bool(keep_going),
-        bool(progress),
-    )
+    text = _csd.build(*_build_args(pipeline, cache, set, jobs, keep_going, progress))
     summary = json.loads(text)
     if out is not None:
         os.makedirs(out, exist_ok=True)
@@ -383,12 +384,4 @@ def open(
     """Opens a pipeline's build from its cache: builds it as :func:`build` does, which on a
     built cache computes nothing (``summary["stages"]`` then shows every artifact reused),
     and returns a :class:`Dataset` whose accessors load the stored artifacts."""
-    inner = _csd.Dataset(
-        os.fspath(pipeline),
-        None if cache is None else os.fspath(cache),
-        _sets(set),
-        _jobs(jobs),
-        bool(keep_going),
-        bool(progress),
-    )
-    return Dataset(inner)
+    return Dataset(_csd.Dataset(*_build_args(pipeline, cache, set, jobs, keep_going, progress)))

@@ -14,7 +14,9 @@ use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex, MutexGuard};
 
-use csd::descriptors::{self, HksParams, PointDescriptors, SihksParams, WksParams};
+use csd::descriptors::{
+    self, DescriptorError, HksParams, PointDescriptors, SihksParams, WksParams,
+};
 use csd::engine::build::{BuildError, BuildOptions, Engine};
 use csd::engine::config::{LaplacianCfg, LaplacianKind, LearnMethod, LoadedPipeline, MeshCfg};
 use csd::engine::dataset::ResolvedDataset;
@@ -356,6 +358,18 @@ fn point_array(py: Python<'_>, d: PointDescriptors) -> PyResult<Bound<'_, PyArra
         .into_pyarray(py))
 }
 
+/// A point descriptor `f(values, vectors, n)` of borrowed eigenpairs, GIL released.
+fn point<'py>(
+    py: Python<'py>,
+    evals: &PyReadonlyArray1<'py, f64>,
+    evecs: &PyReadonlyArray2<'py, f64>,
+    f: impl FnOnce(&[f64], &[f64], usize) -> Result<PointDescriptors, DescriptorError> + Send,
+) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    let e = eigen_in(evals, evecs)?;
+    let d = heavy(py, || f(e.values, e.vectors, e.n).map_err(value_error))?;
+    point_array(py, d)
+}
+
 /// WKS point descriptors (n, dim).
 #[pyfunction]
 fn wks<'py>(
@@ -365,12 +379,8 @@ fn wks<'py>(
     dim: usize,
     variance: f64,
 ) -> PyResult<Bound<'py, PyArray2<f64>>> {
-    let e = eigen_in(&evals, &evecs)?;
     let p = WksParams { dim, variance };
-    let d = heavy(py, || {
-        descriptors::wks(e.values, e.vectors, e.n, &p).map_err(value_error)
-    })?;
-    point_array(py, d)
+    point(py, &evals, &evecs, |v, x, n| descriptors::wks(v, x, n, &p))
 }
 
 /// siHKS point descriptors (n, freqs).
@@ -383,12 +393,10 @@ fn sihks<'py>(
     t: [f64; 3],
     freqs: usize,
 ) -> PyResult<Bound<'py, PyArray2<f64>>> {
-    let e = eigen_in(&evals, &evecs)?;
     let p = SihksParams { alpha, t, freqs };
-    let d = heavy(py, || {
-        descriptors::sihks(e.values, e.vectors, e.n, &p).map_err(value_error)
-    })?;
-    point_array(py, d)
+    point(py, &evals, &evecs, |v, x, n| {
+        descriptors::sihks(v, x, n, &p)
+    })
 }
 
 /// HKS point descriptors (n, times).
@@ -399,12 +407,8 @@ fn hks<'py>(
     evecs: PyReadonlyArray2<'py, f64>,
     t: [f64; 3],
 ) -> PyResult<Bound<'py, PyArray2<f64>>> {
-    let e = eigen_in(&evals, &evecs)?;
     let p = HksParams { t };
-    let d = heavy(py, || {
-        descriptors::hks(e.values, e.vectors, e.n, &p).map_err(value_error)
-    })?;
-    point_array(py, d)
+    point(py, &evals, &evecs, |v, x, n| descriptors::hks(v, x, n, &p))
 }
 
 /// Area-weighted pooling of C-ordered point descriptors (n, dim) with the lumped mass (n,).
@@ -496,6 +500,27 @@ fn cache_dir(cache: Option<PathBuf>) -> PathBuf {
     csd::cli::cache_dir(&cache)
 }
 
+/// What `build` and `open` run: loads the pipeline (with its overrides) and builds it on
+/// an engine over `cache` as `csd build` does; returns the engine and the summary JSON.
+fn run_build(
+    pipeline: &Path,
+    cache: Option<PathBuf>,
+    sets: &[String],
+    jobs: Option<usize>,
+    keep_going: bool,
+    progress: bool,
+) -> PyResult<(LoadedPipeline, Engine, String)> {
+    let lp = load_pipeline(pipeline, sets)?;
+    let mut eng = Engine::new(&cache_dir(cache), jobs, observer(progress))
+        .map_err(|e| build_error(pipeline, e))?;
+    let opts = BuildOptions { jobs, keep_going };
+    let summary = eng
+        .build(&lp, &opts)
+        .map_err(|e| build_error(pipeline, e))?;
+    let json = serde_json::to_string_pretty(&summary).map_err(value_error)?;
+    Ok((lp, eng, json))
+}
+
 /// `build(pipeline, cache, sets, jobs, keep_going, progress) -> summary JSON`: what
 /// `csd build` does.
 #[pyfunction]
@@ -510,14 +535,7 @@ fn build(
     progress: bool,
 ) -> PyResult<String> {
     heavy(py, || {
-        let lp = load_pipeline(&pipeline, &sets)?;
-        let mut eng = Engine::new(&cache_dir(cache), jobs, observer(progress))
-            .map_err(|e| build_error(&pipeline, e))?;
-        let opts = BuildOptions { jobs, keep_going };
-        let summary = eng
-            .build(&lp, &opts)
-            .map_err(|e| build_error(&pipeline, e))?;
-        serde_json::to_string_pretty(&summary).map_err(value_error)
+        run_build(&pipeline, cache, &sets, jobs, keep_going, progress).map(|(_, _, json)| json)
     })
 }
 
@@ -583,14 +601,8 @@ impl Dataset {
         progress: bool,
     ) -> PyResult<Dataset> {
         heavy(py, || {
-            let lp = load_pipeline(&pipeline, &sets)?;
-            let mut eng = Engine::new(&cache_dir(cache), jobs, observer(progress))
-                .map_err(|e| build_error(&pipeline, e))?;
-            let opts = BuildOptions { jobs, keep_going };
-            let summary = eng
-                .build(&lp, &opts)
-                .map_err(|e| build_error(&pipeline, e))?;
-            let summary = serde_json::to_string_pretty(&summary).map_err(value_error)?;
+            let (lp, eng, summary) =
+                run_build(&pipeline, cache, &sets, jobs, keep_going, progress)?;
             let none = || PyRuntimeError::new_err("the build made no dataset");
             let ds = eng.last_dataset().ok_or_else(none)?.clone();
             let dsi = eng.dataset_input().ok_or_else(none)?;
