@@ -45,6 +45,24 @@ def load_pylmnn():
     return LargeMarginNearestNeighbor
 
 
+def load_metric_learn():
+    import metric_learn
+    import metric_learn._util as util
+
+    # metric-learn 0.7 passes force_all_finite, which scikit-learn >= 1.8 calls
+    # ensure_all_finite: rename it (no other change).
+    def renamed(f):
+        def call(*args, **kw):
+            if "force_all_finite" in kw:
+                kw["ensure_all_finite"] = kw.pop("force_all_finite")
+            return f(*args, **kw)
+        return call
+
+    util.check_X_y = renamed(util.check_X_y)
+    util.check_array = renamed(util.check_array)
+    return metric_learn
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("pipeline")
@@ -70,7 +88,7 @@ def main():
           bool(np.array_equal(same, splits[0]["components"])))
 
     PyLMNN = load_pylmnn()
-    import metric_learn
+    metric_learn = load_metric_learn()
 
     methods = {
         "csd.LMNN": lambda: csd.LMNN(n_neighbors=k, n_components=m, max_iter=it, mu=mu),
@@ -104,13 +122,13 @@ def main():
         print(f"  {name:<24} fit {rows[-1][1]:8.3f} s wall {rows[-1][2]:8.3f} s cpu   "
               f"1-NN accuracy {rows[-1][3]:.4f} ± {rows[-1][4]:.4f}", flush=True)
     base = next(r for r in rows if r[0] == "csd.LMNN")
-    print("\n| method | fit wall (s) | fit CPU (s) | wall / csd | 1-NN accuracy |")
-    print("|---|---|---|---|---|")
+    print("\n| method | fit wall (s) | fit CPU (s) | wall / csd | CPU / csd | 1-NN accuracy |")
+    print("|---|---|---|---|---|---|")
     for name, w, c, acc, sd in rows:
-        ratio = "" if np.isnan(w) else f"{w / base[1]:.1f}×"
-        ws = "" if np.isnan(w) else f"{w:.3f}"
-        cs = "" if np.isnan(c) else f"{c:.3f}"
-        print(f"| {name} | {ws} | {cs} | {ratio} | {acc:.3f} ± {sd:.3f} |")
+        fmt = lambda v, f: "" if np.isnan(v) else f(v)  # noqa: E731
+        print(f"| {name} | {fmt(w, '{:.3f}'.format)} | {fmt(c, '{:.3f}'.format)} | "
+              f"{fmt(w / base[1], '{:.1f}×'.format)} | {fmt(c / base[2], '{:.1f}×'.format)} | "
+              f"{acc:.3f} ± {sd:.3f} |")
 
 
 if __name__ == "__main__":
