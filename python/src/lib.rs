@@ -121,6 +121,18 @@ fn to_mesh(v: &PyReadonlyArray2<'_, f64>, f: &PyReadonlyArray2<'_, i64>) -> PyRe
 }
 
 type MeshArrays<'py> = (Bound<'py, PyArray2<f64>>, Bound<'py, PyArray2<i64>>);
+/// A prepared mesh and its notes.
+type Prepared<'py> = (
+    Bound<'py, PyArray2<f64>>,
+    Bound<'py, PyArray2<i64>>,
+    Vec<String>,
+);
+/// L, iterations, initial loss, final loss, active triplets.
+type Fitted<'py> = (Bound<'py, PyArray2<f64>>, usize, f64, f64, usize);
+/// Stored eigenvalues, eigenvectors and the area in file units.
+type StoredPairs<'py> = (Bound<'py, PyArray1<f64>>, Bound<'py, PyArray2<f64>>, f64);
+/// A split's L with its train and test rows.
+type SplitModel<'py> = (Bound<'py, PyArray2<f64>>, Vec<usize>, Vec<usize>);
 
 fn mesh_arrays(py: Python<'_>, m: Mesh) -> PyResult<MeshArrays<'_>> {
     let n = m.vertices.len();
@@ -157,11 +169,7 @@ fn prepare_mesh<'py>(
     components: &str,
     fill_holes: usize,
     target_faces: Option<usize>,
-) -> PyResult<(
-    Bound<'py, PyArray2<f64>>,
-    Bound<'py, PyArray2<i64>>,
-    Vec<String>,
-)> {
+) -> PyResult<Prepared<'py>> {
     let components = match components {
         "largest" => Components::Largest,
         "all" => Components::All,
@@ -452,7 +460,7 @@ fn lmnn_fit<'py>(
     max_iter: usize,
     mu: f64,
     grad_tol: f64,
-) -> PyResult<(Bound<'py, PyArray2<f64>>, usize, f64, f64, usize)> {
+) -> PyResult<Fitted<'py>> {
     let shape = x.shape();
     let xm = Matrix {
         rows: shape[0],
@@ -666,7 +674,7 @@ impl Dataset {
         py: Python<'py>,
         i: usize,
         scaled: bool,
-    ) -> PyResult<(Bound<'py, PyArray1<f64>>, Bound<'py, PyArray2<f64>>, f64)> {
+    ) -> PyResult<StoredPairs<'py>> {
         let (shape, db) = self.shape(i)?;
         let settings = self.settings;
         let (values, vectors, n, area) = heavy(py, move || {
@@ -699,12 +707,7 @@ impl Dataset {
     }
 
     /// The LMNN model of split `s`: (L, train indices, test indices).
-    #[allow(clippy::type_complexity)]
-    fn lmnn<'py>(
-        &self,
-        py: Python<'py>,
-        s: u32,
-    ) -> PyResult<(Bound<'py, PyArray2<f64>>, Vec<usize>, Vec<usize>)> {
+    fn lmnn<'py>(&self, py: Python<'py>, s: u32) -> PyResult<SplitModel<'py>> {
         if self.lp.pipeline.learn.method != LearnMethod::Lmnn {
             return Err(value_error(
                 "this pipeline learns no metric (learn.method = \"none\")",
@@ -726,6 +729,12 @@ impl Dataset {
     }
 }
 
+/// Panics inside the guard: the tests check it arrives as a `RuntimeError`.
+#[pyfunction]
+fn _panic_for_tests(py: Python<'_>) -> PyResult<()> {
+    heavy(py, || -> PyResult<()> { panic!("a deliberate panic") })
+}
+
 #[pymodule]
 fn _csd(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(read_mesh, m)?)?;
@@ -740,6 +749,7 @@ fn _csd(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(combine, m)?)?;
     m.add_function(wrap_pyfunction!(lmnn_fit, m)?)?;
     m.add_function(wrap_pyfunction!(build, m)?)?;
+    m.add_function(wrap_pyfunction!(_panic_for_tests, m)?)?;
     m.add_class::<Dataset>()?;
     m.add("DEFAULT_MOLLIFY", csd::spectral::DEFAULT_MOLLIFY_FACTOR)?;
     Ok(())

@@ -109,3 +109,9 @@ def test_bad_build_arguments(tmp_path):
         csd.build(tmp_path / "x.toml", set={"a": object()})
     with pytest.raises(ValueError):
         csd.build(tmp_path / "x.toml", jobs=0)
+
+
+def test_a_panic_is_a_runtime_error_not_an_abort():
+    with pytest.raises(RuntimeError, match="internal error in csd .*a deliberate panic"):
+        csd._csd._panic_for_tests()
+    assert csd.combine([3.0], [4.0]).tolist() == [0.6, 0.8]  # the interpreter goes on
