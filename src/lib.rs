@@ -6,6 +6,7 @@
 //! - [`linalg`]: the small dense matrix type and the row-halves matrix product shared by
 //!   the numeric layers.
 //! - [`mesh`]: mesh I/O, checks and repairs, class labels, the procedural demo dataset.
+//! - [`render`]: CPU thumbnails of meshes (canonical view, z-buffer, Lambert, PNG).
 //! - [`spectral`]: cotangent Laplace–Beltrami operator and its smallest eigenpairs.
 //! - [`descriptors`]: HKS, WKS, siHKS point descriptors and area-weighted pooling.
 //! - [`learn`]: LMNN metric learning and kNN classification.
@@ -21,5 +22,6 @@ pub mod eval;
 pub mod learn;
 pub mod linalg;
 pub mod mesh;
+pub mod render;
 pub mod report;
 pub mod spectral;

@@ -79,6 +79,7 @@ fn summary(acc: f64, shapes: usize, classes: usize) -> Summary {
         notes: vec!["repaired 2 degenerate faces in 7".to_string()],
         scale: 1.0,
         class_split: Vec::new(),
+        em_ceiling: Default::default(),
         ablation: None,
     }
 }
@@ -160,6 +161,7 @@ fn data(classes: usize, per_class: usize, names: Vec<String>) -> ReportData {
                 learned_accuracy: ms(0.7692, 0.02),
             },
         ],
+        gallery: None,
     }
 }
 

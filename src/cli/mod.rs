@@ -31,6 +31,8 @@ pub enum Command {
     Slurm(SlurmArgs),
     /// Print the smallest eigenvalues of a mesh's cotangent Laplacian (lumped mass).
     Spectrum(SpectrumArgs),
+    /// Draw a mesh in its canonical view as a PNG (the report's thumbnail renderer).
+    Render(RenderArgs),
     /// Inspect, verify or clean the artifact cache.
     Cache(CacheArgs),
     /// Time the per-shape stages on meshes (no cache): medians per size class, peak memory.
@@ -112,6 +114,30 @@ pub struct QueryArgs {
     pub sets: Vec<String>,
     #[arg(long)]
     pub json: bool,
+    /// Also write an HTML page with the query's picture and its top N as pictures.
+    #[arg(long, value_name = "FILE.html")]
+    pub report: Option<PathBuf>,
+}
+
+#[derive(Args, Debug)]
+pub struct RenderArgs {
+    /// The mesh file (.obj, .off, .ply, .stl).
+    pub mesh: PathBuf,
+    /// Output PNG file.
+    #[arg(short, long, value_name = "FILE.png")]
+    pub output: PathBuf,
+    /// Image side in pixels.
+    #[arg(long, default_value_t = 512)]
+    pub size: u32,
+    /// Turn about the shape's vertical axis, degrees.
+    #[arg(long, default_value_t = crate::render::ViewParams::THUMBNAIL.yaw, allow_negative_numbers = true)]
+    pub yaw: f64,
+    /// Tilt towards the viewer, degrees.
+    #[arg(long, default_value_t = crate::render::ViewParams::THUMBNAIL.pitch, allow_negative_numbers = true)]
+    pub pitch: f64,
+    /// Which connected components to keep (`mesh.components`).
+    #[arg(long, default_value = "largest", value_parser = ["largest", "all"])]
+    pub components: String,
 }
 
 #[derive(Args, Debug)]
@@ -235,6 +261,7 @@ pub fn run(cli: Cli) -> i32 {
         Command::Query(a) => query(a),
         Command::Slurm(a) => slurm(a),
         Command::Spectrum(a) => spectrum(a),
+        Command::Render(a) => render(a),
         Command::Cache(a) => cache(a),
         Command::Bench(a) => bench::run(a),
     };
@@ -308,9 +335,18 @@ fn build(a: BuildArgs) -> anyhow::Result<()> {
         }
         return Ok(());
     }
-    let summary = eng.build(&lp, &opts)?;
+    let mut summary = eng.build(&lp, &opts)?;
     let report = if a.report {
-        let data = crate::report::build_report_data(&eng, &lp, &summary)?;
+        // Pictures need meshes: a pipeline of imported descriptors gets no gallery.
+        let thumbnails = if lp.pipeline.dataset.descriptors.is_none() {
+            let all: Vec<usize> = (0..summary.shapes).collect();
+            let (t, count) = eng.thumbnails(&all, &crate::render::ViewParams::THUMBNAIL)?;
+            summary.stages.0.insert("thumbnail".to_string(), count);
+            Some(t.iter().map(|a| a.png.clone()).collect())
+        } else {
+            None
+        };
+        let data = crate::report::build_report_data(&eng, &lp, &summary, thumbnails)?;
         Some(crate::report::render_build_report(&data))
     } else {
         None
@@ -409,6 +445,31 @@ fn spectrum(a: SpectrumArgs) -> anyhow::Result<()> {
             out!("{i:>5} {l:.10e}");
         }
     }
+    Ok(())
+}
+
+fn render(a: RenderArgs) -> anyhow::Result<()> {
+    use crate::engine::config::{ComponentsCfg, MeshCfg};
+    let mesh_cfg = MeshCfg {
+        components: if a.components == "all" {
+            ComponentsCfg::All
+        } else {
+            ComponentsCfg::Largest
+        },
+        ..MeshCfg::default()
+    };
+    let view = crate::render::ViewParams {
+        size: a.size,
+        yaw: a.yaw,
+        pitch: a.pitch,
+    };
+    let r = crate::engine::spectrum::render_file(&a.mesh, &mesh_cfg, &view)
+        .map_err(|e| anyhow::anyhow!("{}: {e}", a.mesh.display()))?;
+    for n in &r.notes {
+        eprintln!("{n}");
+    }
+    crate::atomic_file::write_atomic(&a.output, |f| std::io::Write::write_all(f, &r.png))
+        .map_err(|e| anyhow::anyhow!("{}: cannot write: {e}", a.output.display()))?;
     Ok(())
 }
 
@@ -634,8 +695,37 @@ fn query(a: QueryArgs) -> anyhow::Result<()> {
         keep_going: false,
     };
     let r = eng.query(&lp, &opts, &a.mesh, a.top)?;
+    let page = match &a.report {
+        Some(path) => {
+            let view = crate::render::ViewParams::THUMBNAIL;
+            let which: Vec<usize> = r.results.iter().map(|h| h.index).collect();
+            let (thumbs, _) = eng.thumbnails(&which, &view)?;
+            let page = crate::report::QueryPage {
+                title: format!("csd query: {}", a.mesh.display()),
+                query: r.query.clone(),
+                predicted: r.predicted.clone(),
+                query_png: eng.file_thumbnail(&a.mesh, &view)?,
+                results: r
+                    .results
+                    .iter()
+                    .zip(&thumbs)
+                    .map(|(h, t)| crate::report::QueryPageHit {
+                        shape: h.shape.clone(),
+                        class: h.class.clone(),
+                        distance: h.distance,
+                        png: t.png.clone(),
+                    })
+                    .collect(),
+            };
+            Some((path.clone(), crate::report::render_query_report(&page)))
+        }
+        None => None,
+    };
     drop(eng);
     drop(bars);
+    if let Some((path, html)) = page {
+        write_report(&path, &html, a.common.quiet)?;
+    }
     if a.json {
         out!("{}", serde_json::to_string_pretty(&r)?);
     } else {

@@ -65,10 +65,21 @@ pub fn summary_table(s: &Summary) -> String {
         ("map", b.map, &l.map),
     ] {
         let _ = writeln!(o, "{:<9} {:>16.4} {:>24}", name, base, pm(learned));
+        if name == "em" {
+            let c = &s.em_ceiling;
+            let _ = writeln!(
+                o,
+                "{:<9} {:>16.4} {:>24}",
+                "em max",
+                c.baseline,
+                pm(&c.learned)
+            );
+        }
     }
     let _ = writeln!(
         o,
-        "(baseline accuracy: kNN in the descriptor space on the same splits)"
+        "(baseline accuracy: kNN in the descriptor space on the same splits; em max: the E of a \
+         perfect ranking on the same set, bounded by the class sizes)"
     );
     if !l.search.is_empty() {
         o.push_str(&search_table(&l.search));

@@ -10,7 +10,8 @@ use super::queries::{
 };
 use super::store::Store;
 use super::summary::{
-    AblationRow, DatasetPaths, Learned, Skipped, SplitChoice, StageCount, Stages, Summary,
+    AblationRow, DatasetPaths, EmCeiling, Learned, MeanStd, Skipped, SplitChoice, StageCount,
+    Stages, Summary,
 };
 use rayon::prelude::*;
 use salsa::Setter;
@@ -93,6 +94,9 @@ pub struct ShardSummary {
 /// One ranked database shape of a query.
 #[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
 pub struct QueryHit {
+    /// Index of the shape in the dataset (model-id order); not part of the JSON output.
+    #[serde(skip)]
+    pub index: usize,
     pub shape: String,
     pub class: String,
     pub distance: f64,
@@ -798,6 +802,7 @@ impl Engine {
             notes,
             scale: settings.scale(&self.db),
             class_split,
+            em_ceiling: em_ceiling(&good_labels, &outcomes[0]),
             ablation,
         })
     }
@@ -1018,6 +1023,7 @@ impl Engine {
                 .iter()
                 .take(top)
                 .map(|&(d, i)| QueryHit {
+                    index: i,
                     shape: name(i),
                     class: ds.class_names[ds.labels[i]].clone(),
                     distance: d,
@@ -1143,6 +1149,80 @@ impl Engine {
         Ok(s)
     }
 
+    /// Thumbnails (PNG bytes) of the last build's shapes `which` (indices in model-id
+    /// order), drawn in parallel where not cached, and what that took as a stage count.
+    pub fn thumbnails(
+        &self,
+        which: &[usize],
+        view: &crate::render::ViewParams,
+    ) -> Result<(Vec<Arc<q::ThumbnailArtifact>>, StageCount), BuildError> {
+        let (Some(settings), Some(dsi)) = (self.settings, self.dataset) else {
+            return Err(BuildError::Dataset("no dataset was built".into()));
+        };
+        let shapes = dsi.shapes(&self.db);
+        let picked: Vec<ShapeInput> = which
+            .iter()
+            .map(|&i| {
+                shapes.get(i).copied().ok_or_else(|| {
+                    BuildError::Dataset(format!("shape {i} is not in the last build"))
+                })
+            })
+            .collect::<Result<_, _>>()?;
+        let reused = picked
+            .iter()
+            .filter(|&&s| {
+                let key = q::thumbnail_key(&self.db, settings, s, view);
+                self.db.ctx().store.contains("thumbnail", &key)
+            })
+            .count();
+        let seconds_before = self.thumbnail_seconds();
+        self.observer
+            .stage_started("thumbnail", picked.len() as u64);
+        let db = self.db.clone();
+        let view = *view;
+        let drawn: Result<Vec<_>, StageError> = self.pool.install(move || {
+            picked
+                .par_iter()
+                .map_with(db, |db, &s| {
+                    let t = q::load_thumbnail(db, settings, s, &view);
+                    db.ctx().observer.stage_progress("thumbnail");
+                    t
+                })
+                .collect()
+        });
+        self.observer.stage_finished("thumbnail");
+        let drawn = drawn.map_err(BuildError::Stage)?;
+        let count = StageCount {
+            computed: drawn.len() - reused,
+            reused,
+            seconds: self.thumbnail_seconds() - seconds_before,
+        };
+        Ok((drawn, count))
+    }
+
+    /// The thumbnail of one mesh file (a query shape), through the same cached mesh stage.
+    pub fn file_thumbnail(
+        &mut self,
+        path: &Path,
+        view: &crate::render::ViewParams,
+    ) -> Result<Vec<u8>, BuildError> {
+        let Some(settings) = self.settings else {
+            return Err(BuildError::Dataset("no dataset was built".into()));
+        };
+        let shape = self.shape_input(path)?;
+        let t = q::load_thumbnail(&self.db, settings, shape, view).map_err(BuildError::Stage)?;
+        Ok(t.png.clone())
+    }
+
+    fn thumbnail_seconds(&self) -> f64 {
+        self.db
+            .ctx()
+            .log
+            .stages()
+            .get("thumbnail")
+            .map_or(0.0, |l| l.seconds)
+    }
+
     pub fn descriptors_of(&self, p: &Pipeline) -> Vec<Descriptor> {
         p.pooling.combine.clone()
     }
@@ -1237,6 +1317,26 @@ fn split_outcome(
         search_key: q::search_key(db, dsi, view, id)?,
         search: q::load_search(db, dsi, view, s)?,
     })
+}
+
+/// The E-measure's ceiling on all shapes and on each split's test part (mean ± std).
+fn em_ceiling(labels: &[usize], o: &[SplitOutcome]) -> EmCeiling {
+    let of = |l: &[usize]| crate::eval::e_measure_ceiling(l).unwrap_or(0.0);
+    let splits: Vec<f64> = o
+        .iter()
+        .map(|x| {
+            of(&x
+                .metrics
+                .test
+                .iter()
+                .map(|&i| labels[i])
+                .collect::<Vec<_>>())
+        })
+        .collect();
+    EmCeiling {
+        baseline: of(labels),
+        learned: MeanStd::of(&splits),
+    }
 }
 
 fn runs_of(o: &[SplitOutcome]) -> Vec<(f64, f64, crate::eval::RetrievalMetrics)> {

@@ -46,6 +46,7 @@ pub mod version {
     pub const SEARCH: u32 = 2;
     pub const TRIAL: u32 = 2;
     pub const SCALE: u32 = 1;
+    pub const THUMBNAIL: u32 = 1;
 }
 
 /// A failure of one stage, for one shape or for the dataset; never stored in the cache.
@@ -445,6 +446,45 @@ fn decimate_mesh(
         notes.push(format!("{at}: repaired after decimation: {report}"));
     }
     Ok(d)
+}
+
+/// A shape's picture ([`crate::render`]): PNG bytes of the cleaned mesh in its canonical view.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct ThumbnailArtifact {
+    pub png: Vec<u8>,
+}
+
+/// Key of a shape's thumbnail: the cleaned mesh's key and the view (size and angles). Not
+/// part of [`shape_keys`]: a plain build never computes one; reports and `csd query
+/// --report` ask for them.
+pub fn thumbnail_key(
+    db: &dyn Db,
+    settings: Settings,
+    shape: ShapeInput,
+    view: &crate::render::ViewParams,
+) -> Key {
+    Key::derive(
+        "thumbnail",
+        version::THUMBNAIL,
+        view,
+        &[mesh_key(db, settings, shape)],
+    )
+}
+
+/// The shape's thumbnail, drawn from its (cached) cleaned mesh when not stored yet.
+pub fn load_thumbnail(
+    db: &dyn Db,
+    settings: Settings,
+    shape: ShapeInput,
+    view: &crate::render::ViewParams,
+) -> Result<Arc<ThumbnailArtifact>, StageError> {
+    let key = thumbnail_key(db, settings, shape, view);
+    produce(db, "thumbnail", key, || {
+        let m = load_mesh(db, settings, shape)?;
+        let png = crate::render::render_png(&m.mesh, view)
+            .map_err(|e| StageError::new(origin(db, shape), "thumbnail", e))?;
+        Ok(ThumbnailArtifact { png })
+    })
 }
 
 fn laplacian_key_of(db: &dyn Db, settings: Settings, mesh: Key) -> Key {

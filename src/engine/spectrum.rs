@@ -1,4 +1,5 @@
-//! `csd spectrum`: one mesh's smallest eigenvalues, without the cache.
+//! `csd spectrum` and `csd render`: one mesh file through the mesh stage, then its smallest
+//! eigenvalues or its picture, without the cache.
 use crate::engine::config::{EigenCfg, LaplacianCfg, MeshCfg};
 use crate::engine::queries::{laplacian_of, prepare_mesh};
 use crate::mesh::{self, MeshFormat};
@@ -27,13 +28,7 @@ pub fn spectrum(
     if !(scale.is_finite() && scale > 0.0) {
         return Err(format!("--scale must be a finite number > 0, got {scale}"));
     }
-    let format = MeshFormat::from_path(path)
-        .ok_or("unknown mesh format (expected .obj, .off, .ply or .stl)")?;
-    let bytes = std::fs::read(path).map_err(|e| format!("cannot read: {e}"))?;
-    let raw = mesh::parse_mesh(&bytes, format).map_err(|e| e.to_string())?;
-    let mut notes = Vec::new();
-    let at = path.display().to_string();
-    let mut m = prepare_mesh(raw, mesh_cfg, &at, &mut notes).map_err(|e| e.message)?;
+    let (mut m, notes) = prepared_mesh(path, mesh_cfg)?;
     mesh::repair::scale(&mut m, scale);
     let n = m.vertices.len();
     if k == 0 || k >= n {
@@ -56,4 +51,38 @@ pub fn spectrum(
         eigenvalues: pairs.values,
         notes,
     })
+}
+
+/// Reads a mesh file and runs the pipeline's mesh stage on it (weld, repairs, components,
+/// holes), returning the mesh and the repair notes. Errors are one line without the path.
+pub fn prepared_mesh(
+    path: &std::path::Path,
+    mesh_cfg: &MeshCfg,
+) -> Result<(mesh::Mesh, Vec<String>), String> {
+    let format = MeshFormat::from_path(path)
+        .ok_or("unknown mesh format (expected .obj, .off, .ply or .stl)")?;
+    let bytes = std::fs::read(path).map_err(|e| format!("cannot read: {e}"))?;
+    let raw = mesh::parse_mesh(&bytes, format).map_err(|e| e.to_string())?;
+    let mut notes = Vec::new();
+    let at = path.display().to_string();
+    let m = prepare_mesh(raw, mesh_cfg, &at, &mut notes).map_err(|e| e.message)?;
+    Ok((m, notes))
+}
+
+/// A mesh file's picture (`csd render`): PNG bytes and the mesh stage's notes.
+pub struct Rendered {
+    pub png: Vec<u8>,
+    pub notes: Vec<String>,
+}
+
+/// The mesh stage on the file, then [`crate::render::render_png`] in the canonical view:
+/// the same picture as the thumbnail stage draws for this file and `[mesh]` section.
+pub fn render_file(
+    path: &std::path::Path,
+    mesh_cfg: &MeshCfg,
+    view: &crate::render::ViewParams,
+) -> Result<Rendered, String> {
+    let (m, notes) = prepared_mesh(path, mesh_cfg)?;
+    let png = crate::render::render_png(&m, view).map_err(|e| e.to_string())?;
+    Ok(Rendered { png, notes })
 }

@@ -6,7 +6,7 @@ use serde::{Deserialize, Serialize, Serializer};
 use std::collections::BTreeMap;
 
 /// Stages in dataflow order (the order of the `stages` object).
-pub const STAGE_ORDER: [&str; 11] = [
+pub const STAGE_ORDER: [&str; 12] = [
     "mesh",
     "laplacian",
     "eigen",
@@ -18,6 +18,7 @@ pub const STAGE_ORDER: [&str; 11] = [
     "search",
     "lmnn",
     "metrics",
+    "thumbnail",
 ];
 
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
@@ -184,6 +185,17 @@ impl Learned {
     }
 }
 
+/// The most E-measure any ranking can reach on each evaluated set
+/// ([`crate::eval::e_measure_ceiling`]): E (top 32) is bounded by the class sizes, so a test
+/// part of small classes has a lower ceiling than all shapes. Read E against it.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct EmCeiling {
+    /// All shapes (the baseline's set).
+    pub baseline: f64,
+    /// The splits' test parts, mean ± std over the splits (the learned E's sets).
+    pub learned: MeanStd,
+}
+
 /// How every split divides one class (the counts do not depend on the seed).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ClassSplit {
@@ -226,6 +238,10 @@ pub struct Summary {
     /// Per class, in class order: shapes and the train/test counts of every split.
     #[serde(default)]
     pub class_split: Vec<ClassSplit>,
+    /// The E-measure's ceiling on the baseline's and the splits' sets (`baseline.em`,
+    /// `learned.em` and the ablation's `em` are read against it).
+    #[serde(default)]
+    pub em_ceiling: EmCeiling,
     /// `learn.ablation = true`: WKS, siHKS and CSD, each without and with LMNN (Table 3).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub ablation: Option<Vec<AblationRow>>,

@@ -272,12 +272,7 @@ impl Totals {
             return Err(EvalError::NoRelevantQueries);
         }
         let c = self.counted as f64;
-        let (p, rec) = (self.p / c, self.r / c);
-        let em = if p > 0.0 && rec > 0.0 {
-            2.0 / (1.0 / p + 1.0 / rec)
-        } else {
-            0.0
-        };
+        let em = e_measure(self.p / c, self.r / c);
         let steps = self.pr.len().saturating_sub(1).max(1);
         let pr = self
             .pr
@@ -295,6 +290,46 @@ impl Totals {
         };
         Ok((metrics, pr))
     }
+}
+
+/// E = 2/(1/P + 1/R), the harmonic mean of the mean precision and recall; 0 when either is 0.
+fn e_measure(p: f64, rec: f64) -> f64 {
+    if p > 0.0 && rec > 0.0 {
+        2.0 / (1.0 / p + 1.0 / rec)
+    } else {
+        0.0
+    }
+}
+
+/// The E-measure a perfect ranking scores on these labels, the most any ranking can: each
+/// counted query (class size C ≥ 2, R = C − 1) ranks its R relevant shapes first, so
+/// hits(first L) = min(R, L) with L = min(32, n − 1), P_q = min(R, L)/L, R_q = min(R, L)/R,
+/// and E = 2/(1/P̄ + 1/R̄) over the counted queries, as the metrics compute it. Each P_q and R_q
+/// is then at its maximum and E grows with both, so no ranking exceeds it. With every class
+/// of 6 shapes (n > 32): P = 5/32, R = 1, E = 10/37 ≈ 0.270; of 10 shapes: 18/41 ≈ 0.439.
+/// Errors: fewer than 2 shapes; no class with 2 shapes.
+pub fn e_measure_ceiling(labels: &[usize]) -> Result<f64, EvalError> {
+    let n = labels.len();
+    if n < 2 {
+        return Err(EvalError::TooFewShapes { got: n });
+    }
+    let cutoff = E_MEASURE_CUTOFF.min(n - 1);
+    let (mut p, mut r, mut counted) = (0.0, 0.0, 0usize);
+    for size in class_sizes(labels).into_values() {
+        let relevant = size - 1;
+        if relevant == 0 {
+            continue;
+        }
+        let h = relevant.min(cutoff) as f64;
+        // `size` queries of this class, each with the same P_q and R_q.
+        p += size as f64 * h / cutoff as f64;
+        r += size as f64 * h / relevant as f64;
+        counted += size;
+    }
+    if counted == 0 {
+        return Err(EvalError::NoRelevantQueries);
+    }
+    Ok(e_measure(p / counted as f64, r / counted as f64))
 }
 
 /// Queries scored at once by [`retrieval_evaluation`] before their scores are summed and
@@ -530,6 +565,62 @@ mod tests {
         for (g, w) in pr.iter().zip(want) {
             assert!(close(g.0, w.0) && close(g.1, w.1), "{g:?} vs {w:?}");
         }
+    }
+
+    #[test]
+    fn e_ceiling_by_hand() {
+        // Two classes of 3 (n = 6, L = 5, R = 2): P = 2/5, R = 1 → 2/(5/2 + 1) = 4/7.
+        assert!(close(
+            e_measure_ceiling(&[0, 0, 0, 1, 1, 1]).unwrap(),
+            4.0 / 7.0
+        ));
+        // Classes of 6 and 10 and a singleton (skipped): n = 17, L = 16; P̄ = (6·5/16 +
+        // 10·9/16)/16 = 15/32, R̄ = 1 → 2/(32/15 + 1) = 30/47.
+        let mut l = vec![0; 6];
+        l.extend([1; 10]);
+        l.push(2);
+        assert!(close(e_measure_ceiling(&l).unwrap(), 30.0 / 47.0));
+        // The figures, n > 32: classes of 6 → 10/37 = 0.2703, of 10 → 18/41 = 0.439.
+        let sixes: Vec<usize> = (0..60).map(|i| i / 6).collect();
+        assert!(close(e_measure_ceiling(&sixes).unwrap(), 10.0 / 37.0));
+        let tens: Vec<usize> = (0..60).map(|i| i / 10).collect();
+        assert!(close(e_measure_ceiling(&tens).unwrap(), 18.0 / 41.0));
+        // A class larger than the cutoff: 40 shapes (R = 39 > L = 32) and 10 shapes, n = 50.
+        // P̄ = (40·1 + 10·9/32)/50 = 1370/1600, R̄ = (40·32/39 + 10·1)/50 = 167/195.
+        let mut l = vec![0; 40];
+        l.extend([1; 10]);
+        let (p, r) = (1370.0 / 1600.0, 167.0 / 195.0);
+        assert!(close(
+            e_measure_ceiling(&l).unwrap(),
+            2.0 / (1.0 / p + 1.0 / r)
+        ));
+        assert_eq!(
+            e_measure_ceiling(&[0, 1, 2]),
+            Err(EvalError::NoRelevantQueries)
+        );
+        assert_eq!(
+            e_measure_ceiling(&[0]),
+            Err(EvalError::TooFewShapes { got: 1 })
+        );
+    }
+
+    #[test]
+    fn a_perfect_ranking_reaches_the_e_ceiling() {
+        // Classes of 7, 12 and 40 points far apart on a line: every ranking is perfect.
+        let labels: Vec<usize> = (0..59)
+            .map(|i| usize::from(i >= 7) + usize::from(i >= 19))
+            .collect();
+        let pos: Vec<f64> = labels
+            .iter()
+            .enumerate()
+            .map(|(i, &c)| c as f64 * 1e3 + i as f64 * 1e-3)
+            .collect();
+        let m = retrieval_metrics(&line(&pos), &labels).unwrap();
+        assert!(close(m.em, e_measure_ceiling(&labels).unwrap()));
+        // Any other ranking scores at most the ceiling.
+        let shuffled: Vec<f64> = (0..59).map(|i| ((i * 37) % 59) as f64).collect();
+        let m = retrieval_metrics(&line(&shuffled), &labels).unwrap();
+        assert!(m.em <= e_measure_ceiling(&labels).unwrap() + 1e-15);
     }
 
     #[test]

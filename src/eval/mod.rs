@@ -7,7 +7,7 @@ pub mod splits;
 pub mod tuning;
 
 pub use metrics::{
-    f_measure, pairwise_distances, precision_recall_curve, retrieval_evaluation,
+    e_measure_ceiling, f_measure, pairwise_distances, precision_recall_curve, retrieval_evaluation,
     retrieval_evaluation_rows, retrieval_metrics, retrieval_metrics_from_distances,
     RetrievalMetrics,
 };

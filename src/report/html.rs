@@ -142,6 +142,15 @@ table.runs td,table.grouped td{white-space:nowrap}
 table.conf td,table.conf th{padding:1px 4px;min-width:16px}
 table.conf td.diag{outline:2px solid #1a7f37;outline-offset:-2px;font-weight:bold}
 .note{color:#8a4b00;font-size:13px}
+.sprite{position:absolute;width:0;height:0;overflow:hidden}
+.gallery{display:flex;flex-wrap:wrap;gap:8px;margin:6px 0 14px 0;align-items:flex-start}
+figure.slot{border:3px solid #ddd;border-radius:4px;padding:2px;width:102px;text-align:center}
+figure.slot figcaption{font-size:11px;overflow-wrap:anywhere}
+figure.slot.query{border-color:#555}
+figure.slot.ok{border-color:#1a7f37}
+figure.slot.bad{border-color:#cf222e}
+.tips .pop{visibility:hidden;pointer-events:none}
+.tips .pt:hover .pop{visibility:visible}
 ";
 
 /// A complete HTML5 document with `title` (escaped here) and an already-built `body`.

@@ -2,12 +2,16 @@
 //! paper's result tables (Tables 1–3), precision–recall curves (Figs. 6–7), the shape space
 //! before and after LMNN (Fig. 5) and a per-class confusion table.
 //!
-//! Output is one HTML5 document with inline SVG and an inline style sheet: no scripts, no
-//! network, no fonts. Every string taken from the data is HTML-escaped. Rendering is pure and
+//! With thumbnails (`gallery`), a fifth section shows the shapes as pictures and hovering a
+//! point of the shape-space plots shows its shape ([`gallery`]; CSS only).
+//!
+//! Output is one HTML5 document with inline SVG, inline PNG data URIs and an inline style
+//! sheet: no scripts, no network, no fonts. Every string taken from the data is HTML-escaped. Rendering is pure and
 //! deterministic (same data ⇒ same bytes). Inconsistent input (lengths that disagree, labels
 //! out of range, non-finite values) never panics: what cannot be drawn is left out and listed
 //! under "Data notes" in the document.
 mod collect;
+pub mod gallery;
 mod html;
 mod plots;
 mod projection;
@@ -19,7 +23,10 @@ use crate::linalg::Matrix;
 use html::{escape, header, mean_std, num, row, secs, series_color, series_marker, swatch, Marker};
 use plots::{Bars, Curve, ScatterPoint};
 
-pub use collect::{build_report_data, mean_curve};
+pub use collect::{build_report_data, gallery_data, mean_curve, nearest};
+pub use gallery::{
+    render_query_report, Gallery, Misclassified, Neighbour, QueryPage, QueryPageHit, QueryRow,
+};
 pub use plots::PlotError;
 pub use projection::project_2d;
 
@@ -46,6 +53,9 @@ pub struct ReportData {
     pub confusion: Vec<Vec<usize>>,
     /// Optional Table-3-like rows; may be empty.
     pub ablation: Vec<AblationRow>,
+    /// The shapes as pictures (section 5 and the scatter plots' hover); `None` without
+    /// thumbnails (e.g. a pipeline of imported descriptors).
+    pub gallery: Option<Gallery>,
 }
 
 /// One row of the ablation table (the paper's Table 3): a descriptor variant (with or
@@ -74,6 +84,16 @@ pub fn render_build_report(data: &ReportData) -> String {
     let mut notes: Vec<String> = Vec::new();
     let mut body = String::new();
     let s = &data.summary;
+    if let Some(g) = &data.gallery {
+        if g.thumbnails.len() != data.labels.len() {
+            notes.push(format!(
+                "{} thumbnails for {} shapes",
+                g.thumbnails.len(),
+                data.labels.len()
+            ));
+        }
+        body.push_str(&gallery::sprite(&g.thumbnails));
+    }
     let _ = writeln!(body, "<h1>{}</h1>", escape(&data.title));
     body.push_str(&summary_meta(s));
 
@@ -105,6 +125,16 @@ pub fn render_build_report(data: &ReportData) -> String {
 
     body.push_str("<h2>4. Confusion (test shapes, summed over the splits)</h2>\n");
     body.push_str(&confusion_table(&data.confusion, &data.class_names));
+
+    if let Some(g) = &data.gallery {
+        body.push_str("<h2>5. Shapes</h2>\n");
+        let names = gallery::Names {
+            shapes: &data.shape_names,
+            classes: &data.class_names,
+            labels: &data.labels,
+        };
+        body.push_str(&gallery::gallery_section(g, &names));
+    }
 
     body.push_str(&lists(s, &notes));
     html::document(&data.title, &body)
@@ -225,6 +255,13 @@ fn metrics_table(s: &Summary) -> String {
     ];
     for (name, base, learned) in retrieval {
         out.push_str(&row(name, &[num(base), mean_std(learned)]));
+        if name == "E-measure" {
+            let c = &s.em_ceiling;
+            out.push_str(&row(
+                "E-measure ceiling (a perfect ranking on the same set)",
+                &[num(c.baseline), mean_std(&c.learned)],
+            ));
+        }
     }
     out.push_str("</table>\n");
     if !l.per_split_accuracy.is_empty() {
@@ -350,14 +387,21 @@ fn shape_space(data: &ReportData, notes: &mut Vec<String>) -> String {
         if dropped > 0 {
             notes.push(format!("{title}: {dropped} shape(s) could not be projected (non-finite values) and are not drawn"));
         }
+        let pictured = |i: usize| {
+            data.gallery
+                .as_ref()
+                .is_some_and(|g| g.thumbnails.get(i).is_some_and(|t| !t.is_empty()))
+        };
         let points: Vec<ScatterPoint<'_>> = xy
             .iter()
             .zip(&data.labels)
             .zip(&tips)
-            .map(|((p, &c), tip)| ScatterPoint {
+            .enumerate()
+            .map(|(i, ((p, &c), tip))| ScatterPoint {
                 xy: *p,
                 class: Some(c),
                 tip,
+                thumb: pictured(i).then_some(i),
             })
             .collect();
         let _ = writeln!(out, "<figure>");
@@ -368,9 +412,10 @@ fn shape_space(data: &ReportData, notes: &mut Vec<String>) -> String {
         let _ = writeln!(
             out,
             "<figcaption>{} shapes, {}-dimensional, projected on their top two principal directions \
-             (equal axis scales). Hover a point for its shape.</figcaption>\n</figure>",
+             (equal axis scales). Hover a point for its shape{}.</figcaption>\n</figure>",
             points.len(),
-            m.cols
+            m.cols,
+            if data.gallery.is_some() { " and its picture" } else { "" }
         );
     }
     out.push_str("</div>\n");

@@ -212,6 +212,9 @@ pub struct ScatterPoint<'a> {
     pub class: Option<usize>,
     /// Hover text (shape and class name), escaped here.
     pub tip: &'a str,
+    /// Shape index whose thumbnail symbol (`#th-I`, [`super::gallery::sprite`]) pops up on
+    /// hover.
+    pub thumb: Option<usize>,
 }
 
 /// A 2-D scatter plot of shapes coloured by class (the paper's Fig. 5), with equal scales on
@@ -273,11 +276,22 @@ pub fn scatter_plot(
             }
             .map_err(&e)?;
             let (px, py) = chart.backend_coord(&at);
-            let _ = writeln!(
-                tips,
+            let circle = format!(
                 "<circle cx=\"{px}\" cy=\"{py}\" r=\"6\" fill=\"#000\" fill-opacity=\"0\"><title>{}</title></circle>",
                 escape(p.tip)
             );
+            match p.thumb {
+                Some(i) => {
+                    let _ = writeln!(
+                        tips,
+                        "<g class=\"pt\">{circle}{}</g>",
+                        hover_picture(i, px, py)
+                    );
+                }
+                None => {
+                    let _ = writeln!(tips, "{circle}");
+                }
+            }
         }
         if finite.is_empty() {
             root.draw(&Text::new(
@@ -295,6 +309,23 @@ pub fn scatter_plot(
         format!("<g class=\"tips\">\n{tips}</g>\n")
     };
     Ok(finish(buf, title, &extra))
+}
+
+/// The picture shown while the pointer is on a point at (px, py): shape `i`'s thumbnail
+/// symbol on a white card, right of the point (left of it near the right edge), kept inside
+/// the 560 × 540 plot.
+fn hover_picture(i: usize, px: i32, py: i32) -> String {
+    let side = super::gallery::THUMB_PX as i32;
+    let x = if px + 10 + side <= 560 {
+        px + 10
+    } else {
+        px - 10 - side
+    };
+    let y = (py - side / 2).clamp(0, 540 - side);
+    format!(
+        "<g class=\"pop\"><rect x=\"{x}\" y=\"{y}\" width=\"{side}\" height=\"{side}\" fill=\"#fff\" stroke=\"#888\"/><use href=\"#{}\" x=\"{x}\" y=\"{y}\" width=\"{side}\" height=\"{side}\"/></g>",
+        super::gallery::symbol_id(i)
+    )
 }
 
 /// One curve of a metric-versus-parameter plot: (x, mean, std) points, sorted by x here.

@@ -1,0 +1,257 @@
+//! The canonical frame of a surface: where a shape's thumbnail looks from.
+//!
+//! Rule (documented in README.md "Thumbnails"):
+//! 1. Moments of the surface with uniform area density: area A, centroid μ = (1/A)∫x dA and
+//!    covariance C = (1/A)∫(x−μ)(x−μ)ᵀ dA, integrated exactly per triangle.
+//! 2. The principal axes e₁, e₂, e₃ are C's eigenvectors by decreasing variance (for a
+//!    standing body: height, width, depth).
+//! 3. Signs: e₁ and e₃ point where the surface's third moment ∫((x−μ)·e)³ dA is positive
+//!    (the skewed side: for a body, toes and face make the front, the head or the legs the
+//!    top); e₂ = e₃ × e₁ makes the frame right-handed, so the view is a rotation, never a
+//!    mirror. e₂ is not signed by its own skewness because bodies are left–right symmetric:
+//!    that moment is near zero and its sign would flip from pose to pose.
+//!
+//! Every step commutes with a rigid motion (the moments rotate with the shape, and cross
+//! products with proper rotations), so a rotated or translated copy of a mesh gets the same
+//! canonical coordinates up to round-off.
+use crate::mesh::Mesh;
+
+/// Origin and orthonormal right-handed axes (`axes[k]` is e_{k+1}), variances descending.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Frame {
+    pub origin: [f64; 3],
+    pub axes: [[f64; 3]; 3],
+    pub variances: [f64; 3],
+}
+
+pub(crate) fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
+}
+
+pub(crate) fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+
+pub(crate) fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    [
+        a[1] * b[2] - a[2] * b[1],
+        a[2] * b[0] - a[0] * b[2],
+        a[0] * b[1] - a[1] * b[0],
+    ]
+}
+
+pub(crate) fn normalize(a: [f64; 3]) -> [f64; 3] {
+    let n = dot(a, a).sqrt();
+    if n > 0.0 {
+        [a[0] / n, a[1] / n, a[2] / n]
+    } else {
+        a
+    }
+}
+
+fn corners(m: &Mesh, f: &[u32; 3]) -> [[f64; 3]; 3] {
+    f.map(|i| m.vertices[i as usize])
+}
+
+/// Area of a triangle: ½‖(b−a)×(c−a)‖.
+pub(crate) fn triangle_area(t: &[[f64; 3]; 3]) -> f64 {
+    let n = cross(sub(t[1], t[0]), sub(t[2], t[0]));
+    0.5 * dot(n, n).sqrt()
+}
+
+/// Total area and centroid μ = Σ A_t (a+b+c)/3 / Σ A_t; `None` for zero area.
+fn area_centroid(m: &Mesh) -> Option<(f64, [f64; 3])> {
+    let (mut area, mut s) = (0.0, [0.0; 3]);
+    for f in &m.faces {
+        let t = corners(m, f);
+        let a = triangle_area(&t);
+        area += a;
+        for (k, sk) in s.iter_mut().enumerate() {
+            *sk += a * (t[0][k] + t[1][k] + t[2][k]) / 3.0;
+        }
+    }
+    (area > 0.0 && area.is_finite()).then(|| (area, s.map(|x| x / area)))
+}
+
+/// Covariance about `mu`: per triangle ∫ x xᵀ dA = A/12 (Σᵢ vᵢvᵢᵀ + s sᵀ), s = Σᵢ vᵢ (the
+/// exact second moment of a linear triangle, vertices taken relative to μ), over the area.
+fn covariance(m: &Mesh, mu: [f64; 3], area: f64) -> [[f64; 3]; 3] {
+    let mut c = [[0.0; 3]; 3];
+    for f in &m.faces {
+        let t = corners(m, f).map(|v| sub(v, mu));
+        let a = triangle_area(&t);
+        let s = [
+            t[0][0] + t[1][0] + t[2][0],
+            t[0][1] + t[1][1] + t[2][1],
+            t[0][2] + t[1][2] + t[2][2],
+        ];
+        for (i, row) in c.iter_mut().enumerate() {
+            for (j, cij) in row.iter_mut().enumerate() {
+                let vv: f64 = t.iter().map(|v| v[i] * v[j]).sum();
+                *cij += a / 12.0 * (vv + s[i] * s[j]);
+            }
+        }
+    }
+    c.map(|r| r.map(|x| x / area))
+}
+
+/// Third moment along a unit direction: Σ_t A_t/10 · h₃(u₀, u₁, u₂) with uᵢ = (vᵢ−μ)·e and
+/// h₃ the complete homogeneous cubic (Σuᵢ³ + Σ_{i≠j}uᵢ²u_j + u₀u₁u₂), from
+/// ∫λ₀^a λ₁^b λ₂^c dA = 2A a!b!c!/(a+b+c+2)!.
+fn third_moment(m: &Mesh, mu: [f64; 3], e: [f64; 3]) -> f64 {
+    m.faces
+        .iter()
+        .map(|f| {
+            let t = corners(m, f);
+            let u = t.map(|v| dot(sub(v, mu), e));
+            let cubes: f64 = u.iter().map(|x| x * x * x).sum();
+            let mixed = u[0] * u[0] * (u[1] + u[2])
+                + u[1] * u[1] * (u[0] + u[2])
+                + u[2] * u[2] * (u[0] + u[1]);
+            triangle_area(&t) / 10.0 * (cubes + mixed + u[0] * u[1] * u[2])
+        })
+        .sum()
+}
+
+/// Eigenpairs of a symmetric 3×3 matrix by cyclic Jacobi rotations (deterministic, to
+/// round-off): values descending, `vectors[k]` the unit eigenvector of `values[k]`.
+pub fn symmetric_eigen3(a: [[f64; 3]; 3]) -> ([f64; 3], [[f64; 3]; 3]) {
+    let mut a = a;
+    // v's columns are the eigenvectors.
+    let mut v = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
+    for _sweep in 0..64 {
+        let off = a[0][1].powi(2) + a[0][2].powi(2) + a[1][2].powi(2);
+        let diag = a[0][0].powi(2) + a[1][1].powi(2) + a[2][2].powi(2);
+        if off <= 1e-32 * diag || off == 0.0 {
+            break;
+        }
+        for (p, q) in [(0, 1), (0, 2), (1, 2)] {
+            if a[p][q] == 0.0 {
+                continue;
+            }
+            // Rotation angle that zeroes a[p][q]: tan 2θ = 2a_pq / (a_qq − a_pp).
+            let theta = (a[q][q] - a[p][p]) / (2.0 * a[p][q]);
+            let t = theta.signum() / (theta.abs() + (theta * theta + 1.0).sqrt());
+            let t = if theta == 0.0 { 1.0 } else { t };
+            let c = 1.0 / (t * t + 1.0).sqrt();
+            let s = t * c;
+            for k in 0..3 {
+                let (akp, akq) = (a[k][p], a[k][q]);
+                a[k][p] = c * akp - s * akq;
+                a[k][q] = s * akp + c * akq;
+            }
+            for k in 0..3 {
+                let (apk, aqk) = (a[p][k], a[q][k]);
+                a[p][k] = c * apk - s * aqk;
+                a[q][k] = s * apk + c * aqk;
+            }
+            for row in v.iter_mut() {
+                let (vp, vq) = (row[p], row[q]);
+                row[p] = c * vp - s * vq;
+                row[q] = s * vp + c * vq;
+            }
+        }
+    }
+    let mut order = [0usize, 1, 2];
+    order.sort_by(|&i, &j| a[j][j].total_cmp(&a[i][i]).then(i.cmp(&j)));
+    let values = order.map(|i| a[i][i]);
+    let vectors = order.map(|i| [v[0][i], v[1][i], v[2][i]]);
+    (values, vectors)
+}
+
+/// The canonical frame of the module's rule; `None` for a mesh of zero or non-finite area.
+pub fn canonical_frame(m: &Mesh) -> Option<Frame> {
+    let (area, mu) = area_centroid(m)?;
+    let (variances, e) = symmetric_eigen3(covariance(m, mu, area));
+    let signed = |v: [f64; 3]| {
+        if third_moment(m, mu, v) < 0.0 {
+            v.map(|x| -x)
+        } else {
+            v
+        }
+    };
+    let e1 = normalize(signed(e[0]));
+    let e3 = normalize(signed(e[2]));
+    // Re-orthogonalise e3 against e1 (Jacobi vectors are orthogonal to round-off).
+    let e3 = normalize(sub(e3, e1.map(|x| x * dot(e1, e3))));
+    let e2 = cross(e3, e1);
+    Some(Frame {
+        origin: mu,
+        axes: [e1, e2, e3],
+        variances,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::mesh::primitives::icosphere;
+
+    fn ellipsoid() -> Mesh {
+        let mut m = icosphere(3);
+        for v in &mut m.vertices {
+            // Axes 3, 2, 1 and a bulge towards +x and +z (positive skew there).
+            let bump = 0.4 * (v[0].max(0.0)).powi(2) + 0.3 * (v[2].max(0.0)).powi(2);
+            *v = [3.0 * v[0] * (1.0 + bump), 2.0 * v[1], v[2] * (1.0 + bump)];
+        }
+        m
+    }
+
+    #[test]
+    fn jacobi_diagonalises() {
+        let a = [[4.0, 1.0, 0.5], [1.0, 3.0, 0.25], [0.5, 0.25, 1.0]];
+        let (l, v) = symmetric_eigen3(a);
+        assert!(l[0] >= l[1] && l[1] >= l[2]);
+        for k in 0..3 {
+            let av = [dot(a[0], v[k]), dot(a[1], v[k]), dot(a[2], v[k])];
+            for i in 0..3 {
+                assert!((av[i] - l[k] * v[k][i]).abs() < 1e-12);
+            }
+        }
+        assert!((l.iter().sum::<f64>() - 8.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn moments_of_a_unit_square_are_exact() {
+        // Two triangles of the square [0,1]²: area 1, centroid (½,½,0), variance 1/12 per axis.
+        let m = Mesh {
+            vertices: vec![
+                [0.0, 0.0, 0.0],
+                [1.0, 0.0, 0.0],
+                [1.0, 1.0, 0.0],
+                [0.0, 1.0, 0.0],
+            ],
+            faces: vec![[0, 1, 2], [0, 2, 3]],
+        };
+        let (a, mu) = area_centroid(&m).unwrap();
+        assert!((a - 1.0).abs() < 1e-15);
+        assert!((mu[0] - 0.5).abs() < 1e-15 && (mu[1] - 0.5).abs() < 1e-15);
+        let c = covariance(&m, mu, a);
+        assert!((c[0][0] - 1.0 / 12.0).abs() < 1e-15);
+        assert!((c[1][1] - 1.0 / 12.0).abs() < 1e-15);
+        assert!(c[0][1].abs() < 1e-15 && c[2][2].abs() < 1e-15);
+        // Symmetric about its centre: third moments vanish.
+        assert!(third_moment(&m, mu, [1.0, 0.0, 0.0]).abs() < 1e-15);
+    }
+
+    #[test]
+    fn third_moment_of_a_triangle_matches_quadrature() {
+        // Triangle (0,0), (1,0), (0,1): ∫x³ dA = 3!·1!... = 2A·3!/5! = 1/20 with A = ½.
+        let m = Mesh {
+            vertices: vec![[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]],
+            faces: vec![[0, 1, 2]],
+        };
+        let x3 = third_moment(&m, [0.0; 3], [1.0, 0.0, 0.0]);
+        assert!((x3 - 1.0 / 20.0).abs() < 1e-15, "{x3}");
+    }
+
+    #[test]
+    fn frame_follows_axes_and_skew() {
+        let f = canonical_frame(&ellipsoid()).unwrap();
+        // e1 ≈ +x (longest, skewed to +x), e3 ≈ ±z, positive skew towards +z; right-handed.
+        assert!(f.axes[0][0] > 0.99, "{:?}", f.axes);
+        assert!(f.axes[2][2] > 0.99, "{:?}", f.axes);
+        let det = dot(cross(f.axes[0], f.axes[1]), f.axes[2]);
+        assert!((det - 1.0).abs() < 1e-12);
+    }
+}
