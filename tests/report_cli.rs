@@ -100,7 +100,9 @@ fn build_report_shows_the_four_figures_and_the_summary_values() {
         assert_eq!(stage(&again, st).0, 0, "{st} recomputed for the report");
     }
     let html2 = std::fs::read_to_string(out.join("report.html")).unwrap();
-    let figs = |h: &str| h[h.find("<h2>2.").unwrap()..h.find("<h2>4.").unwrap()].to_string();
+    let figs = |h: &str| {
+        h[h.find("Precision–recall</h2>").unwrap()..h.find("Confusion (").unwrap()].to_string()
+    };
     assert_eq!(
         figs(&html),
         figs(&html2),

@@ -16,7 +16,7 @@ mod off;
 mod ply;
 pub mod primitives;
 pub mod repair;
-mod sdf;
+pub(crate) mod sdf;
 mod stl;
 pub mod weld;
 pub mod write;

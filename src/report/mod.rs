@@ -76,9 +76,10 @@ pub struct SweepData {
 }
 
 /// Renders the build report: (1) metrics baseline vs learned (Tables 1–2), per-stage counts
-/// and the ablation table (Table 3) when given; (2) precision–recall curves (Figs. 6–7);
-/// (3) the shape space before and after LMNN, each projected with [`project_2d`] (Fig. 5);
-/// (4) the confusion table (rows true class, columns predicted) with per-class accuracy.
+/// and the ablation table (Table 3) when given; with a gallery, the shapes as pictures
+/// ([`gallery::gallery_section`]); precision–recall curves (Figs. 6–7); the shape space
+/// before and after LMNN, each projected with [`project_2d`] (Fig. 5); the confusion table
+/// (rows true class, columns predicted) with per-class accuracy.
 /// Returns one complete HTML5 document.
 pub fn render_build_report(data: &ReportData) -> String {
     let mut notes: Vec<String> = Vec::new();
@@ -97,14 +98,32 @@ pub fn render_build_report(data: &ReportData) -> String {
     let _ = writeln!(body, "<h1>{}</h1>", escape(&data.title));
     body.push_str(&summary_meta(s));
 
-    body.push_str("<h2>1. Retrieval and classification metrics</h2>\n");
+    // Sections are numbered in order; the gallery (with thumbnails) comes second, where
+    // a first screen of the report shows it.
+    let mut section = 0;
+    let mut h2 = |title: &str| {
+        section += 1;
+        format!("<h2>{section}. {title}</h2>\n")
+    };
+    body.push_str(&h2("Retrieval and classification metrics"));
     body.push_str(&metrics_table(s));
     body.push_str(&stages_table(s));
     if !data.ablation.is_empty() {
         body.push_str(&ablation_table(&data.ablation));
     }
 
-    body.push_str("<h2>2. Precision–recall</h2>\n<div class=\"figs\"><figure>\n");
+    if let Some(g) = &data.gallery {
+        body.push_str(&h2("Shapes"));
+        let names = gallery::Names {
+            shapes: &data.shape_names,
+            classes: &data.class_names,
+            labels: &data.labels,
+        };
+        body.push_str(&gallery::gallery_section(g, &names));
+    }
+
+    body.push_str(&h2("Precision–recall"));
+    body.push_str("<div class=\"figs\"><figure>\n");
     match plots::pr_plot(&data.baseline_pr, &data.learned_pr) {
         Ok(svg) => body.push_str(&svg),
         Err(e) => notes.push(e.to_string()),
@@ -120,21 +139,11 @@ pub fn render_build_report(data: &ReportData) -> String {
         notes.push("no precision–recall points were given".to_string());
     }
 
-    body.push_str("<h2>3. Shape space before and after LMNN</h2>\n");
+    body.push_str(&h2("Shape space before and after LMNN"));
     body.push_str(&shape_space(data, &mut notes));
 
-    body.push_str("<h2>4. Confusion (test shapes, summed over the splits)</h2>\n");
+    body.push_str(&h2("Confusion (test shapes, summed over the splits)"));
     body.push_str(&confusion_table(&data.confusion, &data.class_names));
-
-    if let Some(g) = &data.gallery {
-        body.push_str("<h2>5. Shapes</h2>\n");
-        let names = gallery::Names {
-            shapes: &data.shape_names,
-            classes: &data.class_names,
-            labels: &data.labels,
-        };
-        body.push_str(&gallery::gallery_section(g, &names));
-    }
 
     body.push_str(&lists(s, &notes));
     html::document(&data.title, &body)
