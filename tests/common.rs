@@ -88,3 +88,8 @@ pub fn build_args<'a>(pipeline: &'a Path, cache: &'a Path, out: &'a Path) -> Vec
         "--quiet",
     ]
 }
+
+/// A JSON number with 4 decimals, as the reports print metrics.
+pub fn n4(x: &serde_json::Value) -> String {
+    format!("{:.4}", x.as_f64().unwrap())
+}

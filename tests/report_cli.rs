@@ -8,10 +8,6 @@ fn s(p: &Path) -> &str {
     p.to_str().unwrap()
 }
 
-fn n4(x: &serde_json::Value) -> String {
-    format!("{:.4}", x.as_f64().unwrap())
-}
-
 fn ms(x: &serde_json::Value) -> String {
     format!("{} ± {}", n4(&x["mean"]), n4(&x["std"]))
 }

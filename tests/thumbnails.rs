@@ -52,10 +52,6 @@ fn assert_one_picture_per_slot(html: &str) -> usize {
     slots.len()
 }
 
-fn n4(x: &serde_json::Value) -> String {
-    format!("{:.4}", x.as_f64().unwrap())
-}
-
 #[test]
 fn report_gallery_has_one_picture_per_slot_and_the_summary_values() {
     let dir = tempfile::tempdir().unwrap();
@@ -116,6 +112,14 @@ fn report_gallery_has_one_picture_per_slot_and_the_summary_values() {
     };
     assert_eq!(gallery(&html), gallery(&html2));
     assert_eq!(symbols(&html), symbols(&html2));
+    // `cache gc --keep` keeps what the pipeline's report reaches, thumbnails included.
+    let gc = csd(&["cache", "gc", "--keep", s(&p), "--cache", s(&cache)]);
+    assert!(
+        gc.status.success(),
+        "{}",
+        String::from_utf8_lossy(&gc.stderr)
+    );
+    assert_eq!(stage(&json(&csd(&args)), "thumbnail"), (0, 18));
 }
 
 #[test]

@@ -398,13 +398,9 @@ fn write_json<T: serde::Serialize>(path: &Path, value: &T) -> anyhow::Result<()>
 
 fn spectrum(a: SpectrumArgs) -> anyhow::Result<()> {
     let at = a.mesh.display().to_string();
-    use crate::engine::config::{ComponentsCfg, LaplacianCfg, LaplacianKind, MeshCfg};
+    use crate::engine::config::{LaplacianCfg, LaplacianKind, MeshCfg};
     let mesh_cfg = MeshCfg {
-        components: if a.components == "all" {
-            ComponentsCfg::All
-        } else {
-            ComponentsCfg::Largest
-        },
+        components: components_of(&a.components),
         fill_holes: a.fill_holes,
         target_faces: None,
     };
@@ -448,14 +444,20 @@ fn spectrum(a: SpectrumArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// `--components` (clap has checked it is `largest` or `all`).
+fn components_of(flag: &str) -> crate::engine::config::ComponentsCfg {
+    use crate::engine::config::ComponentsCfg;
+    if flag == "all" {
+        ComponentsCfg::All
+    } else {
+        ComponentsCfg::Largest
+    }
+}
+
 fn render(a: RenderArgs) -> anyhow::Result<()> {
-    use crate::engine::config::{ComponentsCfg, MeshCfg};
+    use crate::engine::config::MeshCfg;
     let mesh_cfg = MeshCfg {
-        components: if a.components == "all" {
-            ComponentsCfg::All
-        } else {
-            ComponentsCfg::Largest
-        },
+        components: components_of(&a.components),
         ..MeshCfg::default()
     };
     let view = crate::render::ViewParams {

@@ -1051,6 +1051,12 @@ impl Engine {
         {
             if r.is_ok() {
                 add_shape_keys(&mut needed, &q::shape_keys(&self.db, settings, shapes[i]));
+                // The report's thumbnail, if one was drawn, stays with its shape.
+                let view = crate::render::ViewParams::THUMBNAIL;
+                needed
+                    .entry("thumbnail")
+                    .or_default()
+                    .insert(q::thumbnail_key(&self.db, settings, shapes[i], &view));
                 good.push(shapes[i]);
                 labels.push(ds.labels[i]);
             }

@@ -200,15 +200,7 @@ mod tests {
     #[test]
     fn moments_of_a_unit_square_are_exact() {
         // Two triangles of the square [0,1]²: area 1, centroid (½,½,0), variance 1/12 per axis.
-        let m = Mesh {
-            vertices: vec![
-                [0.0, 0.0, 0.0],
-                [1.0, 0.0, 0.0],
-                [1.0, 1.0, 0.0],
-                [0.0, 1.0, 0.0],
-            ],
-            faces: vec![[0, 1, 2], [0, 2, 3]],
-        };
+        let m = crate::mesh::primitives::grid_square(1, 1);
         let (a, mu) = area_centroid(&m).unwrap();
         assert!((a - 1.0).abs() < 1e-15);
         assert!((mu[0] - 0.5).abs() < 1e-15 && (mu[1] - 0.5).abs() < 1e-15);
