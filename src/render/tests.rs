@@ -238,3 +238,54 @@ fn bad_input_is_an_error() {
         Err(RenderError::NonFinite)
     );
 }
+
+/// Silhouette intersection over union of two pictures of one size.
+fn silhouette_iou(a: &GreyImage, b: &GreyImage) -> f64 {
+    let on = |p: u8| p != BACKGROUND;
+    let both = a
+        .pixels
+        .iter()
+        .zip(&b.pixels)
+        .filter(|(x, y)| on(**x) && on(**y))
+        .count();
+    let any = a
+        .pixels
+        .iter()
+        .zip(&b.pixels)
+        .filter(|(x, y)| on(**x) || on(**y))
+        .count();
+    both as f64 / any as f64
+}
+
+#[test]
+fn one_body_in_random_rigid_motions_gives_one_picture() {
+    // The demo's rest pose (pose_noise 0): instances differ only by a random rotation and
+    // shift, and by how the meshing grid cuts them, so the pictures agree up to that.
+    let spec = crate::mesh::demo::DemoSpec {
+        pose_noise: 0.0,
+        ..Default::default()
+    };
+    let view = ViewParams::THUMBNAIL;
+    let first = render_mesh(&crate::mesh::demo::generate_shape(&spec, 0, 0), &view).unwrap();
+    for i in 1..4 {
+        let other = render_mesh(&crate::mesh::demo::generate_shape(&spec, 0, i), &view).unwrap();
+        let iou = silhouette_iou(&first, &other);
+        eprintln!("instance {i}: silhouette IoU {iou:.3}");
+        assert!(iou > 0.95, "instance {i}: silhouette IoU {iou}");
+    }
+    // Upside down is another picture: the sign rule is what makes them agree.
+    let flipped = {
+        let m = crate::mesh::demo::generate_shape(&spec, 0, 0);
+        let t = view_transform(&m, &view).unwrap();
+        let (_, mut screen) = screen_coordinates(&m, &t, view.size).unwrap();
+        let s = view.size as f64;
+        for p in &mut screen {
+            // A half turn about the view direction.
+            *p = [s - p[0], s - p[1], p[2]];
+        }
+        raster::rasterize(&screen, &m.faces, view.size as usize)
+    };
+    let iou = silhouette_iou(&first, &flipped);
+    eprintln!("upside down: silhouette IoU {iou:.3}");
+    assert!(iou < 0.6);
+}
