@@ -7,6 +7,7 @@
 //!   the numeric layers.
 //! - [`mesh`]: mesh I/O, checks and repairs, class labels.
 //! - [`procedural`]: generated datasets (demo humanoids, blobs, primitives).
+//! - [`render`]: CPU thumbnails of meshes (canonical view, z-buffer, Lambert, PNG).
 //! - [`spectral`]: cotangent Laplace–Beltrami operator and its smallest eigenpairs.
 //! - [`descriptors`]: HKS, WKS, siHKS point descriptors and area-weighted pooling.
 //! - [`learn`]: LMNN metric learning and kNN classification.
@@ -23,5 +24,6 @@ pub mod learn;
 pub mod linalg;
 pub mod mesh;
 pub mod procedural;
+pub mod render;
 pub mod report;
 pub mod spectral;

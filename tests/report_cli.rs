@@ -8,10 +8,6 @@ fn s(p: &Path) -> &str {
     p.to_str().unwrap()
 }
 
-fn n4(x: &serde_json::Value) -> String {
-    format!("{:.4}", x.as_f64().unwrap())
-}
-
 fn ms(x: &serde_json::Value) -> String {
     format!("{} ± {}", n4(&x["mean"]), n4(&x["std"]))
 }
@@ -100,7 +96,9 @@ fn build_report_shows_the_four_figures_and_the_summary_values() {
         assert_eq!(stage(&again, st).0, 0, "{st} recomputed for the report");
     }
     let html2 = std::fs::read_to_string(out.join("report.html")).unwrap();
-    let figs = |h: &str| h[h.find("<h2>2.").unwrap()..h.find("<h2>4.").unwrap()].to_string();
+    let figs = |h: &str| {
+        h[h.find("Precision–recall</h2>").unwrap()..h.find("Confusion (").unwrap()].to_string()
+    };
     assert_eq!(
         figs(&html),
         figs(&html2),

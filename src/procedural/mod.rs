@@ -12,4 +12,4 @@ pub mod demo;
 mod isosurface;
 pub mod primitives;
 mod random;
-mod sdf;
+pub(crate) mod sdf;
