@@ -12,7 +12,7 @@ use std::collections::BTreeMap;
 use serde::{Deserialize, Serialize};
 
 use super::EvalError;
-use crate::linalg::{Matrix, Rows};
+use crate::linalg::{direct_distance, Gram, Matrix, Rows, GRAM_BLOCK, GRAM_TILE};
 
 /// Mean retrieval scores over the queries (see the module conventions).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -34,10 +34,22 @@ pub struct RetrievalMetrics {
 /// Results considered by the E-measure (PAPER.md §6).
 const E_MEASURE_CUTOFF: usize = 32;
 
-/// One query's ranking: `rel[i]` says whether the (i+1)-th result shares the query's class.
+/// One query's ranking, as far as the metrics need it: the 0-based ranks, ascending, of
+/// its R relevant results (the other shapes of its class) among the n − 1 results.
+#[derive(Clone, Debug, PartialEq)]
 struct Ranking {
-    relevant: usize,
-    rel: Vec<bool>,
+    ranks: Vec<usize>,
+}
+
+impl Ranking {
+    fn relevant(&self) -> usize {
+        self.ranks.len()
+    }
+
+    /// Relevant results among the first `first`.
+    fn hits(&self, first: usize) -> usize {
+        self.ranks.partition_point(|&r| r < first)
+    }
 }
 
 fn check_matrix(m: &Matrix) -> Result<(), EvalError> {
@@ -75,17 +87,13 @@ fn rankings(dist: &Matrix, labels: &[usize]) -> Result<Vec<Ranking>, EvalError> 
             value: dist.data[p],
         });
     }
-    let sizes = class_sizes(labels);
+    let members = class_members(labels);
     Ok(dist
         .data
         .chunks_exact(n)
         .enumerate()
-        .map(|(q, row)| ranking_of_row(q, row, labels, &sizes))
+        .map(|(q, row)| ranking_of_row(q, row, labels, &members[&labels[q]]))
         .collect())
-}
-
-fn hits(rel: &[bool], first: usize) -> usize {
-    rel.iter().take(first).filter(|&&r| r).count()
 }
 
 /// Euclidean distances between the rows of `points`: D_ij = sqrt(Σ_c (p_ic − p_jc)²), summed
@@ -108,8 +116,7 @@ pub fn pairwise_distances(points: &Matrix) -> Result<Matrix, EvalError> {
         let a = &points.data[i * c..(i + 1) * c];
         for j in i + 1..n {
             let b = &points.data[j * c..(j + 1) * c];
-            let s: f64 = a.iter().zip(b).map(|(x, y)| (x - y) * (x - y)).sum();
-            let v = s.sqrt();
+            let v = direct_distance(a, b);
             d.data[i * n + j] = v;
             d.data[j * n + i] = v;
         }
@@ -167,8 +174,8 @@ struct QueryScore {
 
 fn score_query(r: &Ranking, cutoff: usize, pr_points: usize) -> QueryScore {
     let mut q = QueryScore {
-        nn: r.rel.first() == Some(&true),
-        counted: r.relevant > 0,
+        nn: r.ranks.first() == Some(&0),
+        counted: r.relevant() > 0,
         ft: 0.0,
         st: 0.0,
         p: 0.0,
@@ -180,21 +187,22 @@ fn score_query(r: &Ranking, cutoff: usize, pr_points: usize) -> QueryScore {
     if !q.counted {
         return q;
     }
-    let rel_n = r.relevant as f64;
-    q.ft = hits(&r.rel, r.relevant) as f64 / rel_n;
-    q.st = hits(&r.rel, 2 * r.relevant) as f64 / rel_n;
-    let h = hits(&r.rel, cutoff) as f64;
+    let relevant = r.relevant();
+    let rel_n = relevant as f64;
+    q.ft = r.hits(relevant) as f64 / rel_n;
+    q.st = r.hits(2 * relevant) as f64 / rel_n;
+    let h = r.hits(cutoff) as f64;
     q.p = h / cutoff as f64;
     q.r = h / rel_n;
     let ideal: f64 = 1.0
-        + (2..=r.relevant)
+        + (2..=relevant)
             .map(|j| 1.0 / (j as f64).log2())
             .sum::<f64>();
     let mut gain = 0.0;
     let mut ap = 0.0;
     // Precision at the h-th hit (h = 1..=R); the PR maxima occur at hits.
-    let mut prec: Vec<f64> = Vec::with_capacity(r.relevant);
-    for (i, _) in r.rel.iter().enumerate().filter(|(_, &x)| x) {
+    let mut prec: Vec<f64> = Vec::with_capacity(relevant);
+    for &i in &r.ranks {
         let rank = i + 1;
         prec.push((prec.len() + 1) as f64 / rank as f64);
         gain += if rank == 1 {
@@ -214,7 +222,7 @@ fn score_query(r: &Ranking, cutoff: usize, pr_points: usize) -> QueryScore {
     q.pr = (0..pr_points)
         .map(|j| {
             // Smallest hit count h with h/R ≥ j/steps, in exact integer arithmetic.
-            let h = (j * r.relevant).div_ceil(steps).max(1);
+            let h = (j * relevant).div_ceil(steps).max(1);
             prec.get(h - 1).copied().unwrap_or(0.0)
         })
         .collect();
@@ -363,51 +371,222 @@ fn evaluate_in_chunks(
             });
         }
     }
-    let sizes = class_sizes(labels);
+    let members = class_members(labels);
     let cutoff = E_MEASURE_CUTOFF.min(n - 1);
-    let row = |i: usize| points.row(i);
+    // Squared distances come from tile products (‖x‖² + ‖y‖² − 2·XYᵀ); an order is decided
+    // from them only where their error bound makes it certain, else from the direct distance.
+    let gram = Gram::new(points, &Gram::centre_of(points));
+    let fast = gram.usable();
+    let ctx = Scan {
+        points,
+        labels,
+        members: &members,
+        gram: &gram,
+    };
     let mut totals = Totals::default();
-    for start in (0..n).step_by(chunk) {
-        let scores: Vec<QueryScore> = (start..n.min(start + chunk))
+    for start in (0..n).step_by(chunk.max(1)) {
+        let end = n.min(start + chunk.max(1));
+        let blocks: Vec<std::ops::Range<usize>> = (start..end)
+            .step_by(GRAM_BLOCK)
+            .map(|b| b..end.min(b + GRAM_BLOCK))
+            .collect();
+        let scores: Vec<Vec<QueryScore>> = blocks
             .into_par_iter()
-            .map(|q| {
-                let a = row(q);
-                let d: Vec<f64> = (0..n)
-                    .map(|j| {
-                        let s: f64 = a.iter().zip(row(j)).map(|(x, y)| (x - y) * (x - y)).sum();
-                        s.sqrt()
-                    })
-                    .collect();
-                score_query(&ranking_of_row(q, &d, labels, &sizes), cutoff, pr_points)
+            .map(|block| {
+                ctx.rank_block(block, fast)
+                    .iter()
+                    .map(|r| score_query(r, cutoff, pr_points))
+                    .collect()
             })
             .collect();
-        scores.iter().for_each(|q| totals.add(q));
+        scores.iter().flatten().for_each(|q| totals.add(q));
     }
     totals.finish()
 }
 
-fn class_sizes(labels: &[usize]) -> BTreeMap<usize, usize> {
-    let mut sizes: BTreeMap<usize, usize> = BTreeMap::new();
-    for &l in labels {
-        *sizes.entry(l).or_default() += 1;
+/// The shapes of each class, ascending.
+fn class_members(labels: &[usize]) -> BTreeMap<usize, Vec<usize>> {
+    let mut members: BTreeMap<usize, Vec<usize>> = BTreeMap::new();
+    for (i, &l) in labels.iter().enumerate() {
+        members.entry(l).or_default().push(i);
     }
-    sizes
+    members
 }
 
-/// Query q's ranking from its row of distances (module conventions).
-fn ranking_of_row(
+/// The ranking order: distance (`total_cmp`), then index.
+#[inline]
+fn before(a: (f64, usize), b: (f64, usize)) -> bool {
+    a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)) == std::cmp::Ordering::Less
+}
+
+/// One query's ranks from its relevant results sorted in ranking order and the counts
+/// `between[p]` of other results ranked between relevant results p − 1 and p.
+fn ranks_from_counts(between: &[usize], relevant: usize) -> Ranking {
+    let mut others = 0;
+    let ranks = (0..relevant)
+        .map(|i| {
+            others += between[i];
+            i + others
+        })
+        .collect();
+    Ranking { ranks }
+}
+
+/// Where result `(d, j)` falls among the sorted relevant results: how many precede it.
+#[inline]
+fn slot(sorted: &[(f64, usize)], d: f64, j: usize) -> usize {
+    sorted.partition_point(|&m| before(m, (d, j)))
+}
+
+/// Query q's ranking from its row of distances (module conventions), by selection and
+/// counting instead of a sort of the row: the R relevant results are sorted (R log R), and
+/// every other result is placed among them by a binary search, skipped with one comparison
+/// when it comes after the last one. Equal to [`full_sort_ranking`] (tested).
+fn ranking_of_row(q: usize, row: &[f64], labels: &[usize], members: &[usize]) -> Ranking {
+    let lq = labels[q];
+    let mut mem: Vec<(f64, usize)> = members
+        .iter()
+        .filter(|&&j| j != q)
+        .map(|&j| (row[j], j))
+        .collect();
+    mem.sort_unstable_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+    let Some(&last) = mem.last() else {
+        return Ranking { ranks: Vec::new() };
+    };
+    let mut between = vec![0usize; mem.len() + 1];
+    for (j, &d) in row.iter().enumerate() {
+        if labels[j] != lq && before((d, j), last) {
+            between[slot(&mem, d, j)] += 1;
+        }
+    }
+    ranks_from_counts(&between, mem.len())
+}
+
+/// What [`evaluate_in_chunks`] reads while ranking blocks of queries.
+struct Scan<'a> {
+    points: Rows<'a>,
+    labels: &'a [usize],
+    members: &'a BTreeMap<usize, Vec<usize>>,
+    gram: &'a Gram,
+}
+
+/// A query of a block being ranked: its relevant results sorted by direct distance, the
+/// counts between them, and the squared distance beyond which a result is certainly after
+/// the last relevant one.
+struct Pending {
     q: usize,
-    row: &[f64],
-    labels: &[usize],
-    sizes: &BTreeMap<usize, usize>,
-) -> Ranking {
+    label: usize,
+    mem: Vec<(f64, usize)>,
+    between: Vec<usize>,
+    beyond: f64,
+}
+
+impl Scan<'_> {
+    /// The rankings of queries `block` (at most [`GRAM_BLOCK`]), equal to those of
+    /// [`ranking_of_row`] on the rows of direct distances. With `fast`, the other results
+    /// are placed from tile products: a result whose squared-distance interval
+    /// [g − 2·slack, g + 2·slack] lies beyond the last relevant one is skipped, one whose
+    /// interval holds no relevant distance is counted in its gap, and only the rest (a
+    /// rounding band around a relevant distance) get their direct distance.
+    fn rank_block(&self, block: std::ops::Range<usize>, fast: bool) -> Vec<Ranking> {
+        let (points, labels, n) = (self.points, self.labels, self.labels.len());
+        let mut pending: Vec<Pending> = block
+            .clone()
+            .map(|q| {
+                let a = points.row(q);
+                let label = labels[q];
+                let mut mem: Vec<(f64, usize)> = self.members[&label]
+                    .iter()
+                    .filter(|&&j| j != q)
+                    .map(|&j| (direct_distance(a, points.row(j)), j))
+                    .collect();
+                mem.sort_unstable_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+                let dmax = mem.last().map_or(0.0, |m| m.0);
+                // s > dmax²·(1 + 8ε) ⇒ fl(√s) > dmax; for tiny dmax (where dmax² loses
+                // relative accuracy) nothing is skipped.
+                let beyond = if dmax >= 1e-100 {
+                    dmax * dmax * (1.0 + 8.0 * f64::EPSILON)
+                } else {
+                    f64::INFINITY
+                };
+                Pending {
+                    q,
+                    label,
+                    between: vec![0; mem.len() + 1],
+                    mem,
+                    beyond,
+                }
+            })
+            .collect();
+        if !fast {
+            for p in pending.iter_mut().filter(|p| !p.mem.is_empty()) {
+                let a = points.row(p.q);
+                let last = *p.mem.last().unwrap_or(&(0.0, 0));
+                for j in (0..n).filter(|&j| labels[j] != p.label) {
+                    let d = direct_distance(a, points.row(j));
+                    if before((d, j), last) {
+                        p.between[slot(&p.mem, d, j)] += 1;
+                    }
+                }
+            }
+        } else {
+            let gram = self.gram;
+            let mut tile = vec![0.0; GRAM_BLOCK * GRAM_TILE];
+            for c0 in (0..n).step_by(GRAM_TILE) {
+                let cols = c0..n.min(c0 + GRAM_TILE);
+                let t = cols.len();
+                gram.tile(block.clone(), gram, cols.clone(), &mut tile);
+                for (p, g_row) in pending.iter_mut().zip(tile.chunks_exact(t)) {
+                    if p.mem.is_empty() {
+                        continue;
+                    }
+                    let nq = gram.norm(p.q);
+                    for (off, &g) in g_row.iter().enumerate() {
+                        let j = c0 + off;
+                        let e = 2.0 * gram.slack(nq, gram.norm(j));
+                        let lo = g - e;
+                        if lo > p.beyond || labels[j] == p.label {
+                            continue;
+                        }
+                        let (dlo, dhi) = (lo.max(0.0).sqrt(), (g + e).max(0.0).sqrt());
+                        let at = p.mem.partition_point(|m| m.0 < dlo);
+                        let upto = p.mem.partition_point(|m| m.0 <= dhi);
+                        let gap = if at == upto {
+                            at
+                        } else {
+                            let d = direct_distance(points.row(p.q), points.row(j));
+                            slot(&p.mem, d, j)
+                        };
+                        p.between[gap] += 1;
+                    }
+                }
+            }
+        }
+        pending
+            .iter()
+            .map(|p| {
+                // Results after the last relevant one are not ranks the metrics need.
+                ranks_from_counts(&p.between, p.mem.len())
+            })
+            .collect()
+    }
+}
+
+/// The plain ranking (sort the whole row by distance, then index), kept as the oracle of
+/// [`ranking_of_row`] and the block scans.
+#[cfg(test)]
+fn full_sort_ranking(q: usize, row: &[f64], labels: &[usize]) -> Ranking {
     let n = labels.len();
     let lq = labels[q];
     let mut order: Vec<usize> = (0..n).filter(|&j| j != q).collect();
     order.sort_by(|&a, &b| row[a].total_cmp(&row[b]).then(a.cmp(&b)));
-    let rel = order.iter().map(|&j| labels[j] == lq).collect();
-    let relevant = sizes.get(&lq).map_or(0, |c| c.saturating_sub(1));
-    Ranking { relevant, rel }
+    let ranks = order
+        .iter()
+        .enumerate()
+        .filter(|(_, &j)| labels[j] == lq)
+        .map(|(r, _)| r)
+        .collect();
+    Ranking { ranks }
 }
 
 /// Mean interpolated precision–recall curve: `points` pairs (recall ρ_j, precision) at
@@ -452,12 +631,12 @@ pub fn f_measure(dist: &Matrix, labels: &[usize], cutoff: usize) -> Result<f64, 
     let l = cutoff.min(ranks.len() - 1);
     let mut sum = 0.0;
     let mut counted = 0usize;
-    for r in ranks.iter().filter(|r| r.relevant > 0) {
+    for r in ranks.iter().filter(|r| r.relevant() > 0) {
         counted += 1;
-        let h = hits(&r.rel, l) as f64;
+        let h = r.hits(l) as f64;
         if h > 0.0 {
             let p = h / l as f64;
-            let rec = h / r.relevant as f64;
+            let rec = h / r.relevant() as f64;
             sum += 2.0 * p * rec / (p + rec);
         }
     }
@@ -771,5 +950,111 @@ mod tests {
         assert_eq!(sums.map.to_bits(), mean(&|q| q.ap).to_bits());
         assert_eq!(sums.dcg.to_bits(), mean(&|q| q.dcg).to_bits());
         assert_eq!(m, sums);
+    }
+
+    /// Random points with many exact ties (small integer grid, duplicated rows) and
+    /// near-ties (a duplicate nudged by one ulp), labels of a few classes.
+    fn tied_case() -> impl Strategy<Value = (Matrix, Vec<usize>)> {
+        (3usize..60, 1usize..5, 1usize..6, any::<u64>()).prop_map(|(n, d, classes, seed)| {
+            let mut x = seed | 1;
+            let mut next = move || {
+                x ^= x << 13;
+                x ^= x >> 7;
+                x ^= x << 17;
+                x
+            };
+            let mut data: Vec<f64> = (0..n * d)
+                .map(|_| (next() % 4) as f64 * 0.25 + 10.0)
+                .collect();
+            for i in 1..n {
+                match next() % 4 {
+                    0 => data.copy_within((i - 1) * d..i * d, i * d),
+                    1 => {
+                        data.copy_within((i - 1) * d..i * d, i * d);
+                        data[i * d] = f64::from_bits(data[i * d].to_bits() + 1);
+                    }
+                    _ => {}
+                }
+            }
+            let labels = (0..n).map(|_| (next() % classes as u64) as usize).collect();
+            (
+                Matrix {
+                    rows: n,
+                    cols: d,
+                    data,
+                },
+                labels,
+            )
+        })
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(64))]
+
+        #[test]
+        fn selection_ranks_equal_the_full_sort((p, l) in tied_case()) {
+            let d = pairwise_distances(&p).unwrap();
+            let members = class_members(&l);
+            let n = l.len();
+            let oracle: Vec<Ranking> =
+                (0..n).map(|q| full_sort_ranking(q, d.row(q), &l)).collect();
+            for q in 0..n {
+                prop_assert_eq!(&ranking_of_row(q, d.row(q), &l, &members[&l[q]]), &oracle[q]);
+            }
+            // The block scans, by tile products and by direct distances only.
+            let all = Rows::all(&p);
+            let gram = Gram::new(all, &Gram::centre_of(all));
+            let scan = Scan { points: all, labels: &l, members: &members, gram: &gram };
+            for fast in [true, false] {
+                let mut got = Vec::new();
+                for b in (0..n).step_by(GRAM_BLOCK) {
+                    got.extend(scan.rank_block(b..n.min(b + GRAM_BLOCK), fast));
+                }
+                prop_assert_eq!(&got, &oracle);
+            }
+            if let Ok(m) = retrieval_metrics_from_distances(&d, &l) {
+                prop_assert_eq!(retrieval_evaluation(&p, &l, 11).unwrap().0, m);
+            }
+        }
+    }
+
+    #[test]
+    fn metrics_equal_the_full_sort_scores_bit_for_bit() {
+        // 300 points in 5-D: 60 distinct rows, each five times, one of the copies nudged by
+        // an ulp; 7 classes. Scored from full sorts, as before the selection.
+        let mut x = 3u64;
+        let mut next = || {
+            x = x
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (x >> 40) as f64 / (1u64 << 24) as f64
+        };
+        let base: Vec<f64> = (0..60 * 5).map(|_| next()).collect();
+        let mut data = Vec::new();
+        for i in 0..300 {
+            let r = i % 60;
+            let mut row = base[r * 5..r * 5 + 5].to_vec();
+            if i / 60 == 4 {
+                row[2] = f64::from_bits(row[2].to_bits() + 1);
+            }
+            data.extend(row);
+        }
+        let p = Matrix {
+            rows: 300,
+            cols: 5,
+            data,
+        };
+        let labels: Vec<usize> = (0..300).map(|i| (i * 13 / 7) % 7).collect();
+        let d = pairwise_distances(&p).unwrap();
+        let scores: Vec<QueryScore> = (0..300)
+            .map(|q| score_query(&full_sort_ranking(q, d.row(q), &labels), 32, 11))
+            .collect();
+        let want = combine_scores(&scores).unwrap();
+        assert_eq!(retrieval_evaluation(&p, &labels, 11).unwrap(), want);
+        assert_eq!(
+            evaluate_in_chunks(Rows::all(&p), &labels, 11, 33).unwrap(),
+            want
+        );
+        assert_eq!(retrieval_metrics_from_distances(&d, &labels).unwrap(), want.0);
     }
 }

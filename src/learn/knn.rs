@@ -1,6 +1,6 @@
 //! k-nearest-neighbour classification (PAPER.md §5) and accuracy.
 use super::{check_matrix, check_matrix_rows, sq_dist, LearnError};
-use crate::linalg::{Matrix, Rows};
+use crate::linalg::{Gram, Matrix, Rows, GRAM_BLOCK, GRAM_TILE};
 
 /// Predicts a label for each row of `test` by majority vote among its `k` nearest rows of
 /// `train` (PAPER.md §5), Euclidean distance in the given space (pass embedded rows for the
@@ -90,31 +90,108 @@ pub fn knn_classify_rows(
     Ok(classify(train, train_labels, test, k))
 }
 
-/// The votes of every test row (arguments checked).
+/// The votes of every test row (arguments checked). Squared distances come from tile
+/// products (‖x‖² + ‖y‖² − 2·XYᵀ, [`Gram`]); they only choose candidates: every training
+/// row that could be among the k nearest by `sq_dist` given the products' error bound gets
+/// its direct distance, and the neighbours are selected among those exactly as
+/// [`direct_votes`] selects them among all rows (tested equal).
 fn classify(train: Rows<'_>, train_labels: &[usize], test: Rows<'_>, k: usize) -> Vec<usize> {
-    // Each test row is independent: parallel over rows, collected in order, so the result
-    // does not depend on the thread count.
+    // Each test row is independent: parallel over blocks of rows, collected in order, so
+    // the result does not depend on the thread count.
+    use rayon::prelude::*;
+    let centre = Gram::centre_of(train);
+    let (gtrain, gtest) = (Gram::new(train, &centre), Gram::new(test, &centre));
+    if !gtrain.usable() || !gtest.usable() {
+        return direct_votes(train, train_labels, test, k);
+    }
+    let blocks: Vec<std::ops::Range<usize>> = (0..test.len())
+        .step_by(GRAM_BLOCK)
+        .map(|b| b..test.len().min(b + GRAM_BLOCK))
+        .collect();
+    let n = train.len();
+    blocks
+        .into_par_iter()
+        .map_init(
+            || {
+                (
+                    vec![0.0; GRAM_BLOCK * n],
+                    vec![0.0; GRAM_BLOCK * GRAM_TILE],
+                    Vec::with_capacity(n),
+                    Vec::with_capacity(k),
+                )
+            },
+            |(g, tile, dist, votes), block| {
+                let m = block.len();
+                // The block's squared distances to every training row, tile by tile.
+                for c0 in (0..n).step_by(GRAM_TILE) {
+                    let cols = c0..n.min(c0 + GRAM_TILE);
+                    let t = cols.len();
+                    gtest.tile(block.clone(), &gtrain, cols, tile);
+                    for r in 0..m {
+                        g[r * n + c0..r * n + c0 + t].copy_from_slice(&tile[r * t..(r + 1) * t]);
+                    }
+                }
+                block
+                    .clone()
+                    .enumerate()
+                    .map(|(r, q)| {
+                        let row = &g[r * n..(r + 1) * n];
+                        let nq = gtest.norm(q);
+                        let slack = |i: usize| 2.0 * gtrain.slack(nq, gtrain.norm(i));
+                        // The k smallest products bound the k-th direct distance from above.
+                        dist.clear();
+                        dist.extend(row.iter().enumerate().map(|(i, &v)| (v, i)));
+                        if k < n {
+                            dist.select_nth_unstable_by(k - 1, |a, b| a.0.total_cmp(&b.0));
+                        }
+                        let bound = dist[..k]
+                            .iter()
+                            .map(|&(v, i)| v + slack(i))
+                            .fold(f64::NEG_INFINITY, f64::max);
+                        // Rows beyond it are farther than k rows: never neighbours.
+                        let a = test.row(q);
+                        dist.clear();
+                        dist.extend(
+                            row.iter()
+                                .enumerate()
+                                .filter(|&(i, &v)| v - slack(i) <= bound)
+                                .map(|(i, _)| (sq_dist(a, train.row(i)), i)),
+                        );
+                        tally(train_labels, k, dist, votes)
+                    })
+                    .collect::<Vec<usize>>()
+            },
+        )
+        .flatten()
+        .collect()
+}
+
+/// [`classify`] with the direct distance to every training row: its oracle, and its path
+/// for rows too large for the product formula.
+fn direct_votes(train: Rows<'_>, train_labels: &[usize], test: Rows<'_>, k: usize) -> Vec<usize> {
     use rayon::prelude::*;
     (0..test.len())
         .into_par_iter()
         .map_init(
             || (Vec::with_capacity(train.len()), Vec::with_capacity(k)),
-            |(dist, votes), t| vote(train, train_labels, test.row(t), k, dist, votes),
+            |(dist, votes), t| {
+                let q = test.row(t);
+                dist.clear();
+                dist.extend((0..train.len()).map(|i| (sq_dist(q, train.row(i)), i)));
+                tally(train_labels, k, dist, votes)
+            },
         )
         .collect()
 }
 
-/// The majority vote of [`knn_classify`] for one query row; `dist` and `votes` are scratch.
-fn vote(
-    train: Rows<'_>,
+/// The majority vote of [`knn_classify`] among the k nearest of `dist` (squared distance,
+/// training row) by (distance, row) — it must hold them all; `dist` and `votes` are scratch.
+fn tally(
     train_labels: &[usize],
-    q: &[f64],
     k: usize,
     dist: &mut Vec<(f64, usize)>,
     votes: &mut Vec<(usize, usize, f64)>,
 ) -> usize {
-    dist.clear();
-    dist.extend((0..train.len()).map(|i| (sq_dist(q, train.row(i)), i)));
     let order = |a: &(f64, usize), b: &(f64, usize)| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1));
     if k < dist.len() {
         dist.select_nth_unstable_by(k - 1, order);
@@ -283,5 +360,38 @@ mod tests {
         assert_eq!(accuracy(&[1, 2, 3, 4], &[1, 2, 0, 4]), 0.75);
         assert_eq!(accuracy(&[1, 2], &[1, 2, 3, 4]), 0.5);
         assert_eq!(accuracy(&[], &[]), 0.0);
+    }
+
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(64))]
+
+        /// The tile-product candidates give the votes of the direct scan, ties included.
+        #[test]
+        fn product_candidates_vote_as_the_direct_scan(
+            n in 2usize..70, d in 1usize..5, k in 1usize..8, seed in proptest::prelude::any::<u64>()
+        ) {
+            let mut x = seed | 1;
+            let mut next = move || {
+                x ^= x << 13;
+                x ^= x >> 7;
+                x ^= x << 17;
+                x
+            };
+            let mut data: Vec<f64> = (0..n * d).map(|_| (next() % 3) as f64 + 100.0).collect();
+            for i in 1..n {
+                if next() % 3 == 0 {
+                    data.copy_within((i - 1) * d..i * d, i * d);
+                    data[i * d] = f64::from_bits(data[i * d].to_bits() + 1);
+                }
+            }
+            let x = Matrix { rows: n, cols: d, data };
+            let labels: Vec<usize> = (0..n).map(|_| (next() % 4) as usize).collect();
+            let train: Vec<usize> = (0..n).filter(|i| i % 3 != 1).collect();
+            let test: Vec<usize> = (0..n).filter(|i| i % 3 == 1).collect();
+            let y: Vec<usize> = train.iter().map(|&i| labels[i]).collect();
+            let k = k.min(train.len());
+            let (tr, te) = (Rows::select(&x, &train).unwrap(), Rows::select(&x, &test).unwrap());
+            proptest::prop_assert_eq!(classify(tr, &y, te, k), direct_votes(tr, &y, te, k));
+        }
     }
 }
