@@ -1,6 +1,6 @@
 //! The build driver: sets the salsa inputs from a pipeline, runs the per-shape chains in
 //! parallel, then the dataset stages, and assembles the [`Summary`].
-use super::config::{Descriptor, LearnMethod, LoadedPipeline, Pipeline, ScaleCfg};
+use super::config::{Descriptor, LearnMethod, LoadedPipeline, Pipeline, PointStore, ScaleCfg};
 use super::dataset::{self, ResolvedDataset};
 use super::key::Key;
 use super::log::Observer;
@@ -347,6 +347,7 @@ impl Engine {
                 d.sihks.clone(),
                 d.hks.clone(),
                 wanted,
+                p.cache.point_descriptors,
             );
             self.settings = Some(s);
             return s;
@@ -378,6 +379,9 @@ impl Engine {
         }
         if *s.descriptors(db) != wanted {
             s.set_descriptors(db).to(wanted);
+        }
+        if s.points(db) != p.cache.point_descriptors {
+            s.set_points(db).to(p.cache.point_descriptors);
         }
         s
     }
@@ -962,31 +966,32 @@ impl Engine {
         let db = &self.db;
         let x = q::shape_descriptor(db, settings, shape, &lp.pipeline.pooling.combine)
             .map_err(stage)?;
-        let m = q::descriptor_matrix(db, dsi).map_err(stage)?;
         let xq = crate::linalg::Matrix {
             rows: 1,
             cols: x.len(),
             data: x,
         };
-        let (zq, z) = match lp.pipeline.learn.method {
-            LearnMethod::Lmnn => {
-                let a = q::load_lmnn(db, dsi, 0).map_err(stage)?;
-                (a.model.transform(&xq), a.model.transform(&m.x))
-            }
-            LearnMethod::None => (xq, (*m.x).clone()),
+        let base = q::load_database(db, dsi).map_err(stage)?;
+        let z = &base.z;
+        let zq = match lp.pipeline.learn.method {
+            LearnMethod::Lmnn => q::load_lmnn(db, dsi, 0).map_err(stage)?.model.transform(&xq),
+            LearnMethod::None => xq,
         };
+        if z.rows != ds.labels.len() || z.cols != zq.cols {
+            return Err(BuildError::Dataset(
+                "the stored query database does not match the dataset; run csd cache gc".into(),
+            ));
+        }
+        // The `top` nearest by partial selection, then sorted (distance, then index).
+        let order = |a: &(f64, usize), b: &(f64, usize)| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1));
         let mut hits: Vec<(f64, usize)> = (0..z.rows)
-            .map(|i| {
-                let d: f64 = z
-                    .row(i)
-                    .iter()
-                    .zip(zq.row(0))
-                    .map(|(a, b)| (a - b) * (a - b))
-                    .sum();
-                (d.sqrt(), i)
-            })
+            .map(|i| (crate::linalg::direct_distance(z.row(i), zq.row(0)), i))
             .collect();
-        hits.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+        if top > 0 && top < hits.len() {
+            hits.select_nth_unstable_by(top - 1, order);
+            hits.truncate(top);
+        }
+        hits.sort_by(order);
         // A searched knn: the choice of the first split, whose model maps the query.
         let knn = match lp.pipeline.eval.knn.fixed() {
             Some(k) => k,
@@ -995,7 +1000,7 @@ impl Engine {
                 .map(|a| a.best().knn)
                 .unwrap_or(1),
         };
-        let predicted = crate::learn::knn_classify(&z, &ds.labels, &zq, knn).map_err(|e| {
+        let predicted = crate::learn::knn_classify(z, &ds.labels, &zq, knn).map_err(|e| {
             BuildError::Stage(StageError {
                 origin: mesh.display().to_string(),
                 stage: "metrics",
@@ -1044,7 +1049,8 @@ impl Engine {
             .enumerate()
         {
             if r.is_ok() {
-                add_shape_keys(&mut needed, &q::shape_keys(&self.db, settings, shapes[i]));
+                let keys = q::shape_keys(&self.db, settings, shapes[i]);
+                add_shape_keys(&mut needed, &keys, p.cache.point_descriptors);
                 good.push(shapes[i]);
                 labels.push(ds.labels[i]);
             }
@@ -1270,12 +1276,23 @@ fn choices(o: &[SplitOutcome]) -> Vec<SplitChoice> {
         .collect()
 }
 
-fn add_shape_keys(needed: &mut BTreeMap<&'static str, BTreeSet<Key>>, k: &ShapeKeys) {
+/// The stored artifacts of a shape's chain: point descriptors only in the form
+/// `cache.point_descriptors` persists (so gc reclaims the others).
+fn add_shape_keys(
+    needed: &mut BTreeMap<&'static str, BTreeSet<Key>>,
+    k: &ShapeKeys,
+    points: PointStore,
+) {
     needed.entry("mesh").or_default().insert(k.mesh);
     needed.entry("laplacian").or_default().insert(k.laplacian);
     needed.entry("eigen").or_default().insert(k.eigen);
     for (d, key) in &k.point {
-        needed.entry(q::point_stage(*d)).or_default().insert(*key);
+        let stored = match points {
+            PointStore::None => continue,
+            PointStore::F32 => q::point_f32_key(*key),
+            PointStore::F64 => *key,
+        };
+        needed.entry(q::point_stage(*d)).or_default().insert(stored);
     }
     for (_, key) in &k.pooled {
         needed.entry("pooled").or_default().insert(*key);

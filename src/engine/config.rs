@@ -42,6 +42,31 @@ pub struct Pipeline {
     pub learn: LearnCfg,
     #[serde(default)]
     pub eval: EvalCfg,
+    #[serde(default)]
+    pub cache: CacheCfg,
+}
+
+/// What the per-shape chain persists of the point descriptors (`cache.point_descriptors`).
+/// They only feed pooling and are cheap to recompute from the eigenpairs, so by default they
+/// are not stored: pooling always uses the values just computed in f64 (or a stored f64
+/// artifact, which holds the same bits), whatever is chosen here, so no metric depends on it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum PointStore {
+    /// Not persisted (computed in memory when a pooled artifact is made).
+    #[default]
+    None,
+    /// Persisted rounded to f32 (half the bytes), for inspection; never read back by a build.
+    F32,
+    /// Persisted as computed (what csd did before this setting).
+    F64,
+}
+
+/// The `[cache]` section: what is persisted besides what the build needs.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct CacheCfg {
+    pub point_descriptors: PointStore,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -940,6 +965,7 @@ pub fn known_keys() -> BTreeMap<String, String> {
         pooling: Default::default(),
         learn: Default::default(),
         eval: Default::default(),
+        cache: Default::default(),
     };
     fn walk(prefix: &str, v: &serde_json::Value, out: &mut BTreeMap<String, String>) {
         match v {

@@ -13,7 +13,7 @@
 //! when the stored file is missing or corrupt.
 use super::config::{
     Descriptor, EigenCfg, EvalCfg, HksCfg, LaplacianCfg, LaplacianKind, LearnCfg, LearnMethod,
-    MeshCfg, SihksCfg, Tunable, WksCfg,
+    MeshCfg, PointStore, SihksCfg, Tunable, WksCfg,
 };
 use super::key::Key;
 use super::log::{BuildLog, Observer};
@@ -146,6 +146,9 @@ pub struct Settings {
     pub hks: HksCfg,
     #[returns(ref)]
     pub descriptors: Vec<Descriptor>,
+    /// `cache.point_descriptors`: in no key (it changes what is stored, not any value).
+    #[returns(copy)]
+    pub points: PointStore,
 }
 
 /// The dataset-level inputs: the shapes in model-id order and their class indices.
@@ -577,6 +580,12 @@ pub struct DescriptorId<'db> {
     pub descriptor: Descriptor,
 }
 
+/// A shape's point descriptors in f64: from the in-process memo, a stored f64 artifact
+/// (the same bits as computing them: the input is the stored eigen artifact), or computed.
+/// A computed value is recorded under the point key whatever `cache.point_descriptors`
+/// says, stored as computed with "f64", rounded to f32 under [`point_f32_key`] with "f32",
+/// not at all with "none"; it is memoised for the pooling that follows either way. Pooling
+/// never reads the f32 copy, so no value downstream depends on the setting.
 pub fn load_point(
     db: &dyn Db,
     settings: Settings,
@@ -584,9 +593,56 @@ pub fn load_point(
     d: Descriptor,
 ) -> Result<Arc<PointDescriptors>, StageError> {
     let key = point_key(db, settings, shape, d);
-    produce(db, point_stage(d), key, || {
-        compute_point(db, settings, shape, d)
-    })
+    let stage = point_stage(d);
+    let mode = settings.points(db);
+    if mode == PointStore::F64 {
+        return produce(db, stage, key, || compute_point(db, settings, shape, d));
+    }
+    let ctx = db.ctx();
+    if let Ok(Some(v)) = ctx.store.get::<PointDescriptors>(stage, &key) {
+        return Ok(v);
+    }
+    let t0 = Instant::now();
+    let value = compute_point(db, settings, shape, d)?;
+    if mode == PointStore::F32 {
+        store_point_f32(db, stage, key, &value)?;
+    }
+    ctx.log.computed(stage, key, t0.elapsed());
+    let value = Arc::new(value);
+    ctx.store.remember(stage, &key, value.clone());
+    Ok(value)
+}
+
+/// Point descriptors rounded to f32: what `cache.point_descriptors = "f32"` persists.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct PointDescriptorsF32 {
+    pub n: usize,
+    pub dim: usize,
+    pub data: Vec<f32>,
+}
+
+/// Where the f32 copy of the point descriptors with (f64) key `point` is stored (same
+/// stage folder, its own key, so an f64 artifact of the same descriptors never clashes).
+pub fn point_f32_key(point: Key) -> Key {
+    Key::derive("point-f32", 1, &(), &[point])
+}
+
+fn store_point_f32(
+    db: &dyn Db,
+    stage: &'static str,
+    point: Key,
+    v: &PointDescriptors,
+) -> Result<(), StageError> {
+    let f32s = PointDescriptorsF32 {
+        n: v.n,
+        dim: v.dim,
+        data: v.data.iter().map(|&x| x as f32).collect(),
+    };
+    db.ctx()
+        .store
+        .put(stage, &point_f32_key(point), &f32s)
+        .map(|_| ())
+        .map_err(|e| StageError::new("cache", stage, e))
 }
 
 fn compute_point(
@@ -771,9 +827,29 @@ pub fn ensure_shape(
             return Ok(());
         }
         for (&(d, point), &(_, pooled)) in keys.point.iter().zip(&keys.pooled) {
-            ensure(db, point_stage(d), point, || {
-                compute_point(db, settings, shape, d)
-            })?;
+            match settings.points(db) {
+                PointStore::F64 => {
+                    ensure(db, point_stage(d), point, || {
+                        compute_point(db, settings, shape, d)
+                    })?;
+                }
+                // Made only when the pooled artifact is (by `load_point`, inside its
+                // compute); an existing pooled artifact needs no point descriptors.
+                PointStore::None => db.ctx().observer.stage_progress(point_stage(d)),
+                PointStore::F32 => {
+                    let f32_key = point_f32_key(point);
+                    if !db.ctx().dry_run && !db.ctx().store.contains(point_stage(d), &f32_key)
+                    {
+                        load_point(db, settings, shape, d)?;
+                        if !db.ctx().store.contains(point_stage(d), &f32_key) {
+                            // Loaded from an f64 artifact: round that.
+                            let v = load_point(db, settings, shape, d)?;
+                            store_point_f32(db, point_stage(d), point, &v)?;
+                        }
+                    }
+                    db.ctx().observer.stage_progress(point_stage(d));
+                }
+            }
             ensure(db, "pooled", pooled, || {
                 compute_pooled(db, settings, shape, d)
             })?;
@@ -1504,6 +1580,35 @@ pub fn lmnn_key<'db>(
 pub fn load_lmnn(db: &dyn Db, ds: DatasetInput, s: u32) -> Result<Arc<LmnnArtifact>, StageError> {
     let view = View::new(db, ds.combine(db).clone(), true);
     load_view_lmnn(db, ds, view, s)
+}
+
+/// What `csd query` ranks against, as one artifact (one read, not n pooled loads): every
+/// shape's descriptor in the query space (L applied once to all rows with learning, the
+/// descriptor matrix without). Keyed by the matrix and the first split's model.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct DatabaseArtifact {
+    pub z: Matrix,
+}
+
+pub fn database_key(db: &dyn Db, ds: DatasetInput) -> Result<Key, StageError> {
+    let mut inputs = vec![matrix_key(db, ds)?];
+    if ds.learn(db).method == LearnMethod::Lmnn {
+        inputs.push(lmnn_key(db, ds, SplitId::new(db, 0))?);
+    }
+    Ok(Key::derive("database", 1, &(), &inputs))
+}
+
+/// The query database, stored by the first query after a build (or loaded).
+pub fn load_database(db: &dyn Db, ds: DatasetInput) -> Result<Arc<DatabaseArtifact>, StageError> {
+    let key = database_key(db, ds)?;
+    produce(db, "database", key, || {
+        let m = descriptor_matrix(db, ds)?;
+        let z = match ds.learn(db).method {
+            LearnMethod::Lmnn => load_lmnn(db, ds, 0)?.model.transform(&m.x),
+            LearnMethod::None => (*m.x).clone(),
+        };
+        Ok(DatabaseArtifact { z })
+    })
 }
 
 fn compute_lmnn(
