@@ -161,7 +161,7 @@ pub struct Gram {
 }
 
 /// Query rows of one tile product.
-pub const GRAM_BLOCK: usize = 32;
+pub const GRAM_BLOCK: usize = 128;
 /// Columns (database rows) of one tile product.
 pub const GRAM_TILE: usize = 512;
 

@@ -109,8 +109,10 @@ fn corrupt_artifact_is_detected_and_recomputed() {
     let verify = csd(&["cache", "verify", "--cache", cache.to_str().unwrap()]);
     assert!(!verify.status.success());
     // Downstream artifacts exist, so a rebuild only needs eigen if something loads it:
-    // drop the wks artifacts to force loads of the corrupt eigenpairs.
-    std::fs::remove_dir_all(cache.join("wks")).unwrap();
+    // drop the pooled artifacts (point descriptors are not persisted by default) to force
+    // loads of the corrupt eigenpairs.
+    assert!(!cache.join("wks").exists(), "point descriptors persisted by default");
+    std::fs::remove_dir_all(cache.join("pooled")).unwrap();
     let again = build(&p, &cache, &[]);
     assert_eq!(
         stage(&again, "eigen").0,

@@ -153,7 +153,11 @@ pub fn retrieval_metrics_from_distances(
 ) -> Result<RetrievalMetrics, EvalError> {
     let ranks = rankings(dist, labels)?;
     let cutoff = E_MEASURE_CUTOFF.min(ranks.len() - 1);
-    let scores: Vec<QueryScore> = ranks.iter().map(|r| score_query(r, cutoff, 2)).collect();
+    let disc = Discounts::new(ranks.len());
+    let scores: Vec<QueryScore> = ranks
+        .iter()
+        .map(|r| score_query(r, cutoff, 2, &disc))
+        .collect();
     Ok(combine_scores(&scores)?.0)
 }
 
@@ -172,7 +176,33 @@ struct QueryScore {
     pr: Vec<f64>,
 }
 
-fn score_query(r: &Ranking, cutoff: usize, pr_points: usize) -> QueryScore {
+/// The DCG discounts of ranks 1..n, tabulated with the expressions a query would evaluate
+/// (so the same bits): `inv_log2[r]` = 1/log2 r, `ideal[c]` = 1 + Σ_{j=2}^{c} 1/log2 j summed
+/// in order of j.
+struct Discounts {
+    inv_log2: Vec<f64>,
+    ideal: Vec<f64>,
+}
+
+impl Discounts {
+    fn new(n: usize) -> Discounts {
+        let inv_log2: Vec<f64> = (0..=n.max(1))
+            .map(|r| if r < 2 { 1.0 } else { 1.0 / (r as f64).log2() })
+            .collect();
+        let mut sum = 0.0;
+        let ideal = (0..=n.max(1))
+            .map(|c| {
+                if c >= 2 {
+                    sum += inv_log2[c];
+                }
+                1.0 + sum
+            })
+            .collect();
+        Discounts { inv_log2, ideal }
+    }
+}
+
+fn score_query(r: &Ranking, cutoff: usize, pr_points: usize, disc: &Discounts) -> QueryScore {
     let mut q = QueryScore {
         nn: r.ranks.first() == Some(&0),
         counted: r.relevant() > 0,
@@ -194,10 +224,7 @@ fn score_query(r: &Ranking, cutoff: usize, pr_points: usize) -> QueryScore {
     let h = r.hits(cutoff) as f64;
     q.p = h / cutoff as f64;
     q.r = h / rel_n;
-    let ideal: f64 = 1.0
-        + (2..=relevant)
-            .map(|j| 1.0 / (j as f64).log2())
-            .sum::<f64>();
+    let ideal = disc.ideal[relevant];
     let mut gain = 0.0;
     let mut ap = 0.0;
     // Precision at the h-th hit (h = 1..=R); the PR maxima occur at hits.
@@ -205,11 +232,7 @@ fn score_query(r: &Ranking, cutoff: usize, pr_points: usize) -> QueryScore {
     for &i in &r.ranks {
         let rank = i + 1;
         prec.push((prec.len() + 1) as f64 / rank as f64);
-        gain += if rank == 1 {
-            1.0
-        } else {
-            1.0 / (rank as f64).log2()
-        };
+        gain += disc.inv_log2[rank];
         ap += prec.len() as f64 / rank as f64;
     }
     q.dcg = gain / ideal;
@@ -383,6 +406,7 @@ fn evaluate_in_chunks(
         members: &members,
         gram: &gram,
     };
+    let disc = Discounts::new(n);
     let mut totals = Totals::default();
     for start in (0..n).step_by(chunk.max(1)) {
         let end = n.min(start + chunk.max(1));
@@ -395,7 +419,7 @@ fn evaluate_in_chunks(
             .map(|block| {
                 ctx.rank_block(block, fast)
                     .iter()
-                    .map(|r| score_query(r, cutoff, pr_points))
+                    .map(|r| score_query(r, cutoff, pr_points, &disc))
                     .collect()
             })
             .collect();
@@ -462,6 +486,38 @@ fn ranking_of_row(q: usize, row: &[f64], labels: &[usize], members: &[usize]) ->
     ranks_from_counts(&between, mem.len())
 }
 
+/// [`direct_distance`] from `a` to rows `idx` of `points`, four at a time (four
+/// independent sequential sums: the same bits as one at a time, without waiting on one
+/// chain of additions).
+fn direct_distances(a: &[f64], points: Rows<'_>, idx: &[usize]) -> Vec<(f64, usize)> {
+    let mut out = Vec::with_capacity(idx.len());
+    let mut quads = idx.chunks_exact(4);
+    for q in &mut quads {
+        let d = a.len();
+        let r = [
+            &points.row(q[0])[..d],
+            &points.row(q[1])[..d],
+            &points.row(q[2])[..d],
+            &points.row(q[3])[..d],
+        ];
+        // The empty sum's value (its sign decides total_cmp ties with zero columns).
+        let mut s = [std::iter::empty::<f64>().sum::<f64>(); 4];
+        for (c, &x) in a.iter().enumerate() {
+            for t in 0..4 {
+                let d = x - r[t][c];
+                s[t] += d * d;
+            }
+        }
+        for t in 0..4 {
+            out.push((s[t].sqrt(), q[t]));
+        }
+    }
+    for &j in quads.remainder() {
+        out.push((direct_distance(a, points.row(j)), j));
+    }
+    out
+}
+
 /// What [`evaluate_in_chunks`] reads while ranking blocks of queries.
 struct Scan<'a> {
     points: Rows<'a>,
@@ -479,6 +535,63 @@ struct Pending {
     mem: Vec<(f64, usize)>,
     between: Vec<usize>,
     beyond: f64,
+    index: Buckets,
+}
+
+/// A lookup table over the sorted relevant distances, so that placing a value costs O(1)
+/// expected instead of a binary search: `start[b]` = #distances m with fl(m·scale) < b, for
+/// b = 0..=B. For x with b = min(⌊fl(x·scale)⌋, B − 1), fl(m·scale) < b ≤ fl(x·scale)
+/// implies m < x and fl(m·scale) ≥ b + 1 > fl(x·scale) implies m > x (rounding is
+/// monotone), so the place of x lies in start[b]..=start[b + 1] (start[B] = all).
+struct Buckets {
+    scale: f64,
+    start: Vec<u32>,
+}
+
+impl Buckets {
+    fn new(mem: &[(f64, usize)]) -> Buckets {
+        let dmax = mem.last().map_or(0.0, |m| m.0);
+        let b = 2 * mem.len() + 1;
+        if dmax < 1e-100 || mem.len() >= u32::MAX as usize {
+            // One bucket: a binary search over everything.
+            return Buckets {
+                scale: 0.0,
+                start: vec![0, mem.len() as u32],
+            };
+        }
+        let scale = b as f64 / dmax;
+        let mut start = vec![0u32; b + 1];
+        let mut i = 0;
+        for (k, s) in start.iter_mut().enumerate().take(b) {
+            while i < mem.len() && mem[i].0 * scale < k as f64 {
+                i += 1;
+            }
+            *s = i as u32;
+        }
+        start[b] = mem.len() as u32;
+        Buckets { scale, start }
+    }
+
+    /// The range of `mem` holding the place of x.
+    #[inline]
+    fn range(&self, x: f64) -> std::ops::Range<usize> {
+        let last = self.start.len() - 2;
+        let b = ((x * self.scale) as usize).min(last);
+        self.start[b] as usize..self.start[b + 1] as usize
+    }
+
+    /// #m < x (`strict`) or #m ≤ x.
+    #[inline]
+    fn count(&self, mem: &[(f64, usize)], x: f64, strict: bool) -> usize {
+        let r = self.range(x);
+        let part = &mem[r.clone()];
+        r.start
+            + if strict {
+                part.partition_point(|m| m.0 < x)
+            } else {
+                part.partition_point(|m| m.0 <= x)
+            }
+    }
 }
 
 impl Scan<'_> {
@@ -495,11 +608,12 @@ impl Scan<'_> {
             .map(|q| {
                 let a = points.row(q);
                 let label = labels[q];
-                let mut mem: Vec<(f64, usize)> = self.members[&label]
+                let others: Vec<usize> = self.members[&label]
                     .iter()
-                    .filter(|&&j| j != q)
-                    .map(|&j| (direct_distance(a, points.row(j)), j))
+                    .copied()
+                    .filter(|&j| j != q)
                     .collect();
+                let mut mem = direct_distances(a, points, &others);
                 mem.sort_unstable_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
                 let dmax = mem.last().map_or(0.0, |m| m.0);
                 // s > dmax²·(1 + 8ε) ⇒ fl(√s) > dmax; for tiny dmax (where dmax² loses
@@ -513,6 +627,7 @@ impl Scan<'_> {
                     q,
                     label,
                     between: vec![0; mem.len() + 1],
+                    index: Buckets::new(&mem),
                     mem,
                     beyond,
                 }
@@ -549,8 +664,8 @@ impl Scan<'_> {
                             continue;
                         }
                         let (dlo, dhi) = (lo.max(0.0).sqrt(), (g + e).max(0.0).sqrt());
-                        let at = p.mem.partition_point(|m| m.0 < dlo);
-                        let upto = p.mem.partition_point(|m| m.0 <= dhi);
+                        let at = p.index.count(&p.mem, dlo, true);
+                        let upto = p.index.count(&p.mem, dhi, false);
                         let gap = if at == upto {
                             at
                         } else {
@@ -610,7 +725,7 @@ pub fn precision_recall_curve(
     let cutoff = E_MEASURE_CUTOFF.min(ranks.len() - 1);
     let scores: Vec<QueryScore> = ranks
         .iter()
-        .map(|r| score_query(r, cutoff, points))
+        .map(|r| score_query(r, cutoff, points, &Discounts::new(ranks.len())))
         .collect();
     Ok(combine_scores(&scores)?.1)
 }
@@ -940,7 +1055,11 @@ mod tests {
         );
         // The running sums are those of summing each metric over the counted queries.
         let ranks = rankings(&d, &labels).unwrap();
-        let scores: Vec<QueryScore> = ranks.iter().map(|r| score_query(r, 32, 11)).collect();
+        let disc = Discounts::new(40);
+        let scores: Vec<QueryScore> = ranks
+            .iter()
+            .map(|r| score_query(r, 32, 11, &disc))
+            .collect();
         let counted: Vec<&QueryScore> = scores.iter().filter(|q| q.counted).collect();
         let mean = |f: &dyn Fn(&QueryScore) -> f64| {
             counted.iter().map(|q| f(q)).sum::<f64>() / counted.len() as f64
@@ -1047,7 +1166,13 @@ mod tests {
         let labels: Vec<usize> = (0..300).map(|i| (i * 13 / 7) % 7).collect();
         let d = pairwise_distances(&p).unwrap();
         let scores: Vec<QueryScore> = (0..300)
-            .map(|q| score_query(&full_sort_ranking(q, d.row(q), &labels), 32, 11))
+            .map(|q| {
+                let ideal = |c: usize| 1.0 + (2..=c).map(|j| 1.0 / (j as f64).log2()).sum::<f64>();
+                let disc = Discounts::new(300);
+                // The tables hold what each query used to evaluate itself.
+                assert_eq!(disc.ideal[57].to_bits(), ideal(57).to_bits());
+                score_query(&full_sort_ranking(q, d.row(q), &labels), 32, 11, &disc)
+            })
             .collect();
         let want = combine_scores(&scores).unwrap();
         assert_eq!(retrieval_evaluation(&p, &labels, 11).unwrap(), want);
