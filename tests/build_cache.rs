@@ -227,9 +227,71 @@ fn pooled_artifact_found_corrupt_by_a_dataset_stage_counts_as_computed() {
     std::fs::write(&f, b).unwrap();
     let again = build(&p, &cache, &["--set", "eval.knn=3"]);
     assert_eq!(stage(&again, "pooled"), (1, 35));
-    for st in ["mesh", "laplacian", "eigen", "wks", "sihks", "lmnn"] {
+    for st in ["mesh", "laplacian", "eigen", "lmnn"] {
         assert_eq!(stage(&again, st).0, 0, "{st}");
     }
+    // Point descriptors are not persisted by default: the one pooled artifact's are
+    // recomputed in memory from the stored eigenpairs (and counted), no others.
+    assert_eq!(stage(&again, "wks").0 + stage(&again, "sihks").0, 1);
     assert!(stage(&again, "metrics").0 > 0);
     assert_eq!(cold["baseline"], again["baseline"]);
+}
+
+#[test]
+fn point_descriptor_persistence_changes_bytes_on_disk_not_metrics() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = small_demo(dir.path(), 3, 6);
+    let bytes = |root: &std::path::Path, stage: &str| -> u64 {
+        let mut total = 0;
+        let Ok(subs) = std::fs::read_dir(root.join(stage)) else {
+            return 0;
+        };
+        for sub in subs {
+            for f in std::fs::read_dir(sub.unwrap().path()).unwrap() {
+                total += f.unwrap().metadata().unwrap().len();
+            }
+        }
+        total
+    };
+    let mut runs = Vec::new();
+    for mode in ["none", "f32", "f64"] {
+        let cache = dir.path().join(mode);
+        let set = format!("cache.point_descriptors={mode:?}");
+        let cold = build(&p, &cache, &["--set", &set]);
+        let shapes = cold["shapes"].as_u64().unwrap();
+        for st in ["wks", "sihks"] {
+            assert_eq!(stage(&cold, st), (shapes, 0), "{mode} {st}");
+        }
+        let warm = build(&p, &cache, &["--set", &set]);
+        for st in STAGES {
+            assert_eq!(stage(&warm, st).0, 0, "{mode}: {st} recomputed on a warm build");
+        }
+        assert_eq!(results(&cold), results(&warm), "{mode}");
+        runs.push((results(&cold), bytes(&cache, "wks"), bytes(&cache, "eigen")));
+    }
+    // Bit-identical metrics (the JSON prints shortest round-trip floats).
+    assert_eq!(runs[0].0, runs[1].0);
+    assert_eq!(runs[0].0, runs[2].0);
+    assert_eq!(runs[0].1, 0, "none persists no wks");
+    assert!(runs[1].1 > 0 && runs[1].1 < runs[2].1 * 6 / 10, "f32 about half of f64");
+    assert_eq!(runs[0].2, runs[2].2);
+    // A cache written with f64 (what csd did before the setting) serves a default build:
+    // nothing recomputed, the same results, and gc then reclaims the point descriptors.
+    let old = dir.path().join("f64");
+    let reuse = build(&p, &old, &[]);
+    for st in STAGES {
+        assert_eq!(stage(&reuse, st).0, 0, "{st} recomputed on an f64 cache");
+    }
+    assert_eq!(results(&reuse), runs[0].0);
+    let gc = csd(&[
+        "cache",
+        "gc",
+        "--keep",
+        p.to_str().unwrap(),
+        "--cache",
+        old.to_str().unwrap(),
+    ]);
+    assert!(gc.status.success(), "{}", String::from_utf8_lossy(&gc.stderr));
+    assert_eq!(bytes(&old, "wks"), 0, "gc keeps no point descriptors with none");
+    assert!(bytes(&old, "eigen") > 0);
 }
