@@ -55,7 +55,14 @@ fn generate(n: usize, d: usize, classes: usize, seed: u64) -> (Matrix, Vec<usize
         normalise(&mut v);
         data.extend(v);
     }
-    (Matrix { rows: n, cols: d, data }, labels)
+    (
+        Matrix {
+            rows: n,
+            cols: d,
+            data,
+        },
+        labels,
+    )
 }
 
 fn main() {

@@ -237,8 +237,7 @@ impl Gram {
         let (m, t, d) = (rows.len(), cols.len(), self.cols);
         let out = &mut out[..m * t];
         let a = MatRef::from_row_major_slice(&self.data[rows.start * d..rows.end * d], m, d);
-        let b =
-            MatRef::from_row_major_slice(&other.data[cols.start * d..cols.end * d], t, d);
+        let b = MatRef::from_row_major_slice(&other.data[cols.start * d..cols.end * d], t, d);
         let o = MatMut::from_row_major_slice_mut(out, m, t);
         faer::linalg::matmul::matmul(o, Accum::Replace, a, b.transpose(), -2.0, Par::Seq);
         for (r, row) in out.chunks_exact_mut(t).enumerate() {

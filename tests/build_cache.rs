@@ -111,7 +111,10 @@ fn corrupt_artifact_is_detected_and_recomputed() {
     // Downstream artifacts exist, so a rebuild only needs eigen if something loads it:
     // drop the pooled artifacts (point descriptors are not persisted by default) to force
     // loads of the corrupt eigenpairs.
-    assert!(!cache.join("wks").exists(), "point descriptors persisted by default");
+    assert!(
+        !cache.join("wks").exists(),
+        "point descriptors persisted by default"
+    );
     std::fs::remove_dir_all(cache.join("pooled")).unwrap();
     let again = build(&p, &cache, &[]);
     assert_eq!(
@@ -264,7 +267,11 @@ fn point_descriptor_persistence_changes_bytes_on_disk_not_metrics() {
         }
         let warm = build(&p, &cache, &["--set", &set]);
         for st in STAGES {
-            assert_eq!(stage(&warm, st).0, 0, "{mode}: {st} recomputed on a warm build");
+            assert_eq!(
+                stage(&warm, st).0,
+                0,
+                "{mode}: {st} recomputed on a warm build"
+            );
         }
         assert_eq!(results(&cold), results(&warm), "{mode}");
         runs.push((results(&cold), bytes(&cache, "wks"), bytes(&cache, "eigen")));
@@ -273,7 +280,10 @@ fn point_descriptor_persistence_changes_bytes_on_disk_not_metrics() {
     assert_eq!(runs[0].0, runs[1].0);
     assert_eq!(runs[0].0, runs[2].0);
     assert_eq!(runs[0].1, 0, "none persists no wks");
-    assert!(runs[1].1 > 0 && runs[1].1 < runs[2].1 * 6 / 10, "f32 about half of f64");
+    assert!(
+        runs[1].1 > 0 && runs[1].1 < runs[2].1 * 6 / 10,
+        "f32 about half of f64"
+    );
     assert_eq!(runs[0].2, runs[2].2);
     // A cache written with f64 (what csd did before the setting) serves a default build:
     // nothing recomputed, the same results, and gc then reclaims the point descriptors.
@@ -291,7 +301,15 @@ fn point_descriptor_persistence_changes_bytes_on_disk_not_metrics() {
         "--cache",
         old.to_str().unwrap(),
     ]);
-    assert!(gc.status.success(), "{}", String::from_utf8_lossy(&gc.stderr));
-    assert_eq!(bytes(&old, "wks"), 0, "gc keeps no point descriptors with none");
+    assert!(
+        gc.status.success(),
+        "{}",
+        String::from_utf8_lossy(&gc.stderr)
+    );
+    assert_eq!(
+        bytes(&old, "wks"),
+        0,
+        "gc keeps no point descriptors with none"
+    );
     assert!(bytes(&old, "eigen") > 0);
 }

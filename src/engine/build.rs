@@ -974,7 +974,10 @@ impl Engine {
         let base = q::load_database(db, dsi).map_err(stage)?;
         let z = &base.z;
         let zq = match lp.pipeline.learn.method {
-            LearnMethod::Lmnn => q::load_lmnn(db, dsi, 0).map_err(stage)?.model.transform(&xq),
+            LearnMethod::Lmnn => q::load_lmnn(db, dsi, 0)
+                .map_err(stage)?
+                .model
+                .transform(&xq),
             LearnMethod::None => xq,
         };
         if z.rows != ds.labels.len() || z.cols != zq.cols {

@@ -838,8 +838,7 @@ pub fn ensure_shape(
                 PointStore::None => db.ctx().observer.stage_progress(point_stage(d)),
                 PointStore::F32 => {
                     let f32_key = point_f32_key(point);
-                    if !db.ctx().dry_run && !db.ctx().store.contains(point_stage(d), &f32_key)
-                    {
+                    if !db.ctx().dry_run && !db.ctx().store.contains(point_stage(d), &f32_key) {
                         load_point(db, settings, shape, d)?;
                         if !db.ctx().store.contains(point_stage(d), &f32_key) {
                             // Loaded from an f64 artifact: round that.

@@ -1180,6 +1180,9 @@ mod tests {
             evaluate_in_chunks(Rows::all(&p), &labels, 11, 33).unwrap(),
             want
         );
-        assert_eq!(retrieval_metrics_from_distances(&d, &labels).unwrap(), want.0);
+        assert_eq!(
+            retrieval_metrics_from_distances(&d, &labels).unwrap(),
+            want.0
+        );
     }
 }
