@@ -334,10 +334,12 @@ const QUERY_CHUNK: usize = 4096;
 
 /// Retrieval metrics and the `pr_points`-point PR curve (as [`retrieval_metrics`] and
 /// [`precision_recall_curve`] on the Euclidean distances between the rows of `points`)
-/// without an n×n matrix: each query's distances are computed, ranked and scored on their
-/// own (in parallel), O(n) memory per thread and O(n²·d) time; results do not depend on
-/// the thread count. Beyond ~10⁵ shapes an approximate nearest-neighbour index would be
-/// needed for the time, not the memory.
+/// without an n×n matrix: blocks of queries are ranked and scored on their own (in
+/// parallel), squared distances from tile products filtered by their error bound, the
+/// ranks of each query's class members found by selection and counting (see
+/// `Scan::rank_block`), so O(n²·d) time in blocked products plus O(n + c log c) per query,
+/// and O(block · (tile + c)) memory per thread. The values are those of the full sort of
+/// direct distances, bit for bit; results do not depend on the thread count.
 pub fn retrieval_evaluation(
     points: &Matrix,
     labels: &[usize],
