@@ -1,17 +1,22 @@
 //! The engine: pipeline configuration, the content-addressed store, the salsa queries that
 //! make up the dataflow, and the build driver. The engine does no numerics itself: it calls
 //! the numeric layers and stores what they return.
+mod artifacts;
 pub mod build;
 pub mod config;
 pub mod dataset;
+mod dataset_stages;
+mod db;
 pub mod import;
 pub mod key;
 pub mod log;
 pub mod queries;
+mod shape_stages;
 pub mod slurm;
 pub mod spectrum;
 pub mod store;
 pub mod summary;
+pub mod version;
 
 pub use build::{BuildError, BuildOptions, Engine};
 pub use config::{load, LoadedPipeline, Pipeline};

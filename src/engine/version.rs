@@ -1,0 +1,15 @@
+//! Algorithm versions: bump one when its stage's output changes for the same inputs.
+pub const MESH: u32 = 2;
+pub const LAPLACIAN: u32 = 1;
+pub const EIGEN: u32 = 5;
+pub const WKS: u32 = 3;
+pub const SIHKS: u32 = 3;
+pub const HKS: u32 = 3;
+pub const POOLED: u32 = 1;
+pub const LMNN: u32 = 2;
+pub const METRICS: u32 = 1;
+pub const IMPORT: u32 = 1;
+pub const SEARCH: u32 = 2;
+pub const TRIAL: u32 = 2;
+pub const SCALE: u32 = 1;
+pub const THUMBNAIL: u32 = 1;
