@@ -107,6 +107,98 @@ fn query_of_a_moved_reordered_database_shape_ranks_it_first() {
     assert_eq!(r["predicted"].as_str().unwrap(), class);
 }
 
+/// Sets the modification time of `dir`, its files and itself to `age` ago.
+fn age_tree(dir: &Path, age: std::time::Duration) {
+    let t = std::time::SystemTime::now() - age;
+    for e in std::fs::read_dir(dir).unwrap() {
+        let path = e.unwrap().path();
+        std::fs::File::options()
+            .write(true)
+            .open(&path)
+            .unwrap()
+            .set_modified(t)
+            .unwrap();
+    }
+    std::fs::File::open(dir).unwrap().set_modified(t).unwrap();
+}
+
+#[test]
+fn query_index_skips_an_unchanged_dataset_and_notices_a_changed_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let generated = small_demo(dir.path(), 3, 6);
+    let cache = dir.path().join("cache");
+    let out = dir.path().join("o");
+    json(&csd(&build_args(&generated, &cache, &out)));
+    // A copy as a user's own folder (a generated one is rewritten to what it generates).
+    let data = dir.path().join("mine");
+    std::fs::create_dir(&data).unwrap();
+    for e in std::fs::read_dir(dir.path().join("data")).unwrap() {
+        let e = e.unwrap();
+        std::fs::copy(e.path(), data.join(e.file_name())).unwrap();
+    }
+    let text = std::fs::read_to_string(&generated).unwrap();
+    let text = text
+        .replace("\"data", "\"mine")
+        .replace("[dataset.generate]", "[dataset.unused]");
+    let text: String = text
+        .split("[dataset.unused]")
+        .enumerate()
+        .map(|(i, part)| match i {
+            0 => part.to_string(),
+            _ => part[part.find("[eigen]").unwrap()..].to_string(),
+        })
+        .collect();
+    let p = dir.path().join("mine.toml");
+    std::fs::write(&p, text).unwrap();
+    json(&csd(&build_args(&p, &cache, &out)));
+    age_tree(&data, std::time::Duration::from_secs(3600));
+    let query_mesh = dir.path().join("q.obj");
+    std::fs::copy(data.join("0004.obj"), &query_mesh).unwrap();
+    let query = |cache: &Path| {
+        let o = csd(&[
+            "query",
+            s(&p),
+            s(&query_mesh),
+            "--cache",
+            s(cache),
+            "--top",
+            "4",
+            "--json",
+        ]);
+        let from_index = String::from_utf8_lossy(&o.stderr).contains("query index: none of");
+        (json(&o), from_index)
+    };
+    let (first, from_index) = query(&cache);
+    assert!(!from_index, "no index before the first query");
+    assert_eq!(first["results"][0]["shape"], "0004");
+    let (second, from_index) = query(&cache);
+    assert!(from_index, "an unchanged dataset is not read again");
+    assert_eq!(first, second, "the index gives the built answer");
+
+    // Another mesh in 0004's place, aged but with another time: read again, and the
+    // answer is that of a fresh cache.
+    std::fs::copy(data.join("0013.obj"), data.join("0004.obj")).unwrap();
+    age_tree(&data, std::time::Duration::from_secs(7200));
+    let (changed, from_index) = query(&cache);
+    assert!(!from_index, "a changed file is noticed");
+    let (fresh, _) = query(&dir.path().join("fresh"));
+    assert_eq!(changed, fresh);
+    assert_ne!(changed, first, "{changed}\n{first}");
+    // And the rebuilt index is used again, also after a gc that keeps the pipeline.
+    let (again, from_index) = query(&cache);
+    assert!(from_index);
+    assert_eq!(again, changed);
+    let gc = csd(&["cache", "gc", "--keep", s(&p), "--cache", s(&cache)]);
+    assert!(
+        gc.status.success(),
+        "{}",
+        String::from_utf8_lossy(&gc.stderr)
+    );
+    let (after_gc, from_index) = query(&cache);
+    assert!(from_index, "gc keeps the query index and database");
+    assert_eq!(after_gc, changed);
+}
+
 #[test]
 fn concurrent_shards_fill_the_cache_for_an_identical_final_build() {
     let dir = tempfile::tempdir().unwrap();

@@ -5,9 +5,10 @@ use super::dataset::{self, ResolvedDataset};
 use super::key::Key;
 use super::log::Observer;
 use super::queries::{
-    self as q, ChainPart, Computed, Database, DatasetInput, Db, ImportInput, SearchArtifact,
-    Settings, ShapeInput, ShapeKeys, SplitId, StageError, View,
+    self as q, ChainPart, Computed, Database, DatabaseArtifact, DatasetInput, Db, ImportInput,
+    LmnnArtifact, SearchArtifact, Settings, ShapeInput, ShapeKeys, SplitId, StageError, View,
 };
+use super::query_index::{self, DatasetStamps, FileStamp, QueryBasis, QueryIndex};
 use super::store::Store;
 use super::summary::{
     AblationRow, DatasetPaths, EmCeiling, Learned, MeanStd, Skipped, SplitChoice, StageCount,
@@ -15,7 +16,7 @@ use super::summary::{
 };
 use rayon::prelude::*;
 use salsa::Setter;
-use std::collections::{BTreeMap, BTreeSet};
+use std::collections::{BTreeMap, BTreeSet, HashMap};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::time::Instant;
@@ -110,12 +111,16 @@ pub struct QueryResult {
     pub results: Vec<QueryHit>,
 }
 
+/// A query's stored database and first-split model.
+type StoredBasis = (Arc<DatabaseArtifact>, Option<Arc<LmnnArtifact>>);
+
 /// A long-lived engine: one salsa database and store, reused across builds of a sweep.
 pub struct Engine {
     db: Database,
     /// The last build's dataset, restricted to the shapes that were kept.
     last: Option<ResolvedDataset>,
-    shapes: BTreeMap<PathBuf, ShapeInput>,
+    /// Every mesh file seen, by path (hashed: 100,000 paths are looked up per query).
+    shapes: HashMap<PathBuf, ShapeInput>,
     imports: BTreeMap<(Descriptor, PathBuf), ImportInput>,
     settings: Option<Settings>,
     dataset: Option<DatasetInput>,
@@ -123,6 +128,8 @@ pub struct Engine {
     observer: Arc<dyn Observer>,
     /// Procedural datasets already written by this engine (a sweep writes each once).
     generated: Vec<(PathBuf, super::config::GenerateCfg)>,
+    /// The stamps of the files the last `prepare` read, taken before reading them.
+    stamps: DatasetStamps,
 }
 
 impl Engine {
@@ -154,13 +161,14 @@ impl Engine {
         Ok(Engine {
             db: Database::new(store, observer.clone(), dry),
             last: None,
-            shapes: BTreeMap::new(),
+            shapes: HashMap::new(),
             imports: BTreeMap::new(),
             settings: None,
             dataset: None,
             pool,
             observer,
             generated: Vec::new(),
+            stamps: DatasetStamps::default(),
         })
     }
 
@@ -238,34 +246,35 @@ impl Engine {
         self.generate_if_asked(p)?;
         let ds = dataset::resolve(p).map_err(BuildError::Dataset)?;
         self.protocol_notes(p, &ds, origin)?;
-        let hashes: Vec<Result<Key, String>> = self.pool.install(|| {
+        // Each file's stamp is taken before its bytes are read (`query_index`).
+        let taken_ns = query_index::now_ns();
+        let cannot = |f: &Path, e: std::io::Error| format!("{}: cannot read: {e}", f.display());
+        let hashes: Vec<Result<(FileStamp, Key), String>> = self.pool.install(|| {
             ds.files
                 .par_iter()
                 .map(|f| {
-                    std::fs::read(f)
-                        .map(|b| Key::of_bytes(&b))
-                        .map_err(|e| format!("{}: cannot read: {e}", f.display()))
+                    let stamp = FileStamp::of(f).map_err(|e| cannot(f, e))?;
+                    let bytes = std::fs::read(f).map_err(|e| cannot(f, e))?;
+                    Ok((stamp, Key::of_bytes(&bytes)))
                 })
                 .collect()
         });
+        let mut stamps = Vec::with_capacity(ds.files.len() + 2);
+        for extra in [Path::new(&ds.labels_file), ds.meshes_dir.as_path()] {
+            if let Ok(s) = FileStamp::of(extra) {
+                stamps.push((extra.to_path_buf(), s));
+            }
+        }
         let mut shapes = Vec::with_capacity(ds.files.len());
         for (f, h) in ds.files.iter().zip(hashes) {
-            let h = h.map_err(BuildError::Dataset)?;
-            let input = match self.shapes.get(f) {
-                Some(&s) => {
-                    if s.content(&self.db) != h {
-                        s.set_content(&mut self.db).to(h);
-                    }
-                    s
-                }
-                None => {
-                    let s = ShapeInput::new(&self.db, f.clone(), h);
-                    self.shapes.insert(f.clone(), s);
-                    s
-                }
-            };
-            shapes.push(input);
+            let (stamp, h) = h.map_err(BuildError::Dataset)?;
+            stamps.push((f.clone(), stamp));
+            shapes.push(self.shape_for(f, h));
         }
+        self.stamps = DatasetStamps {
+            files: stamps,
+            taken_ns,
+        };
         let settings = self.sync_settings(p);
         Ok((ds, settings, shapes))
     }
@@ -934,7 +943,10 @@ impl Engine {
 
     /// `csd query`: builds the pipeline (a warm build computes nothing), sends the mesh
     /// through the same cached per-shape chain, maps it with the first split's LMNN model
-    /// (the identity without learning) and ranks every dataset shape by distance.
+    /// (the identity without learning) and ranks every dataset shape by distance. When no
+    /// dataset file changed since the last query's build (its [`QueryIndex`]), the build is
+    /// skipped: the dataset's content keys come from the index, the rest is derived from
+    /// them as in a build.
     pub fn query(
         &mut self,
         lp: &LoadedPipeline,
@@ -948,12 +960,136 @@ impl Engine {
                 lp.file.display()
             )));
         }
+        if let Some(basis) = self.open_index(&lp.pipeline) {
+            if let Some(stored) = self.load_basis(&basis) {
+                return self.answer(lp, &basis, stored, mesh, top);
+            }
+        }
         self.build(lp, opts)?;
+        let basis = self.query_basis(&lp.pipeline)?;
+        let stored = self.load_basis(&basis).ok_or_else(|| {
+            BuildError::Dataset("the query database could not be stored; check the cache".into())
+        })?;
+        self.write_index(&lp.pipeline, &basis);
+        self.answer(lp, &basis, stored, mesh, top)
+    }
+
+    /// The keys a query reads after a build, its database and model computed if absent.
+    fn query_basis(&self, p: &Pipeline) -> Result<QueryBasis, BuildError> {
+        let stage = BuildError::Stage;
+        let Some(dsi) = self.dataset else {
+            return Err(BuildError::Dataset("no dataset was built".into()));
+        };
+        let db = &self.db;
+        q::load_database(db, dsi).map_err(stage)?;
+        let lmnn = match p.learn.method {
+            LearnMethod::Lmnn => {
+                q::load_lmnn(db, dsi, 0).map_err(stage)?;
+                Some(q::lmnn_key(db, dsi, SplitId::new(db, 0)).map_err(stage)?)
+            }
+            LearnMethod::None => None,
+        };
+        // A searched knn: the choice of the first split, whose model maps the query.
+        let knn = match p.eval.knn.fixed() {
+            Some(k) => k,
+            None => q::load_search(db, dsi, q::main_view(db, dsi), 0)
+                .map_err(stage)?
+                .map(|a| a.best().knn)
+                .unwrap_or(1),
+        };
+        Ok(QueryBasis {
+            database: q::database_key(db, dsi).map_err(stage)?,
+            lmnn,
+            knn,
+        })
+    }
+
+    /// The stored database and model of `basis`; `None` if either is missing or corrupt.
+    fn load_basis(&self, basis: &QueryBasis) -> Option<StoredBasis> {
+        let store = &self.db.ctx().store;
+        let database = store
+            .get::<DatabaseArtifact>("database", &basis.database)
+            .ok()??;
+        let lmnn = match &basis.lmnn {
+            Some(k) => Some(store.get::<LmnnArtifact>("lmnn", k).ok()??),
+            None => None,
+        };
+        Some((database, lmnn))
+    }
+
+    /// Sets the dataset inputs from the pipeline's query index if every file it was read
+    /// from is unchanged, and returns what the query reads; `None` (nothing set) otherwise.
+    fn open_index(&mut self, p: &Pipeline) -> Option<QueryBasis> {
+        let key = query_index::index_key(p);
+        let store = &self.db.ctx().store;
+        let ix = match store.get::<QueryIndex>("index", &key) {
+            Ok(Some(ix)) => ix,
+            Ok(None) => return None,
+            Err(_) => {
+                store.remove("index", &key);
+                return None;
+            }
+        };
+        if ix.contents.len() != ix.dataset.files.len()
+            || !self.pool.install(|| ix.stamps.still_hold())
+        {
+            return None;
+        }
+        let settings = self.sync_settings(p);
+        if fixed_scale(p).is_none() && settings.scale(&self.db) != ix.scale {
+            settings.set_scale(&mut self.db).to(ix.scale);
+        }
+        let shapes: Vec<ShapeInput> = ix
+            .dataset
+            .files
+            .iter()
+            .zip(&ix.contents)
+            .map(|(f, &h)| self.shape_for(f, h))
+            .collect();
+        self.sync_dataset(p, settings, shapes, ix.dataset.labels.clone(), Vec::new());
+        self.observer.note(&format!(
+            "query index: none of the {} dataset files changed since the last query's build; \
+             not read again",
+            ix.stamps.files.len()
+        ));
+        self.last = Some(ix.dataset.clone());
+        Some(ix.basis.clone())
+    }
+
+    /// Records the last build's dataset as the pipeline's query index (best effort: a
+    /// failure only means the next query builds again).
+    fn write_index(&self, p: &Pipeline, basis: &QueryBasis) {
+        let (Some(settings), Some(dsi), Some(ds)) = (self.settings, self.dataset, &self.last)
+        else {
+            return;
+        };
+        let db = &self.db;
+        let ix = QueryIndex {
+            dataset: ds.clone(),
+            contents: dsi.shapes(db).iter().map(|s| s.content(db)).collect(),
+            stamps: self.stamps.clone(),
+            scale: settings.scale(db),
+            basis: basis.clone(),
+        };
+        if let Err(e) = db.ctx().store.put("index", &query_index::index_key(p), &ix) {
+            self.observer.note(&format!(
+                "query index not written ({e}); the next query builds again"
+            ));
+        }
+    }
+
+    /// A query against the dataset inputs already set (by a build or the index).
+    fn answer(
+        &mut self,
+        lp: &LoadedPipeline,
+        basis: &QueryBasis,
+        (base, lmnn): StoredBasis,
+        mesh: &Path,
+        top: usize,
+    ) -> Result<QueryResult, BuildError> {
         let stage = BuildError::Stage;
         let shape = self.shape_input(mesh)?;
-        let (Some(settings), Some(dsi), Some(ds)) =
-            (self.settings, self.dataset, self.last.clone())
-        else {
+        let (Some(settings), Some(ds)) = (self.settings, self.last.clone()) else {
             return Err(BuildError::Dataset("no dataset was built".into()));
         };
         // On a pool thread, so the shape's fixed two-way splits can use a second core.
@@ -969,14 +1105,10 @@ impl Engine {
             cols: x.len(),
             data: x,
         };
-        let base = q::load_database(db, dsi).map_err(stage)?;
         let z = &base.z;
-        let zq = match lp.pipeline.learn.method {
-            LearnMethod::Lmnn => q::load_lmnn(db, dsi, 0)
-                .map_err(stage)?
-                .model
-                .transform(&xq),
-            LearnMethod::None => xq,
+        let zq = match &lmnn {
+            Some(a) => a.model.transform(&xq),
+            None => xq,
         };
         if z.rows != ds.labels.len() || z.cols != zq.cols {
             return Err(BuildError::Dataset(
@@ -993,14 +1125,7 @@ impl Engine {
             hits.truncate(top);
         }
         hits.sort_by(order);
-        // A searched knn: the choice of the first split, whose model maps the query.
-        let knn = match lp.pipeline.eval.knn.fixed() {
-            Some(k) => k,
-            None => q::load_search(db, dsi, q::main_view(db, dsi), 0)
-                .map_err(stage)?
-                .map(|a| a.best().knn)
-                .unwrap_or(1),
-        };
+        let knn = basis.knn;
         let predicted = crate::learn::knn_classify(z, &ds.labels, &zq, knn).map_err(|e| {
             BuildError::Stage(StageError {
                 origin: mesh.display().to_string(),
@@ -1112,6 +1237,17 @@ impl Engine {
                 }
             }
         }
+        if p.dataset.descriptors.is_none() {
+            // What `csd query` stores: its database and the pipeline's query index.
+            needed
+                .entry("database")
+                .or_default()
+                .insert(q::database_key(db, dsi).map_err(stage)?);
+            needed
+                .entry("index")
+                .or_default()
+                .insert(query_index::index_key(p));
+        }
         Ok(needed
             .into_iter()
             .flat_map(|(s, ks)| ks.into_iter().map(move |k| (s.to_string(), k)))
@@ -1140,8 +1276,12 @@ impl Engine {
     pub fn shape_input(&mut self, path: &Path) -> Result<ShapeInput, BuildError> {
         let bytes = std::fs::read(path)
             .map_err(|e| BuildError::Dataset(format!("{}: cannot read: {e}", path.display())))?;
-        let h = Key::of_bytes(&bytes);
-        let s = match self.shapes.get(path) {
+        Ok(self.shape_for(path, Key::of_bytes(&bytes)))
+    }
+
+    /// The salsa input of mesh file `path` with content key `h` (updated if it changed).
+    fn shape_for(&mut self, path: &Path, h: Key) -> ShapeInput {
+        match self.shapes.get(path) {
             Some(&s) => {
                 if s.content(&self.db) != h {
                     s.set_content(&mut self.db).to(h);
@@ -1153,8 +1293,7 @@ impl Engine {
                 self.shapes.insert(path.to_path_buf(), s);
                 s
             }
-        };
-        Ok(s)
+        }
     }
 
     /// Thumbnails (PNG bytes) of the last build's shapes `which` (indices in model-id

@@ -612,7 +612,7 @@ pub fn database_key(db: &dyn Db, ds: DatasetInput) -> Result<Key, StageError> {
     if ds.learn(db).method == LearnMethod::Lmnn {
         inputs.push(lmnn_key(db, ds, SplitId::new(db, 0))?);
     }
-    Ok(Key::derive("database", 1, &(), &inputs))
+    Ok(Key::derive("database", version::DATABASE, &(), &inputs))
 }
 
 /// The query database, stored by the first query after a build (or loaded).

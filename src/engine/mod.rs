@@ -11,6 +11,7 @@ pub mod import;
 pub mod key;
 pub mod log;
 pub mod queries;
+pub mod query_index;
 mod shape_stages;
 pub mod slurm;
 pub mod spectrum;

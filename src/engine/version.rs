@@ -13,3 +13,11 @@ pub const SEARCH: u32 = 2;
 pub const TRIAL: u32 = 2;
 pub const SCALE: u32 = 1;
 pub const THUMBNAIL: u32 = 1;
+pub const QUERY_INDEX: u32 = 1;
+pub const DATABASE: u32 = 1;
+
+/// Every stage version above (the query index is keyed by them all).
+pub const ALL: [u32; 15] = [
+    MESH, LAPLACIAN, EIGEN, WKS, SIHKS, HKS, POOLED, LMNN, METRICS, IMPORT, SEARCH, TRIAL, SCALE,
+    THUMBNAIL, DATABASE,
+];

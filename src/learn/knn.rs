@@ -99,6 +99,11 @@ fn classify(train: Rows<'_>, train_labels: &[usize], test: Rows<'_>, k: usize) -
     // Each test row is independent: parallel over blocks of rows, collected in order, so
     // the result does not depend on the thread count.
     use rayon::prelude::*;
+    // A product pays for its centred copy of the training rows only over many test rows
+    // (one query against a large database is one pass of direct distances).
+    if test.len() < GRAM_BLOCK / 4 {
+        return direct_votes(train, train_labels, test, k);
+    }
     let centre = Gram::centre_of(train);
     let (gtrain, gtest) = (Gram::new(train, &centre), Gram::new(test, &centre));
     if !gtrain.usable() || !gtest.usable() {
