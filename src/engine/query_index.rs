@@ -103,6 +103,11 @@ mod tests {
     use std::fs::File;
     use std::time::Duration;
 
+    fn set_mtime(path: &Path, t: SystemTime) {
+        let f = File::options().write(true).open(path).unwrap();
+        f.set_modified(t).unwrap();
+    }
+
     fn stamps_of(paths: &[PathBuf]) -> DatasetStamps {
         DatasetStamps {
             files: paths
@@ -121,30 +126,15 @@ mod tests {
         // Just written: racy, not trusted.
         assert!(!stamps_of(std::slice::from_ref(&a)).still_hold());
         let old = SystemTime::now() - Duration::from_secs(3600);
-        File::options()
-            .write(true)
-            .open(&a)
-            .unwrap()
-            .set_modified(old)
-            .unwrap();
+        set_mtime(&a, old);
         let s = stamps_of(std::slice::from_ref(&a));
         assert!(s.still_hold());
         // Same size, other time.
-        File::options()
-            .write(true)
-            .open(&a)
-            .unwrap()
-            .set_modified(old + Duration::from_secs(1))
-            .unwrap();
+        set_mtime(&a, old + Duration::from_secs(1));
         assert!(!s.still_hold());
         // Other size, the recorded time.
         std::fs::write(&a, "v 0 0 0\nv 1 0 0\n").unwrap();
-        File::options()
-            .write(true)
-            .open(&a)
-            .unwrap()
-            .set_modified(old)
-            .unwrap();
+        set_mtime(&a, old);
         assert!(!s.still_hold());
         // Gone.
         std::fs::remove_file(&a).unwrap();
