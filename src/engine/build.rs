@@ -945,8 +945,8 @@ impl Engine {
     /// through the same cached per-shape chain, maps it with the first split's LMNN model
     /// (the identity without learning) and ranks every dataset shape by distance. When no
     /// dataset file changed since the last query's build (its [`QueryIndex`]), the build is
-    /// skipped: the dataset's content keys come from the index, the rest is derived from
-    /// them as in a build.
+    /// skipped: the dataset's content keys and the keys of the database and model come
+    /// from the index, and those artifacts are loaded verified.
     pub fn query(
         &mut self,
         lp: &LoadedPipeline,
