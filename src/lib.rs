@@ -3,6 +3,7 @@
 //!
 //! Layers, each depending only on those above it in this list:
 //! - [`atomic_file`]: atomic writes whose files honour the umask.
+//! - [`disjoint_sets`]: union–find, for connected components.
 //! - [`linalg`]: the small dense matrix type and the row-halves matrix product shared by
 //!   the numeric layers.
 //! - [`mesh`]: mesh I/O, checks and repairs, class labels.
@@ -18,6 +19,7 @@ pub mod atomic_file;
 pub mod bench;
 pub mod cli;
 pub mod descriptors;
+pub mod disjoint_sets;
 pub mod engine;
 pub mod eval;
 pub mod learn;

@@ -6,6 +6,7 @@
 //! one zero eigenvalue to the Laplacian, so this is the notion that matters downstream.
 use super::repair::triangle_area;
 use super::Mesh;
+use crate::disjoint_sets::DisjointSets;
 use std::fmt;
 
 /// What [`largest_component`] dropped.
@@ -68,23 +69,11 @@ impl fmt::Display for ComponentsReport {
 /// numbered 0, 1, ... in the order of their first face; and the number of components.
 pub fn face_components(mesh: &Mesh) -> (Vec<Option<u32>>, usize) {
     let n = mesh.vertices.len();
-    let mut parent: Vec<u32> = (0..n as u32).collect();
-    fn find(parent: &mut [u32], mut x: u32) -> u32 {
-        while parent[x as usize] != x {
-            let g = parent[parent[x as usize] as usize];
-            parent[x as usize] = g;
-            x = g;
-        }
-        x
-    }
+    let mut sets = DisjointSets::new(n);
     let valid = |f: &[u32; 3]| f.iter().all(|&k| (k as usize) < n);
     for f in mesh.faces.iter().filter(|f| valid(f)) {
-        for o in [f[1], f[2]] {
-            let (ra, ro) = (find(&mut parent, f[0]), find(&mut parent, o));
-            if ra != ro {
-                parent[ra.max(ro) as usize] = ra.min(ro);
-            }
-        }
+        sets.union(f[0] as usize, f[1] as usize);
+        sets.union(f[0] as usize, f[2] as usize);
     }
     const NONE: u32 = u32::MAX;
     let mut label_of_root = vec![NONE; n];
@@ -96,7 +85,7 @@ pub fn face_components(mesh: &Mesh) -> (Vec<Option<u32>>, usize) {
             if !valid(f) {
                 return None;
             }
-            let r = find(&mut parent, f[0]) as usize;
+            let r = sets.find(f[0] as usize);
             if label_of_root[r] == NONE {
                 label_of_root[r] = count;
                 count += 1;

@@ -2,6 +2,7 @@
 //! engine logs. Deterministic: results depend only on the input order, never on hashing.
 use super::error::{Location, MeshError};
 use super::Mesh;
+use crate::disjoint_sets::DisjointSets;
 use std::collections::HashSet;
 use std::fmt;
 
@@ -189,14 +190,7 @@ pub fn surface_area(mesh: &Mesh) -> f64 {
 /// ignored (this never fails, it is only logged).
 pub fn connected_components(mesh: &Mesh) -> usize {
     let n = mesh.vertices.len();
-    let mut parent: Vec<usize> = (0..n).collect();
-    fn find(parent: &mut [usize], mut x: usize) -> usize {
-        while parent[x] != x {
-            parent[x] = parent[parent[x]];
-            x = parent[x];
-        }
-        x
-    }
+    let mut sets = DisjointSets::new(n);
     let mut used = vec![false; n];
     for f in &mesh.faces {
         if f.iter().any(|&k| k as usize >= n) {
@@ -206,15 +200,11 @@ pub fn connected_components(mesh: &Mesh) -> usize {
         used[a] = true;
         used[b] = true;
         used[c] = true;
-        for other in [b, c] {
-            let (ra, ro) = (find(&mut parent, a), find(&mut parent, other));
-            if ra != ro {
-                parent[ra.max(ro)] = ra.min(ro);
-            }
-        }
+        sets.union(a, b);
+        sets.union(a, c);
     }
     (0..n)
-        .filter(|&v| used[v] && find(&mut parent, v) == v)
+        .filter(|&v| used[v] && sets.find(v) == v)
         .count()
 }
 

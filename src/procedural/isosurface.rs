@@ -5,6 +5,7 @@
 //! Everything here is sequential and uses only correctly rounded operations, so the output
 //! is bit-identical on every machine.
 use super::sdf::{add, cross, dot, norm, scale, sub, ConeUnion, V3};
+use crate::disjoint_sets::DisjointSets;
 use crate::mesh::Mesh;
 use fast_surface_nets::ndshape::{RuntimeShape, Shape};
 use fast_surface_nets::{surface_nets, SurfaceNetsBuffer};
@@ -455,29 +456,18 @@ pub(crate) fn clean(mesh: Mesh, h: f64) -> (Mesh, usize) {
         .collect();
 
     // Components by union-find over vertices.
-    let mut parent: Vec<u32> = (0..vertices.len() as u32).collect();
-    fn find(parent: &mut [u32], mut x: u32) -> u32 {
-        while parent[x as usize] != x {
-            let g = parent[parent[x as usize] as usize];
-            parent[x as usize] = g;
-            x = g;
-        }
-        x
-    }
+    let mut sets = DisjointSets::new(vertices.len());
     for f in &faces {
-        let a = find(&mut parent, f[0]);
-        for &v in &f[1..] {
-            let b = find(&mut parent, v);
-            if a != b {
-                let (lo, hi) = if a < b { (a, b) } else { (b, a) };
-                parent[hi as usize] = lo;
-            }
-        }
+        sets.union(f[0] as usize, f[1] as usize);
+        sets.union(f[0] as usize, f[2] as usize);
     }
     // The root of a component is its lowest vertex index, after the unions above.
     let mut count = vec![0usize; vertices.len()];
     let mut first_face = vec![usize::MAX; vertices.len()];
-    let roots: Vec<u32> = faces.iter().map(|f| find(&mut parent, f[0])).collect();
+    let roots: Vec<u32> = faces
+        .iter()
+        .map(|f| sets.find(f[0] as usize) as u32)
+        .collect();
     for (fi, &r) in roots.iter().enumerate() {
         count[r as usize] += 1;
         first_face[r as usize] = first_face[r as usize].min(fi);
@@ -653,24 +643,12 @@ pub(crate) fn topology(mesh: &Mesh) -> Topology {
     }
     bad_vertices += seen.iter().filter(|s| !**s).count();
 
-    let mut parent: Vec<usize> = (0..n).collect();
-    fn find(parent: &mut [usize], mut x: usize) -> usize {
-        while parent[x] != x {
-            parent[x] = parent[parent[x]];
-            x = parent[x];
-        }
-        x
-    }
+    let mut sets = DisjointSets::new(n);
     for f in &faces {
-        for r in 1..3 {
-            let a = find(&mut parent, f[0] as usize);
-            let b = find(&mut parent, f[r] as usize);
-            if a != b {
-                parent[a.max(b)] = a.min(b);
-            }
-        }
+        sets.union(f[0] as usize, f[1] as usize);
+        sets.union(f[0] as usize, f[2] as usize);
     }
-    let components = (0..n).filter(|&x| find(&mut parent, x) == x).count();
+    let components = (0..n).filter(|&x| sets.find(x) == x).count();
     Topology {
         bad_edges,
         bad_vertices,

@@ -2,6 +2,7 @@
 //! parameters ([`EigenParams`]), result ([`Eigenpairs`]) and counters, the symmetric
 //! stiffness view ([`SymCsc`]), input checks and residuals. Imports no sibling solver.
 use super::{Laplacian, SpectralError};
+use crate::disjoint_sets::DisjointSets;
 use serde::{Deserialize, Serialize};
 use std::borrow::Cow;
 
@@ -228,14 +229,7 @@ pub(crate) fn check_laplacian(lap: &Laplacian) -> Result<usize, SpectralError> {
 /// union–find: O(nnz(A)) time, O(n) memory, no factorisation.
 pub(crate) fn null_components(a: &SymCsc) -> usize {
     let n = a.n;
-    let mut parent: Vec<usize> = (0..n).collect();
-    fn root(parent: &mut [usize], mut i: usize) -> usize {
-        while parent[i] != i {
-            parent[i] = parent[parent[i]];
-            i = parent[i];
-        }
-        i
-    }
+    let mut sets = DisjointSets::new(n);
     let mut zero_sum = vec![true; n];
     for (col, zero) in zero_sum.iter_mut().enumerate() {
         let (lo, hi) = (a.colptr[col], a.colptr[col + 1]);
@@ -244,10 +238,7 @@ pub(crate) fn null_components(a: &SymCsc) -> usize {
             sum += v;
             abs += v.abs();
             if row < col && v != 0.0 {
-                let (ri, rj) = (root(&mut parent, row), root(&mut parent, col));
-                if ri != rj {
-                    parent[ri.max(rj)] = ri.min(rj);
-                }
+                sets.union(row, col);
             }
         }
         *zero = sum.abs() <= 1e-8 * abs;
@@ -256,7 +247,7 @@ pub(crate) fn null_components(a: &SymCsc) -> usize {
     let mut comp_ok = vec![true; n];
     let mut is_root = vec![false; n];
     for (i, &zero) in zero_sum.iter().enumerate() {
-        let r = root(&mut parent, i);
+        let r = sets.find(i);
         is_root[r] = true;
         comp_ok[r] &= zero;
     }
