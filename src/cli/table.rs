@@ -61,20 +61,11 @@ pub fn summary_table(s: &Summary) -> String {
         ("ft", b.ft, &l.ft),
         ("st", b.st, &l.st),
         ("em", b.em, &l.em),
+        ("em max", s.em_ceiling.baseline, &s.em_ceiling.learned),
         ("dcg", b.dcg, &l.dcg),
         ("map", b.map, &l.map),
     ] {
         let _ = writeln!(o, "{:<9} {:>16.4} {:>24}", name, base, pm(learned));
-        if name == "em" {
-            let c = &s.em_ceiling;
-            let _ = writeln!(
-                o,
-                "{:<9} {:>16.4} {:>24}",
-                "em max",
-                c.baseline,
-                pm(&c.learned)
-            );
-        }
     }
     let _ = writeln!(
         o,

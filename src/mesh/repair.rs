@@ -203,9 +203,7 @@ pub fn connected_components(mesh: &Mesh) -> usize {
         sets.union(a, b);
         sets.union(a, c);
     }
-    (0..n)
-        .filter(|&v| used[v] && sets.find(v) == v)
-        .count()
+    (0..n).filter(|&v| used[v] && sets.find(v) == v).count()
 }
 
 /// Number of undirected edges with more than two incident faces (non-manifold edges).

@@ -5,8 +5,9 @@
 //! 642-vertex shape, so datasets of 10⁴–10⁵ meshes are quick to write; the humanoids of
 //! [`super::demo`] are the benchmark of retrieval quality, these of throughput and memory.
 use super::primitives::icosphere;
+use super::random::{signed_unit, unit};
 use crate::mesh::Mesh;
-use rand::{Rng, SeedableRng};
+use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
 /// Bumps per class.
@@ -14,13 +15,9 @@ pub const BUMPS: usize = 6;
 /// Icosphere subdivisions: 642 vertices, 1280 faces.
 pub const SUBDIVISIONS: u32 = 3;
 
-fn unit(rng: &mut ChaCha8Rng) -> f64 {
-    (rng.next_u64() >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
-}
-
 fn random_direction(rng: &mut ChaCha8Rng) -> [f64; 3] {
     loop {
-        let v = [0; 3].map(|_| 2.0 * unit(rng) - 1.0);
+        let v = [0; 3].map(|_| signed_unit(rng));
         let n2 = v[0] * v[0] + v[1] * v[1] + v[2] * v[2];
         if n2 > 1e-4 && n2 <= 1.0 {
             let n = n2.sqrt();

@@ -491,30 +491,10 @@ pub(crate) fn clean(mesh: Mesh, h: f64) -> (Mesh, usize) {
     };
 
     // Compact, keeping the original vertex order.
-    let mut used = vec![false; vertices.len()];
-    for f in &faces {
-        for &v in f {
-            used[v as usize] = true;
-        }
-    }
-    let mut new_index = vec![u32::MAX; vertices.len()];
-    let mut kept = Vec::new();
-    for (i, p) in vertices.iter().enumerate() {
-        if used[i] {
-            new_index[i] = kept.len() as u32;
-            kept.push(*p);
-        }
-    }
-    let mut faces: Vec<[u32; 3]> = faces
-        .iter()
-        .map(|f| {
-            [
-                new_index[f[0] as usize],
-                new_index[f[1] as usize],
-                new_index[f[2] as usize],
-            ]
-        })
-        .collect();
+    let Mesh {
+        vertices: kept,
+        mut faces,
+    } = crate::mesh::components::compact(&vertices, faces);
     if signed_volume(&kept, &faces) < 0.0 {
         for f in &mut faces {
             f.swap(1, 2);

@@ -14,6 +14,7 @@
 //! Every step commutes with a rigid motion (the moments rotate with the shape, and cross
 //! products with proper rotations), so a rotated or translated copy of a mesh gets the same
 //! canonical coordinates up to round-off.
+use crate::mesh::repair::triangle_area;
 use crate::mesh::Mesh;
 
 /// Origin and orthonormal right-handed axes (`axes[k]` is e_{k+1}), variances descending.
@@ -40,18 +41,12 @@ fn corners(m: &Mesh, f: &[u32; 3]) -> [[f64; 3]; 3] {
     f.map(|i| m.vertices[i as usize])
 }
 
-/// Area of a triangle: ½‖(b−a)×(c−a)‖.
-pub(crate) fn triangle_area(t: &[[f64; 3]; 3]) -> f64 {
-    let n = cross(sub(t[1], t[0]), sub(t[2], t[0]));
-    0.5 * dot(n, n).sqrt()
-}
-
 /// Total area and centroid μ = Σ A_t (a+b+c)/3 / Σ A_t; `None` for zero area.
 fn area_centroid(m: &Mesh) -> Option<(f64, [f64; 3])> {
     let (mut area, mut s) = (0.0, [0.0; 3]);
     for f in &m.faces {
         let t = corners(m, f);
-        let a = triangle_area(&t);
+        let a = triangle_area(t[0], t[1], t[2]);
         area += a;
         for (k, sk) in s.iter_mut().enumerate() {
             *sk += a * (t[0][k] + t[1][k] + t[2][k]) / 3.0;
@@ -66,7 +61,7 @@ fn covariance(m: &Mesh, mu: [f64; 3], area: f64) -> [[f64; 3]; 3] {
     let mut c = [[0.0; 3]; 3];
     for f in &m.faces {
         let t = corners(m, f).map(|v| sub(v, mu));
-        let a = triangle_area(&t);
+        let a = triangle_area(t[0], t[1], t[2]);
         let s = [
             t[0][0] + t[1][0] + t[2][0],
             t[0][1] + t[1][1] + t[2][1],
@@ -95,7 +90,7 @@ fn third_moment(m: &Mesh, mu: [f64; 3], e: [f64; 3]) -> f64 {
             let mixed = u[0] * u[0] * (u[1] + u[2])
                 + u[1] * u[1] * (u[0] + u[2])
                 + u[2] * u[2] * (u[0] + u[1]);
-            triangle_area(&t) / 10.0 * (cubes + mixed + u[0] * u[1] * u[2])
+            triangle_area(t[0], t[1], t[2]) / 10.0 * (cubes + mixed + u[0] * u[1] * u[2])
         })
         .sum()
 }

@@ -1,9 +1,10 @@
 //! What a picture must show: silhouette area, a shaded disc, invariance under rigid motions.
 use super::raster::{lambert, shade_level, BACKGROUND, OUTLINE};
 use super::*;
+use crate::mesh::repair::triangle_area;
 use crate::mesh::Mesh;
 use crate::procedural::primitives::icosphere;
-use frame::{cross, normalize, triangle_area};
+use frame::{cross, normalize};
 
 /// A convex ellipsoid with semi-axes 3, 2, 1.2.
 fn ellipsoid() -> Mesh {
@@ -51,7 +52,7 @@ fn convex_shadow_area(m: &Mesh, d: [f64; 3]) -> f64 {
         .map(|f| {
             let t = f.map(|i| m.vertices[i as usize]);
             let n = normalize(cross(frame::sub(t[1], t[0]), frame::sub(t[2], t[0])));
-            triangle_area(&t) * frame::dot(n, d).abs()
+            triangle_area(t[0], t[1], t[2]) * frame::dot(n, d).abs()
         })
         .sum::<f64>()
         / 2.0

@@ -30,9 +30,12 @@ pub fn build_report_data(
     let k = ds.class_names.len();
     let mut confusion = vec![vec![0usize; k]; k];
     let mut curves = Vec::new();
-    let first = q::load_split_metrics(db, dsi, 0).map_err(stage)?;
-    for s in 0..lp.pipeline.eval.splits as u32 {
-        let a = q::load_split_metrics(db, dsi, s).map_err(stage)?;
+    let splits = (0..lp.pipeline.eval.splits as u32)
+        .map(|s| q::load_split_metrics(db, dsi, s))
+        .collect::<Result<Vec<_>, _>>()
+        .map_err(stage)?;
+    let first = splits.first().ok_or_else(none)?;
+    for a in &splits {
         for (&t, &p) in a.test.iter().zip(&a.predictions) {
             if let (Some(&c), true) = (ds.labels.get(t), p < k) {
                 if c < k {
@@ -139,15 +142,21 @@ pub fn gallery_data(
     let examples = (0..classes)
         .filter_map(|c| (0..n).find(|&i| labels[i] == c))
         .collect();
-    let test: Vec<usize> = test.iter().copied().filter(|&t| t < n).collect();
+    // Test shapes with their predictions, those out of range left out as pairs.
+    let tested: Vec<(usize, usize)> = test
+        .iter()
+        .zip(predictions)
+        .filter(|(&t, _)| t < n)
+        .map(|(&t, &p)| (t, p))
+        .collect();
+    let test: Vec<usize> = tested.iter().map(|&(t, _)| t).collect();
     let mut is_test = vec![false; n];
     test.iter().for_each(|&t| is_test[t] = true);
     let train: Vec<usize> = (0..n).filter(|&i| !is_test[i]).collect();
-    let misclassified = test
+    let misclassified = tested
         .iter()
-        .zip(predictions)
-        .filter(|(&t, &p)| labels[t] != p)
-        .map(|(&t, &p)| Misclassified {
+        .filter(|(t, p)| labels[*t] != *p)
+        .map(|&(t, p)| Misclassified {
             shape: t,
             predicted: p,
             nearest: nearest(space, t, &train, MISCLASSIFIED_NEIGHBOURS),

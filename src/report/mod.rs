@@ -259,18 +259,16 @@ fn metrics_table(s: &Summary) -> String {
         ("FT", b.ft, &l.ft),
         ("ST", b.st, &l.st),
         ("E-measure", b.em, &l.em),
+        (
+            "E-measure ceiling (a perfect ranking on the same set)",
+            s.em_ceiling.baseline,
+            &s.em_ceiling.learned,
+        ),
         ("DCG", b.dcg, &l.dcg),
         ("mAP", b.map, &l.map),
     ];
     for (name, base, learned) in retrieval {
         out.push_str(&row(name, &[num(base), mean_std(learned)]));
-        if name == "E-measure" {
-            let c = &s.em_ceiling;
-            out.push_str(&row(
-                "E-measure ceiling (a perfect ranking on the same set)",
-                &[num(c.baseline), mean_std(&c.learned)],
-            ));
-        }
     }
     out.push_str("</table>\n");
     if !l.per_split_accuracy.is_empty() {
