@@ -26,6 +26,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from . import _csd
+from ._checks import count as _count
 from ._lmnn import LMNN
 
 __all__ = [
@@ -167,8 +168,9 @@ def eigenpairs(
         A = sp.csc_matrix(L, dtype=np.float64)
         if A.shape != (mass.shape[0], mass.shape[0]):
             raise ValueError(f"L has shape {A.shape} but M has {mass.shape[0]} entries")
-        A.sum_duplicates()
-        A.sort_indices()
+        if not A.has_canonical_format:
+            A = A.copy()  # csc_matrix shares a CSC L's arrays: never reorder the caller's
+            A.sum_duplicates()  # also sorts the indices
         asym = abs(A - A.T).max() if A.nnz else 0.0
         if asym > 1e-12 * max(abs(A).max() if A.nnz else 0.0, 1e-300):
             raise ValueError("L must be symmetric (both triangles stored)")
@@ -240,14 +242,6 @@ def combine(*parts) -> np.ndarray:
     """The combined descriptor: pooled vectors concatenated and L2-normalised (CSD =
     ``combine(pooled_wks, pooled_sihks)``)."""
     return _csd.combine([np.asarray(p, dtype=np.float64).reshape(-1).tolist() for p in parts])
-
-
-def _count(name: str, value, minimum: int) -> int:
-    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
-        raise TypeError(f"{name} must be an integer, got {value!r}")
-    if value < minimum:
-        raise ValueError(f"{name} must be at least {minimum}, got {value}")
-    return int(value)
 
 
 def _toml(v) -> str:

@@ -1,7 +1,7 @@
 """LMNN as a scikit-learn transformer, on csd's Rust implementation (PAPER.md §4)."""
 from __future__ import annotations
 
-from numbers import Integral, Real
+from numbers import Real
 
 import numpy as np
 from sklearn.base import BaseEstimator, ClassNamePrefixFeaturesOutMixin, TransformerMixin
@@ -9,6 +9,7 @@ from sklearn.utils.multiclass import check_classification_targets
 from sklearn.utils.validation import check_is_fitted
 
 from . import _csd
+from ._checks import count
 
 try:  # scikit-learn >= 1.6
     from sklearn.utils.validation import validate_data as _validate_data
@@ -64,21 +65,14 @@ class LMNN(ClassNamePrefixFeaturesOutMixin, TransformerMixin, BaseEstimator):
         self.tol = tol
 
     def _checked_params(self, n_features):
-        def integer(name, value, minimum):
-            if isinstance(value, (bool, np.bool_)) or not isinstance(value, Integral):
-                raise TypeError(f"{name} must be an integer, got {value!r}")
-            if value < minimum:
-                raise ValueError(f"{name} must be at least {minimum}, got {value}")
-            return int(value)
-
         def real(name, value):
             if isinstance(value, (bool, np.bool_)) or not isinstance(value, Real):
                 raise TypeError(f"{name} must be a real number, got {value!r}")
             return float(value)
 
-        k = integer("n_neighbors", self.n_neighbors, 1)
-        m = n_features if self.n_components is None else integer("n_components", self.n_components, 1)
-        return k, m, integer("max_iter", self.max_iter, 0), real("mu", self.mu), real("tol", self.tol)
+        k = count("n_neighbors", self.n_neighbors, 1)
+        m = n_features if self.n_components is None else count("n_components", self.n_components, 1)
+        return k, m, count("max_iter", self.max_iter, 0), real("mu", self.mu), real("tol", self.tol)
 
     def fit(self, X, y):
         """Learns L from ``X`` (n_samples, n_features) and class labels ``y``."""

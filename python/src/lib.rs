@@ -139,14 +139,7 @@ fn mesh_arrays(py: Python<'_>, m: Mesh) -> PyResult<MeshArrays<'_>> {
     let v: Vec<f64> = m.vertices.into_iter().flatten().collect();
     let f: Vec<i64> = m.faces.into_iter().flatten().map(i64::from).collect();
     let nf = f.len() / 3;
-    Ok((
-        Array2::from_shape_vec((n, 3), v)
-            .map_err(value_error)?
-            .into_pyarray(py),
-        Array2::from_shape_vec((nf, 3), f)
-            .map_err(value_error)?
-            .into_pyarray(py),
-    ))
+    Ok((c_array(py, n, 3, v)?, c_array(py, nf, 3, f)?))
 }
 
 /// `read_mesh(path) -> (V, F)`: the file as it is (no repairs).
@@ -304,15 +297,8 @@ fn eigenpairs_operator<'py>(
     slices: usize,
 ) -> PyResult<Pairs<'py>> {
     let n = mass.len();
-    let to_usize = |a: &[i64], what: &str| -> PyResult<Vec<usize>> {
-        a.iter()
-            .map(|&x| {
-                usize::try_from(x).map_err(|_| value_error(format!("L has a negative {what}")))
-            })
-            .collect()
-    };
-    let indptr = to_usize(indptr.as_slice()?, "index pointer")?;
-    let indices = to_usize(indices.as_slice()?, "row index")?;
+    let indptr = to_usize(indptr.as_slice()?, "L has a negative index pointer")?;
+    let indices = to_usize(indices.as_slice()?, "L has a negative row index")?;
     let data = data.as_slice()?.to_vec();
     let mass = mass.as_slice()?.to_vec();
     let stiffness =
@@ -361,9 +347,30 @@ fn eigen_in<'a>(
 }
 
 fn point_array(py: Python<'_>, d: PointDescriptors) -> PyResult<Bound<'_, PyArray2<f64>>> {
-    Ok(Array2::from_shape_vec((d.n, d.dim), d.data)
+    c_array(py, d.n, d.dim, d.data)
+}
+
+/// A row-major (C-order) array that takes ownership of `data` (no copy).
+fn c_array<T: numpy::Element>(
+    py: Python<'_>,
+    rows: usize,
+    cols: usize,
+    data: Vec<T>,
+) -> PyResult<Bound<'_, PyArray2<T>>> {
+    Ok(Array2::from_shape_vec((rows, cols), data)
         .map_err(value_error)?
         .into_pyarray(py))
+}
+
+fn matrix_array(py: Python<'_>, m: Matrix) -> PyResult<Bound<'_, PyArray2<f64>>> {
+    c_array(py, m.rows, m.cols, m.data)
+}
+
+/// Indices from numpy's int64; a negative one is a ValueError with `message`.
+fn to_usize(a: &[i64], message: &str) -> PyResult<Vec<usize>> {
+    a.iter()
+        .map(|&x| usize::try_from(x).map_err(|_| value_error(message)))
+        .collect()
 }
 
 /// A point descriptor `f(values, vectors, n)` of borrowed eigenpairs, GIL released.
@@ -467,11 +474,7 @@ fn lmnn_fit<'py>(
         cols: shape[1],
         data: x.as_slice()?.to_vec(),
     };
-    let labels: Vec<usize> = y
-        .as_slice()?
-        .iter()
-        .map(|&c| usize::try_from(c).map_err(|_| value_error("class indices must be >= 0")))
-        .collect::<PyResult<_>>()?;
+    let labels = to_usize(y.as_slice()?, "class indices must be >= 0")?;
     let params = LmnnParams {
         k,
         outdim,
@@ -480,9 +483,7 @@ fn lmnn_fit<'py>(
         grad_tol,
     };
     let model = heavy(py, || params.fit(&xm, &labels).map_err(learn_error))?;
-    let l = Array2::from_shape_vec((model.l.rows, model.l.cols), model.l.data)
-        .map_err(value_error)?
-        .into_pyarray(py);
+    let l = matrix_array(py, model.l)?;
     Ok((
         l,
         model.iterations,
@@ -638,11 +639,7 @@ impl Dataset {
         let m = heavy(py, move || {
             q::descriptor_matrix(&db, dsi).map_err(stage_error)
         })?;
-        Ok(
-            Array2::from_shape_vec((m.x.rows, m.x.cols), m.x.data.clone())
-                .map_err(value_error)?
-                .into_pyarray(py),
-        )
+        matrix_array(py, (*m.x).clone())
     }
 
     /// Class index of every shape (into `class_names`).
@@ -675,7 +672,8 @@ impl Dataset {
         i: usize,
         scaled: bool,
     ) -> PyResult<StoredPairs<'py>> {
-        let (shape, db) = self.shape(i)?;
+        // Reading and hashing the mesh file is I/O: without the GIL.
+        let (shape, db) = heavy(py, || self.shape(i))?;
         let settings = self.settings;
         let (values, vectors, n, area) = heavy(py, move || {
             let e = q::load_eigen(&db, settings, shape).map_err(stage_error)?;
@@ -695,7 +693,8 @@ impl Dataset {
 
     /// Shape `i`'s mesh after the mesh stage (file units), as stored.
     fn mesh<'py>(&self, py: Python<'py>, i: usize) -> PyResult<MeshArrays<'py>> {
-        let (shape, db) = self.shape(i)?;
+        // Reading and hashing the mesh file is I/O: without the GIL.
+        let (shape, db) = heavy(py, || self.shape(i))?;
         let settings = self.settings;
         let m = heavy(py, move || {
             Ok(q::load_mesh(&db, settings, shape)
@@ -722,9 +721,7 @@ impl Dataset {
         let db = self.db()?;
         let dsi = self.dsi;
         let a = heavy(py, move || q::load_lmnn(&db, dsi, s).map_err(stage_error))?;
-        let l = Array2::from_shape_vec((a.model.l.rows, a.model.l.cols), a.model.l.data.clone())
-            .map_err(value_error)?
-            .into_pyarray(py);
+        let l = matrix_array(py, a.model.l.clone())?;
         Ok((l, a.split.train.clone(), a.split.test.clone()))
     }
 }
