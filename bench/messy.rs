@@ -5,8 +5,11 @@
 //!
 //! ```sh
 //! cargo run --release --example messy -- SRC_DIR OUT_DIR [--seed S] [--per-class N]
-//!     [--only KIND] [--jobs J]
+//!     [--only KIND | --every KIND] [--jobs J]
 //! ```
+//!
+//! `--every KIND` gives every mesh that corruption instead of the cycled one (a one-kind
+//! stress set, e.g. all 300 humans with holes, to measure one repair on its own).
 //!
 //! OUT_DIR (created; must be empty) gets `ID.obj` / `ID.stl` (same stems as the sources),
 //! the `.cla` (same file name, the generated ids only) and `manifest.txt`. The same seed
@@ -23,7 +26,7 @@ use std::sync::Mutex;
 use std::time::Instant;
 
 const USAGE: &str =
-    "usage: messy SRC_DIR OUT_DIR [--seed S] [--per-class N] [--only KIND] [--jobs J]\n\
+    "usage: messy SRC_DIR OUT_DIR [--seed S] [--per-class N] [--only KIND | --every KIND] [--jobs J]\n\
                      kinds: clean unwelded stl debris holes nonmanifold flipped";
 
 /// A generated file's manifest line, vertices and faces, or why it failed.
@@ -35,6 +38,7 @@ struct Args {
     seed: u64,
     per_class: Option<usize>,
     only: Option<Kind>,
+    every: Option<Kind>,
     jobs: usize,
 }
 
@@ -43,6 +47,7 @@ fn parse_args() -> Result<Args, String> {
     let mut seed = 1;
     let mut per_class = None;
     let mut only = None;
+    let mut every = None;
     let mut jobs = std::thread::available_parallelism().map_or(1, |n| n.get());
     let mut it = std::env::args().skip(1);
     while let Some(a) = it.next() {
@@ -64,6 +69,10 @@ fn parse_args() -> Result<Args, String> {
                 let k = value("--only")?;
                 only = Some(Kind::from_name(&k).ok_or(format!("--only: unknown kind {k:?}"))?);
             }
+            "--every" => {
+                let k = value("--every")?;
+                every = Some(Kind::from_name(&k).ok_or(format!("--every: unknown kind {k:?}"))?);
+            }
             "--jobs" => {
                 jobs = value("--jobs")?
                     .parse()
@@ -76,12 +85,16 @@ fn parse_args() -> Result<Args, String> {
         }
     }
     let [src, out] = <[PathBuf; 2]>::try_from(pos).map_err(|_| "need SRC_DIR and OUT_DIR")?;
+    if only.is_some() && every.is_some() {
+        return Err("--only and --every exclude each other".into());
+    }
     Ok(Args {
         src,
         out,
         seed,
         per_class,
         only,
+        every,
         jobs,
     })
 }
@@ -133,7 +146,10 @@ fn run(args: Args) -> Result<(), String> {
         std::fs::read_to_string(&cla_path).map_err(|e| format!("{}: {e}", cla_path.display()))?;
     let listing =
         messy_gen::cla_listing(&cla_text).map_err(|e| format!("{}: {e}", cla_path.display()))?;
-    let jobs = messy_gen::plan(&listing, args.per_class, args.only);
+    let mut jobs = messy_gen::plan(&listing, args.per_class, args.only);
+    if let Some(kind) = args.every {
+        jobs.iter_mut().for_each(|j| j.kind = kind);
+    }
     for j in &jobs {
         if !meshes.contains_key(&j.id) {
             return Err(format!("model id {} of the .cla has no mesh file", j.id));

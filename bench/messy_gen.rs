@@ -14,7 +14,7 @@ use csd::mesh::{write_obj, Mesh};
 use rand::seq::SliceRandom;
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use std::collections::{HashMap, HashSet, VecDeque};
+use std::collections::{HashMap, HashSet};
 use std::fmt::Write as _;
 use std::io::Write as _;
 
@@ -47,8 +47,14 @@ pub const DEBRIS_EDGE_REL: (f64, f64) = (0.005, 0.02);
 pub const DEBRIS_BOX_GROW: f64 = 0.1;
 /// Holes: number of patches removed (inclusive range).
 pub const HOLE_COUNT: (usize, usize) = (3, 6);
-/// Holes: each patch's share of the faces.
+/// Holes: each patch's share of the surface area.
 pub const HOLE_FRACTION: (f64, f64) = (0.01, 0.04);
+/// Holes: a patch is kept only if its area is at most this times the area of the cone over
+/// its rim (from the rim's centroid). A disc on a smooth surface gives about 1, a cap up to
+/// a hemisphere 2; a patch that swallowed a hand, a foot or the top of the head (rim: the
+/// wrist, the ankle, the forehead) gives 4–16 on the humans. That is a missing part, which
+/// no hole filling can restore, not a scanner's hole (a patch of surface it did not see).
+pub const HOLE_MAX_CONE_RATIO: f64 = 2.0;
 /// Non-manifold: number of fins (inclusive range).
 pub const FIN_COUNT: (usize, usize) = (3, 6);
 /// Non-manifold: a fin's tip sits this many times the edge length off the edge midpoint,
@@ -773,15 +779,37 @@ pub fn add_debris(m: &Mesh, rng: &mut ChaCha8Rng) -> (Mesh, usize, f64) {
     (out, added, debris_area / (body_area + debris_area))
 }
 
-/// Removes [`HOLE_COUNT`] patches, each grown by breadth-first search over edge-adjacent
-/// faces from a random seed face to [`HOLE_FRACTION`] of the faces. A patch is kept only
-/// when the surface stays connected, no edge or vertex becomes non-manifold and the Euler
-/// characteristic drops by exactly one (one new disc-shaped hole); patches keep one ring of
-/// faces apart. Unreferenced vertices are removed. Returns the mesh, the hole count and the
-/// removed face count.
-pub fn punch_holes(m: &Mesh, rng: &mut ChaCha8Rng) -> Result<(Mesh, usize, usize), String> {
+/// Removes [`HOLE_COUNT`] patches. Each is a geodesic disc of [`HOLE_FRACTION`] of the
+/// surface *area*: faces are taken in order of their distance from a random seed face
+/// (Dijkstra over edge-adjacent faces, steps between face centroids) until the drawn area
+/// is reached. Area and distance make the hole a function of the surface, not of the
+/// re-triangulation (a face count or a breadth-first search would cut larger, ragged holes
+/// where the faces are large). A patch is kept only when the surface stays connected, no
+/// edge or vertex becomes non-manifold and the Euler characteristic drops by exactly one
+/// (one new disc-shaped hole); patches keep one ring of faces apart. Unreferenced vertices
+/// are removed. Returns the mesh, the hole count, the removed face count and the removed
+/// share of the area.
+pub fn punch_holes(m: &Mesh, rng: &mut ChaCha8Rng) -> Result<(Mesh, usize, usize, f64), String> {
     let s = Surface::new(m)?;
     let nf = s.f.len();
+    let area: Vec<f64> =
+        s.f.iter()
+            .map(|f| {
+                csd::mesh::repair::triangle_area(
+                    s.v[f[0] as usize],
+                    s.v[f[1] as usize],
+                    s.v[f[2] as usize],
+                )
+            })
+            .collect();
+    let centroid: Vec<[f64; 3]> =
+        s.f.iter()
+            .map(|f| {
+                let [a, b, c] = f.map(|k| s.v[k as usize]);
+                std::array::from_fn(|d| (a[d] + b[d] + c[d]) / 3.0)
+            })
+            .collect();
+    let total: f64 = area.iter().sum();
     let want = rng.random_range(HOLE_COUNT.0..=HOLE_COUNT.1);
     let mut removed = vec![false; nf];
     let mut blocked = vec![false; nf];
@@ -792,38 +820,82 @@ pub fn punch_holes(m: &Mesh, rng: &mut ChaCha8Rng) -> Result<(Mesh, usize, usize
         let f = s.f[fi];
         std::array::from_fn(|k| s.opposite(f[(k + 1) % 3], f[k]).map(|x| x.0))
     };
+    let mut dist = vec![f64::INFINITY; nf];
     while holes < want && tries < 50 * want {
         tries += 1;
-        let size =
-            (rng.random_range(HOLE_FRACTION.0..HOLE_FRACTION.1) * nf as f64).round() as usize;
+        let target = rng.random_range(HOLE_FRACTION.0..HOLE_FRACTION.1) * total;
         let seed = rng.random_range(0..nf);
         if blocked[seed] {
             continue;
         }
-        let mut patch = vec![seed];
-        let mut in_patch = HashSet::from([seed]);
-        let mut queue = VecDeque::from([seed]);
-        while let Some(fi) = queue.pop_front() {
-            if patch.len() >= size {
+        // Dijkstra from the seed; ties broken by face index, so the patch is deterministic.
+        let mut patch = Vec::new();
+        let mut got = 0.0;
+        let mut touched = vec![seed];
+        dist[seed] = 0.0;
+        let mut heap = std::collections::BinaryHeap::from([(std::cmp::Reverse(Dist(0.0)), seed)]);
+        while let Some((std::cmp::Reverse(Dist(d)), fi)) = heap.pop() {
+            if d > dist[fi] {
+                continue;
+            }
+            if got >= target {
                 break;
             }
+            dist[fi] = -1.0; // settled
+            patch.push(fi);
+            got += area[fi];
             for g in adjacent(fi).into_iter().flatten() {
                 let g = g as usize;
-                if patch.len() < size && !blocked[g] && in_patch.insert(g) {
-                    patch.push(g);
-                    queue.push_back(g);
+                if blocked[g] || dist[g] < 0.0 {
+                    continue;
+                }
+                let c = sub(centroid[g], centroid[fi]);
+                let dg = d + (c[0] * c[0] + c[1] * c[1] + c[2] * c[2]).sqrt();
+                if dg < dist[g] {
+                    if dist[g].is_infinite() {
+                        touched.push(g);
+                    }
+                    dist[g] = dg;
+                    heap.push((std::cmp::Reverse(Dist(dg)), g));
                 }
             }
         }
-        if patch.len() < size / 2 {
+        for &fi in &touched {
+            dist[fi] = f64::INFINITY;
+        }
+        if got < target / 2.0 {
             continue;
         }
         for &fi in &patch {
             removed[fi] = true;
         }
+        // The patch's rim (its faces' edges whose other face stays) and the cone over the
+        // rim from the rim's centroid: about the patch's area for a disc, half of it for a
+        // hemispherical cap, a small fraction for a swallowed hand (the wrist's disc).
+        let rim: Vec<(u32, u32)> = patch
+            .iter()
+            .flat_map(|&fi| {
+                let f = s.f[fi];
+                (0..3).map(move |k| (f[k], f[(k + 1) % 3]))
+            })
+            .filter(|&(a, b)| s.opposite(b, a).is_some_and(|(g, _)| !removed[g as usize]))
+            .collect();
+        let mut centre = [0.0; 3];
+        for &(a, _) in &rim {
+            let p = s.v[a as usize];
+            centre = std::array::from_fn(|d| centre[d] + p[d] / rim.len() as f64);
+        }
+        let cone: f64 = rim
+            .iter()
+            .map(|&(a, b)| {
+                csd::mesh::repair::triangle_area(centre, s.v[a as usize], s.v[b as usize])
+            })
+            .sum();
+        let disc_like = got <= HOLE_MAX_CONE_RATIO * cone;
         let faces: Vec<[u32; 3]> = (0..nf).filter(|&i| !removed[i]).map(|i| s.f[i]).collect();
         let t = topology(s.v.len(), &faces);
-        if t.components == 1
+        if disc_like
+            && t.components == 1
             && t.nonmanifold_edges == 0
             && t.max_boundary_at_vertex <= 2
             && t.euler() == euler - 1
@@ -845,7 +917,30 @@ pub fn punch_holes(m: &Mesh, rng: &mut ChaCha8Rng) -> Result<(Mesh, usize, usize
     }
     let faces: Vec<[u32; 3]> = (0..nf).filter(|&i| !removed[i]).map(|i| s.f[i]).collect();
     let count = removed.iter().filter(|&&r| r).count();
-    Ok((compact(&s.v, &faces), holes, count))
+    let share = (0..nf)
+        .filter(|&i| removed[i])
+        .map(|i| area[i])
+        .sum::<f64>()
+        / total;
+    Ok((compact(&s.v, &faces), holes, count, share))
+}
+
+/// A distance ordered totally (Dijkstra's heap; distances are finite and non-negative).
+#[derive(Clone, Copy, PartialEq)]
+struct Dist(f64);
+
+impl Eq for Dist {}
+
+impl PartialOrd for Dist {
+    fn partial_cmp(&self, other: &Self) -> Option<std::cmp::Ordering> {
+        Some(self.cmp(other))
+    }
+}
+
+impl Ord for Dist {
+    fn cmp(&self, other: &Self) -> std::cmp::Ordering {
+        self.0.total_cmp(&other.0)
+    }
 }
 
 /// Adds fins ([`FIN_COUNT`] extra triangles on existing edges, tip [`FIN_HEIGHT_REL`]
@@ -1107,11 +1202,10 @@ pub fn generate(src: &Mesh, job: &Job, seed: u64, stem: &str) -> Result<Generate
             ("obj", obj_bytes(&d), d.vertices.len(), d.faces.len())
         }
         Kind::Holes => {
-            let (h, n, removed) = punch_holes(&m, &mut rng)?;
+            let (h, n, removed, share) = punch_holes(&m, &mut rng)?;
             let _ = write!(
                 detail,
-                " holes={n},removed_faces={removed},removed_share={:.3}",
-                removed as f64 / m.faces.len() as f64
+                " holes={n},removed_faces={removed},removed_area_share={share:.3}"
             );
             ("obj", obj_bytes(&h), h.vertices.len(), h.faces.len())
         }

@@ -88,6 +88,22 @@ fn every_kind_does_what_it_says_and_is_deterministic() {
                 assert!((3..=6).contains(&n), "{}", g.detail);
                 assert_eq!((t.components, t.nonmanifold_edges), (1, 0));
                 assert_eq!(t.euler(), 2 - n as i64);
+                // Hole sizes are shares of the area (1–4% each, a patch kept once it has
+                // at least half its drawn share): the manifest's share is the area lost.
+                let share: f64 = g
+                    .detail
+                    .split([' ', ','])
+                    .find_map(|kv| kv.strip_prefix("removed_area_share="))
+                    .and_then(|v| v.parse().ok())
+                    .unwrap();
+                let area = |m: &Mesh| csd::mesh::repair::surface_area(m);
+                let lost = 1.0 - area(&m) / area(r);
+                assert!((lost - share).abs() < 1e-3, "{lost} vs {}", g.detail);
+                assert!(
+                    (0.005 * n as f64..=0.04 * n as f64).contains(&lost),
+                    "{}",
+                    g.detail
+                );
             }
             Kind::Nonmanifold => {
                 let fins = detail(&g, "fins");
