@@ -111,9 +111,10 @@ use std::fmt;
 /// have √2 times the edges, and about 140 is the equivalent setting.
 ///
 /// The pipeline default is 300 rather than 100: scans are finer than these 5k-vertex
-/// bodies, and on the messy humans (re-triangulated to 4k–12k vertices, 3–6 holes of 1–4% of
-/// the faces each, 16–116 boundary edges; bench/README.md) closing all of them (300) gave
-/// CSD+LMNN 0.954 against 0.937 at 100 and 0.881 open. 300 edges is still far below the
+/// bodies, and on the messy humans (re-triangulated to 4k–12k vertices, then, with the
+/// generator of that time, 3–6 holes of 1–4% of the faces each, 16–116 boundary edges;
+/// bench/README.md) closing all of them (300) gave CSD+LMNN 0.954 against 0.937 at 100 and
+/// 0.881 open. 300 edges is still far below the
 /// outline of an open scan at that resolution (a face mask's rim is several hundred to
 /// thousands of edges), and the fill of a 300-edge loop takes about 2 s.
 pub const DEFAULT_MAX_EDGES: usize = 300;
