@@ -110,13 +110,7 @@ fn stl_facet(mesh: &Mesh, f: &[u32; 3]) -> io::Result<([f32; 3], [[f32; 3]; 3])>
         }
     }
     let [a, b, c] = corners.map(|p| p.map(f64::from));
-    let u = [b[0] - a[0], b[1] - a[1], b[2] - a[2]];
-    let v = [c[0] - a[0], c[1] - a[1], c[2] - a[2]];
-    let n = [
-        u[1] * v[2] - u[2] * v[1],
-        u[2] * v[0] - u[0] * v[2],
-        u[0] * v[1] - u[1] * v[0],
-    ];
+    let n = super::repair::triangle_normal(a, b, c);
     let len = (n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt();
     let normal = if len > 0.0 && len.is_finite() {
         n.map(|x| (x / len) as f32)

@@ -5,6 +5,7 @@ use super::dense::dense_eigenpairs;
 use super::lanczos::lanczos_eigenpairs;
 use super::*;
 use super::{lanczos, problem};
+use crate::mesh::repair::surface_area;
 use crate::mesh::Mesh;
 use crate::procedural::primitives::{disjoint_union, grid_square, icosphere, translate_mesh};
 use std::f64::consts::PI;
@@ -86,23 +87,6 @@ fn bumpy_sphere(s: u32) -> Mesh {
         *p = [p[0] * r * 1.3, p[1] * r, p[2] * r * 0.8];
     }
     m
-}
-
-fn surface_area(m: &Mesh) -> f64 {
-    m.faces
-        .iter()
-        .map(|f| {
-            let [a, b, c] = f.map(|i| m.vertices[i as usize]);
-            let u = [b[0] - a[0], b[1] - a[1], b[2] - a[2]];
-            let v = [c[0] - a[0], c[1] - a[1], c[2] - a[2]];
-            let x = [
-                u[1] * v[2] - u[2] * v[1],
-                u[2] * v[0] - u[0] * v[2],
-                u[0] * v[1] - u[1] * v[0],
-            ];
-            0.5 * (x[0] * x[0] + x[1] * x[1] + x[2] * x[2]).sqrt()
-        })
-        .sum()
 }
 
 fn rel_close(a: f64, b: f64, tol: f64, floor: f64) -> bool {
