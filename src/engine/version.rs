@@ -1,5 +1,5 @@
 //! Algorithm versions: bump one when its stage's output changes for the same inputs.
-pub const MESH: u32 = 2;
+pub const MESH: u32 = 3;
 pub const LAPLACIAN: u32 = 1;
 pub const EIGEN: u32 = 5;
 pub const WKS: u32 = 3;

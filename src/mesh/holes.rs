@@ -69,6 +69,7 @@
 //! figures of `examples/holes_measure.rs` (human meshes, patches of 0.5–10% of the faces
 //! cut out and refilled), quoted on the constant. Loops above [`MAX_EDGES_LIMIT`] are never
 //! filled.
+use super::implicit::Implicit;
 use super::repair::{triangle_area, ZERO_AREA_REL};
 use super::Mesh;
 use faer::dyn_stack::{MemBuffer, MemStack};
@@ -143,6 +144,21 @@ const MAX_RELAX_PASSES: usize = 50;
 /// Dihedral angles (radians) closer than this count as equal in the triangulation order,
 /// so that exact ties are decided by area and then by the first candidate, not by rounding.
 const ANGLE_TIE: f64 = 1e-9;
+/// Surface refinement: how much farther from the surface (× the edge length) a flipped
+/// diagonal's midpoint may lie (step 4).
+const FLIP_SLACK: f64 = 1e-2;
+/// Surface fit: loop vertices used (at most; evenly strided beyond).
+const FIT_LOOP_POINTS: usize = 150;
+/// Surface fit: other surrounding vertices used (at most; evenly strided beyond).
+const FIT_RING_POINTS: usize = 250;
+/// Surface fit: surrounding vertices are taken within this many times the loop's radius
+/// of its centroid.
+const FIT_REACH: f64 = 2.0;
+/// Surface refinement: least cosine between a new face's normal and the surface normal at
+/// its centroid.
+const FACING_MIN: f64 = 0.5;
+/// Surface refinement: how far (× the longest edge) a split may move onto the surface.
+const RAY_REACH: f64 = 2.0;
 /// Relative area difference below which two candidates tie.
 const AREA_TIE: f64 = 1e-10;
 
@@ -166,6 +182,9 @@ pub struct HoleReport {
     /// Filled loops whose surrounding faces were inconsistently oriented (the majority's
     /// orientation was used).
     pub reoriented: usize,
+    /// Filled loops refined on the surface fitted around them (step 4); the others were
+    /// faired (step 5).
+    pub on_surface: usize,
     /// Vertices appended.
     pub new_vertices: usize,
     /// Faces appended.
@@ -197,11 +216,12 @@ impl fmt::Display for HoleReport {
         let mut parts = Vec::new();
         if !self.filled.is_empty() {
             parts.push(format!(
-                "filled {} ({} boundary edges; {}, {})",
+                "filled {} ({} boundary edges; {}, {}; {} on a fitted surface)",
                 plural(self.filled.len(), "hole", "holes"),
                 list(&self.filled),
                 plural(self.new_faces, "new face", "new faces"),
                 plural(self.new_vertices, "new vertex", "new vertices"),
+                self.on_surface,
             ));
         }
         if self.reoriented > 0 {
@@ -718,6 +738,10 @@ struct Patch<'a> {
     /// For each loop vertex, the local indices of the same vertex (a loop that passes a
     /// vertex twice holds it twice).
     copies: Vec<Vec<usize>>,
+    /// The surface the patch is refined on (module doc, step 4), if any.
+    surface: Option<&'a Implicit>,
+    /// Set when a split could not be put on `surface` or would turn a face over there.
+    off_surface: bool,
 }
 
 impl Patch<'_> {
@@ -763,13 +787,28 @@ impl Patch<'_> {
     fn maybe_split(&mut self, f: usize) -> bool {
         let [a, b, c] = self.faces[f];
         let (pa, pb, pc) = (self.pos[a], self.pos[b], self.pos[c]);
-        let cen = mul(add(add(pa, pb), pc), 1.0 / 3.0);
+        let mut cen = mul(add(add(pa, pb), pc), 1.0 / 3.0);
         let sc = (self.sigma[a] + self.sigma[b] + self.sigma[c]) / 3.0;
         let wants = [a, b, c].iter().all(|&v| {
             let d = DENSITY * norm(sub(cen, self.pos[v]));
             d > sc && d > self.sigma[v]
         });
-        if !wants || !proper(pa, pb, cen) || !proper(pb, pc, cen) || !proper(pc, pa, cen) {
+        if !wants {
+            return false;
+        }
+        if let Some(s) = self.surface {
+            // The new vertex goes onto the surface, within the triangle's size.
+            // Along the triangle's normal, so the three faces keep its orientation.
+            match s.ray_hit(
+                cen,
+                unit(normal(pa, pb, pc)),
+                RAY_REACH * longest_sq(pa, pb, pc).sqrt(),
+            ) {
+                Some(q) => cen = q,
+                None => self.off_surface = true,
+            }
+        }
+        if !proper(pa, pb, cen) || !proper(pb, pc, cen) || !proper(pc, pa, cen) {
             return false;
         }
         let d = self.pos.len();
@@ -803,6 +842,15 @@ impl Patch<'_> {
         };
         if !inside(pa, pb, pc, pd) && !inside(pb, pa, pd, pc) {
             return false;
+        }
+        // On a surface, the circumsphere test would also flip an edge that follows the
+        // surface to one that cuts through it (across a thin limb): the new diagonal's
+        // midpoint may not lie farther from the surface, beyond 1% of the edge.
+        if let Some(s) = self.surface {
+            let mid = |x: V3, y: V3| mul(add(x, y), 0.5);
+            if s.distance(mid(pc, pd)) > s.distance(mid(pa, pb)) + FLIP_SLACK * norm(sub(pa, pb)) {
+                return false;
+            }
         }
         // f1 = (a, b, c), f2 = (b, a, d) become (c, a, d) and (d, b, c).
         let up = add(unit(normal(pa, pb, pc)), unit(normal(pb, pa, pd)));
@@ -839,7 +887,7 @@ impl Patch<'_> {
         for _ in 0..MAX_REFINE_PASSES {
             let mut any = false;
             for f in 0..self.faces.len() {
-                if self.pos.len() >= cap {
+                if self.pos.len() >= cap || self.off_surface {
                     return;
                 }
                 any |= self.maybe_split(f);
@@ -1110,8 +1158,10 @@ pub fn fill_holes(mesh: &Mesh, max_edges: usize) -> (Mesh, HoleReport) {
                 vertices,
                 faces,
                 reoriented,
+                on_surface,
             }) => {
                 report.filled.push(m);
+                report.on_surface += usize::from(on_surface);
                 report.reoriented += usize::from(reoriented);
                 report.new_vertices += vertices.len();
                 report.new_faces += faces.len();
@@ -1128,6 +1178,7 @@ struct Filled {
     vertices: Vec<V3>,
     faces: Vec<[u32; 3]>,
     reoriented: bool,
+    on_surface: bool,
 }
 
 /// Fills one loop; new vertices are numbered from `first_new`.
@@ -1216,41 +1267,60 @@ fn fill_loop(
         })
         .collect();
     let orig_edge = |i: usize, k: usize| topo.has_edge(poly[i], poly[k]);
-    let mut patch = Patch {
-        pos: p,
-        sigma,
-        faces: Vec::new(),
-        edge_face: HashMap::new(),
-        m,
-        orig_edge: &orig_edge,
-        copies,
-    };
-    for t in tris {
-        patch.push_face(t);
-    }
-    patch.relax_all();
     let area_ok = |pos: &[V3], faces: &[[usize; 3]]| {
         faces.iter().all(|t| {
             let [a, b, c] = t.map(|v| pos[v]);
             triangle_area(a, b, c) > min_area && proper(a, b, c)
         })
     };
-    // Refine and fair, then refine the faired (curved) patch again where fairing
+    let cap = m + 8 * m * m + 64;
+    // A patch stays near its loop: no new vertex farther from the loop's centroid than
+    // twice the farthest loop vertex.
+    let centre = mul(p.iter().fold([0.0; 3], |a, &b| add(a, b)), 1.0 / m as f64);
+    let radius = p.iter().map(|&q| norm(sub(q, centre))).fold(0.0, f64::max);
+    let within = |q: &[V3]| q[m..].iter().all(|&x| norm(sub(x, centre)) <= 2.0 * radius);
+    // Step 4: refinement on the surface fitted around the loop, kept if every split went
+    // onto it and every face faces the way it does.
+    let surface = if reoriented {
+        None
+    } else {
+        fit_surface(mesh, topo, &poly, centre, FIT_REACH * radius, &sigma)
+    };
+    let new_patch = |on_surface: bool| {
+        let mut patch = Patch {
+            pos: p.clone(),
+            sigma: sigma.clone(),
+            faces: Vec::new(),
+            edge_face: HashMap::new(),
+            m,
+            orig_edge: &orig_edge,
+            copies: copies.clone(),
+            surface: surface.as_ref().filter(|_| on_surface),
+            off_surface: false,
+        };
+        for &t in &tris {
+            patch.push_face(t);
+        }
+        patch.relax_all();
+        patch
+    };
+    if let Some(s) = &surface {
+        let mut patch = new_patch(true);
+        patch.refine(cap);
+        let facing = patch.faces.iter().all(|t| {
+            let [a, b, c] = t.map(|v| patch.pos[v]);
+            let cen = mul(add(add(a, b), c), 1.0 / 3.0);
+            s.normal(cen)
+                .is_some_and(|g| dot(unit(normal(a, b, c)), g) > FACING_MIN)
+        });
+        if !patch.off_surface && facing && area_ok(&patch.pos, &patch.faces) && within(&patch.pos) {
+            return finish(patch, m, &poly, first_new, topo, reoriented, true);
+        }
+    }
+    // Step 5: refine and fair, then refine the faired (curved) patch again where fairing
     // stretched it, up to FAIR_ROUNDS times. Each fairing uses the cotangent weights of
     // the current patch, then once more those of its result.
-    let cap = m + 8 * m * m + 64;
-    // A faired patch stays near its loop: no new vertex farther from the loop's centroid
-    // than twice the farthest loop vertex.
-    let centre = mul(
-        patch.pos[..m].iter().fold([0.0; 3], |a, &b| add(a, b)),
-        1.0 / m as f64,
-    );
-    let reach = 2.0
-        * patch.pos[..m]
-            .iter()
-            .map(|&p| norm(sub(p, centre)))
-            .fold(0.0, f64::max);
-    let within = |q: &[V3]| q[m..].iter().all(|&p| norm(sub(p, centre)) <= reach);
+    let mut patch = new_patch(false);
     for round in 0..FAIR_ROUNDS {
         let before = patch.pos.len();
         patch.refine(cap);
@@ -1270,8 +1340,20 @@ fn fill_loop(
     if !area_ok(&patch.pos, &patch.faces) {
         return None;
     }
-    let final_pos = patch.pos;
-    let nnew = final_pos.len() - m;
+    finish(patch, m, &poly, first_new, topo, reoriented, false)
+}
+
+/// The filled loop in global numbering, if it closes the mesh manifoldly.
+fn finish(
+    patch: Patch<'_>,
+    m: usize,
+    poly: &[u32],
+    first_new: usize,
+    topo: &Topology,
+    reoriented: bool,
+    on_surface: bool,
+) -> Option<Filled> {
+    let nnew = patch.pos.len() - m;
     u32::try_from(first_new + nnew).ok()?;
     let global = |v: usize| -> u32 {
         if v < m {
@@ -1285,10 +1367,65 @@ fn fill_loop(
         return None;
     }
     Some(Filled {
-        vertices: final_pos[m..].to_vec(),
+        vertices: patch.pos[m..].to_vec(),
         faces,
         reoriented,
+        on_surface,
     })
+}
+
+/// The implicit surface (module doc, step 4) through the loop vertices and the original
+/// vertices reached from them by edges within `reach` of `centre`, with area-weighted
+/// vertex normals of the original faces and off-surface distance half the mean edge
+/// length `sigma` at the loop. Deterministic: vertices in breadth-first order from the
+/// loop, evenly strided down to [`FIT_LOOP_POINTS`] + [`FIT_RING_POINTS`].
+fn fit_surface(
+    mesh: &Mesh,
+    topo: &Topology,
+    poly: &[u32],
+    centre: V3,
+    reach: f64,
+    sigma: &[f64],
+) -> Option<Implicit> {
+    let mut seen: std::collections::HashSet<u32> = poly.iter().copied().collect();
+    let mut ring: Vec<u32> = Vec::new();
+    let mut queue: std::collections::VecDeque<u32> = poly.iter().copied().collect();
+    let mut looped: Vec<u32> = Vec::new();
+    for &v in poly {
+        if !looped.contains(&v) {
+            looped.push(v);
+        }
+    }
+    while let Some(v) = queue.pop_front() {
+        for &u in topo.neighbours(v) {
+            if norm(sub(mesh.vertices[u as usize], centre)) <= reach && seen.insert(u) {
+                ring.push(u);
+                queue.push_back(u);
+            }
+        }
+    }
+    let strided = |v: &[u32], most: usize| -> Vec<u32> {
+        let step = v.len().div_ceil(most).max(1);
+        v.iter().step_by(step).copied().collect()
+    };
+    let mut pts = strided(&looped, FIT_LOOP_POINTS);
+    pts.extend(strided(&ring, FIT_RING_POINTS));
+    let normals: Vec<V3> = pts
+        .iter()
+        .map(|&v| {
+            let n = topo.directed_from(v).iter().fold([0.0; 3], |acc, h| {
+                let [a, b, c] = mesh.faces[h.face].map(|k| mesh.vertices[k as usize]);
+                add(acc, normal(a, b, c))
+            });
+            unit(n)
+        })
+        .collect();
+    if normals.iter().any(|n| norm(*n) == 0.0) {
+        return None;
+    }
+    let points: Vec<V3> = pts.iter().map(|&v| mesh.vertices[v as usize]).collect();
+    let eps = 0.25 * sigma.iter().sum::<f64>() / sigma.len().max(1) as f64;
+    Implicit::fit(&points, &normals, eps)
 }
 
 /// Whether adding `faces` leaves every one of their edges with exactly two faces, no new
@@ -1405,11 +1542,83 @@ mod tests {
         assert_eq!(
             report.to_string(),
             format!(
-                "filled 1 hole (5 boundary edges; {}, {})",
+                "filled 1 hole (5 boundary edges; {}, {}; 1 on a fitted surface)",
                 plural(report.new_faces, "new face", "new faces"),
                 plural(report.new_vertices, "new vertex", "new vertices")
             )
         );
+    }
+
+    /// A closed tube of radius r = 0.3 (40 × 120 quads split in two, capped by fans) with
+    /// the faces whose centroid lies within `reach` of (r, 0, 0), measured along the
+    /// surface (arc length around, height along), cut out.
+    fn tube_with_disc_cut(reach: f64) -> Mesh {
+        let (nt, nz, r) = (40usize, 120usize, 0.3);
+        let mut vertices = Vec::new();
+        for j in 0..nz {
+            let z = -1.5 + 3.0 * j as f64 / (nz - 1) as f64;
+            for i in 0..nt {
+                let t = std::f64::consts::TAU * i as f64 / nt as f64;
+                vertices.push([r * t.cos(), r * t.sin(), z]);
+            }
+        }
+        let mut faces = Vec::new();
+        let id = |i: usize, j: usize| (j * nt + i % nt) as u32;
+        for j in 0..nz - 1 {
+            for i in 0..nt {
+                faces.push([id(i, j), id(i + 1, j), id(i + 1, j + 1)]);
+                faces.push([id(i, j), id(i + 1, j + 1), id(i, j + 1)]);
+            }
+        }
+        let (bottom, top) = (vertices.len() as u32, vertices.len() as u32 + 1);
+        vertices.push([0.0, 0.0, -1.5]);
+        vertices.push([0.0, 0.0, 1.5]);
+        for i in 0..nt {
+            faces.push([bottom, id(i + 1, 0), id(i, 0)]);
+            faces.push([top, id(i, nz - 1), id(i + 1, nz - 1)]);
+        }
+        let m = Mesh { vertices, faces };
+        assert!(closed_and_oriented(&m));
+        without_faces(&m, |f| {
+            let c = centroid(&m, f);
+            let arc = r * c[1].atan2(c[0]).abs();
+            c[0].hypot(c[1]) > 0.5 * r && arc.hypot(c[2]) < reach
+        })
+    }
+
+    #[test]
+    fn hole_wrapping_a_tube_is_refilled_round() {
+        // Discs reaching 36°, 72° and 108° around each way (the last cut wraps 216° of
+        // the tube). A thin-plate fairing of the patch flattens the larger ones
+        // towards the axis (0.07 r at 108°; bench/README.md); on the fitted surface every
+        // new vertex stays on the tube.
+        for frac in [0.2, 0.4, 0.6] {
+            let holed = tube_with_disc_cut(frac * std::f64::consts::PI * 0.3);
+            let (out, report) = fill_holes(&holed, DEFAULT_MAX_EDGES);
+            assert_eq!(report.filled.len(), 1, "{frac}: {report}");
+            assert_eq!(report.on_surface, 1, "{frac}: {report}");
+            assert!(closed_and_oriented(&out), "{frac}");
+            assert!(report.new_vertices > 10, "{frac}: {report}");
+            let dev: Vec<f64> = out.vertices[holed.vertices.len()..]
+                .iter()
+                .map(|v| (v[0].hypot(v[1]) / 0.3 - 1.0).abs())
+                .collect();
+            let worst = dev.iter().copied().fold(0.0, f64::max);
+            let mean = dev.iter().sum::<f64>() / dev.len() as f64;
+            assert!(
+                worst < 0.1 && mean < 0.03,
+                "{frac}: new vertices off the tube by {mean} r on average, {worst} r at worst"
+            );
+            for f in &out.faces[holed.faces.len()..] {
+                let [a, b, c] = f.map(|k| out.vertices[k as usize]);
+                let mut out_dir = centroid(&out, f);
+                out_dir[2] = 0.0;
+                let cos = dot(unit(normal(a, b, c)), unit(out_dir));
+                assert!(cos > 0.8, "{frac}: face normal · radial = {cos}");
+            }
+            let (a0, a1) = (surface_area(&tube_with_disc_cut(0.0)), surface_area(&out));
+            assert!((a1 - a0).abs() / a0 < 0.01, "{frac}: area {a1} vs {a0}");
+        }
     }
 
     #[test]

@@ -9,6 +9,7 @@ pub mod decimate;
 mod error;
 pub mod format;
 pub mod holes;
+mod implicit;
 pub mod labels;
 mod obj;
 mod off;
