@@ -1307,12 +1307,7 @@ fn fill_loop(
     if let Some(s) = &surface {
         let mut patch = new_patch(true);
         patch.refine(cap);
-        let facing = patch.faces.iter().all(|t| {
-            let [a, b, c] = t.map(|v| patch.pos[v]);
-            let cen = mul(add(add(a, b), c), 1.0 / 3.0);
-            s.normal(cen)
-                .is_some_and(|g| dot(unit(normal(a, b, c)), g) > FACING_MIN)
-        });
+        let facing = faces_surface(s, &patch.pos, &patch.faces);
         if !patch.off_surface && facing && area_ok(&patch.pos, &patch.faces) && within(&patch.pos) {
             return finish(patch, m, &poly, first_new, topo, reoriented, true);
         }
@@ -1340,7 +1335,44 @@ fn fill_loop(
     if !area_ok(&patch.pos, &patch.faces) {
         return None;
     }
+    // Step 6: the faired vertices moved onto the surface along their normals, where that
+    // keeps every face facing the way the surface does.
+    if let Some(s) = &surface {
+        let mut vn = vec![[0.0; 3]; patch.pos.len()];
+        for t in &patch.faces {
+            let n = normal(patch.pos[t[0]], patch.pos[t[1]], patch.pos[t[2]]);
+            for &v in t {
+                vn[v] = add(vn[v], n);
+            }
+        }
+        let moved: Option<Vec<V3>> = (0..patch.pos.len())
+            .map(|v| {
+                if v < m {
+                    Some(patch.pos[v])
+                } else {
+                    s.ray_hit(patch.pos[v], unit(vn[v]), radius)
+                }
+            })
+            .collect();
+        if let Some(q) = moved {
+            if faces_surface(s, &q, &patch.faces) && area_ok(&q, &patch.faces) && within(&q) {
+                patch.pos = q;
+                return finish(patch, m, &poly, first_new, topo, reoriented, true);
+            }
+        }
+    }
     finish(patch, m, &poly, first_new, topo, reoriented, false)
+}
+
+/// Whether every face's normal is within [`FACING_MIN`] (cosine) of the surface normal at
+/// its centroid.
+fn faces_surface(s: &Implicit, pos: &[V3], faces: &[[usize; 3]]) -> bool {
+    faces.iter().all(|t| {
+        let [a, b, c] = t.map(|v| pos[v]);
+        let cen = mul(add(add(a, b), c), 1.0 / 3.0);
+        s.normal(cen)
+            .is_some_and(|g| dot(unit(normal(a, b, c)), g) > FACING_MIN)
+    })
 }
 
 /// The filled loop in global numbering, if it closes the mesh manifoldly.
