@@ -34,7 +34,25 @@
 //!    opposite vertex lies inside the circumsphere of a triangle and the flip neither
 //!    folds, makes a sliver nor creates an existing edge). Passes repeat until no triangle
 //!    splits, so the new edges end up about as long as the surrounding ones.
-//! 4. **Fairing.** The new vertices minimise the discrete thin-plate energy
+//! 4. **Refinement on the fitted surface** (first choice). An implicit surface is fitted
+//!    to the loop vertices and the original vertices reached from them by edges within
+//!    twice the loop's radius of its centroid, at most 150 + 250 of them, with their
+//!    area-weighted normals (`implicit`: a triharmonic RBF, Carr et al. 2001; off-surface
+//!    points at a quarter of the loop's mean edge length). Step 3 then runs with every
+//!    split moved onto that surface along its triangle's normal (so the three new faces
+//!    keep its orientation), and with a flip refused when the new diagonal's midpoint lies
+//!    farther from the surface than the old one's (by more than 1% of the edge): on a
+//!    curved patch the circumsphere test alone flips an edge along the surface into one
+//!    cutting through it. The result is kept if every split reached the surface, every
+//!    face's normal is within 60° of the surface normal at its centroid and step 7's
+//!    checks hold. Unlike a fairing, this reproduces cylinders and spheres, which are not
+//!    bi-harmonic: a geodesic disc of 20% of a thin tube's area comes back within 4% of
+//!    the radius where step 5 alone flattens it to 0.07 of the radius, and a cap of a
+//!    third of a sphere within 3% where step 5 gives 19% (tests
+//!    `hole_wrapping_a_tube_is_refilled_round`, `fitted_patch_follows_the_sphere`).
+//!    Loops whose surrounding faces are inconsistently oriented skip it (their normals
+//!    have no common sense).
+//! 5. **Fairing** (otherwise). The new vertices minimise the discrete thin-plate energy
 //!    Σ_r |Δx(r)|² A_r over the new and the loop vertices r, Δ = A⁻¹L the cotangent
 //!    Laplacian with lumped (barycentric) areas A on the whole mesh (old faces and
 //!    patch). The loop vertices and their original neighbours are fixed, so the rows at the
@@ -55,7 +73,11 @@
 //!    up to three rounds: fairing stretches a strongly curved patch, which is then split
 //!    again where the density rule asks for it (on one 2% cut of a human, one round left
 //!    a mean error of λ1..λ10 of 1.5%, three rounds 0.6%).
-//! 5. **Checks.** A faired patch is kept only if every face has non-zero area (repair's
+//! 6. **Projection.** When a surface was fitted, the faired new vertices are moved onto it
+//!    along their vertex normals; the moved patch replaces the faired one if every face
+//!    still faces the surface (step 4's 60°) and step 7's checks hold. On the messy humans
+//!    step 4 fills 61% of the holes and this step another 12% (bench/README.md).
+//! 7. **Checks.** A patch is kept only if every face has non-zero area (repair's
 //!    threshold, and no sliver) and no new vertex lies farther from the loop's centroid
 //!    than twice its farthest loop vertex; otherwise the previous round's positions are
 //!    kept. A patch failing the area check even then is dropped, and so is one that would
@@ -137,7 +159,7 @@ const MAX_REFINE_PASSES: usize = 40;
 /// indefinite.
 const WEIGHT_MIN: f64 = 1e-2;
 const WEIGHT_MAX: f64 = 10.0;
-/// Rounds of refinement and fairing (module doc, steps 3 and 4).
+/// Rounds of refinement and fairing (module doc, steps 3 and 5).
 const FAIR_ROUNDS: usize = 3;
 /// Relaxation passes over all patch edges after a refinement pass.
 const MAX_RELAX_PASSES: usize = 50;
@@ -182,8 +204,8 @@ pub struct HoleReport {
     /// Filled loops whose surrounding faces were inconsistently oriented (the majority's
     /// orientation was used).
     pub reoriented: usize,
-    /// Filled loops refined on the surface fitted around them (step 4); the others were
-    /// faired (step 5).
+    /// Filled loops whose patch lies on the surface fitted around them (module doc, steps 4
+    /// and 6); the others were faired (step 5).
     pub on_surface: usize,
     /// Vertices appended.
     pub new_vertices: usize,
@@ -933,7 +955,7 @@ fn circumsphere(a: V3, b: V3, c: V3) -> Option<(V3, f64)> {
 type Row = (usize, Vec<(usize, f64)>, f64);
 
 /// Positions of the new vertices (local ≥ m) minimising Σ_r ρ_r |L_r x|² over the new and
-/// the loop vertices r (module doc, step 4), with the cotangent weights and masses of the
+/// the loop vertices r (module doc, step 5), with the cotangent weights and masses of the
 /// geometry `pos` (patch) and `mesh` (the old faces at the loop). `global[j]` is the global
 /// id of loop vertex j. Returns `None` if the system cannot be factorised or the solution is
 /// not finite.
@@ -1113,12 +1135,17 @@ fn fair(
 // Driver.
 
 /// Closes the boundary loops of `mesh` with at most `max_edges` edges (module doc: Liepa's
-/// triangulation, refinement and bi-Laplacian fairing). The result keeps every original
+/// triangulation, refinement on a fitted implicit surface or bi-Laplacian fairing). The result keeps every original
 /// vertex and face, with the same indices and order, and appends the new vertices and
 /// faces loop by loop. Never panics; faces with an out-of-range or repeated index are kept
 /// but ignored for the topology, and loops that cannot be filled cleanly are left as they
 /// are and counted in the report.
 pub fn fill_holes(mesh: &Mesh, max_edges: usize) -> (Mesh, HoleReport) {
+    fill_holes_with(mesh, max_edges, true)
+}
+
+/// [`fill_holes`], with the surface fit (steps 4 and 6) or without it (fairing only).
+fn fill_holes_with(mesh: &Mesh, max_edges: usize, surface_fit: bool) -> (Mesh, HoleReport) {
     let max_edges = max_edges.min(MAX_EDGES_LIMIT);
     let topo = Topology::new(mesh);
     let (loops, untraced) = trace_loops(mesh, &topo);
@@ -1153,7 +1180,7 @@ pub fn fill_holes(mesh: &Mesh, max_edges: usize) -> (Mesh, HoleReport) {
             report.open.push(m);
             continue;
         }
-        match fill_loop(mesh, &topo, lp, out.vertices.len(), min_area) {
+        match fill_loop(mesh, &topo, lp, out.vertices.len(), min_area, surface_fit) {
             Some(Filled {
                 vertices,
                 faces,
@@ -1188,6 +1215,7 @@ fn fill_loop(
     lp: Loop,
     first_new: usize,
     min_area: f64,
+    surface_fit: bool,
 ) -> Option<Filled> {
     let m = lp.verts.len();
     if m < 3 {
@@ -1281,7 +1309,7 @@ fn fill_loop(
     let within = |q: &[V3]| q[m..].iter().all(|&x| norm(sub(x, centre)) <= 2.0 * radius);
     // Step 4: refinement on the surface fitted around the loop, kept if every split went
     // onto it and every face faces the way it does.
-    let surface = if reoriented {
+    let surface = if reoriented || !surface_fit {
         None
     } else {
         fit_surface(mesh, topo, &poly, centre, FIT_REACH * radius, &sigma)
@@ -1408,8 +1436,8 @@ fn finish(
 
 /// The implicit surface (module doc, step 4) through the loop vertices and the original
 /// vertices reached from them by edges within `reach` of `centre`, with area-weighted
-/// vertex normals of the original faces and off-surface distance half the mean edge
-/// length `sigma` at the loop. Deterministic: vertices in breadth-first order from the
+/// vertex normals of the original faces and off-surface distance a quarter of the mean
+/// edge length `sigma` at the loop. Deterministic: vertices in breadth-first order from the
 /// loop, evenly strided down to [`FIT_LOOP_POINTS`] + [`FIT_RING_POINTS`].
 fn fit_surface(
     mesh: &Mesh,
@@ -1618,14 +1646,78 @@ mod tests {
         })
     }
 
+    /// The closed tube of [`tube_with_disc_cut`] with a geodesic disc of `share` of its area
+    /// cut out: faces in order of Dijkstra distance over face centroids from the face
+    /// nearest (r, 0, 0), as the messy generator cuts holes.
+    fn tube_with_area_cut(share: f64) -> Mesh {
+        use std::cmp::Reverse;
+        use std::collections::BinaryHeap;
+        let m = tube_with_disc_cut(0.0);
+        let cen: Vec<V3> = m.faces.iter().map(|f| centroid(&m, f)).collect();
+        let area: Vec<f64> = m
+            .faces
+            .iter()
+            .map(|f| {
+                triangle_area(
+                    m.vertices[f[0] as usize],
+                    m.vertices[f[1] as usize],
+                    m.vertices[f[2] as usize],
+                )
+            })
+            .collect();
+        let mut by_edge: HashMap<(u32, u32), Vec<usize>> = HashMap::new();
+        for (i, f) in m.faces.iter().enumerate() {
+            for k in 0..3 {
+                let (a, b) = (f[k], f[(k + 1) % 3]);
+                by_edge.entry((a.min(b), a.max(b))).or_default().push(i);
+            }
+        }
+        let seed = (0..cen.len())
+            .min_by(|&i, &j| {
+                let d = |k: usize| norm(sub(cen[k], [0.3, 0.0, 0.0]));
+                d(i).total_cmp(&d(j))
+            })
+            .unwrap();
+        let key = |d: f64| Reverse(d.to_bits()); // non-negative floats order as their bits
+        let mut heap = BinaryHeap::from([(key(0.0), seed)]);
+        let mut done = vec![false; cen.len()];
+        let (mut got, total) = (0.0, area.iter().sum::<f64>());
+        while let Some((Reverse(bits), f)) = heap.pop() {
+            if got >= share * total {
+                break;
+            }
+            if std::mem::replace(&mut done[f], true) {
+                continue;
+            }
+            got += area[f];
+            let fv = m.faces[f];
+            for k in 0..3 {
+                let (a, b) = (fv[k], fv[(k + 1) % 3]);
+                for &g in &by_edge[&(a.min(b), a.max(b))] {
+                    if !done[g] {
+                        let d = f64::from_bits(bits) + norm(sub(cen[g], cen[f]));
+                        heap.push((key(d), g));
+                    }
+                }
+            }
+        }
+        let cut: std::collections::HashSet<[u32; 3]> = (0..cen.len())
+            .filter(|&i| done[i])
+            .map(|i| m.faces[i])
+            .collect();
+        without_faces(&m, |f| cut.contains(f))
+    }
+
     #[test]
     fn hole_wrapping_a_tube_is_refilled_round() {
         // Discs reaching 36°, 72° and 108° around each way (the last cut wraps 216° of
-        // the tube). A thin-plate fairing of the patch flattens the larger ones
-        // towards the axis (0.07 r at 108°; bench/README.md); on the fitted surface every
-        // new vertex stays on the tube.
-        for frac in [0.2, 0.4, 0.6] {
-            let holed = tube_with_disc_cut(frac * std::f64::consts::PI * 0.3);
+        // the tube), and geodesic discs of 10% and 20% of the area (the generator's kind
+        // of hole). The bi-Laplacian fairing alone flattens the 20% one towards the axis
+        // (a vertex at 0.07 r; bench/README.md); on the fitted surface every new vertex
+        // stays within a few % of r.
+        let cuts = [0.2, 0.4, 0.6].map(|f| (f, tube_with_disc_cut(f * std::f64::consts::PI * 0.3)));
+        let shares = [0.1, 0.2].map(|a| (a, tube_with_area_cut(a)));
+        for (frac, holed) in cuts.into_iter().chain(shares) {
             let (out, report) = fill_holes(&holed, DEFAULT_MAX_EDGES);
             assert_eq!(report.filled.len(), 1, "{frac}: {report}");
             assert_eq!(report.on_surface, 1, "{frac}: {report}");
@@ -1637,6 +1729,16 @@ mod tests {
                 .collect();
             let worst = dev.iter().copied().fold(0.0, f64::max);
             let mean = dev.iter().sum::<f64>() / dev.len() as f64;
+            let (faired, _) = fill_holes_with(&holed, DEFAULT_MAX_EDGES, false);
+            let faired_worst = faired.vertices[holed.vertices.len()..]
+                .iter()
+                .map(|v| (v[0].hypot(v[1]) / 0.3 - 1.0).abs())
+                .fold(0.0, f64::max);
+            eprintln!("tube {frac}: off by {mean:.4} r mean, {worst:.4} r worst; faired {faired_worst:.4} r worst");
+            assert!(
+                worst < faired_worst,
+                "{frac}: {worst} r fitted, {faired_worst} r faired"
+            );
             assert!(
                 worst < 0.1 && mean < 0.03,
                 "{frac}: new vertices off the tube by {mean} r on average, {worst} r at worst"
@@ -1706,8 +1808,9 @@ mod tests {
     fn faired_patch_follows_the_sphere() {
         // A cap of about 16% of the sphere's height: the loop is a circle at z ≈ 0.8.
         let holed = sphere_with_cap(4, 0.8);
-        let (out, report) = fill_holes(&holed, 200);
+        let (out, report) = fill_holes_with(&holed, 200, false);
         assert_eq!(report.filled.len(), 1, "{report}");
+        assert_eq!(report.on_surface, 0, "{report}");
         assert!(closed_and_oriented(&out));
         let new = &out.vertices[holed.vertices.len()..];
         assert!(new.len() > 20, "{} new vertices", new.len());
@@ -1738,6 +1841,36 @@ mod tests {
             (mean_new / mean_old - 1.0).abs() < 0.3,
             "{mean_new} vs {mean_old}"
         );
+    }
+
+    #[test]
+    fn fitted_patch_follows_the_sphere() {
+        // Caps cut at z = 0.8 and z = 0.3 (a third of the sphere's area). The bi-Laplacian
+        // fill of the larger one comes down to 0.80 of the radius at its centre.
+        let worst = |out: &Mesh, n0: usize| {
+            out.vertices[n0..]
+                .iter()
+                .map(|p| (norm(*p) - 1.0).abs())
+                .fold(0.0, f64::max)
+        };
+        for (h, tol) in [(0.8, 0.002), (0.3, 0.04)] {
+            let holed = sphere_with_cap(4, h);
+            let (out, report) = fill_holes(&holed, 300);
+            assert_eq!((report.filled.len(), report.on_surface), (1, 1), "{report}");
+            assert!(closed_and_oriented(&out));
+            let max = worst(&out, holed.vertices.len());
+            let (a0, a1) = (surface_area(&icosphere(4)), surface_area(&out));
+            assert!(max < tol, "cap at {h}: radius deviation {max}");
+            assert!((a1 - a0).abs() / a0 < tol, "cap at {h}: area {a1} vs {a0}");
+            let (faired, report) = fill_holes_with(&holed, 300, false);
+            assert_eq!(report.on_surface, 0);
+            let before = worst(&faired, holed.vertices.len());
+            eprintln!("cap at {h}: radius deviation {max:.4} fitted, {before:.4} faired");
+            assert!(
+                before > 4.0 * max || before < 0.01,
+                "cap at {h}: {before} faired"
+            );
+        }
     }
 
     #[test]
