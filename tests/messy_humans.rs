@@ -95,8 +95,11 @@ fn messy_humans_build_with_defaults_and_match_the_clean_set() {
     };
     let ((ca, cn), (ma, mn), _) = compare(&src, 5, None);
     // 30 test shapes per split, so one shape is 0.033. Before this work the soups never
-    // finished and debris alone cost 0.11; the gap left is the holes' (see below).
-    assert!(ma >= ca - 0.1, "CSD+LMNN messy {ma} vs clean {ca}");
+    // finished and debris alone cost 0.11; the gap left is the holes' (see below): with
+    // stop 20's fairing-only fill 0.947 against 1.000, with the fitted surface 0.980. The
+    // no-learning NN compares each shape with only 4 others of its class here, and moves
+    // by 0.013 per shape (0.787 against 0.853; on the full set 0.947 against 0.957).
+    assert!(ma >= ca - 0.05, "CSD+LMNN messy {ma} vs clean {ca}");
     assert!(mn >= cn - 0.1, "no-learning NN messy {mn} vs clean {cn}");
 }
 
