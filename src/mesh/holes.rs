@@ -116,12 +116,15 @@ use std::fmt;
 ///
 /// | cut | cuts | loop edges min/med/max | area error open → filled | eig open → filled | dist mean/max | time |
 /// |---|---|---|---|---|---|---|
-/// | 0.5% | 64 | 12 / 24 / 30 | 0.07% → 0.005% | 0.13% → 0.009% (2.4% → 0.37%) | 0.05 / 0.12 | 5 ms |
-/// | 1% | 60 | 12 / 34 / 50 | 0.13% → 0.026% | 0.24% → 0.067% (4.6% → 2.1%) | 0.09 / 0.20 | 6 ms |
-/// | 2% | 60 | 24 / 36 / 76 | 0.31% → 0.11% | 0.64% → 0.25% (10% → 6.6%) | 0.12 / 0.33 | 8 ms |
-/// | 5% | 19 | 48 / 60 / 92 | 0.73% → 0.044% | 0.58% → 0.056% (2.2% → 1.1%) | 0.17 / 0.55 | 21 ms |
-/// | 10% | 50 | 16 / 30 / 112 | 4.1% → 3.4% | 12% → 9.4% (19% → 17%) | 0.18 / 0.62 | 7 ms |
+/// | 0.5% | 64 | 12 / 24 / 30 | 0.07% → 0.004% | 0.13% → 0.009% (2.4% → 0.08%) | 0.07 / 0.13 | 12 ms |
+/// | 1% | 60 | 12 / 34 / 50 | 0.13% → 0.024% | 0.24% → 0.063% (4.6% → 0.42%) | 0.09 / 0.20 | 20 ms |
+/// | 2% | 60 | 24 / 36 / 76 | 0.31% → 0.10% | 0.64% → 0.24% (10% → 5.4%) | 0.12 / 0.33 | 22 ms |
+/// | 5% | 19 | 48 / 60 / 92 | 0.73% → 0.044% | 0.58% → 0.046% (2.2% → 1.1%) | 0.19 / 0.51 | 56 ms |
+/// | 10% | 50 | 16 / 30 / 112 | 4.1% → 3.2% | 12% → 9.2% (19% → 17%) | 0.20 / 0.75 | 12 ms |
 ///
+/// (With the fairing alone, before the fitted surface of step 4, the medians were nearly the
+/// same and the worst cuts worse: at 1% 2.1% eig error at most, at 2% 6.6%; 5–21 ms.
+/// `cargo run --release --example holes_measure -- ../shared/data/humans 16 4`.)
 /// (4, 4, 45 and 14 further cuts of 1–10% went through a limb and separated it, which no
 /// filling undoes; the one-component 10% cuts mostly swallowed a hand, foot or the head,
 /// so their loop is the stump's, 16–30 edges, and the cap cannot restore what was cut.)
@@ -139,7 +142,8 @@ use std::fmt;
 /// bench/README.md) closing all of them (300) gave CSD+LMNN 0.954 against 0.937 at 100 and
 /// 0.881 open. 300 edges is still far below the
 /// outline of an open scan at that resolution (a face mask's rim is several hundred to
-/// thousands of edges), and the fill of a 300-edge loop takes about 2 s.
+/// thousands of edges), and the fill of a 290-edge loop (a cap of a 41k-vertex icosphere,
+/// 5,134 new vertices on the fitted surface) takes 1.5 s.
 pub const DEFAULT_MAX_EDGES: usize = 300;
 
 /// Loops longer than this are never filled, whatever `max_edges` says: the dynamic program
