@@ -1341,7 +1341,10 @@ fn fill_loop(
         patch.refine(cap);
         let facing = faces_surface(s, &patch.pos, &patch.faces);
         if !patch.off_surface && facing && area_ok(&patch.pos, &patch.faces) && within(&patch.pos) {
-            return finish(patch, m, &poly, first_new, topo, reoriented, true);
+            // A connectivity that does not close the mesh manifoldly falls back too.
+            if let Some(filled) = finish(patch, m, &poly, first_new, topo, reoriented, true) {
+                return Some(filled);
+            }
         }
     }
     // Step 5: refine and fair, then refine the faired (curved) patch again where fairing
