@@ -1339,7 +1339,7 @@ fn fill_loop(
     if let Some(s) = &surface {
         let mut patch = new_patch(true);
         patch.refine(cap);
-        let facing = faces_surface(s, &patch.pos, &patch.faces);
+        let facing = faces_surface(s, &patch.pos, &patch.faces, m);
         if !patch.off_surface && facing && area_ok(&patch.pos, &patch.faces) && within(&patch.pos) {
             // A connectivity that does not close the mesh manifoldly falls back too.
             if let Some(filled) = finish(patch, m, &poly, first_new, topo, reoriented, true) {
@@ -1390,7 +1390,7 @@ fn fill_loop(
             })
             .collect();
         if let Some(q) = moved {
-            if faces_surface(s, &q, &patch.faces) && area_ok(&q, &patch.faces) && within(&q) {
+            if faces_surface(s, &q, &patch.faces, m) && area_ok(&q, &patch.faces) && within(&q) {
                 patch.pos = q;
                 return finish(patch, m, &poly, first_new, topo, reoriented, true);
             }
@@ -1399,10 +1399,12 @@ fn fill_loop(
     finish(patch, m, &poly, first_new, topo, reoriented, false)
 }
 
-/// Whether every face's normal is within [`FACING_MIN`] (cosine) of the surface normal at
-/// its centroid.
-fn faces_surface(s: &Implicit, pos: &[V3], faces: &[[usize; 3]]) -> bool {
-    faces.iter().all(|t| {
+/// Whether every face with a new vertex (local index ≥ m) has its normal within
+/// [`FACING_MIN`] (cosine) of the surface normal at its centroid. Faces of loop vertices
+/// only are left out: they are fixed by the loop, whose zigzag along a jagged cut makes
+/// small ears at any angle, whichever way the patch is shaped.
+fn faces_surface(s: &Implicit, pos: &[V3], faces: &[[usize; 3]], m: usize) -> bool {
+    faces.iter().filter(|t| t.iter().any(|&v| v >= m)).all(|t| {
         let [a, b, c] = t.map(|v| pos[v]);
         let cen = mul(add(add(a, b), c), 1.0 / 3.0);
         s.normal(cen)
