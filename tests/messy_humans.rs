@@ -98,7 +98,7 @@ fn messy_humans_build_with_defaults_and_match_the_clean_set() {
     // finished and debris alone cost 0.11; the gap left is the holes' (see below): with
     // stop 20's fairing-only fill 0.947 against 1.000, with the fitted surface 0.980. The
     // no-learning NN compares each shape with only 4 others of its class here, and moves
-    // by 0.013 per shape (0.787 against 0.853; on the full set 0.947 against 0.957).
+    // by 0.013 per shape (0.773 against 0.853; on the full set 0.947 against 0.957).
     assert!(ma >= ca - 0.05, "CSD+LMNN messy {ma} vs clean {ca}");
     assert!(mn >= cn - 0.1, "no-learning NN messy {mn} vs clean {cn}");
 }
@@ -202,7 +202,8 @@ fn the_mesh_stage_recovers_each_corruption() {
 
 /// Diagnostic (`cargo test --release --test messy_humans -- --ignored --nocapture`): the
 /// deviations of [`deviations`] printed per shape. `MESSY_KIND=holes` keeps one kind,
-/// `MESSY_FILL=N` sets `mesh.fill_holes`, `MESSY_LAPLACIAN=cotan` the operator.
+/// `MESSY_FILL=N` sets `mesh.fill_holes`, `MESSY_LAPLACIAN=cotan` the operator, `MESSY_PER=N`
+/// the shapes per class (2; 20 is the whole set).
 #[test]
 #[ignore]
 fn spectral_deviation_per_kind() {
@@ -225,7 +226,11 @@ fn spectral_deviation_per_kind() {
     if std::env::var("MESSY_LAPLACIAN").as_deref() == Ok("cotan") {
         lap.kind = LaplacianKind::Cotan;
     }
-    for (stem, kind, dev, notes) in deviations(&src, 2, only, &cfg, &lap) {
+    let per_class = std::env::var("MESSY_PER")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(2);
+    for (stem, kind, dev, notes) in deviations(&src, per_class, only, &cfg, &lap) {
         eprintln!("{stem} {kind:<12} max rel. deviation {dev:.4}  {notes}");
     }
 }

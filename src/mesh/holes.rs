@@ -44,8 +44,9 @@
 //!    farther from the surface than the old one's (by more than 1% of the edge): on a
 //!    curved patch the circumsphere test alone flips an edge along the surface into one
 //!    cutting through it. The result is kept if every split reached the surface, every
-//!    face's normal is within 60° of the surface normal at its centroid and step 7's
-//!    checks hold. Unlike a fairing, this reproduces cylinders and spheres, which are not
+//!    face with a new vertex has its normal within 60° of the surface normal at its
+//!    centroid (faces of loop vertices only are the loop's own ears, the same whatever the
+//!    fill does) and step 7's checks hold. Unlike a fairing, this reproduces cylinders and spheres, which are not
 //!    bi-harmonic: a geodesic disc of 20% of a thin tube's area comes back within 4% of
 //!    the radius where step 5 alone flattens it to 0.07 of the radius, and a cap of a
 //!    third of a sphere within 3% where step 5 gives 19% (tests
@@ -76,7 +77,8 @@
 //! 6. **Projection.** When a surface was fitted, the faired new vertices are moved onto it
 //!    along their vertex normals; the moved patch replaces the faired one if every face
 //!    still faces the surface (step 4's 60°) and step 7's checks hold. On the messy humans
-//!    step 4 fills 61% of the holes and this step another 12% (bench/README.md).
+//!    step 4 fills 63% of the holes, this step another 17%, and 20% stay faired
+//!    (bench/README.md).
 //! 7. **Checks.** A patch is kept only if every face has non-zero area (repair's
 //!    threshold, and no sliver) and no new vertex lies farther from the loop's centroid
 //!    than twice its farthest loop vertex; otherwise the previous round's positions are
