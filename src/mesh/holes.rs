@@ -118,14 +118,15 @@ use std::fmt;
 ///
 /// | cut | cuts | loop edges min/med/max | area error open → filled | eig open → filled | dist mean/max | time |
 /// |---|---|---|---|---|---|---|
-/// | 0.5% | 64 | 12 / 24 / 30 | 0.07% → 0.004% | 0.13% → 0.009% (2.4% → 0.08%) | 0.07 / 0.13 | 12 ms |
-/// | 1% | 60 | 12 / 34 / 50 | 0.13% → 0.024% | 0.24% → 0.063% (4.6% → 0.42%) | 0.09 / 0.20 | 20 ms |
-/// | 2% | 60 | 24 / 36 / 76 | 0.31% → 0.10% | 0.64% → 0.24% (10% → 5.4%) | 0.12 / 0.33 | 22 ms |
-/// | 5% | 19 | 48 / 60 / 92 | 0.73% → 0.044% | 0.58% → 0.046% (2.2% → 1.1%) | 0.19 / 0.51 | 56 ms |
-/// | 10% | 50 | 16 / 30 / 112 | 4.1% → 3.2% | 12% → 9.2% (19% → 17%) | 0.20 / 0.75 | 12 ms |
+/// | 0.5% | 64 | 12 / 24 / 30 | 0.07% → 0.003% | 0.13% → 0.006% (2.4% → 0.08%) | 0.07 / 0.13 | 12 ms |
+/// | 1% | 60 | 12 / 34 / 50 | 0.13% → 0.024% | 0.24% → 0.051% (4.6% → 0.37%) | 0.09 / 0.21 | 20 ms |
+/// | 2% | 60 | 24 / 36 / 76 | 0.31% → 0.085% | 0.64% → 0.22% (10% → 5.4%) | 0.13 / 0.30 | 22 ms |
+/// | 5% | 19 | 48 / 60 / 92 | 0.73% → 0.043% | 0.58% → 0.052% (2.2% → 1.1%) | 0.17 / 0.51 | 56 ms |
+/// | 10% | 50 | 16 / 30 / 112 | 4.1% → 3.2% | 12% → 8.9% (19% → 17%) | 0.25 / 0.81 | 12 ms |
 ///
-/// (With the fairing alone, before the fitted surface of step 4, the medians were nearly the
-/// same and the worst cuts worse: at 1% 2.1% eig error at most, at 2% 6.6%; 5–21 ms.
+/// (Times on an idle machine. With the fairing alone, before the fitted surface of step 4,
+/// the medians were nearly the same and the worst cuts worse: at 1% 2.1% eig error at most,
+/// at 2% 6.6%; 5–21 ms.
 /// `cargo run --release --example holes_measure -- ../shared/data/humans 16 4`.)
 /// (4, 4, 45 and 14 further cuts of 1–10% went through a limb and separated it, which no
 /// filling undoes; the one-component 10% cuts mostly swallowed a hand, foot or the head,
