@@ -46,10 +46,10 @@
 //!    cutting through it. The result is kept if every split reached the surface, every
 //!    face with a new vertex has its normal within 60° of the surface normal at its
 //!    centroid (faces of loop vertices only are the loop's own ears, the same whatever the
-//!    fill does) and step 7's checks hold. Unlike a fairing, this reproduces cylinders and spheres, which are not
-//!    bi-harmonic: a geodesic disc of 20% of a thin tube's area comes back within 4% of
-//!    the radius where step 5 alone flattens it to 0.07 of the radius, and a cap of a
-//!    third of a sphere within 3% where step 5 gives 19% (tests
+//!    fill does) and step 7's checks hold. Unlike a fairing, this reproduces cylinders and
+//!    spheres, which are not bi-harmonic: a geodesic disc of 20% of a thin tube's area
+//!    comes back within 4% of the radius where step 5 alone flattens it to 0.07 of the
+//!    radius, and a cap of a third of a sphere within 3% where step 5 gives 19% (tests
 //!    `hole_wrapping_a_tube_is_refilled_round`, `fitted_patch_follows_the_sphere`).
 //!    Loops whose surrounding faces are inconsistently oriented skip it (their normals
 //!    have no common sense).
@@ -769,7 +769,7 @@ struct Patch<'a> {
     copies: Vec<Vec<usize>>,
     /// The surface the patch is refined on (module doc, step 4), if any.
     surface: Option<&'a Implicit>,
-    /// Set when a split could not be put on `surface` or would turn a face over there.
+    /// Set when a split found no point of `surface` within reach (the refinement stops).
     off_surface: bool,
 }
 
@@ -826,8 +826,8 @@ impl Patch<'_> {
             return false;
         }
         if let Some(s) = self.surface {
-            // The new vertex goes onto the surface, within the triangle's size.
-            // Along the triangle's normal, so the three faces keep its orientation.
+            // The new vertex goes onto the surface along the triangle's normal, so the three
+            // new faces keep its orientation.
             match s.ray_hit(
                 cen,
                 unit(normal(pa, pb, pc)),
@@ -872,20 +872,22 @@ impl Patch<'_> {
         if !inside(pa, pb, pc, pd) && !inside(pb, pa, pd, pc) {
             return false;
         }
-        // On a surface, the circumsphere test would also flip an edge that follows the
-        // surface to one that cuts through it (across a thin limb): the new diagonal's
-        // midpoint may not lie farther from the surface, beyond 1% of the edge.
-        if let Some(s) = self.surface {
-            let mid = |x: V3, y: V3| mul(add(x, y), 0.5);
-            if s.distance(mid(pc, pd)) > s.distance(mid(pa, pb)) + FLIP_SLACK * norm(sub(pa, pb)) {
-                return false;
-            }
-        }
         // f1 = (a, b, c), f2 = (b, a, d) become (c, a, d) and (d, b, c).
         let up = add(unit(normal(pa, pb, pc)), unit(normal(pb, pa, pd)));
         let (n1, n2) = (normal(pc, pa, pd), normal(pd, pb, pc));
         if dot(n1, up) <= 0.0 || dot(n2, up) <= 0.0 || !proper(pc, pa, pd) || !proper(pd, pb, pc) {
             return false;
+        }
+        // On a surface, the circumsphere test would also flip an edge that follows the
+        // surface to one that cuts through it (across a thin limb): the new diagonal's
+        // midpoint may not lie farther from the surface, beyond 1% of the edge. Checked
+        // last: each distance is a sum over the fit's nodes.
+        if let Some(s) = self.surface {
+            let mid = |x: V3, y: V3| mul(add(x, y), 0.5);
+            let slack = FLIP_SLACK * norm(sub(pa, pb));
+            if s.distance(mid(pc, pd)) > s.distance(mid(pa, pb)) + slack {
+                return false;
+            }
         }
         self.set_face(f1, [c, a, d]);
         self.set_face(f2, [d, b, c]);
@@ -1142,11 +1144,11 @@ fn fair(
 // Driver.
 
 /// Closes the boundary loops of `mesh` with at most `max_edges` edges (module doc: Liepa's
-/// triangulation, refinement on a fitted implicit surface or bi-Laplacian fairing). The result keeps every original
-/// vertex and face, with the same indices and order, and appends the new vertices and
-/// faces loop by loop. Never panics; faces with an out-of-range or repeated index are kept
-/// but ignored for the topology, and loops that cannot be filled cleanly are left as they
-/// are and counted in the report.
+/// triangulation, refinement on a fitted implicit surface or bi-Laplacian fairing). The
+/// result keeps every original vertex and face, with the same indices and order, and
+/// appends the new vertices and faces loop by loop. Never panics; faces with an
+/// out-of-range or repeated index are kept but ignored for the topology, and loops that
+/// cannot be filled cleanly are left as they are and counted in the report.
 pub fn fill_holes(mesh: &Mesh, max_edges: usize) -> (Mesh, HoleReport) {
     fill_holes_with(mesh, max_edges, true)
 }
@@ -1746,7 +1748,10 @@ mod tests {
                 .iter()
                 .map(|v| (v[0].hypot(v[1]) / 0.3 - 1.0).abs())
                 .fold(0.0, f64::max);
-            eprintln!("tube {frac}: off by {mean:.4} r mean, {worst:.4} r worst; faired {faired_worst:.4} r worst");
+            eprintln!(
+                "tube {frac}: off by {mean:.4} r mean, {worst:.4} r worst; \
+                 faired {faired_worst:.4} r worst"
+            );
             assert!(
                 worst < faired_worst,
                 "{frac}: {worst} r fitted, {faired_worst} r faired"
