@@ -18,6 +18,7 @@
 pub mod atomic_file;
 pub mod bench;
 pub mod cli;
+pub mod cloud;
 pub mod descriptors;
 pub mod disjoint_sets;
 pub mod engine;

@@ -12,4 +12,5 @@ pub mod demo;
 mod isosurface;
 pub mod primitives;
 mod random;
+pub mod scan;
 pub(crate) mod sdf;

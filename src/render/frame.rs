@@ -16,6 +16,7 @@
 //! canonical coordinates up to round-off.
 use crate::mesh::repair::triangle_area;
 use crate::mesh::Mesh;
+pub use crate::linalg::symmetric_eigen3;
 
 /// Origin and orthonormal right-handed axes (`axes[k]` is e_{k+1}), variances descending.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -93,51 +94,6 @@ fn third_moment(m: &Mesh, mu: [f64; 3], e: [f64; 3]) -> f64 {
             triangle_area(t[0], t[1], t[2]) / 10.0 * (cubes + mixed + u[0] * u[1] * u[2])
         })
         .sum()
-}
-
-/// Eigenpairs of a symmetric 3×3 matrix by cyclic Jacobi rotations (deterministic, to
-/// round-off): values descending, `vectors[k]` the unit eigenvector of `values[k]`.
-pub fn symmetric_eigen3(a: [[f64; 3]; 3]) -> ([f64; 3], [[f64; 3]; 3]) {
-    let mut a = a;
-    // v's columns are the eigenvectors.
-    let mut v = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
-    for _sweep in 0..64 {
-        let off = a[0][1].powi(2) + a[0][2].powi(2) + a[1][2].powi(2);
-        let diag = a[0][0].powi(2) + a[1][1].powi(2) + a[2][2].powi(2);
-        if off <= 1e-32 * diag || off == 0.0 {
-            break;
-        }
-        for (p, q) in [(0, 1), (0, 2), (1, 2)] {
-            if a[p][q] == 0.0 {
-                continue;
-            }
-            // Rotation angle that zeroes a[p][q]: tan 2θ = 2a_pq / (a_qq − a_pp).
-            let theta = (a[q][q] - a[p][p]) / (2.0 * a[p][q]);
-            let t = theta.signum() / (theta.abs() + (theta * theta + 1.0).sqrt());
-            let t = if theta == 0.0 { 1.0 } else { t };
-            let c = 1.0 / (t * t + 1.0).sqrt();
-            let s = t * c;
-            // A ← Jᵀ A J: columns p, q, then rows p, q.
-            for row in a.iter_mut() {
-                let (akp, akq) = (row[p], row[q]);
-                row[p] = c * akp - s * akq;
-                row[q] = s * akp + c * akq;
-            }
-            let (rp, rq) = (a[p], a[q]);
-            a[p] = [0, 1, 2].map(|k| c * rp[k] - s * rq[k]);
-            a[q] = [0, 1, 2].map(|k| s * rp[k] + c * rq[k]);
-            for row in v.iter_mut() {
-                let (vp, vq) = (row[p], row[q]);
-                row[p] = c * vp - s * vq;
-                row[q] = s * vp + c * vq;
-            }
-        }
-    }
-    let mut order = [0usize, 1, 2];
-    order.sort_by(|&i, &j| a[j][j].total_cmp(&a[i][i]).then(i.cmp(&j)));
-    let values = order.map(|i| a[i][i]);
-    let vectors = order.map(|i| [v[0][i], v[1][i], v[2][i]]);
-    (values, vectors)
 }
 
 /// The canonical frame of the module's rule; `None` for a mesh of zero or non-finite area.

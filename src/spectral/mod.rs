@@ -15,7 +15,7 @@ pub mod slicing;
 
 pub use eigen::{smallest_eigenpairs, EigenParams, EigenPhases, EigenStats, Eigenpairs};
 pub use laplacian::{cotangent_laplacian, Laplacian};
-pub use robust::{robust_laplacian, DEFAULT_MOLLIFY_FACTOR};
+pub use robust::{point_cloud_laplacian, robust_laplacian, DEFAULT_MOLLIFY_FACTOR};
 
 /// Errors of the spectral layer. Vertex and triangle indices are 0-based.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -45,6 +45,8 @@ pub enum SpectralError {
          (safety cap)"
     )]
     DelaunayFlipLimit { flips: usize, edges: usize },
+    #[error("{0}")]
+    Cloud(#[from] crate::cloud::CloudError),
     #[error("malformed laplacian: {0}")]
     MalformedLaplacian(String),
     #[error("invalid eigensolver parameter: {0}")]
@@ -109,3 +111,5 @@ pub enum SpectralError {
 
 #[cfg(test)]
 mod tests;
+#[cfg(test)]
+mod robust_cloud_tests;

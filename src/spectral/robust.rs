@@ -281,8 +281,12 @@ impl TuftedCover {
                 let u = normalize(sub(positions[opp], p_tail));
                 radial.push((dot(by, u).atan2(dot(bx, u)), x));
             }
-            // Decreasing angle, ties by halfedge (= face) index.
-            radial.sort_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)));
+            // Decreasing angle. Equal angles (copies of one triangle, as in the union of a
+            // cloud's local triangulations) keep geometry-central's order: std::sort of so
+            // few halfedges is an insertion sort, stable over the sibling cycle (the first
+            // occurrence, then the later ones in decreasing order).
+            let tie = |x: usize| if x == first { 0 } else { usize::MAX - x };
+            radial.sort_by(|a, b| b.0.total_cmp(&a.0).then(tie(a.1).cmp(&tie(b.1))));
             #[cfg(test)]
             if radial_order == Radial::Reversed {
                 radial.reverse();
@@ -1029,4 +1033,31 @@ mod tests {
             cover.len.len()
         );
     }
+}
+
+/// Sharp & Crane's point-cloud Laplacian (SGP 2020, §5.7), as
+/// `robust_laplacian.point_cloud_laplacian(points, mollify_factor, n_neighbors)` computes it:
+/// each point's star in its tangent-plane Delaunay triangulation of itself and its
+/// `neighbours` nearest points ([`crate::cloud::local_stars`]), the union of all stars as one
+/// polygon soup (a triangle the three stars agree on is in it three times), its
+/// [`robust_laplacian`], divided by 3. A point in no star triangle (its neighbours all
+/// project onto one line) is an error.
+pub fn point_cloud_laplacian(
+    points: &[[f64; 3]],
+    neighbours: usize,
+    mollify_factor: f64,
+) -> Result<Laplacian, SpectralError> {
+    let nb = crate::cloud::k_nearest(points, neighbours)?;
+    let normals = crate::cloud::normals(points, &nb);
+    let stars = crate::cloud::local_stars(points, &nb, &normals);
+    if stars.tris.is_empty() {
+        return Err(crate::cloud::CloudError::NoSurface.into());
+    }
+    let soup = crate::cloud::union_mesh(points, &stars);
+    let mut lap = robust_laplacian(&soup, mollify_factor)?;
+    lap.stiffness.map_inplace(|&v| v / 3.0);
+    for m in &mut lap.mass {
+        *m /= 3.0;
+    }
+    Ok(lap)
 }

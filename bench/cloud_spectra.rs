@@ -1,0 +1,123 @@
+//! How close a cloud's spectrum is to its source mesh's: for the first N meshes of a folder,
+//! sample an area-uniform cloud, run the point-cloud stage variants and compare λ1..λ30
+//! (after normalising to unit area) with the mesh's (mesh stage + robust Laplacian).
+//!
+//!     cargo run --release --example cloud_spectra -- DIR [N] [POINTS] [--noisy]
+use csd::cloud::{self, CleanParams};
+use csd::engine::config::MeshCfg;
+use csd::engine::queries::prepare_mesh;
+use csd::mesh::{self, Mesh};
+use csd::procedural::scan::{sample_surface, scan_noise};
+use csd::spectral::{
+    point_cloud_laplacian, robust_laplacian, smallest_eigenpairs, EigenParams, Laplacian,
+    DEFAULT_MOLLIFY_FACTOR,
+};
+use std::time::Instant;
+
+const K: usize = 31;
+
+fn spectrum(lap: &Laplacian) -> Result<Vec<f64>, String> {
+    let area: f64 = lap.mass.iter().sum();
+    let p = EigenParams {
+        k: K,
+        ..Default::default()
+    };
+    let e = smallest_eigenpairs(lap, &p).map_err(|e| e.to_string())?;
+    Ok(e.values.iter().skip(1).map(|l| l * area).collect())
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    if v.is_empty() {
+        return f64::NAN;
+    }
+    v[v.len() / 2]
+}
+
+fn rel_err(a: &[f64], b: &[f64]) -> f64 {
+    median(a.iter().zip(b).map(|(x, y)| (x - y).abs() / y).collect())
+}
+
+fn main() {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let noisy = args.iter().any(|a| a == "--noisy");
+    let pos: Vec<&String> = args.iter().filter(|a| !a.starts_with("--")).collect();
+    let dir = std::path::Path::new(pos[0]);
+    let count: usize = pos.get(1).map_or(5, |s| s.parse().unwrap());
+    let points: usize = pos.get(2).map_or(5000, |s| s.parse().unwrap());
+    let mut files: Vec<_> = std::fs::read_dir(dir)
+        .unwrap()
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|e| e == "obj"))
+        .collect();
+    files.sort();
+    let step = (files.len() / count).max(1);
+    let mut rows: Vec<(String, Vec<f64>)> = Vec::new();
+    for (s, f) in files.iter().step_by(step).take(count).enumerate() {
+        let raw = mesh::read_mesh(f).unwrap();
+        let m = prepare_mesh(raw, &MeshCfg::default(), "m", &mut Vec::new()).unwrap();
+        let want = spectrum(&robust_laplacian(&m, DEFAULT_MOLLIFY_FACTOR).unwrap()).unwrap();
+        let mut pts = sample_surface(&m, points, s as u64);
+        if noisy {
+            pts = scan_noise(&pts, 0.002, 0.01, s as u64);
+        }
+        let mut errs = Vec::new();
+        let t = Instant::now();
+        let reference = point_cloud_laplacian(&pts, 30, DEFAULT_MOLLIFY_FACTOR)
+            .map_err(|e| e.to_string())
+            .and_then(|l| spectrum(&l));
+        let t_ref = t.elapsed().as_secs_f64();
+        if let Ok(l) = &reference {
+            let r: Vec<String> = l.iter().zip(&want).take(12).map(|(a, b)| format!("{:+.3}", a / b - 1.0)).collect();
+            let lap = point_cloud_laplacian(&pts, 30, DEFAULT_MOLLIFY_FACTOR).unwrap();
+            let ml = robust_laplacian(&m, DEFAULT_MOLLIFY_FACTOR).unwrap();
+            eprintln!("  reference signed: {} area ratio {:.4}", r.join(" "), lap.mass.iter().sum::<f64>() / ml.mass.iter().sum::<f64>());
+        }
+        errs.push(reference.map_or(f64::NAN, |l| rel_err(&l, &want)));
+        for (denoise, prep) in [(0, false), (0, true), (1, true), (2, true)] {
+            let t = Instant::now();
+            let params = CleanParams {
+                neighbours: 30,
+                largest_cluster: true,
+                denoise,
+            };
+            let (c, rep) = cloud::clean_cloud(&pts, &params).unwrap();
+            let nb = cloud::k_nearest(&c, 30).unwrap();
+            let normals = cloud::normals(&c, &nb);
+            let stars = cloud::local_stars(&c, &nb, &normals);
+            let (cm, crep) = cloud::consensus_mesh(&c, &stars);
+            let mut notes = Vec::new();
+            let cm: Mesh = if prep {
+                prepare_mesh(cm, &MeshCfg::default(), "c", &mut notes).unwrap()
+            } else {
+                let (m, _) = mesh::repair::repair(cm).unwrap();
+                m
+            };
+            let lap = robust_laplacian(&cm, DEFAULT_MOLLIFY_FACTOR).unwrap();
+            let dt = t.elapsed().as_secs_f64();
+            let e = spectrum(&lap).map_or(f64::NAN, |l| rel_err(&l, &want));
+            if s == 0 {
+                eprintln!(
+                    "  denoise {denoise} prep {prep}: {dt:.3} s, {rep:?}, {crep}, {} verts, notes {notes:?}",
+                    cm.vertices.len()
+                );
+            }
+            errs.push(e);
+        }
+        eprintln!(
+            "{}: reference {:.4} ({t_ref:.2} s)  consensus raw {:.4}  +prep {:.4}  +denoise1 {:.4}  +denoise2 {:.4}",
+            f.file_name().unwrap().to_string_lossy(),
+            errs[0],
+            errs[1],
+            errs[2],
+            errs[3],
+            errs[4]
+        );
+        rows.push((f.display().to_string(), errs));
+    }
+    let cols = rows[0].1.len();
+    let meds: Vec<f64> = (0..cols)
+        .map(|c| median(rows.iter().map(|r| r.1[c]).collect()))
+        .collect();
+    println!("median over shapes of the median relative error of λ1..λ30: {meds:.4?}");
+}

@@ -1,0 +1,66 @@
+//! Point clouds: what a scanner writes before anyone meshes it.
+//!
+//! A cloud is a [`crate::mesh::Mesh`] with no faces. This module holds the geometry that
+//! turns one into a surface the spectral layer can take:
+//! - [`knn`]: the k nearest neighbours of every point (a k-d tree, `kiddo`);
+//! - [`local`]: per point a normal (PCA of its neighbours) and the *star* of its local
+//!   Delaunay triangulation in the tangent plane (`spade`), Sharp & Crane 2020 §5.7;
+//! - [`clean`]: duplicate points merged, outlier clusters dropped, noise projected away;
+//! - [`surface`]: the union of the stars (the reference operator's triangles) or their
+//!   consensus (triangles two of their three corners agree on: a mesh).
+pub mod clean;
+pub mod knn;
+pub mod local;
+pub mod surface;
+
+pub use clean::{clean_cloud, CleanParams, CleanReport};
+pub use knn::{k_nearest, Neighbourhoods};
+pub use local::{local_stars, normals, Stars};
+pub use surface::{consensus_mesh, union_mesh, ConsensusReport};
+
+/// The neighbourhood size of Sharp & Crane's point-cloud Laplacian (`robust_laplacian`'s
+/// `n_neighbors` default).
+pub const DEFAULT_NEIGHBOURS: usize = 30;
+
+/// Why a cloud cannot be turned into a surface.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum CloudError {
+    #[error("the cloud has {points} distinct points; at least {needed} are needed (cloud.neighbors + 1)")]
+    TooFewPoints { points: usize, needed: usize },
+    #[error("point {index} has a non-finite coordinate")]
+    NonFinite { index: usize },
+    #[error("the points span no surface (they are all equal or all on one line)")]
+    NoSurface,
+    #[error("{0}")]
+    Invalid(String),
+}
+
+/// `|a − b|²`.
+pub(crate) fn dist2(a: [f64; 3], b: [f64; 3]) -> f64 {
+    let d = [a[0] - b[0], a[1] - b[1], a[2] - b[2]];
+    d[0] * d[0] + d[1] * d[1] + d[2] * d[2]
+}
+
+/// Length of the bounding-box diagonal of `points` (0 for none).
+pub fn diagonal(points: &[[f64; 3]]) -> f64 {
+    if points.is_empty() {
+        return 0.0;
+    }
+    let mut lo = [f64::INFINITY; 3];
+    let mut hi = [f64::NEG_INFINITY; 3];
+    for p in points {
+        for d in 0..3 {
+            lo[d] = lo[d].min(p[d]);
+            hi[d] = hi[d].max(p[d]);
+        }
+    }
+    dist2(lo, hi).sqrt()
+}
+
+/// Rejects a non-finite coordinate (the first one, by index).
+pub fn check_finite(points: &[[f64; 3]]) -> Result<(), CloudError> {
+    match points.iter().position(|p| p.iter().any(|c| !c.is_finite())) {
+        Some(index) => Err(CloudError::NonFinite { index }),
+        None => Ok(()),
+    }
+}

@@ -1,0 +1,92 @@
+//! `point_cloud_laplacian` against robust-laplacian's `point_cloud_laplacian`
+//! (tests/data/robust/cloud_reference.json, written by bench/robust_cloud_reference.py).
+use super::robust::point_cloud_laplacian;
+use serde::Deserialize;
+
+const REFERENCE: &str = include_str!("../../tests/data/robust/cloud_reference.json");
+
+/// Every entry of L and of M within this, relative to the largest entry (or absolute below 1).
+const REF_TOL: f64 = 1e-10;
+
+#[derive(Deserialize)]
+struct Reference {
+    package: String,
+    cases: Vec<Case>,
+}
+
+#[derive(Deserialize)]
+struct Case {
+    name: String,
+    neighbours: usize,
+    mollify_factor: f64,
+    points: Vec<[f64; 3]>,
+    #[serde(rename = "L_upper")]
+    l_upper: Vec<(usize, usize, f64)>,
+    #[serde(rename = "M")]
+    m: Vec<f64>,
+}
+
+#[test]
+fn point_cloud_laplacian_matches_robust_laplacian() {
+    let r: Reference = serde_json::from_str(REFERENCE).expect("reference parses");
+    assert!(r.package.starts_with("robust-laplacian"));
+    assert!(r.cases.len() >= 5);
+    for case in &r.cases {
+        let lap = point_cloud_laplacian(&case.points, case.neighbours, case.mollify_factor)
+            .unwrap_or_else(|e| panic!("{}: {e}", case.name));
+        let n = case.points.len();
+        let mut want = std::collections::BTreeMap::new();
+        for &(i, j, v) in &case.l_upper {
+            want.insert((i, j), v);
+        }
+        let mut got = std::collections::BTreeMap::new();
+        for (&v, (i, j)) in lap.stiffness.iter() {
+            if i <= j {
+                *got.entry((i, j)).or_insert(0.0) += v;
+            }
+        }
+        let scale = want.values().fold(1.0f64, |a, v| a.max(v.abs()));
+        let mut worst = (0.0f64, (0, 0));
+        for (&ij, &w) in &want {
+            let d = (got.get(&ij).copied().unwrap_or(0.0) - w).abs();
+            if d > worst.0 {
+                worst = (d, ij);
+            }
+        }
+        for (&ij, &g) in &got {
+            if !want.contains_key(&ij) && g.abs() > worst.0 {
+                worst = (g.abs(), ij);
+            }
+        }
+        let bad: Vec<_> = want.iter().filter(|(ij, w)| (got.get(ij).copied().unwrap_or(0.0) - **w).abs() > 1e-9 * scale).map(|(ij, _)| *ij).collect();
+        let extra = got.keys().filter(|ij| !want.contains_key(ij)).count();
+        eprintln!("{}: {} differing of {}, {} extra; first {:?}", case.name, bad.len(), want.len(), extra, &bad[..bad.len().min(10)]);
+        assert!(
+            worst.0 <= REF_TOL * scale,
+            "{}: L differs by {:e} at {:?} (scale {scale:e})",
+            case.name,
+            worst.0,
+            worst.1
+        );
+        assert_eq!(lap.mass.len(), n);
+        let mscale = case.m.iter().fold(1.0f64, |a, v| a.max(v.abs()));
+        for (i, (&a, &b)) in lap.mass.iter().zip(&case.m).enumerate() {
+            assert!(
+                (a - b).abs() <= REF_TOL * mscale,
+                "{}: mass {i}: {a} vs {b}",
+                case.name
+            );
+        }
+    }
+}
+
+#[test]
+#[ignore]
+fn dump_union_faces() {
+    let r: Reference = serde_json::from_str(REFERENCE).unwrap();
+    let case = &r.cases[0];
+    let nb = crate::cloud::k_nearest(&case.points, case.neighbours).unwrap();
+    let normals = crate::cloud::normals(&case.points, &nb);
+    let stars = crate::cloud::local_stars(&case.points, &nb, &normals);
+    std::fs::write("/tmp/faces.json", serde_json::to_string(&stars.tris).unwrap()).unwrap();
+}
