@@ -145,7 +145,14 @@ pub fn bench_shape(path: &Path, opts: &BenchOptions) -> Result<ShapeTiming, Stri
         .ok_or_else(|| format!("{at}: unknown mesh format (expected .obj, .off, .ply or .stl)"))?;
     let bytes = std::fs::read(path).map_err(|e| format!("{at}: cannot read: {e}"))?;
     let raw = mesh::parse_mesh(&bytes, format).map_err(|e| format!("{at}: {e}"))?;
-    let (mut m, _report) = mesh::repair::repair(raw).map_err(|e| format!("{at}: {e}"))?;
+    let cloud = crate::engine::config::CloudCfg::default();
+    let (mut m, _report) = if raw.faces.is_empty() {
+        let c = crate::engine::queries::prepare_cloud(raw, &cloud, &at.to_string(), &mut Vec::new())
+            .map_err(|e| e.to_string())?;
+        (c, Default::default())
+    } else {
+        mesh::repair::repair(raw).map_err(|e| format!("{at}: {e}"))?
+    };
     mesh::repair::scale(&mut m, opts.scale);
     let read = t.elapsed().as_secs_f64();
     for _ in 0..opts.subdivide {
@@ -168,7 +175,7 @@ pub fn bench_shape(path: &Path, opts: &BenchOptions) -> Result<ShapeTiming, Stri
     }
 
     let t = Instant::now();
-    let lap = laplacian_of(&m, &opts.laplacian).map_err(|e| format!("{at}: {e}"))?;
+    let lap = laplacian_of(&m, &opts.laplacian, &cloud).map_err(|e| format!("{at}: {e}"))?;
     let laplacian = t.elapsed().as_secs_f64();
 
     let params = EigenCfg {

@@ -196,6 +196,13 @@ pub struct SpectrumArgs {
     /// Close boundary loops of at most this many edges (`mesh.fill_holes`; 0: none).
     #[arg(long, default_value_t = crate::engine::config::DEFAULT_FILL_HOLES)]
     pub fill_holes: usize,
+    /// Point clouds: neighbours of each local triangulation (`cloud.neighbors`).
+    #[arg(long, default_value_t = crate::cloud::DEFAULT_NEIGHBOURS as u32,
+          value_parser = clap::value_parser!(u32).range(3..=128))]
+    pub neighbors: u32,
+    /// Point clouds: passes of the noise projection (`cloud.denoise`; 0: none).
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(0..=10))]
+    pub denoise: u32,
     #[arg(long)]
     pub json: bool,
 }
@@ -405,6 +412,12 @@ fn spectrum(a: SpectrumArgs) -> anyhow::Result<()> {
         target_faces: None,
     };
     let laplacian = laplacian_cfg(&a.laplacian);
+    let cloud_cfg = crate::engine::config::CloudCfg {
+        neighbors: a.neighbors as usize,
+        components: components_of(&a.components),
+        denoise: a.denoise as usize,
+        ..Default::default()
+    };
     let s = on_pool(|| {
         crate::engine::spectrum::spectrum(
             &a.mesh,
@@ -413,6 +426,7 @@ fn spectrum(a: SpectrumArgs) -> anyhow::Result<()> {
             a.shift,
             a.slices as usize,
             &mesh_cfg,
+            &cloud_cfg,
             &laplacian,
         )
     })?
@@ -424,12 +438,20 @@ fn spectrum(a: SpectrumArgs) -> anyhow::Result<()> {
         let v = serde_json::json!({"vertices": s.vertices, "faces": s.faces, "eigenvalues": s.eigenvalues});
         out!("{v}");
     } else {
-        out!(
-            "{at}: {} vertices, {} faces; {} smallest eigenvalues:",
-            s.vertices,
-            s.faces,
-            s.eigenvalues.len()
-        );
+        if s.faces == 0 {
+            out!(
+                "{at}: point cloud of {} points; {} smallest eigenvalues:",
+                s.vertices,
+                s.eigenvalues.len()
+            );
+        } else {
+            out!(
+                "{at}: {} vertices, {} faces; {} smallest eigenvalues:",
+                s.vertices,
+                s.faces,
+                s.eigenvalues.len()
+            );
+        }
         for (i, l) in s.eigenvalues.iter().enumerate() {
             out!("{i:>5} {l:.10e}");
         }
@@ -458,7 +480,11 @@ fn render(a: RenderArgs) -> anyhow::Result<()> {
         yaw: a.yaw,
         pitch: a.pitch,
     };
-    let r = crate::engine::spectrum::render_file(&a.mesh, &mesh_cfg, &view)
+    let cloud_cfg = crate::engine::config::CloudCfg {
+        components: components_of(&a.components),
+        ..Default::default()
+    };
+    let r = crate::engine::spectrum::render_file(&a.mesh, &mesh_cfg, &cloud_cfg, &view)
         .map_err(|e| anyhow::anyhow!("{}: {e}", a.mesh.display()))?;
     for n in &r.notes {
         eprintln!("{n}");

@@ -249,13 +249,13 @@ impl Engine {
         // Each file's stamp is taken before its bytes are read (`query_index`).
         let taken_ns = query_index::now_ns();
         let cannot = |f: &Path, e: std::io::Error| format!("{}: cannot read: {e}", f.display());
-        let hashes: Vec<Result<(FileStamp, Key), String>> = self.pool.install(|| {
+        let hashes: Vec<Result<(FileStamp, Key, bool), String>> = self.pool.install(|| {
             ds.files
                 .par_iter()
                 .map(|f| {
                     let stamp = FileStamp::of(f).map_err(|e| cannot(f, e))?;
                     let bytes = std::fs::read(f).map_err(|e| cannot(f, e))?;
-                    Ok((stamp, Key::of_bytes(&bytes)))
+                    Ok((stamp, Key::of_bytes(&bytes), is_cloud(f, &bytes)))
                 })
                 .collect()
         });
@@ -267,9 +267,9 @@ impl Engine {
         }
         let mut shapes = Vec::with_capacity(ds.files.len());
         for (f, h) in ds.files.iter().zip(hashes) {
-            let (stamp, h) = h.map_err(BuildError::Dataset)?;
+            let (stamp, h, cloud) = h.map_err(BuildError::Dataset)?;
             stamps.push((f.clone(), stamp));
-            shapes.push(self.shape_for(f, h));
+            shapes.push(self.shape_for(f, h, cloud));
         }
         self.stamps = DatasetStamps {
             files: stamps,
@@ -354,6 +354,7 @@ impl Engine {
                 &self.db,
                 fixed_scale(p).unwrap_or(1.0),
                 p.mesh.clone(),
+                p.cloud.clone(),
                 p.laplacian.clone(),
                 p.eigen.clone(),
                 d.wks.clone(),
@@ -374,6 +375,9 @@ impl Engine {
         }
         if *s.mesh(db) != p.mesh {
             s.set_mesh(db).to(p.mesh.clone());
+        }
+        if *s.cloud(db) != p.cloud {
+            s.set_cloud(db).to(p.cloud.clone());
         }
         if *s.laplacian(db) != p.laplacian {
             s.set_laplacian(db).to(p.laplacian.clone());
@@ -766,9 +770,17 @@ impl Engine {
             ));
         }
         let classes = good_labels.iter().collect::<BTreeSet<_>>().len();
+        let clouds = good_shapes.iter().filter(|s| s.cloud(&self.db)).count();
+        if clouds > 0 {
+            notes.push(format!(
+                "dataset: {} meshes and {clouds} point clouds",
+                good_shapes.len() - clouds
+            ));
+        }
         Ok(Summary {
             pipeline: p.name.clone(),
             shapes: good_labels.len(),
+            clouds,
             classes,
             dataset: DatasetPaths {
                 meshes: if p.dataset.descriptors.is_some() {
@@ -1031,6 +1043,7 @@ impl Engine {
             }
         };
         if ix.contents.len() != ix.dataset.files.len()
+            || ix.clouds.len() != ix.dataset.files.len()
             || !self.pool.install(|| ix.stamps.still_hold())
         {
             return None;
@@ -1044,7 +1057,8 @@ impl Engine {
             .files
             .iter()
             .zip(&ix.contents)
-            .map(|(f, &h)| self.shape_for(f, h))
+            .zip(&ix.clouds)
+            .map(|((f, &h), &cloud)| self.shape_for(f, h, cloud))
             .collect();
         self.sync_dataset(p, settings, shapes, ix.dataset.labels.clone(), Vec::new());
         self.observer.note(&format!(
@@ -1067,6 +1081,7 @@ impl Engine {
         let ix = QueryIndex {
             dataset: ds.clone(),
             contents: dsi.shapes(db).iter().map(|s| s.content(db)).collect(),
+            clouds: dsi.shapes(db).iter().map(|s| s.cloud(db)).collect(),
             stamps: self.stamps.clone(),
             scale: settings.scale(db),
             basis: basis.clone(),
@@ -1276,20 +1291,23 @@ impl Engine {
     pub fn shape_input(&mut self, path: &Path) -> Result<ShapeInput, BuildError> {
         let bytes = std::fs::read(path)
             .map_err(|e| BuildError::Dataset(format!("{}: cannot read: {e}", path.display())))?;
-        Ok(self.shape_for(path, Key::of_bytes(&bytes)))
+        Ok(self.shape_for(path, Key::of_bytes(&bytes), is_cloud(path, &bytes)))
     }
 
     /// The salsa input of mesh file `path` with content key `h` (updated if it changed).
-    fn shape_for(&mut self, path: &Path, h: Key) -> ShapeInput {
+    fn shape_for(&mut self, path: &Path, h: Key, cloud: bool) -> ShapeInput {
         match self.shapes.get(path) {
             Some(&s) => {
                 if s.content(&self.db) != h {
                     s.set_content(&mut self.db).to(h);
                 }
+                if s.cloud(&self.db) != cloud {
+                    s.set_cloud(&mut self.db).to(cloud);
+                }
                 s
             }
             None => {
-                let s = ShapeInput::new(&self.db, path.to_path_buf(), h);
+                let s = ShapeInput::new(&self.db, path.to_path_buf(), h, cloud);
                 self.shapes.insert(path.to_path_buf(), s);
                 s
             }
@@ -1571,4 +1589,11 @@ fn fixed_scale(p: &Pipeline) -> Option<f64> {
         ScaleCfg::Factor(f) => Some(f),
         ScaleCfg::Auto => None,
     }
+}
+
+/// Whether the dataset file `path` (bytes read) is a point cloud: its format declares no
+/// faces (`mesh::probe`). An unknown extension counts as a mesh; the mesh stage reports it.
+fn is_cloud(path: &Path, bytes: &[u8]) -> bool {
+    crate::mesh::MeshFormat::from_path(path)
+        .is_some_and(|f| !crate::mesh::probe::declares_faces(bytes, f))
 }

@@ -31,6 +31,8 @@ pub struct Pipeline {
     #[serde(default)]
     pub mesh: MeshCfg,
     #[serde(default)]
+    pub cloud: CloudCfg,
+    #[serde(default)]
     pub laplacian: LaplacianCfg,
     #[serde(default)]
     pub eigen: EigenCfg,
@@ -231,6 +233,38 @@ impl Default for MeshCfg {
             components: ComponentsCfg::default(),
             fill_holes: DEFAULT_FILL_HOLES,
             target_faces: None,
+        }
+    }
+}
+
+/// The `[cloud]` section: the point-cloud stage, for dataset files with vertices and no
+/// faces (`cloud::clean_cloud`, then `spectral::point_cloud_laplacian`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct CloudCfg {
+    /// Neighbourhood size of the local triangulations and of the surface fit
+    /// (robust-laplacian's `n_neighbors`).
+    pub neighbors: usize,
+    /// Keep the largest linked cluster (outliers and floating clusters dropped) or all points.
+    pub components: ComponentsCfg,
+    /// Passes of the quadric projection that averages noise away (0: none).
+    pub denoise: usize,
+    /// A cloud with more points is refused (one line naming the file) before the stage
+    /// allocates anything beyond the parsed points.
+    pub max_points: usize,
+}
+
+/// Default of `cloud.max_points`: a scan of 2·10⁶ points takes about a minute and 2 GB in
+/// the point-cloud stage on two cores; thin larger ones first.
+pub const DEFAULT_MAX_POINTS: usize = 2_000_000;
+
+impl Default for CloudCfg {
+    fn default() -> Self {
+        CloudCfg {
+            neighbors: crate::cloud::DEFAULT_NEIGHBOURS,
+            components: ComponentsCfg::default(),
+            denoise: 1,
+            max_points: DEFAULT_MAX_POINTS,
         }
     }
 }
@@ -661,6 +695,22 @@ impl Pipeline {
                 ),
             );
         }
+        let c = &self.cloud;
+        if !(3..=128).contains(&c.neighbors) {
+            return bad(
+                "cloud.neighbors",
+                format!("must be in 3..=128, got {}", c.neighbors),
+            );
+        }
+        if c.denoise > 10 {
+            return bad("cloud.denoise", format!("must be in 0..=10 passes, got {}", c.denoise));
+        }
+        if c.max_points <= c.neighbors {
+            return bad(
+                "cloud.max_points",
+                format!("must exceed cloud.neighbors ({}), got {}", c.neighbors, c.max_points),
+            );
+        }
         let m = self.laplacian.mollify;
         if !(m.is_finite() && (0.0..0.1).contains(&m)) {
             return bad("laplacian.mollify", format!("must be in [0, 0.1), got {m}"));
@@ -958,6 +1008,7 @@ pub fn known_keys() -> BTreeMap<String, String> {
             generate: None,
             descriptors: None,
         },
+        cloud: CloudCfg::default(),
         mesh: Default::default(),
         laplacian: Default::default(),
         eigen: Default::default(),

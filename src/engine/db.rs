@@ -1,7 +1,7 @@
 //! The salsa database, its inputs and interned ids, stage errors, and store access
 //! ([`produce`], [`ensure`]) shared by every stage.
 use super::config::{
-    Descriptor, EigenCfg, EvalCfg, HksCfg, LaplacianCfg, LearnCfg, MeshCfg, PointStore, SihksCfg,
+    CloudCfg, Descriptor, EigenCfg, EvalCfg, HksCfg, LaplacianCfg, LearnCfg, MeshCfg, PointStore, SihksCfg,
     WksCfg,
 };
 use super::key::Key;
@@ -90,6 +90,10 @@ pub struct ShapeInput {
     pub path: PathBuf,
     #[returns(copy)]
     pub content: Key,
+    /// The file declares no faces (`mesh::probe::declares_faces`): a point cloud, whose
+    /// first stage is the point-cloud stage.
+    #[returns(copy)]
+    pub cloud: bool,
 }
 
 /// Per-shape stage parameters. Each field is tracked separately: changing the WKS variance
@@ -102,6 +106,8 @@ pub struct Settings {
     pub scale: f64,
     #[returns(ref)]
     pub mesh: MeshCfg,
+    #[returns(ref)]
+    pub cloud: CloudCfg,
     #[returns(ref)]
     pub laplacian: LaplacianCfg,
     #[returns(ref)]

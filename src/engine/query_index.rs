@@ -76,6 +76,8 @@ pub struct QueryIndex {
     pub dataset: ResolvedDataset,
     /// blake3 of each kept file's bytes, as `dataset.files`.
     pub contents: Vec<Key>,
+    /// Which of them are point clouds (`ShapeInput::cloud`), as `dataset.files`.
+    pub clouds: Vec<bool>,
     pub stamps: DatasetStamps,
     /// The dataset scale the build used ("auto" resolved).
     pub scale: f64,

@@ -1,7 +1,9 @@
 //! The per-shape stages: mesh, thumbnail, laplacian, eigen, point descriptors, pooled, their
 //! keys ([`shape_keys`]) and the chain ([`ensure_shape`]); the automatic dataset scale.
 use super::artifacts::*;
-use super::config::{Descriptor, LaplacianCfg, LaplacianKind, MeshCfg, PointStore, SihksCfg};
+use super::config::{
+    CloudCfg, ComponentsCfg, Descriptor, LaplacianCfg, LaplacianKind, MeshCfg, PointStore, SihksCfg,
+};
 use super::db::*;
 use super::key::Key;
 use super::version;
@@ -20,7 +22,18 @@ use std::time::Instant;
 
 /// Key of the cleaned mesh: the file's content and the `[mesh]` section (the scale is not
 /// in it: it is applied from the point descriptors on).
+///
+/// A point cloud's first artifact (stored under the same stage) is the cleaned cloud, keyed
+/// by the `[cloud]` section instead.
 pub fn mesh_key(db: &dyn Db, settings: Settings, shape: ShapeInput) -> Key {
+    if shape.cloud(db) {
+        return Key::derive(
+            "cloud",
+            version::CLOUD,
+            settings.cloud(db),
+            &[shape.content(db)],
+        );
+    }
     Key::derive(
         "mesh",
         version::MESH,
@@ -62,8 +75,19 @@ fn compute_mesh(
         )
     })?;
     let raw = mesh::parse_mesh(&bytes, format).map_err(|e| StageError::new(&at, "mesh", e))?;
+    if raw.faces.is_empty() != shape.cloud(db) {
+        return Err(StageError::new(
+            &at,
+            "mesh",
+            "the header and the data disagree about whether the file has faces",
+        ));
+    }
     let mut notes = Vec::new();
-    let m = prepare_mesh(raw, settings.mesh(db), &at, &mut notes)?;
+    let m = if shape.cloud(db) {
+        prepare_cloud(raw, settings.cloud(db), &at, &mut notes)?
+    } else {
+        prepare_mesh(raw, settings.mesh(db), &at, &mut notes)?
+    };
     for n in &notes {
         db.ctx().log.note(n.clone());
         db.ctx().observer.note(n);
@@ -112,6 +136,46 @@ pub fn prepare_mesh(
         notes.push(format!("{at}: note: {nm} non-manifold edges"));
     }
     Ok(m)
+}
+
+/// The point-cloud stage's work on a parsed cloud (also what `csd spectrum` runs): the size
+/// check (`cloud.max_points`), then `cloud::clean_cloud` (duplicates merged, outlier
+/// clusters dropped with `cloud.components = "largest"`, `cloud.denoise` passes of the
+/// surface projection), each change one note. The result is a mesh without faces: the
+/// cleaned points, whose operator the Laplacian stage builds.
+pub fn prepare_cloud(
+    raw: Mesh,
+    cfg: &CloudCfg,
+    at: &str,
+    notes: &mut Vec<String>,
+) -> Result<Mesh, StageError> {
+    let n = raw.vertices.len();
+    if n > cfg.max_points {
+        return Err(StageError::new(
+            at,
+            "mesh",
+            format!(
+                "the cloud has {n} points, more than cloud.max_points = {}; thin it first \
+                 (e.g. a voxel-grid filter) or raise cloud.max_points",
+                cfg.max_points
+            ),
+        ));
+    }
+    let params = crate::cloud::CleanParams {
+        neighbours: cfg.neighbors,
+        largest_cluster: cfg.components == ComponentsCfg::Largest,
+        denoise: cfg.denoise,
+    };
+    let (points, report) = crate::cloud::clean_cloud(&raw.vertices, &params)
+        .map_err(|e| StageError::new(at, "mesh", e))?;
+    notes.push(format!("{at}: point cloud of {n} points"));
+    if !report.is_empty() {
+        notes.push(format!("{at}: cleaned: {report}"));
+    }
+    Ok(Mesh {
+        vertices: points,
+        faces: Vec::new(),
+    })
 }
 
 /// `mesh.target_faces`: quadric edge collapse, then the largest component, then the
@@ -215,12 +279,28 @@ fn compute_laplacian(
     shape: ShapeInput,
 ) -> Result<Laplacian, StageError> {
     let m = load_mesh(db, settings, shape)?;
-    laplacian_of(&m.mesh, settings.laplacian(db))
+    laplacian_of(&m.mesh, settings.laplacian(db), settings.cloud(db))
         .map_err(|e| StageError::new(origin(db, shape), "laplacian", e))
 }
 
-/// The operator `laplacian.kind` names.
-pub fn laplacian_of(m: &Mesh, c: &LaplacianCfg) -> Result<Laplacian, spectral::SpectralError> {
+/// The operator `laplacian.kind` names. A mesh without faces is a cleaned point cloud: its
+/// operator is built on the union of its points' local triangulations
+/// (`cloud.neighbors` each): the robust kind is Sharp & Crane's point-cloud Laplacian
+/// (`spectral::point_cloud_laplacian`), the cotangent kind the cotangent Laplacian of the
+/// same union, divided by 3 the same way.
+pub fn laplacian_of(
+    m: &Mesh,
+    c: &LaplacianCfg,
+    cloud: &CloudCfg,
+) -> Result<Laplacian, spectral::SpectralError> {
+    if m.faces.is_empty() {
+        return match c.kind {
+            LaplacianKind::Robust => {
+                spectral::point_cloud_laplacian(&m.vertices, cloud.neighbors, c.mollify)
+            }
+            LaplacianKind::Cotan => spectral::cloud_cotangent_laplacian(&m.vertices, cloud.neighbors),
+        };
+    }
     match c.kind {
         LaplacianKind::Cotan => spectral::cotangent_laplacian(m),
         LaplacianKind::Robust => spectral::robust_laplacian(m, c.mollify),

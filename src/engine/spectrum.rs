@@ -1,7 +1,7 @@
 //! `csd spectrum` and `csd render`: one mesh file through the mesh stage, then its smallest
 //! eigenvalues or its picture, without the cache.
-use crate::engine::config::{EigenCfg, LaplacianCfg, MeshCfg};
-use crate::engine::queries::{laplacian_of, prepare_mesh};
+use crate::engine::config::{CloudCfg, EigenCfg, LaplacianCfg, MeshCfg};
+use crate::engine::queries::{laplacian_of, prepare_cloud, prepare_mesh};
 use crate::mesh::{self, MeshFormat};
 use crate::spectral;
 
@@ -23,20 +23,23 @@ pub fn spectrum(
     shift: f64,
     slices: usize,
     mesh_cfg: &MeshCfg,
+    cloud_cfg: &CloudCfg,
     laplacian: &LaplacianCfg,
 ) -> Result<Spectrum, String> {
     if !(scale.is_finite() && scale > 0.0) {
         return Err(format!("--scale must be a finite number > 0, got {scale}"));
     }
-    let (mut m, notes) = prepared_mesh(path, mesh_cfg)?;
+    let (mut m, notes) = prepared_mesh(path, mesh_cfg, cloud_cfg)?;
     mesh::repair::scale(&mut m, scale);
     let n = m.vertices.len();
     if k == 0 || k >= n {
         return Err(format!(
-            "--k {k} must be in 1..{n} (the mesh has {n} vertices)"
+            "--k {k} must be in 1..{n} (the {} has {n} {})",
+            if m.faces.is_empty() { "cloud" } else { "mesh" },
+            if m.faces.is_empty() { "points" } else { "vertices" }
         ));
     }
-    let lap = laplacian_of(&m, laplacian).map_err(|e| e.to_string())?;
+    let lap = laplacian_of(&m, laplacian, cloud_cfg).map_err(|e| e.to_string())?;
     let params = EigenCfg {
         k,
         shift,
@@ -54,10 +57,12 @@ pub fn spectrum(
 }
 
 /// Reads a mesh file and runs the pipeline's mesh stage on it (weld, repairs, components,
-/// holes), returning the mesh and the repair notes. Errors are one line without the path.
+/// holes), or the point-cloud stage on a file without faces, returning the mesh (for a
+/// cloud: the cleaned points, no faces) and the notes. Errors are one line without the path.
 pub fn prepared_mesh(
     path: &std::path::Path,
     mesh_cfg: &MeshCfg,
+    cloud_cfg: &CloudCfg,
 ) -> Result<(mesh::Mesh, Vec<String>), String> {
     let format = MeshFormat::from_path(path)
         .ok_or("unknown mesh format (expected .obj, .off, .ply or .stl)")?;
@@ -65,7 +70,12 @@ pub fn prepared_mesh(
     let raw = mesh::parse_mesh(&bytes, format).map_err(|e| e.to_string())?;
     let mut notes = Vec::new();
     let at = path.display().to_string();
-    let m = prepare_mesh(raw, mesh_cfg, &at, &mut notes).map_err(|e| e.message)?;
+    let m = if raw.faces.is_empty() {
+        prepare_cloud(raw, cloud_cfg, &at, &mut notes)
+    } else {
+        prepare_mesh(raw, mesh_cfg, &at, &mut notes)
+    }
+    .map_err(|e| e.message)?;
     Ok((m, notes))
 }
 
@@ -80,9 +90,10 @@ pub struct Rendered {
 pub fn render_file(
     path: &std::path::Path,
     mesh_cfg: &MeshCfg,
+    cloud_cfg: &CloudCfg,
     view: &crate::render::ViewParams,
 ) -> Result<Rendered, String> {
-    let (m, notes) = prepared_mesh(path, mesh_cfg)?;
+    let (m, notes) = prepared_mesh(path, mesh_cfg, cloud_cfg)?;
     let png = crate::render::render_png(&m, view).map_err(|e| e.to_string())?;
     Ok(Rendered { png, notes })
 }

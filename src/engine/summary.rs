@@ -218,6 +218,9 @@ pub struct Skipped {
 pub struct Summary {
     pub pipeline: String,
     pub shapes: usize,
+    /// How many of the shapes are point clouds (files without faces); the rest are meshes.
+    #[serde(default)]
+    pub clouds: usize,
     pub classes: usize,
     pub dataset: DatasetPaths,
     pub stages: Stages,

@@ -11,6 +11,7 @@ pub mod format;
 pub mod holes;
 mod implicit;
 pub mod labels;
+pub mod probe;
 mod obj;
 mod off;
 mod parse;

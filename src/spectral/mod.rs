@@ -15,7 +15,9 @@ pub mod slicing;
 
 pub use eigen::{smallest_eigenpairs, EigenParams, EigenPhases, EigenStats, Eigenpairs};
 pub use laplacian::{cotangent_laplacian, Laplacian};
-pub use robust::{point_cloud_laplacian, robust_laplacian, DEFAULT_MOLLIFY_FACTOR};
+pub use robust::{
+    cloud_cotangent_laplacian, point_cloud_laplacian, robust_laplacian, DEFAULT_MOLLIFY_FACTOR,
+};
 
 /// Errors of the spectral layer. Vertex and triangle indices are 0-based.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]

@@ -1047,17 +1047,41 @@ pub fn point_cloud_laplacian(
     neighbours: usize,
     mollify_factor: f64,
 ) -> Result<Laplacian, SpectralError> {
+    let soup = cloud_soup(points, neighbours)?;
+    Ok(third(robust_laplacian(&soup, mollify_factor)?))
+}
+
+/// The cotangent Laplacian ([`super::cotangent_laplacian`]) of the same union of local
+/// triangulations as [`point_cloud_laplacian`], divided by 3: no tufted cover, no flips.
+pub fn cloud_cotangent_laplacian(
+    points: &[[f64; 3]],
+    neighbours: usize,
+) -> Result<Laplacian, SpectralError> {
+    let soup = cloud_soup(points, neighbours)?;
+    Ok(third(super::cotangent_laplacian(&soup)?))
+}
+
+/// The union of the points' stars as a polygon soup.
+fn cloud_soup(points: &[[f64; 3]], neighbours: usize) -> Result<Mesh, SpectralError> {
     let nb = crate::cloud::k_nearest(points, neighbours)?;
     let normals = crate::cloud::normals(points, &nb);
     let stars = crate::cloud::local_stars(points, &nb, &normals);
-    if stars.tris.is_empty() {
-        return Err(crate::cloud::CloudError::NoSurface.into());
+    if let Some(vertex) = (0..points.len()).find(|&i| stars.of(i).is_empty()) {
+        // Its neighbours project onto one line: no star, and no mass.
+        return Err(if stars.tris.is_empty() {
+            crate::cloud::CloudError::NoSurface.into()
+        } else {
+            SpectralError::IsolatedVertex { vertex }
+        });
     }
-    let soup = crate::cloud::union_mesh(points, &stars);
-    let mut lap = robust_laplacian(&soup, mollify_factor)?;
+    Ok(crate::cloud::union_mesh(points, &stars))
+}
+
+/// Every triangle of a cloud's soup is in it once per corner that agrees on it.
+fn third(mut lap: Laplacian) -> Laplacian {
     lap.stiffness.map_inplace(|&v| v / 3.0);
     for m in &mut lap.mass {
         *m /= 3.0;
     }
-    Ok(lap)
+    lap
 }
