@@ -5,12 +5,15 @@ use std::fmt;
 /// Where in a file (or in a hand-built mesh) an error was found.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Location {
-    /// A 1-based line number of a text file (OBJ, OFF, ascii PLY, ascii STL).
+    /// A 1-based line number of a text file (OBJ, OFF, ascii PLY, ascii STL, XYZ, ascii
+    /// PCD).
     Line(usize),
     /// A 0-based vertex position (binary PLY, hand-built meshes).
     Vertex(usize),
     /// A 0-based face position (binary PLY, binary STL facets, hand-built meshes).
     Face(usize),
+    /// A 0-based position in a binary PLY `tristrips` element.
+    Strip(usize),
     /// A 0-based byte offset into the file (binary PLY data outside any element, bytes after
     /// the last facet of a binary STL).
     Byte(usize),
@@ -22,6 +25,7 @@ impl fmt::Display for Location {
             Location::Line(n) => write!(f, "line {n}"),
             Location::Vertex(i) => write!(f, "vertex {i} (0-based)"),
             Location::Face(i) => write!(f, "face {i} (0-based)"),
+            Location::Strip(i) => write!(f, "triangle strip {i} (0-based)"),
             Location::Byte(i) => write!(f, "byte {i} (0-based)"),
         }
     }
@@ -34,8 +38,11 @@ pub enum MeshError {
     /// The file could not be read.
     #[error("cannot read mesh file: {0}")]
     Io(String),
-    /// The extension is not one of obj, off, ply, stl.
-    #[error("unsupported mesh file extension {0:?} (expected obj, off, ply or stl)")]
+    /// The extension is not one of those `MeshFormat::from_path` knows.
+    #[error(
+        "unsupported mesh file extension {0:?} (expected obj, off, ply, stl, xyz, pts, txt or \
+         pcd)"
+    )]
     UnknownExtension(String),
     /// The file has no bytes (or only whitespace and comments).
     #[error("file is empty")]
@@ -119,15 +126,27 @@ pub enum MeshError {
         index: i128,
         available: usize,
     },
-    /// The file has no faces at all.
+    /// An STL file with no facets (STL cannot hold a point cloud).
     #[error("mesh has no faces")]
     NoFaces,
+    /// A file with neither vertices nor faces (a header, or a PLY/OFF/PCD count of 0). Files
+    /// with vertices and no faces are point clouds, not errors.
+    #[error("the file has no vertices")]
+    NoVertices,
+    /// A PCD file whose every point has a NaN or infinite coordinate (PCD marks missing
+    /// points so; they are dropped).
+    #[error("all {points} points of the pcd file have a non-finite coordinate")]
+    NoFinitePoints { points: u64 },
     /// A polygon with fewer than 3 vertices.
     #[error("{at}: face has only {count} {}, a polygon needs at least 3", vertex_noun(.count))]
     DegeneratePolygon { at: Location, count: u64 },
     /// A PLY file that is valid PLY but not a triangle mesh layout this reader understands.
     #[error("unsupported ply layout: {0}")]
     UnsupportedPly(String),
+    /// A PCD file that is valid PCD but uses a layout or encoding this reader does not
+    /// support.
+    #[error("unsupported pcd file: {0}")]
+    UnsupportedPcd(String),
     /// An error reported by the PLY parser (already one line).
     #[error("ply: {0}")]
     Ply(String),

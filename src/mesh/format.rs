@@ -15,25 +15,32 @@ pub enum MeshFormat {
     Ply,
     /// STL (binary or ascii): a triangle soup, three vertex copies per facet.
     Stl,
+    /// Point cloud text, one `x y z ...` point per line (`.xyz`, `.pts`, `.txt`).
+    Xyz,
+    /// PCL's Point Cloud Data (ascii or binary).
+    Pcd,
 }
 
 impl MeshFormat {
-    /// The format named by a path's extension (`obj`, `off`, `ply`, `stl`, compared
-    /// case-insensitively);
-    /// `None` for any other or a missing extension.
+    /// The format named by a path's extension (`obj`, `off`, `ply`, `stl`, `xyz`, `pts`,
+    /// `txt`, `pcd`, compared case-insensitively); `None` for any other or a missing
+    /// extension.
     pub fn from_path(path: &Path) -> Option<MeshFormat> {
         let ext = path.extension()?.to_str()?;
-        if ext.eq_ignore_ascii_case("obj") {
-            Some(MeshFormat::Obj)
-        } else if ext.eq_ignore_ascii_case("off") {
-            Some(MeshFormat::Off)
-        } else if ext.eq_ignore_ascii_case("ply") {
-            Some(MeshFormat::Ply)
-        } else if ext.eq_ignore_ascii_case("stl") {
-            Some(MeshFormat::Stl)
-        } else {
-            None
-        }
+        let formats = [
+            ("obj", MeshFormat::Obj),
+            ("off", MeshFormat::Off),
+            ("ply", MeshFormat::Ply),
+            ("stl", MeshFormat::Stl),
+            ("xyz", MeshFormat::Xyz),
+            ("pts", MeshFormat::Xyz),
+            ("txt", MeshFormat::Xyz),
+            ("pcd", MeshFormat::Pcd),
+        ];
+        formats
+            .into_iter()
+            .find(|(name, _)| ext.eq_ignore_ascii_case(name))
+            .map(|(_, format)| format)
     }
 }
 
@@ -44,6 +51,8 @@ impl fmt::Display for MeshFormat {
             MeshFormat::Off => "off",
             MeshFormat::Ply => "ply",
             MeshFormat::Stl => "stl",
+            MeshFormat::Xyz => "xyz",
+            MeshFormat::Pcd => "pcd",
         })
     }
 }
@@ -55,14 +64,19 @@ impl fmt::Display for MeshFormat {
 /// Polygons with more than 3 vertices are fan-triangulated `(v0, v_i, v_{i+1})`; indices in the
 /// result are 0-based; coordinates are `f64`. Several OBJ objects/groups merge into one mesh
 /// with the file's vertex order kept. STL gives the raw soup (facet `i` is the face
-/// `[3i, 3i+1, 3i+2]`, three vertex copies per facet); welding is `mesh::weld`'s job. No
-/// repairs are done here (see `mesh::repair`, `mesh::clean`).
+/// `[3i, 3i+1, 3i+2]`, three vertex copies per facet); welding is `mesh::weld`'s job. A file
+/// with vertices and no faces (OBJ without `f` lines, OFF or PLY with a face count of 0, every
+/// XYZ and PCD file) is a point cloud: `Ok` with empty `faces`; one with no vertices is
+/// [`MeshError::NoVertices`] (STL, which cannot hold points, keeps [`MeshError::NoFaces`]).
+/// No repairs are done here (see `mesh::repair`, `mesh::clean`).
 pub fn parse_mesh(bytes: &[u8], format: MeshFormat) -> Result<Mesh, MeshError> {
     match format {
         MeshFormat::Obj => super::obj::parse_obj(bytes),
         MeshFormat::Off => super::off::parse_off(bytes),
         MeshFormat::Ply => super::ply::parse_ply(bytes),
         MeshFormat::Stl => super::stl::parse_stl(bytes),
+        MeshFormat::Xyz => super::xyz::parse_xyz(bytes),
+        MeshFormat::Pcd => super::pcd::parse_pcd(bytes),
     }
     .map_err(|e| flag_cut_last_line(bytes, e))
 }
@@ -85,7 +99,10 @@ pub fn read_mesh(path: &Path) -> Result<Mesh, MeshError> {
 mod tests {
     use super::*;
     use crate::mesh::repair::{connected_components, non_manifold_edges, repair};
-    use crate::mesh::write::{write_obj, write_off, write_ply_ascii, write_ply_binary};
+    use crate::mesh::write::{
+        write_obj, write_off, write_pcd_ascii, write_pcd_binary, write_ply_ascii,
+        write_ply_binary, write_xyz,
+    };
     use proptest::prelude::*;
 
     type Writer = fn(&Mesh, &mut Vec<u8>) -> std::io::Result<()>;
@@ -98,6 +115,24 @@ mod tests {
             ("ply ascii", MeshFormat::Ply, |m, w| write_ply_ascii(m, w)),
             ("ply binary", MeshFormat::Ply, |m, w| write_ply_binary(m, w)),
         ]
+    }
+
+    /// Every writer that can hold a point cloud (the mesh writers with no faces, too).
+    fn cloud_writers() -> [(&'static str, MeshFormat, Writer); 7] {
+        let [obj, off, ply_ascii, ply_binary] = writers();
+        [
+            obj,
+            off,
+            ply_ascii,
+            ply_binary,
+            ("xyz", MeshFormat::Xyz, |m, w| write_xyz(m, w)),
+            ("pcd ascii", MeshFormat::Pcd, |m, w| write_pcd_ascii(m, w)),
+            ("pcd binary", MeshFormat::Pcd, |m, w| write_pcd_binary(m, w)),
+        ]
+    }
+
+    fn bits(m: &Mesh) -> Vec<u64> {
+        m.vertices.iter().flatten().map(|c| c.to_bits()).collect()
     }
 
     fn awkward_mesh() -> Mesh {
@@ -121,15 +156,31 @@ mod tests {
             write(&mesh, &mut bytes).unwrap();
             let back = parse_mesh(&bytes, format).unwrap_or_else(|e| panic!("{name}: {e}"));
             assert_eq!(back, mesh, "{name}");
-            let bits = |m: &Mesh| -> Vec<u64> {
-                m.vertices.iter().flatten().map(|c| c.to_bits()).collect()
-            };
             assert_eq!(
                 bits(&back),
                 bits(&mesh),
                 "{name}: -0.0 and subnormals keep their bits"
             );
         }
+    }
+
+    #[test]
+    fn cloud_round_trips_are_bit_exact() {
+        let cloud = Mesh {
+            faces: vec![],
+            ..awkward_mesh()
+        };
+        for (name, format, write) in cloud_writers() {
+            let mut bytes = Vec::new();
+            write(&cloud, &mut bytes).unwrap();
+            let back = parse_mesh(&bytes, format).unwrap_or_else(|e| panic!("{name}: {e}"));
+            assert_eq!(bits(&back), bits(&cloud), "{name}");
+            assert!(back.faces.is_empty(), "{name}");
+        }
+        // The point writers drop faces.
+        let mut bytes = Vec::new();
+        write_xyz(&awkward_mesh(), &mut bytes).unwrap();
+        assert_eq!(parse_mesh(&bytes, MeshFormat::Xyz).unwrap(), cloud);
     }
 
     #[test]
@@ -175,6 +226,17 @@ mod tests {
             MeshFormat::from_path(Path::new("c.StL")),
             Some(MeshFormat::Stl)
         );
+        for (path, format) in [
+            ("scan.xyz", MeshFormat::Xyz),
+            ("scan.PTS", MeshFormat::Xyz),
+            ("scan.Txt", MeshFormat::Xyz),
+            ("kinect.pcd", MeshFormat::Pcd),
+            ("KINECT.PCD", MeshFormat::Pcd),
+        ] {
+            assert_eq!(MeshFormat::from_path(Path::new(path)), Some(format), "{path}");
+        }
+        assert_eq!(MeshFormat::Xyz.to_string(), "xyz");
+        assert_eq!(MeshFormat::Pcd.to_string(), "pcd");
         assert_eq!(MeshFormat::from_path(Path::new("c.stp")), None);
         assert_eq!(MeshFormat::from_path(Path::new("obj")), None);
     }
@@ -200,6 +262,22 @@ mod tests {
         crate::mesh::write::write_stl_binary(&tri, &mut bytes).unwrap();
         std::fs::write(&stl, bytes).unwrap();
         assert_eq!(read_mesh(&stl).unwrap(), tri);
+        let cloud = Mesh {
+            faces: vec![],
+            ..mesh.clone()
+        };
+        for (ext, write) in [
+            ("XYZ", write_xyz as Writer),
+            ("pts", write_xyz as Writer),
+            ("txt", write_xyz as Writer),
+            ("pcd", write_pcd_binary as Writer),
+        ] {
+            let path = dir.path().join(format!("cloud.{ext}"));
+            let mut bytes = Vec::new();
+            write(&mesh, &mut bytes).unwrap();
+            std::fs::write(&path, bytes).unwrap();
+            assert_eq!(read_mesh(&path).unwrap(), cloud, "{ext}");
+        }
         let step = dir.path().join("m.step");
         std::fs::write(&step, b"solid").unwrap();
         assert_eq!(
@@ -220,7 +298,11 @@ mod tests {
 
     #[test]
     fn messages_are_single_lines() {
-        let bad: [(&[u8], MeshFormat); 6] = [
+        let bad: [(&[u8], MeshFormat); 10] = [
+            (b"x y z\n1 2\n", MeshFormat::Xyz),
+            (b"5\n1 2 3\n", MeshFormat::Xyz),
+            (b"FIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nWIDTH 2\nPOINTS 3\nDATA ascii\n", MeshFormat::Pcd),
+            (b"FIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nWIDTH 2\nDATA binary_compressed\n", MeshFormat::Pcd),
             (b"v 0 0 0\nf 1 2 3\n", MeshFormat::Obj),
             (b"OFF\n3 1\n0 0 0\n", MeshFormat::Off),
             (b"ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\nproperty float y\nproperty float z\nelement face 1\nproperty list uchar int vertex_indices\nend_header\nx y z\n3 0 0 0\n", MeshFormat::Ply),
@@ -270,16 +352,54 @@ mod tests {
         })
     }
 
-    /// Valid files of each format, to mutate.
+    /// Valid files of each format, to mutate: meshes, clouds, PLY triangle strips, and PCD
+    /// records with more fields than x y z.
     fn seeds() -> Vec<(Vec<u8>, MeshFormat)> {
-        writers()
+        let cloud = Mesh {
+            faces: vec![],
+            ..awkward_mesh()
+        };
+        let mesh_files = writers().map(|w| (awkward_mesh(), w));
+        let cloud_files = cloud_writers().map(|w| (cloud.clone(), w));
+        let mut seeds: Vec<(Vec<u8>, MeshFormat)> = mesh_files
             .into_iter()
-            .map(|(_, format, write)| {
+            .chain(cloud_files)
+            .map(|(mesh, (_, format, write))| {
                 let mut bytes = Vec::new();
-                write(&awkward_mesh(), &mut bytes).unwrap();
+                write(&mesh, &mut bytes).unwrap();
                 (bytes, format)
             })
-            .collect()
+            .collect();
+        seeds.push((
+            b"ply\nformat ascii 1.0\nelement vertex 4\nproperty float x\nproperty float y\n\
+              property float z\nproperty uchar red\nelement tristrips 1\n\
+              property list int int vertex_indices\nend_header\n0 0 0 1\n1 0 0 2\n0 1 0 3\n\
+              1 1 0 4\n7 0 1 2 2 3 -1 1\n"
+                .to_vec(),
+            MeshFormat::Ply,
+        ));
+        seeds.push((
+            b"# scan\nx,y,z,r,g,b\n0,0,0,1,2,3\n1.5,-2,3e5,4,5,6\n".to_vec(),
+            MeshFormat::Xyz,
+        ));
+        seeds.push((b"2\n0 0 0 9\n1 2 3 9\n".to_vec(), MeshFormat::Xyz));
+        let mut pcd = b"VERSION .7\nFIELDS x y z rgb _\nSIZE 4 4 8 4 1\nTYPE F F F U I\n\
+            COUNT 1 1 1 1 2\nWIDTH 2\nHEIGHT 1\nPOINTS 2\nDATA binary\n"
+            .to_vec();
+        for p in [[0.0f64, 1.0, 2.0], [f64::NAN, -1.0, 0.5]] {
+            pcd.extend((p[0] as f32).to_le_bytes());
+            pcd.extend((p[1] as f32).to_le_bytes());
+            pcd.extend(p[2].to_le_bytes());
+            pcd.extend([1, 2, 3, 4, 5, 6]);
+        }
+        seeds.push((pcd, MeshFormat::Pcd));
+        seeds.push((
+            b"FIELDS x y z normal_x\nSIZE 4 4 4 4\nTYPE F F F F\nWIDTH 2\nHEIGHT 1\n\
+              POINTS 2\nDATA ascii\n0 0 0 1\nnan nan nan 0\n"
+                .to_vec(),
+            MeshFormat::Pcd,
+        ));
+        seeds
     }
 
     proptest! {
@@ -295,10 +415,43 @@ mod tests {
         }
 
         #[test]
+        fn random_clouds_round_trip(mesh in arb_mesh()) {
+            let cloud = Mesh { faces: vec![], ..mesh };
+            for (name, format, write) in cloud_writers() {
+                let mut bytes = Vec::new();
+                write(&cloud, &mut bytes).unwrap();
+                let back = parse_mesh(&bytes, format).unwrap();
+                prop_assert_eq!(bits(&back), bits(&cloud), "{}", name);
+                prop_assert!(back.faces.is_empty());
+            }
+        }
+
+        #[test]
         fn arbitrary_bytes_never_panic(bytes in proptest::collection::vec(any::<u8>(), 0..400)) {
-            for format in [MeshFormat::Obj, MeshFormat::Off, MeshFormat::Ply, MeshFormat::Stl] {
+            for format in [
+                MeshFormat::Obj,
+                MeshFormat::Off,
+                MeshFormat::Ply,
+                MeshFormat::Stl,
+                MeshFormat::Xyz,
+                MeshFormat::Pcd,
+            ] {
                 let _ = parse_mesh(&bytes, format);
             }
+            for data in ["ascii", "binary"] {
+                let mut b = format!(
+                    "VERSION 0.7\nFIELDS x _ y z rgb\nSIZE 4 1 8 2 4\nTYPE F U F I U\n\
+                     COUNT 1 3 1 1 1\nWIDTH 4\nHEIGHT 2\nPOINTS 8\nDATA {data}\n"
+                )
+                .into_bytes();
+                b.extend(&bytes);
+                let _ = parse_mesh(&b, MeshFormat::Pcd);
+            }
+            let mut b = b"ply\nformat binary_little_endian 1.0\nelement vertex 4\nproperty float x\n\
+                property float y\nproperty float z\nelement tristrips 1\n\
+                property list int int vertex_indices\nend_header\n".to_vec();
+            b.extend(&bytes);
+            let _ = parse_mesh(&b, MeshFormat::Ply);
             // With a valid header in front, the payload parsers see the random bytes.
             for head in [&b"OFF\n"[..], b"ply\nformat binary_little_endian 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\nelement face 2\nproperty list uchar int vertex_indices\nend_header\n", b"ply\nformat ascii 1.0\nelement vertex 2\nproperty double x\nproperty double y\nproperty double z\nelement face 1\nproperty list int uint vertex_index\nend_header\n"] {
                 let mut b = head.to_vec();
@@ -310,10 +463,11 @@ mod tests {
 
         #[test]
         fn mutated_valid_files_never_panic(
-            which in 0usize..4,
+            which in 0usize..16,
             edits in proptest::collection::vec((any::<prop::sample::Index>(), any::<u8>(), 0u8..3), 1..8),
         ) {
-            let (mut bytes, format) = seeds().swap_remove(which);
+            let mut seeds = seeds();
+            let (mut bytes, format) = seeds.swap_remove(which % seeds.len());
             for (at, byte, op) in edits {
                 let i = at.index(bytes.len() + 1);
                 match op {
@@ -324,8 +478,8 @@ mod tests {
                 }
             }
             if let Ok(m) = parse_mesh(&bytes, format) {
-                // Whatever parses is a well-formed mesh.
-                prop_assert!(!m.faces.is_empty());
+                // Whatever parses is a well-formed mesh or point cloud.
+                prop_assert!(!m.vertices.is_empty());
                 prop_assert!(m.vertices.iter().flatten().all(|c| c.is_finite()));
                 prop_assert!(m.faces.iter().flatten().all(|&k| (k as usize) < m.vertices.len()));
             }

@@ -14,7 +14,8 @@ use super::Mesh;
 /// `v`, `v/vt`, `v//vn` or `v/vt/vn` with 1-based or negative (relative) vertex indices;
 /// returns 0-based triangles (fan triangulation), vertices in file order. Every other record
 /// (`vt`, `vn`, `l`, `p`, `o`, `g`, `usemtl`, `mtllib`, ...) is ignored, so all objects and
-/// groups merge into one mesh. `#` starts a comment anywhere on a line.
+/// groups merge into one mesh. `#` starts a comment anywhere on a line. A file with `v` lines
+/// and no `f` lines is a point cloud (no faces).
 pub(crate) fn parse_obj(bytes: &[u8]) -> Result<Mesh, MeshError> {
     if bytes.is_empty() {
         return Err(MeshError::Empty);
@@ -86,8 +87,9 @@ pub(crate) fn parse_obj(bytes: &[u8]) -> Result<Mesh, MeshError> {
     if !has_content {
         return Err(MeshError::Empty);
     }
-    if faces.is_empty() {
-        return Err(MeshError::NoFaces);
+    if vertices.is_empty() {
+        // Faces without vertices already failed their index check.
+        return Err(MeshError::NoVertices);
     }
     Ok(Mesh { vertices, faces })
 }
@@ -188,6 +190,13 @@ mod tests {
     }
 
     #[test]
+    fn vertices_without_faces_are_a_point_cloud() {
+        let m = parse("v 0 0 0\nv 1 0 0 1.0\n# no faces\nvn 0 0 1\nv 0 1 0\n").unwrap();
+        assert_eq!(m.vertices, vec![[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]);
+        assert!(m.faces.is_empty());
+    }
+
+    #[test]
     fn full_precision_coordinates() {
         let m = parse("v 0.1 -2.5e-300 1e300\nv 1 0 0\nv 0 1 0\nf 1 2 3\n").unwrap();
         assert_eq!(m.vertices[0], [0.1, -2.5e-300, 1e300]);
@@ -198,7 +207,7 @@ mod tests {
         let e = |s: &str| parse(s).unwrap_err();
         assert_eq!(e(""), MeshError::Empty);
         assert_eq!(e("# nothing\n\n   \n"), MeshError::Empty);
-        assert_eq!(e("v 0 0 0\nv 1 0 0\nv 0 1 0\n"), MeshError::NoFaces);
+        assert_eq!(e("vt 0 0\nvn 0 0 1\n"), MeshError::NoVertices);
         let at = Location::Line(4);
         assert_eq!(
             e(&format!("{SQUARE}f 0 1 2")),

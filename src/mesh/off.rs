@@ -12,7 +12,8 @@ const MIN_FACE_BYTES: u64 = 8;
 /// line, also glued as in `OFF1234 5 0`), a `vertices faces [edges]` line, one vertex per line
 /// (`x y z`, extra values such as colours or normals ignored) and one face per line
 /// (`n i_1 .. i_n` with 0-based indices, trailing colour values ignored). `#` starts a comment,
-/// blank lines are skipped. Polygons are fan-triangulated; the result is 0-based.
+/// blank lines are skipped. Polygons are fan-triangulated; the result is 0-based. A face count
+/// of 0 gives a point cloud (no faces).
 pub(crate) fn parse_off(bytes: &[u8]) -> Result<Mesh, MeshError> {
     let mut lines = text_lines(bytes).filter_map(|line| match line {
         Ok((n, text)) => {
@@ -119,9 +120,6 @@ pub(crate) fn parse_off(bytes: &[u8]) -> Result<Mesh, MeshError> {
         }
         vertices.push(xyz);
     }
-    if nf == 0 {
-        return Err(MeshError::NoFaces);
-    }
 
     let mut faces = Vec::with_capacity(usize::try_from(nf).unwrap_or(0));
     let mut polygon: Vec<u32> = Vec::new();
@@ -176,6 +174,10 @@ pub(crate) fn parse_off(bytes: &[u8]) -> Result<Mesh, MeshError> {
             detail: format!("header declares {nv} vertices and {nf} faces but more data follows"),
         });
     }
+    if vertices.is_empty() {
+        // Faces without vertices already failed their index check.
+        return Err(MeshError::NoVertices);
+    }
     Ok(Mesh { vertices, faces })
 }
 
@@ -228,6 +230,13 @@ mod tests {
     }
 
     #[test]
+    fn zero_faces_is_a_point_cloud() {
+        let m = parse("OFF\n3 0 0\n0 0 0\n1 0 0 9 9 9\n0 1 0\n").unwrap();
+        assert_eq!(m.vertices, vec![[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]);
+        assert!(m.faces.is_empty());
+    }
+
+    #[test]
     fn errors() {
         let e = |s: &str| parse(s).unwrap_err();
         assert_eq!(e(""), MeshError::Empty);
@@ -266,7 +275,14 @@ mod tests {
                 detail: "expected 2 faces, found 1".into()
             }
         );
-        assert_eq!(e("OFF\n3 0 0\n0 0 0\n1 0 0\n0 1 0\n"), MeshError::NoFaces);
+        assert_eq!(e("OFF\n0 0 0\n"), MeshError::NoVertices);
+        assert!(matches!(
+            e("OFF\n2 0 0\n0 0 0\n1 0 0\n3 0 1 1\n"),
+            MeshError::CountMismatch {
+                at: Location::Line(5),
+                ..
+            }
+        ));
         assert_eq!(
             e("OFF\n3 1 0\n0 0 0\n1 0 nan\n0 1 0\n3 0 1 2\n"),
             MeshError::NonFinite {

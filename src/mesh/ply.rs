@@ -3,8 +3,8 @@
 //! ply-rs-bw trusts the header's element counts for its loops (it caps pre-allocation, but an
 //! element without properties and a count of 10^12 would loop and grow forever) and keeps only
 //! the last of two same-named properties (misreading binary data). So the header is checked
-//! here first: names are unique, the layout is a triangle-able mesh, and every count fits in
-//! the bytes that follow the header.
+//! here first: names are unique, the layout is a point cloud or a triangle-able mesh, and
+//! every count fits in the bytes that follow the header.
 use super::error::{Location, MeshError};
 use super::parse::{check_vertex_count, clip, clip_to, fan};
 use super::Mesh;
@@ -14,14 +14,19 @@ use ply_rs_bw::ply::{
 };
 use std::io::{Cursor, ErrorKind};
 
-/// Names accepted for the face index list.
+/// Names accepted for the face (and triangle strip) index list.
 const FACE_LISTS: [&str; 2] = ["vertex_indices", "vertex_index"];
 
+/// The elements that hold index lists: polygons, and Stanford-style triangle strips.
+const INDEX_ELEMENTS: [&str; 2] = ["face", "tristrips"];
+
 /// Parses a PLY file: `element vertex` with scalar `x y z` of type float or double (other
-/// vertex properties ignored) and `element face` with an integer list `vertex_indices` (or
-/// `vertex_index`) of 0-based indices, any integer types; other elements are skipped.
-/// Polygons are fan-triangulated. Ascii errors name the line, binary errors the 0-based
-/// element.
+/// vertex properties ignored), and optionally `element face` and/or `element tristrips`, each
+/// with an integer list `vertex_indices` (or `vertex_index`) of 0-based indices, any integer
+/// types; other elements are skipped. Polygons are fan-triangulated, strips unrolled (see
+/// [`unroll_strip`]); faces are appended in the header's element order. Without faces (no face
+/// element, or a count of 0) the file is a point cloud. Ascii errors name the line, binary
+/// errors the 0-based element.
 pub(crate) fn parse_ply(bytes: &[u8]) -> Result<Mesh, MeshError> {
     if bytes.is_empty() {
         return Err(MeshError::Empty);
@@ -37,7 +42,8 @@ pub(crate) fn parse_ply(bytes: &[u8]) -> Result<Mesh, MeshError> {
     let ascii = header.encoding == Encoding::Ascii;
     let mut line_base = scan.lines;
     let mut vertices: Option<(Vec<PlyVertex>, usize)> = None;
-    let mut faces: Option<(Vec<PlyFace>, usize)> = None;
+    // (is a tristrips element, its lists, its line base) in header order.
+    let mut index_lists: Vec<(bool, Vec<PlyFace>, usize)> = Vec::new();
     for (name, def) in &header.elements {
         let payload_error = |e| payload_error(e, name, def, bytes, &scan, &header);
         match name.as_str() {
@@ -47,11 +53,11 @@ pub(crate) fn parse_ply(bytes: &[u8]) -> Result<Mesh, MeshError> {
                     .map_err(payload_error)?;
                 vertices = Some((v, line_base));
             }
-            "face" => {
+            "face" | "tristrips" => {
                 let f = Parser::<PlyFace>::new()
                     .read_payload_for_element(&mut reader, def, &header)
                     .map_err(payload_error)?;
-                faces = Some((f, line_base));
+                index_lists.push((name == "tristrips", f, line_base));
             }
             _ => {
                 Parser::<Skip>::new()
@@ -62,9 +68,8 @@ pub(crate) fn parse_ply(bytes: &[u8]) -> Result<Mesh, MeshError> {
         line_base += def.count;
     }
     check_trailing(bytes, reader.get_ref().position(), line_base, &header)?;
-    // check_layout guarantees both elements exist.
+    // check_layout guarantees the vertex element exists.
     let (raw_vertices, v_base) = vertices.unwrap_or_default();
-    let (raw_faces, f_base) = faces.unwrap_or_default();
     let at = |base: usize, i: usize, element: fn(usize) -> Location| {
         if ascii {
             Location::Line(base + i + 1)
@@ -76,7 +81,7 @@ pub(crate) fn parse_ply(bytes: &[u8]) -> Result<Mesh, MeshError> {
     check_vertex_count(raw_vertices.len())?;
     let mut mesh = Mesh {
         vertices: Vec::with_capacity(raw_vertices.len()),
-        faces: Vec::with_capacity(raw_faces.len()),
+        faces: Vec::with_capacity(index_lists.iter().map(|(_, f, _)| f.len()).sum()),
     };
     for (i, v) in raw_vertices.iter().enumerate() {
         if let Some(bad) = v.xyz.iter().find(|c| !c.is_finite()) {
@@ -89,33 +94,86 @@ pub(crate) fn parse_ply(bytes: &[u8]) -> Result<Mesh, MeshError> {
     }
     let nv = mesh.vertices.len();
     let mut polygon = Vec::new();
-    for (i, f) in raw_faces.iter().enumerate() {
-        let loc = at(f_base, i, Location::Face);
-        if f.indices.len() < 3 {
-            return Err(MeshError::DegeneratePolygon {
-                at: loc,
-                count: f.indices.len() as u64,
-            });
-        }
-        polygon.clear();
-        for &index in &f.indices {
-            match u32::try_from(index) {
-                Ok(k) if (k as usize) < nv => polygon.push(k),
-                _ => {
-                    return Err(MeshError::IndexOutOfRange {
-                        at: loc,
-                        index: i128::from(index),
-                        count: nv,
-                    })
-                }
+    for (strips, raw, base) in &index_lists {
+        for (i, f) in raw.iter().enumerate() {
+            if *strips {
+                unroll_strip(&f.indices, nv, at(*base, i, Location::Strip), &mut mesh.faces)?;
+            } else {
+                let loc = at(*base, i, Location::Face);
+                add_polygon(&f.indices, nv, loc, &mut polygon, &mut mesh.faces)?;
             }
         }
-        fan(&polygon, &mut mesh.faces);
     }
-    if mesh.faces.is_empty() {
-        return Err(MeshError::NoFaces);
+    if mesh.vertices.is_empty() {
+        // Faces without vertices already failed their index check.
+        return Err(MeshError::NoVertices);
     }
     Ok(mesh)
+}
+
+/// Appends the fan triangulation of one face's index list (`polygon` is scratch space).
+fn add_polygon(
+    indices: &[i64],
+    nv: usize,
+    at: Location,
+    polygon: &mut Vec<u32>,
+    faces: &mut Vec<[u32; 3]>,
+) -> Result<(), MeshError> {
+    if indices.len() < 3 {
+        return Err(MeshError::DegeneratePolygon {
+            at,
+            count: indices.len() as u64,
+        });
+    }
+    polygon.clear();
+    for &index in indices {
+        polygon.push(vertex_index(index, nv, at)?);
+    }
+    fan(polygon, faces);
+    Ok(())
+}
+
+/// A 0-based vertex index checked against the vertex count.
+fn vertex_index(index: i64, nv: usize, at: Location) -> Result<u32, MeshError> {
+    match u32::try_from(index) {
+        Ok(k) if (k as usize) < nv => Ok(k),
+        _ => Err(MeshError::IndexOutOfRange {
+            at,
+            index: i128::from(index),
+            count: nv,
+        }),
+    }
+}
+
+/// Appends the triangles of a `tristrips` index list. `-1` ends a strip and starts the next;
+/// triangle k of a strip `v0 v1 v2 ..` is `(v_k, v_k+1, v_k+2)` for even k and
+/// `(v_k+1, v_k, v_k+2)` for odd k, so all have the orientation of the first. Triangles that
+/// repeat an index are skipped (strips are joined by such degenerate triangles); they still
+/// count for the parity, as renderers draw them.
+fn unroll_strip(
+    indices: &[i64],
+    nv: usize,
+    at: Location,
+    faces: &mut Vec<[u32; 3]>,
+) -> Result<(), MeshError> {
+    let mut prev = [0u32; 2];
+    let mut len = 0usize;
+    for &index in indices {
+        if index == -1 {
+            len = 0;
+            continue;
+        }
+        let k = vertex_index(index, nv, at)?;
+        if len >= 2 {
+            let [a, b] = prev;
+            if a != b && b != k && a != k {
+                faces.push(if len % 2 == 0 { [a, b, k] } else { [b, a, k] });
+            }
+        }
+        prev = [prev[1], k];
+        len += 1;
+    }
+    Ok(())
 }
 
 /// What a plain byte scan of the header finds: its byte length, its line count, and per
@@ -190,20 +248,32 @@ fn check_layout(header: &Header, scan: &HeaderScan) -> Result<(), MeshError> {
             None => return unsupported(format!("vertex element has no property {axis}")),
         }
     }
-    let Some(face) = header.elements.get("face") else {
-        return Err(MeshError::NoFaces);
-    };
+    for element in INDEX_ELEMENTS {
+        match header.elements.get(element) {
+            // An empty element needs no list: some scanners write a bare `element face 0`.
+            Some(def) if def.count > 0 => check_index_list(element, def)?,
+            _ => {}
+        }
+    }
+    Ok(())
+}
+
+/// Checks a face or tristrips element has exactly one integer index list.
+fn check_index_list(element: &str, def: &ElementDef) -> Result<(), MeshError> {
+    let unsupported = |s: String| Err(MeshError::UnsupportedPly(s));
     let mut found = false;
     for name in FACE_LISTS {
-        if let Some(p) = face.properties.get(name) {
+        if let Some(p) = def.properties.get(name) {
             if found {
-                return unsupported("face element has both vertex_indices and vertex_index".into());
+                return unsupported(format!(
+                    "{element} element has both vertex_indices and vertex_index"
+                ));
             }
             match &p.data_type {
                 PropertyType::List(count, item) if is_int(count) && is_int(item) => {}
                 t => {
                     return unsupported(format!(
-                        "face property {name} has type {t:?}, expected a list of integers"
+                        "{element} property {name} has type {t:?}, expected a list of integers"
                     ))
                 }
             }
@@ -213,7 +283,7 @@ fn check_layout(header: &Header, scan: &HeaderScan) -> Result<(), MeshError> {
     if found {
         Ok(())
     } else {
-        unsupported("face element has no vertex_indices list".into())
+        unsupported(format!("{element} element has no vertex_indices list"))
     }
 }
 
@@ -385,6 +455,7 @@ fn check_ascii_line(
     let what = match name {
         "vertex" => "vertex",
         "face" => "face",
+        "tristrips" => "triangle strip",
         _ => "element",
     };
     let mut tokens = text.split_whitespace();
@@ -941,15 +1012,165 @@ mod tests {
             layout(head("ascii", 3, 1, "float", "uchar int").replace("vertex_indices", "corners")),
             MeshError::UnsupportedPly(_)
         ));
-        let no_face =
-            "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\n\
-                       property float z\nend_header\n0 0 0\n1 0 0\n0 1 0\n";
-        assert_eq!(e(no_face.as_bytes()), MeshError::NoFaces);
+        assert_eq!(
+            e(head("ascii", 0, 0, "float", "uchar int").as_bytes()),
+            MeshError::NoVertices
+        );
+        assert!(matches!(
+            layout(head("ascii", 3, 1, "float", "uchar int").replace("element face", "element tristrips")
+                .replace("vertex_indices", "corners")),
+            MeshError::UnsupportedPly(_)
+        ));
+    }
+
+    /// Regression: a file with vertices and no faces was `NoFaces`; it is a point cloud.
+    #[test]
+    fn vertices_without_faces_are_a_point_cloud() {
+        let cloud = |m: Mesh| {
+            assert_eq!(m.vertices, vec![[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.5]]);
+            assert!(m.faces.is_empty());
+        };
+        let no_face = "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\n\
+                       property float y\nproperty float z\nend_header\n0 0 0\n1 0 0\n0 1 0.5\n";
+        cloud(parse_ply(no_face.as_bytes()).unwrap());
         let zero = format!(
-            "{}0 0 0\n1 0 0\n0 1 0\n",
+            "{}0 0 0\n1 0 0\n0 1 0.5\n",
             head("ascii", 3, 0, "float", "uchar int")
         );
-        assert_eq!(e(zero.as_bytes()), MeshError::NoFaces);
+        cloud(parse_ply(zero.as_bytes()).unwrap());
+        // A bare `element face 0` without its list, as some scanners write.
+        let bare = no_face.replace("end_header", "element face 0\nend_header");
+        cloud(parse_ply(bare.as_bytes()).unwrap());
+
+        // Scanner output: normals, colours, confidence and intensity around the coordinates.
+        let props = "property float nx\nproperty double x\nproperty double y\n\
+                     property double z\nproperty float ny\nproperty float nz\n\
+                     property uchar red\nproperty uchar green\nproperty uchar blue\n\
+                     property float confidence\nproperty float intensity\n";
+        let text = format!(
+            "ply\nformat ascii 1.0\nelement vertex 3\n{props}end_header\n\
+             0 0 0 0 0 1 255 0 0 0.5 7\n0 1 0 0 0 1 0 255 0 0.5 7\n0 0 1 0.5 0 1 0 0 255 1 7\n"
+        );
+        cloud(parse_ply(text.as_bytes()).unwrap());
+        for big in [false, true] {
+            let order = if big { "big" } else { "little" };
+            let mut b = format!(
+                "ply\nformat binary_{order}_endian 1.0\nelement vertex 3\n{props}end_header\n"
+            )
+            .into_bytes();
+            for p in [[0.0f64, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.5]] {
+                let f4 = |v: f32| if big { v.to_be_bytes() } else { v.to_le_bytes() };
+                let f8 = |v: f64| if big { v.to_be_bytes() } else { v.to_le_bytes() };
+                b.extend(f4(0.25));
+                for c in p {
+                    b.extend(f8(c));
+                }
+                b.extend(f4(0.0));
+                b.extend(f4(1.0));
+                b.extend([10, 20, 30]);
+                b.extend(f4(0.5));
+                b.extend(f4(7.0));
+            }
+            cloud(parse_ply(&b).unwrap());
+        }
+    }
+
+    /// Two strips' lists in the Stanford layout (`list int int vertex_indices`).
+    fn strips_ply(encoding: &str, strips: &[&[i32]]) -> Vec<u8> {
+        // A 2 × 3 grid in the plane z = 0.
+        let grid = [[0.0, 0.0], [0.0, 1.0], [1.0, 0.0], [1.0, 1.0], [2.0, 0.0], [2.0, 1.0]];
+        let mut b = format!(
+            "ply\nformat {encoding} 1.0\nelement vertex 6\nproperty float x\nproperty float y\n\
+             property float z\nelement tristrips {}\nproperty list int int vertex_indices\n\
+             end_header\n",
+            strips.len()
+        )
+        .into_bytes();
+        for [x, y] in grid {
+            if encoding == "ascii" {
+                b.extend(format!("{x} {y} 0\n").bytes());
+            } else {
+                for c in [x as f32, y as f32, 0.0] {
+                    b.extend(c.to_le_bytes());
+                }
+            }
+        }
+        for strip in strips {
+            if encoding == "ascii" {
+                let items: Vec<String> = strip.iter().map(|i| i.to_string()).collect();
+                b.extend(format!("{} {}\n", strip.len(), items.join(" ")).bytes());
+            } else {
+                b.extend((strip.len() as i32).to_le_bytes());
+                for i in *strip {
+                    b.extend(i.to_le_bytes());
+                }
+            }
+        }
+        b
+    }
+
+    fn normal_z(m: &Mesh, f: [u32; 3]) -> f64 {
+        let p = f.map(|k| m.vertices[k as usize]);
+        crate::mesh::repair::triangle_normal(p[0], p[1], p[2])[2]
+    }
+
+    #[test]
+    fn tristrips_unroll_with_one_orientation() {
+        for encoding in ["ascii", "binary_little_endian"] {
+            let m = parse_ply(&strips_ply(encoding, &[&[0, 1, 2, 3]])).unwrap();
+            assert_eq!(m.faces, vec![[0, 1, 2], [2, 1, 3]], "{encoding}");
+            let (a, b) = (normal_z(&m, m.faces[0]), normal_z(&m, m.faces[1]));
+            assert!(a != 0.0 && a.signum() == b.signum(), "{encoding}: {a} {b}");
+
+            // The whole grid as one strip: four triangles, all facing one way.
+            let m = parse_ply(&strips_ply(encoding, &[&[0, 1, 2, 3, 4, 5]])).unwrap();
+            assert_eq!(m.faces.len(), 4);
+            let first = normal_z(&m, m.faces[0]).signum();
+            assert!(m.faces.iter().all(|&f| normal_z(&m, f).signum() == first));
+
+            // -1 restarts, and the parity with it; a short tail gives nothing.
+            let m = parse_ply(&strips_ply(encoding, &[&[0, 1, 2, -1, 2, 3, 4, -1, 5]])).unwrap();
+            assert_eq!(m.faces, vec![[0, 1, 2], [2, 3, 4]], "{encoding}");
+
+            // Degenerate joiners (2 2 and 2 3 repeated) are skipped, parity kept.
+            let m = parse_ply(&strips_ply(encoding, &[&[0, 1, 2, 2, 2, 3, 4, 5]])).unwrap();
+            assert_eq!(m.faces, vec![[0, 1, 2], [2, 3, 4], [4, 3, 5]], "{encoding}");
+            assert!(m.faces.iter().all(|&f| normal_z(&m, f).signum() == first));
+
+            // Several strip elements, each its own strip.
+            let m = parse_ply(&strips_ply(encoding, &[&[0, 1, 2], &[3, 2, 5, 4]])).unwrap();
+            assert_eq!(m.faces, vec![[0, 1, 2], [3, 2, 5], [5, 2, 4]]);
+        }
+        let e = parse_ply(&strips_ply("binary_little_endian", &[&[0, 1, 6]])).unwrap_err();
+        assert_eq!(
+            e,
+            MeshError::IndexOutOfRange {
+                at: Location::Strip(0),
+                index: 6,
+                count: 6
+            }
+        );
+        assert!(e.to_string().starts_with("triangle strip 0 (0-based): face index 6"), "{e}");
+        // Ascii: 9 header lines, 6 vertex lines, the strip on line 16.
+        assert_eq!(
+            parse_ply(&strips_ply("ascii", &[&[0, 1, -2]])).unwrap_err(),
+            MeshError::IndexOutOfRange {
+                at: Location::Line(16),
+                index: -2,
+                count: 6
+            }
+        );
+    }
+
+    #[test]
+    fn faces_and_tristrips_are_both_taken() {
+        let text = "ply\nformat ascii 1.0\nelement vertex 4\nproperty float x\n\
+                    property float y\nproperty float z\nelement face 1\n\
+                    property list uchar int vertex_indices\nelement tristrips 1\n\
+                    property list int int vertex_indices\nend_header\n\
+                    0 0 0\n1 0 0\n0 1 0\n1 1 0\n3 0 1 2\n4 1 3 2 -1\n";
+        let m = parse_ply(text.as_bytes()).unwrap();
+        assert_eq!(m.faces, vec![[0, 1, 2], [1, 3, 2]]);
     }
 
     #[test]

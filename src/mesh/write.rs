@@ -1,7 +1,9 @@
 //! Mesh writers (OBJ, OFF, PLY ascii and binary little endian) that round-trip exactly through
 //! [`parse_mesh`](super::parse_mesh): coordinates are written with `{}` (shortest string that
 //! parses back to the same `f64`) or as raw doubles. The STL writers (binary, ascii) round-trip
-//! at f32 precision, as a soup (three vertex copies per face), the only thing STL stores.
+//! at f32 precision, as a soup (three vertex copies per face), the only thing STL stores. The
+//! point cloud writers (XYZ, PCD ascii and binary with F8 fields) write the vertices only and
+//! round-trip them exactly.
 use super::Mesh;
 use std::io::{self, Write};
 
@@ -168,5 +170,46 @@ pub fn write_stl_ascii(mesh: &Mesh, w: &mut impl Write) -> io::Result<()> {
         writeln!(out, "    endloop\n  endfacet")?;
     }
     writeln!(out, "endsolid csd")?;
+    out.flush()
+}
+
+/// Writes the vertices of `mesh` as XYZ text, `x y z` per line; faces are not written.
+pub fn write_xyz(mesh: &Mesh, w: &mut impl Write) -> io::Result<()> {
+    let mut out = io::BufWriter::new(w);
+    for [x, y, z] in &mesh.vertices {
+        writeln!(out, "{x} {y} {z}")?;
+    }
+    out.flush()
+}
+
+fn pcd_header(mesh: &Mesh, data: &str, out: &mut impl Write) -> io::Result<()> {
+    let n = mesh.vertices.len();
+    write!(
+        out,
+        "# .PCD v0.7 - Point Cloud Data file format (written by csd)\nVERSION 0.7\n\
+         FIELDS x y z\nSIZE 8 8 8\nTYPE F F F\nCOUNT 1 1 1\nWIDTH {n}\nHEIGHT 1\n\
+         VIEWPOINT 0 0 0 1 0 0 0\nPOINTS {n}\nDATA {data}\n"
+    )
+}
+
+/// Writes the vertices of `mesh` as an ascii PCD cloud with `F8` fields `x y z` (one row,
+/// `HEIGHT 1`); faces are not written.
+pub fn write_pcd_ascii(mesh: &Mesh, w: &mut impl Write) -> io::Result<()> {
+    let mut out = io::BufWriter::new(w);
+    pcd_header(mesh, "ascii", &mut out)?;
+    for [x, y, z] in &mesh.vertices {
+        writeln!(out, "{x} {y} {z}")?;
+    }
+    out.flush()
+}
+
+/// Writes the vertices of `mesh` as a binary PCD cloud with the layout of
+/// [`write_pcd_ascii`]: packed little-endian doubles.
+pub fn write_pcd_binary(mesh: &Mesh, w: &mut impl Write) -> io::Result<()> {
+    let mut out = io::BufWriter::new(w);
+    pcd_header(mesh, "binary", &mut out)?;
+    for c in mesh.vertices.iter().flatten() {
+        out.write_all(&c.to_le_bytes())?;
+    }
     out.flush()
 }
