@@ -7,7 +7,7 @@ cd "$(dirname "$0")"
 secs=${1:-180}
 shift || true
 targets=("$@")
-[ ${#targets[@]} -gt 0 ] || targets=(obj off ply stl cla pipeline)
+[ ${#targets[@]} -gt 0 ] || targets=(obj off ply stl xyz pcd cla pipeline)
 for t in "${targets[@]}"; do
   mkdir -p "corpus/$t"
   cp -n "seeds/$t"/* "corpus/$t/" 2>/dev/null || true

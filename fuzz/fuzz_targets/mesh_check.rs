@@ -1,5 +1,5 @@
-//! Shared by the mesh targets: parse, and when the parse succeeds check the mesh is
-//! well-formed and that repair, clean and the checks run on it without panicking.
+//! Shared by the mesh targets: parse, and when the parse succeeds check the mesh (or point
+//! cloud) is well-formed and that repair, clean and the checks run on it without panicking.
 use csd::mesh::clean::{clean, CleanParams, Components};
 use csd::mesh::{connected_components, non_manifold_edges, parse_mesh, repair, MeshFormat};
 
@@ -7,10 +7,11 @@ pub fn check(data: &[u8], format: MeshFormat) {
     let Ok(mesh) = parse_mesh(data, format) else {
         return;
     };
-    assert!(!mesh.faces.is_empty(), "a parsed mesh has faces");
+    assert!(!mesh.vertices.is_empty(), "a parsed mesh or cloud has vertices");
     assert!(mesh.vertices.iter().flatten().all(|c| c.is_finite()));
     let n = mesh.vertices.len();
     assert!(mesh.faces.iter().flatten().all(|&k| (k as usize) < n));
+    // A point cloud (no faces) still goes through the checks: they must refuse it cleanly.
     let _ = connected_components(&mesh);
     let _ = non_manifold_edges(&mesh);
     for components in [Components::Largest, Components::All] {

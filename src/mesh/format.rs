@@ -319,6 +319,40 @@ mod tests {
         }
     }
 
+    /// The committed fuzz seeds are valid files, so the fuzzer starts inside each format.
+    #[test]
+    fn fuzz_seeds_parse() {
+        let seeds = Path::new(env!("CARGO_MANIFEST_DIR")).join("fuzz/seeds");
+        let mut read = 0;
+        for dir in ["obj", "off", "ply", "stl", "xyz", "pcd"] {
+            for entry in std::fs::read_dir(seeds.join(dir)).unwrap() {
+                let path = entry.unwrap().path();
+                let mesh = read_mesh(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+                assert!(!mesh.vertices.is_empty());
+                read += 1;
+            }
+        }
+        assert!(read >= 17, "{read} seeds");
+        let strips = read_mesh(&seeds.join("ply/tristrips.ply")).unwrap();
+        assert_eq!(strips.faces, vec![[0, 1, 2], [2, 1, 3], [2, 3, 4], [4, 3, 5]]);
+        let organised = read_mesh(&seeds.join("pcd/binary_normals_organised.pcd")).unwrap();
+        assert_eq!(organised.vertices.len(), 3, "the NaN point is dropped");
+    }
+
+    /// What the checks downstream see for a cloud: no panic, and the repairs refuse it.
+    #[test]
+    fn clouds_pass_through_the_checks_without_panic() {
+        let cloud = parse_mesh(b"0 0 0\n1 0 0\n0 1 0\n", MeshFormat::Xyz).unwrap();
+        assert_eq!(connected_components(&cloud), 0, "components are of faces");
+        assert_eq!(non_manifold_edges(&cloud), 0);
+        assert_eq!(repair(cloud.clone()).unwrap_err(), MeshError::NoFacesAfterRepair);
+        let params = crate::mesh::clean::CleanParams::default();
+        assert_eq!(
+            crate::mesh::clean::clean(cloud, &params).unwrap_err(),
+            MeshError::NoFacesAfterRepair
+        );
+    }
+
     /// The bundled dataset's first mesh: 5002 vertices, 10000 triangles, closed and clean.
     #[test]
     fn humans_mesh_reads_clean() {

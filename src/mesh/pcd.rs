@@ -571,7 +571,7 @@ mod tests {
             }
         );
         assert_eq!(
-            parse_pcd(format!("{}0 0 0\n", head(&RGB, 1, "ascii")).as_bytes()).unwrap_err(),
+            parse_pcd(format!("{}0.0 0.0 0.0\n", head(&RGB, 1, "ascii")).as_bytes()).unwrap_err(),
             MeshError::TooFewValues {
                 at: Location::Line(12),
                 what: "point",
