@@ -100,8 +100,8 @@ mod tests {
     use super::*;
     use crate::mesh::repair::{connected_components, non_manifold_edges, repair};
     use crate::mesh::write::{
-        write_obj, write_off, write_pcd_ascii, write_pcd_binary, write_ply_ascii,
-        write_ply_binary, write_xyz,
+        write_obj, write_off, write_pcd_ascii, write_pcd_binary, write_ply_ascii, write_ply_binary,
+        write_xyz,
     };
     use proptest::prelude::*;
 
@@ -233,7 +233,11 @@ mod tests {
             ("kinect.pcd", MeshFormat::Pcd),
             ("KINECT.PCD", MeshFormat::Pcd),
         ] {
-            assert_eq!(MeshFormat::from_path(Path::new(path)), Some(format), "{path}");
+            assert_eq!(
+                MeshFormat::from_path(Path::new(path)),
+                Some(format),
+                "{path}"
+            );
         }
         assert_eq!(MeshFormat::Xyz.to_string(), "xyz");
         assert_eq!(MeshFormat::Pcd.to_string(), "pcd");
@@ -334,7 +338,10 @@ mod tests {
         }
         assert!(read >= 17, "{read} seeds");
         let strips = read_mesh(&seeds.join("ply/tristrips.ply")).unwrap();
-        assert_eq!(strips.faces, vec![[0, 1, 2], [2, 1, 3], [2, 3, 4], [4, 3, 5]]);
+        assert_eq!(
+            strips.faces,
+            vec![[0, 1, 2], [2, 1, 3], [2, 3, 4], [4, 3, 5]]
+        );
         let organised = read_mesh(&seeds.join("pcd/binary_normals_organised.pcd")).unwrap();
         assert_eq!(organised.vertices.len(), 3, "the NaN point is dropped");
     }
@@ -345,7 +352,10 @@ mod tests {
         let cloud = parse_mesh(b"0 0 0\n1 0 0\n0 1 0\n", MeshFormat::Xyz).unwrap();
         assert_eq!(connected_components(&cloud), 0, "components are of faces");
         assert_eq!(non_manifold_edges(&cloud), 0);
-        assert_eq!(repair(cloud.clone()).unwrap_err(), MeshError::NoFacesAfterRepair);
+        assert_eq!(
+            repair(cloud.clone()).unwrap_err(),
+            MeshError::NoFacesAfterRepair
+        );
         let params = crate::mesh::clean::CleanParams::default();
         assert_eq!(
             crate::mesh::clean::clean(cloud, &params).unwrap_err(),

@@ -192,7 +192,10 @@ mod tests {
     #[test]
     fn vertices_without_faces_are_a_point_cloud() {
         let m = parse("v 0 0 0\nv 1 0 0 1.0\n# no faces\nvn 0 0 1\nv 0 1 0\n").unwrap();
-        assert_eq!(m.vertices, vec![[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]);
+        assert_eq!(
+            m.vertices,
+            vec![[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]
+        );
         assert!(m.faces.is_empty());
     }
 

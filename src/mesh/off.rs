@@ -232,7 +232,10 @@ mod tests {
     #[test]
     fn zero_faces_is_a_point_cloud() {
         let m = parse("OFF\n3 0 0\n0 0 0\n1 0 0 9 9 9\n0 1 0\n").unwrap();
-        assert_eq!(m.vertices, vec![[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]);
+        assert_eq!(
+            m.vertices,
+            vec![[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]
+        );
         assert!(m.faces.is_empty());
     }
 

@@ -58,7 +58,10 @@ pub(crate) fn parse_pcd(bytes: &[u8]) -> Result<Mesh, MeshError> {
             xyz[k] = (value, byte, f.kind, f.size);
         }
         let bytes_of = f.size.checked_mul(f.count);
-        match (value.checked_add(f.count), bytes_of.and_then(|b| byte.checked_add(b))) {
+        match (
+            value.checked_add(f.count),
+            bytes_of.and_then(|b| byte.checked_add(b)),
+        ) {
             (Some(v), Some(b)) => (value, byte) = (v, b),
             _ => {
                 return Err(MeshError::UnsupportedPcd(format!(
@@ -108,9 +111,7 @@ pub(crate) fn parse_pcd(bytes: &[u8]) -> Result<Mesh, MeshError> {
             {
                 return Err(MeshError::CountMismatch {
                     at: Location::Byte(end + used + i),
-                    detail: format!(
-                        "header declares {points} points but more data follows"
-                    ),
+                    detail: format!("header declares {points} points but more data follows"),
                 });
             }
             vertices.reserve(n);
@@ -217,30 +218,90 @@ fn binary_value(rec: &[u8], at: usize, kind: u8, size: u64) -> f64 {
     }
 }
 
-/// Parses the header lines up to and including `DATA`.
-fn parse_header(bytes: &[u8]) -> Result<Header, MeshError> {
+/// The header keywords (`COLUMNS` is v0.6's name for `FIELDS`).
+const KEYWORDS: [&str; 11] = [
+    "VERSION",
+    "FIELDS",
+    "COLUMNS",
+    "SIZE",
+    "TYPE",
+    "COUNT",
+    "WIDTH",
+    "HEIGHT",
+    "VIEWPOINT",
+    "POINTS",
+    "DATA",
+];
+
+/// One header line: its keyword (upper case, `COLUMNS` read as `FIELDS`), its values and its
+/// 1-based line number.
+struct HeaderLine<'a> {
+    keyword: String,
+    args: Vec<&'a str>,
+    at: Location,
+}
+
+impl HeaderLine<'_> {
+    fn bad(&self, detail: String) -> MeshError {
+        MeshError::BadHeader {
+            at: self.at,
+            detail,
+        }
+    }
+
+    /// The one value of `WIDTH`, `HEIGHT` or `POINTS`.
+    fn count(&self) -> Result<u64, MeshError> {
+        match self.args[..] {
+            [v] => v.parse().map_err(|_| MeshError::NotANumber {
+                at: self.at,
+                expected: "a count",
+                token: clip(v),
+            }),
+            _ => Err(self.bad(format!(
+                "{} takes one value, found {}",
+                self.keyword,
+                self.args.len()
+            ))),
+        }
+    }
+
+    /// The values of `SIZE`, `TYPE` or `COUNT`, one per field, each read by `parse`.
+    fn per_field<T>(
+        &self,
+        fields: usize,
+        expected: &'static str,
+        parse: impl Fn(&str) -> Option<T>,
+    ) -> Result<Vec<T>, MeshError> {
+        if self.args.len() != fields {
+            return Err(self.bad(format!(
+                "{} has {} values for {fields} fields",
+                self.keyword,
+                self.args.len()
+            )));
+        }
+        self.args
+            .iter()
+            .map(|v| {
+                parse(v).ok_or_else(|| MeshError::NotANumber {
+                    at: self.at,
+                    expected,
+                    token: clip(v),
+                })
+            })
+            .collect()
+    }
+}
+
+/// Splits the header into its lines up to and including `DATA` (comments and blank lines
+/// left out); also returns where the data starts, as a byte offset and as the number of
+/// lines before it. Each keyword may appear once.
+fn header_lines(bytes: &[u8]) -> Result<(Vec<HeaderLine<'_>>, usize, usize), MeshError> {
     let body = bytes.strip_prefix(b"\xEF\xBB\xBF").unwrap_or(bytes);
     let bom = bytes.len() - body.len();
-    let mut names: Option<(Vec<String>, usize)> = None;
-    let mut sizes: Option<(Vec<u64>, usize)> = None;
-    let mut kinds: Option<(Vec<u8>, usize)> = None;
-    let mut counts: Option<(Vec<u64>, usize)> = None;
-    let mut width: Option<u64> = None;
-    let mut height: Option<u64> = None;
-    let mut declared: Option<(u64, usize)> = None;
-    let mut seen: Vec<String> = Vec::new();
+    let mut lines: Vec<HeaderLine> = Vec::new();
     let mut offset = 0;
     let mut n = 0;
-    let mut any = false;
-    let (data, end) = loop {
-        if offset >= body.len() {
-            if !any {
-                return Err(MeshError::Empty);
-            }
-            return Err(MeshError::Truncated {
-                detail: "pcd header has no DATA line".into(),
-            });
-        }
+    while offset < body.len() {
         let stop = body[offset..]
             .iter()
             .position(|&b| b == b'\n')
@@ -255,124 +316,100 @@ fn parse_header(bytes: &[u8]) -> Result<Header, MeshError> {
         if text.is_empty() || text.starts_with('#') {
             continue;
         }
-        any = true;
         let mut tokens = text.split_whitespace();
-        let keyword = tokens.next().unwrap_or("").to_ascii_uppercase();
-        let args: Vec<&str> = tokens.collect();
-        let bad = |detail: String| MeshError::BadHeader { at, detail };
-        let known = [
-            "VERSION", "FIELDS", "COLUMNS", "SIZE", "TYPE", "COUNT", "WIDTH", "HEIGHT",
-            "VIEWPOINT", "POINTS", "DATA",
-        ];
-        if !known.contains(&keyword.as_str()) {
-            return Err(bad(format!(
-                "expected a pcd header keyword (FIELDS, SIZE, TYPE, ..., DATA), found {:?}",
-                clip(text.split_whitespace().next().unwrap_or(""))
-            )));
-        }
-        // v0.6 files say COLUMNS for FIELDS.
-        let keyword = if keyword == "COLUMNS" {
-            "FIELDS".to_owned()
-        } else {
-            keyword
-        };
-        if seen.contains(&keyword) {
-            return Err(bad(format!("{keyword} is given twice")));
-        }
-        seen.push(keyword.clone());
-        let one = |what: &str| -> Result<u64, MeshError> {
-            match args[..] {
-                [v] => v.parse().map_err(|_| MeshError::NotANumber {
-                    at,
-                    expected: "a count",
-                    token: clip(v),
-                }),
-                _ => Err(bad(format!("{what} takes one value, found {}", args.len()))),
-            }
-        };
-        let list = |parse: &dyn Fn(&str) -> Option<u64>, expected| {
-            args.iter()
-                .map(|v| {
-                    parse(v).ok_or_else(|| MeshError::NotANumber {
-                        at,
-                        expected,
-                        token: clip(v),
-                    })
-                })
-                .collect::<Result<Vec<u64>, _>>()
-        };
-        match keyword.as_str() {
-            "VERSION" | "VIEWPOINT" => {}
-            "FIELDS" => names = Some((args.iter().map(|s| s.to_string()).collect(), n)),
-            "SIZE" => {
-                let size = |v: &str| v.parse().ok().filter(|s| [1, 2, 4, 8].contains(s));
-                sizes = Some((list(&size, "a field size (1, 2, 4 or 8)")?, n));
-            }
-            "TYPE" => {
-                let kind = |v: &str| match v {
-                    "F" | "U" | "I" => Some(u64::from(v.as_bytes()[0])),
-                    _ => None,
-                };
-                let k = list(&kind, "a field type (F, U or I)")?;
-                kinds = Some((k.into_iter().map(|k| k as u8).collect(), n));
-            }
-            "COUNT" => counts = Some((list(&|v| v.parse().ok(), "a field count")?, n)),
-            "WIDTH" => width = Some(one("WIDTH")?),
-            "HEIGHT" => height = Some(one("HEIGHT")?),
-            "POINTS" => declared = Some((one("POINTS")?, n)),
-            _ => {
-                let data = match args[..] {
-                    [v] if v.eq_ignore_ascii_case("ascii") => Data::Ascii,
-                    [v] if v.eq_ignore_ascii_case("binary") => Data::Binary,
-                    [v] if v.eq_ignore_ascii_case("binary_compressed") => {
-                        return Err(MeshError::UnsupportedPcd(
-                            "binary_compressed PCD is not supported; convert with \
-                             pcl_convert_pcd_ascii_binary"
-                                .into(),
-                        ))
-                    }
-                    _ => {
-                        return Err(bad(format!(
-                            "expected DATA ascii, binary or binary_compressed, found {:?}",
-                            clip(&args.join(" "))
-                        )))
-                    }
-                };
-                break (data, bom + offset);
-            }
-        }
-    };
-    let missing = |what: &str| MeshError::BadHeader {
-        at: Location::Line(n),
-        detail: format!("no {what} line before DATA"),
-    };
-    let (names, _) = names.ok_or_else(|| missing("FIELDS"))?;
-    let (sizes, size_line) = sizes.ok_or_else(|| missing("SIZE"))?;
-    let (kinds, kind_line) = kinds.ok_or_else(|| missing("TYPE"))?;
-    let width = width.ok_or_else(|| missing("WIDTH"))?;
-    let (counts, count_line) = counts.unwrap_or_else(|| (vec![1; names.len()], 0));
-    for (what, len, line) in [
-        ("SIZE", sizes.len(), size_line),
-        ("TYPE", kinds.len(), kind_line),
-        ("COUNT", counts.len(), count_line),
-    ] {
-        if len != names.len() {
+        let word = tokens.next().unwrap_or("");
+        let mut keyword = word.to_ascii_uppercase();
+        if !KEYWORDS.contains(&keyword.as_str()) {
             return Err(MeshError::BadHeader {
-                at: Location::Line(line),
-                detail: format!("{what} has {len} values for {} fields", names.len()),
+                at,
+                detail: format!(
+                    "expected a pcd header keyword (FIELDS, SIZE, TYPE, ..., DATA), found {:?}",
+                    clip(word)
+                ),
             });
         }
+        if keyword == "COLUMNS" {
+            keyword = "FIELDS".into();
+        }
+        let line = HeaderLine {
+            keyword,
+            args: tokens.collect(),
+            at,
+        };
+        if lines.iter().any(|l| l.keyword == line.keyword) {
+            return Err(line.bad(format!("{} is given twice", line.keyword)));
+        }
+        let data = line.keyword == "DATA";
+        lines.push(line);
+        if data {
+            return Ok((lines, bom + offset, n));
+        }
     }
-    let mut fields = Vec::with_capacity(names.len());
-    for (((name, size), kind), count) in names.into_iter().zip(sizes).zip(kinds).zip(counts) {
+    if lines.is_empty() {
+        Err(MeshError::Empty)
+    } else {
+        Err(MeshError::Truncated {
+            detail: "pcd header has no DATA line".into(),
+        })
+    }
+}
+
+/// Parses the header lines up to and including `DATA` and checks their layout: a field list
+/// with x, y and z (each once, COUNT 1), types and sizes PCL can write, and
+/// POINTS = WIDTH × HEIGHT. `COUNT` (all 1) and `HEIGHT` (1) may be left out, as in older
+/// files, and so may `POINTS` (WIDTH × HEIGHT).
+fn parse_header(bytes: &[u8]) -> Result<Header, MeshError> {
+    let (lines, end, count) = header_lines(bytes)?;
+    // header_lines ends at the DATA line.
+    let data_line = &lines[lines.len() - 1];
+    let get = |keyword: &str| lines.iter().find(|l| l.keyword == keyword);
+    let need = |keyword: &str| {
+        get(keyword).ok_or_else(|| data_line.bad(format!("no {keyword} line before DATA")))
+    };
+    let data = match data_line.args[..] {
+        [v] if v.eq_ignore_ascii_case("ascii") => Data::Ascii,
+        [v] if v.eq_ignore_ascii_case("binary") => Data::Binary,
+        [v] if v.eq_ignore_ascii_case("binary_compressed") => {
+            return Err(MeshError::UnsupportedPcd(
+                "binary_compressed PCD is not supported; convert with \
+                 pcl_convert_pcd_ascii_binary"
+                    .into(),
+            ))
+        }
+        _ => {
+            return Err(data_line.bad(format!(
+                "expected DATA ascii, binary or binary_compressed, found {:?}",
+                clip(&data_line.args.join(" "))
+            )))
+        }
+    };
+    let names = &need("FIELDS")?.args;
+    let nf = names.len();
+    let sizes = need("SIZE")?.per_field(nf, "a field size (1, 2, 4 or 8)", |v| {
+        v.parse::<u64>().ok().filter(|s| [1, 2, 4, 8].contains(s))
+    })?;
+    let kinds = need("TYPE")?.per_field(nf, "a field type (F, U or I)", |v| match v {
+        "F" | "U" | "I" => Some(v.as_bytes()[0]),
+        _ => None,
+    })?;
+    let counts = match get("COUNT") {
+        Some(line) => line.per_field(nf, "a field count", |v| v.parse::<u64>().ok())?,
+        None => vec![1; nf],
+    };
+    let width = need("WIDTH")?.count()?;
+    let height = get("HEIGHT").map_or(Ok(1), HeaderLine::count)?;
+
+    let mut fields = Vec::with_capacity(nf);
+    for (i, name) in names.iter().enumerate() {
+        let (size, kind, count) = (sizes[i], kinds[i], counts[i]);
         if kind == b'F' && size != 4 && size != 8 {
             return Err(MeshError::UnsupportedPcd(format!(
                 "field {} is a {size}-byte float (expected 4 or 8)",
-                clip(&name)
+                clip(name)
             )));
         }
         fields.push(Field {
-            name,
+            name: name.to_string(),
             size,
             kind,
             count,
@@ -380,44 +417,39 @@ fn parse_header(bytes: &[u8]) -> Result<Header, MeshError> {
     }
     for axis in ["x", "y", "z"] {
         let mut found = fields.iter().filter(|f| f.name == axis);
-        match (found.next(), found.next()) {
-            (None, _) => return Err(MeshError::UnsupportedPcd(format!("no field {axis}"))),
-            (Some(_), Some(_)) => {
-                return Err(MeshError::UnsupportedPcd(format!(
-                    "field {axis} is declared twice"
-                )))
-            }
+        let problem = match (found.next(), found.next()) {
+            (None, _) => format!("no field {axis}"),
+            (Some(_), Some(_)) => format!("field {axis} is declared twice"),
             (Some(f), None) if f.count != 1 => {
-                return Err(MeshError::UnsupportedPcd(format!(
-                    "field {axis} has COUNT {}, expected 1",
-                    f.count
-                )))
+                format!("field {axis} has COUNT {}, expected 1", f.count)
             }
-            _ => {}
-        }
+            _ => continue,
+        };
+        return Err(MeshError::UnsupportedPcd(problem));
     }
-    let height = height.unwrap_or(1);
+
     let grid = width.checked_mul(height);
-    let points = match declared {
-        Some((points, line)) if Some(points) != grid => {
-            return Err(MeshError::CountMismatch {
-                at: Location::Line(line),
-                detail: format!(
-                    "POINTS is {points} but WIDTH × HEIGHT is {width} × {height}"
-                ),
-            })
+    let points = match get("POINTS") {
+        Some(line) => {
+            let points = line.count()?;
+            if Some(points) != grid {
+                return Err(MeshError::CountMismatch {
+                    at: line.at,
+                    detail: format!("POINTS is {points} but WIDTH × HEIGHT is {width} × {height}"),
+                });
+            }
+            points
         }
-        Some((points, _)) => points,
-        None => grid.ok_or_else(|| MeshError::UnsupportedPcd(format!(
-            "WIDTH × HEIGHT ({width} × {height}) overflows"
-        )))?,
+        None => grid.ok_or_else(|| {
+            MeshError::UnsupportedPcd(format!("WIDTH × HEIGHT ({width} × {height}) overflows"))
+        })?,
     };
     Ok(Header {
         fields,
         points,
         data,
         end,
-        lines: n,
+        lines: count,
     })
 }
 
@@ -441,8 +473,12 @@ mod tests {
         )
     }
 
-    const RGB: [(&str, u64, char, u64); 4] =
-        [("x", 4, 'F', 1), ("y", 4, 'F', 1), ("z", 4, 'F', 1), ("rgb", 4, 'F', 1)];
+    const RGB: [(&str, u64, char, u64); 4] = [
+        ("x", 4, 'F', 1),
+        ("y", 4, 'F', 1),
+        ("z", 4, 'F', 1),
+        ("rgb", 4, 'F', 1),
+    ];
     const NORMALS: [(&str, u64, char, u64); 7] = [
         ("x", 8, 'F', 1),
         ("y", 8, 'F', 1),
@@ -523,16 +559,20 @@ mod tests {
 
     #[test]
     fn non_finite_points_are_dropped() {
-        let organised = |data: &str| {
-            head(&RGB, 4, data).replace("WIDTH 4\nHEIGHT 1", "WIDTH 2\nHEIGHT 2")
-        };
+        let organised =
+            |data: &str| head(&RGB, 4, data).replace("WIDTH 4\nHEIGHT 1", "WIDTH 2\nHEIGHT 2");
         let text = format!(
             "{}0 0 0 1\nnan nan nan 1\n1.5 -2 3 1\n0.25 8 -0.125 1\n",
             organised("ascii")
         );
         cloud(parse_pcd(text.as_bytes()).unwrap());
         let mut b = organised("binary").into_bytes();
-        let pts = [POINTS[0], [f64::NAN, 0.0, f64::INFINITY], POINTS[1], POINTS[2]];
+        let pts = [
+            POINTS[0],
+            [f64::NAN, 0.0, f64::INFINITY],
+            POINTS[1],
+            POINTS[2],
+        ];
         b.extend(records(&RGB, &pts));
         cloud(parse_pcd(&b).unwrap());
         let mut b = organised("binary").into_bytes();
@@ -545,8 +585,8 @@ mod tests {
 
     #[test]
     fn count_errors() {
-        let points_off = format!("{}0 0 0 1\n", head(&RGB, 1, "ascii"))
-            .replace("POINTS 1", "POINTS 2");
+        let points_off =
+            format!("{}0 0 0 1\n", head(&RGB, 1, "ascii")).replace("POINTS 1", "POINTS 2");
         assert_eq!(
             parse_pcd(points_off.as_bytes()).unwrap_err(),
             MeshError::CountMismatch {
@@ -618,7 +658,10 @@ mod tests {
             let huge = head(&RGB, 1 << 40, data);
             let e = parse_pcd(huge.as_bytes()).unwrap_err();
             assert!(
-                matches!(e, MeshError::AbsurdCount { .. } | MeshError::Truncated { .. }),
+                matches!(
+                    e,
+                    MeshError::AbsurdCount { .. } | MeshError::Truncated { .. }
+                ),
                 "{e}"
             );
         }

@@ -97,7 +97,12 @@ pub(crate) fn parse_ply(bytes: &[u8]) -> Result<Mesh, MeshError> {
     for (strips, raw, base) in &index_lists {
         for (i, f) in raw.iter().enumerate() {
             if *strips {
-                unroll_strip(&f.indices, nv, at(*base, i, Location::Strip), &mut mesh.faces)?;
+                unroll_strip(
+                    &f.indices,
+                    nv,
+                    at(*base, i, Location::Strip),
+                    &mut mesh.faces,
+                )?;
             } else {
                 let loc = at(*base, i, Location::Face);
                 add_polygon(&f.indices, nv, loc, &mut polygon, &mut mesh.faces)?;
@@ -167,7 +172,11 @@ fn unroll_strip(
         if len >= 2 {
             let [a, b] = prev;
             if a != b && b != k && a != k {
-                faces.push(if len % 2 == 0 { [a, b, k] } else { [b, a, k] });
+                faces.push(if len.is_multiple_of(2) {
+                    [a, b, k]
+                } else {
+                    [b, a, k]
+                });
             }
         }
         prev = [prev[1], k];
@@ -1017,8 +1026,11 @@ mod tests {
             MeshError::NoVertices
         );
         assert!(matches!(
-            layout(head("ascii", 3, 1, "float", "uchar int").replace("element face", "element tristrips")
-                .replace("vertex_indices", "corners")),
+            layout(
+                head("ascii", 3, 1, "float", "uchar int")
+                    .replace("element face", "element tristrips")
+                    .replace("vertex_indices", "corners")
+            ),
             MeshError::UnsupportedPly(_)
         ));
     }
@@ -1027,7 +1039,10 @@ mod tests {
     #[test]
     fn vertices_without_faces_are_a_point_cloud() {
         let cloud = |m: Mesh| {
-            assert_eq!(m.vertices, vec![[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.5]]);
+            assert_eq!(
+                m.vertices,
+                vec![[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.5]]
+            );
             assert!(m.faces.is_empty());
         };
         let no_face = "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\n\
@@ -1059,8 +1074,20 @@ mod tests {
             )
             .into_bytes();
             for p in [[0.0f64, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.5]] {
-                let f4 = |v: f32| if big { v.to_be_bytes() } else { v.to_le_bytes() };
-                let f8 = |v: f64| if big { v.to_be_bytes() } else { v.to_le_bytes() };
+                let f4 = |v: f32| {
+                    if big {
+                        v.to_be_bytes()
+                    } else {
+                        v.to_le_bytes()
+                    }
+                };
+                let f8 = |v: f64| {
+                    if big {
+                        v.to_be_bytes()
+                    } else {
+                        v.to_le_bytes()
+                    }
+                };
                 b.extend(f4(0.25));
                 for c in p {
                     b.extend(f8(c));
@@ -1078,7 +1105,14 @@ mod tests {
     /// Two strips' lists in the Stanford layout (`list int int vertex_indices`).
     fn strips_ply(encoding: &str, strips: &[&[i32]]) -> Vec<u8> {
         // A 2 × 3 grid in the plane z = 0.
-        let grid = [[0.0, 0.0], [0.0, 1.0], [1.0, 0.0], [1.0, 1.0], [2.0, 0.0], [2.0, 1.0]];
+        let grid = [
+            [0.0, 0.0],
+            [0.0, 1.0],
+            [1.0, 0.0],
+            [1.0, 1.0],
+            [2.0, 0.0],
+            [2.0, 1.0],
+        ];
         let mut b = format!(
             "ply\nformat {encoding} 1.0\nelement vertex 6\nproperty float x\nproperty float y\n\
              property float z\nelement tristrips {}\nproperty list int int vertex_indices\n\
@@ -1150,7 +1184,11 @@ mod tests {
                 count: 6
             }
         );
-        assert!(e.to_string().starts_with("triangle strip 0 (0-based): face index 6"), "{e}");
+        assert!(
+            e.to_string()
+                .starts_with("triangle strip 0 (0-based): face index 6"),
+            "{e}"
+        );
         // Ascii: 9 header lines, 6 vertex lines, the strip on line 16.
         assert_eq!(
             parse_ply(&strips_ply("ascii", &[&[0, 1, -2]])).unwrap_err(),

@@ -133,7 +133,9 @@ mod tests {
     fn headers() {
         cloud(parse("3\n0 0 0 10 1 2 3\n1.5 -2 3 10 1 2 3\n0.001 2e10 -0.25 10 1 2 3\n").unwrap());
         cloud(parse("# made by hand\n   3  \n0 0 0\n1.5 -2 3\n0.001 2e10 -0.25\n").unwrap());
-        cloud(parse("x y z nx ny nz\n0 0 0 0 0 1\n1.5 -2 3 0 0 1\n0.001 2e10 -0.25 0 0 1\n").unwrap());
+        cloud(
+            parse("x y z nx ny nz\n0 0 0 0 0 1\n1.5 -2 3 0 0 1\n0.001 2e10 -0.25 0 0 1\n").unwrap(),
+        );
         cloud(parse("X,Y,Z,R,G,B\n0,0,0,1,2,3\n1.5,-2,3,1,2,3\n0.001,2e10,-0.25,1,2,3\n").unwrap());
         assert_eq!(
             parse("# count\n4\n0 0 0\n1.5 -2 3\n0.001 2e10 -0.25\n").unwrap_err(),
