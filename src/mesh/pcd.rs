@@ -16,6 +16,16 @@ struct Field {
     count: u64,
 }
 
+/// Where a coordinate field sits in a record: its index among the ascii values, its byte
+/// offset in a binary record, and its type.
+#[derive(Clone, Copy, Default)]
+struct Slot {
+    value: usize,
+    byte: usize,
+    kind: u8,
+    size: usize,
+}
+
 #[derive(Clone, Copy, PartialEq, Eq)]
 enum Data {
     Ascii,
@@ -52,10 +62,16 @@ pub(crate) fn parse_pcd(bytes: &[u8]) -> Result<Mesh, MeshError> {
     // Position of x, y, z among a record's values and its bytes; field `f` starts there.
     let mut value = 0u64;
     let mut byte = 0u64;
-    let mut xyz = [(0u64, 0u64, 0u8, 0u64); 3];
+    let mut xyz = [Slot::default(); 3];
     for f in &fields {
         if let Some(k) = ["x", "y", "z"].iter().position(|a| *a == f.name) {
-            xyz[k] = (value, byte, f.kind, f.size);
+            // Used only once the records are checked to fit in the file, so they fit usize.
+            xyz[k] = Slot {
+                value: value as usize,
+                byte: byte as usize,
+                kind: f.kind,
+                size: f.size as usize,
+            };
         }
         let bytes_of = f.size.checked_mul(f.count);
         match (
@@ -116,7 +132,7 @@ pub(crate) fn parse_pcd(bytes: &[u8]) -> Result<Mesh, MeshError> {
             }
             vertices.reserve(n);
             for rec in payload[..used].chunks_exact(record) {
-                let p = xyz.map(|(_, at, kind, size)| binary_value(rec, at as usize, kind, size));
+                let p = xyz.map(|slot| binary_value(rec, slot));
                 if p.iter().all(|c| c.is_finite()) {
                     vertices.push(p);
                 }
@@ -144,7 +160,7 @@ fn read_ascii(
     lines: usize,
     points: u64,
     values: u64,
-    xyz: &[(u64, u64, u8, u64); 3],
+    xyz: &[Slot; 3],
     vertices: &mut Vec<[f64; 3]>,
 ) -> Result<(), MeshError> {
     let mut found = 0u64;
@@ -181,8 +197,8 @@ fn read_ascii(
             });
         }
         let mut p = [0.0f64; 3];
-        for (c, &(k, ..)) in p.iter_mut().zip(xyz) {
-            let token = tokens[k as usize];
+        for (c, slot) in p.iter_mut().zip(xyz) {
+            let token = tokens[slot.value];
             *c = token.parse().map_err(|_| MeshError::NotANumber {
                 at,
                 expected: "a number",
@@ -201,11 +217,13 @@ fn read_ascii(
     Ok(())
 }
 
-/// The value of type `kind`/`size` (checked in the header) at byte `at` of a record.
-fn binary_value(rec: &[u8], at: usize, kind: u8, size: u64) -> f64 {
+/// The coordinate in `slot` of a binary record (type and size checked in the header).
+fn binary_value(rec: &[u8], slot: Slot) -> f64 {
+    let Slot {
+        byte, kind, size, ..
+    } = slot;
     let mut b = [0u8; 8];
-    let size = size as usize;
-    b[..size].copy_from_slice(&rec[at..at + size]);
+    b[..size].copy_from_slice(&rec[byte..byte + size]);
     match (kind, size) {
         (b'F', 4) => f64::from(f32::from_le_bytes([b[0], b[1], b[2], b[3]])),
         (b'F', _) => f64::from_le_bytes(b),
@@ -457,11 +475,12 @@ fn parse_header(bytes: &[u8]) -> Result<Header, MeshError> {
 mod tests {
     use super::*;
 
+    /// A field: name, SIZE, TYPE, COUNT.
+    type Spec = (&'static str, u64, char, u64);
+
     /// A header for `fields` (name, size, type, count), `n` points in one row.
-    fn head(fields: &[(&str, u64, char, u64)], n: u64, data: &str) -> String {
-        let col = |f: &dyn Fn(&(&str, u64, char, u64)) -> String| {
-            fields.iter().map(f).collect::<Vec<_>>().join(" ")
-        };
+    fn head(fields: &[Spec], n: u64, data: &str) -> String {
+        let col = |f: &dyn Fn(&Spec) -> String| fields.iter().map(f).collect::<Vec<_>>().join(" ");
         format!(
             "# .PCD v0.7 - Point Cloud Data file format\nVERSION 0.7\nFIELDS {}\nSIZE {}\n\
              TYPE {}\nCOUNT {}\nWIDTH {n}\nHEIGHT 1\nVIEWPOINT 0 0 0 1 0 0 0\nPOINTS {n}\n\
@@ -473,13 +492,13 @@ mod tests {
         )
     }
 
-    const RGB: [(&str, u64, char, u64); 4] = [
+    const RGB: [Spec; 4] = [
         ("x", 4, 'F', 1),
         ("y", 4, 'F', 1),
         ("z", 4, 'F', 1),
         ("rgb", 4, 'F', 1),
     ];
-    const NORMALS: [(&str, u64, char, u64); 7] = [
+    const NORMALS: [Spec; 7] = [
         ("x", 8, 'F', 1),
         ("y", 8, 'F', 1),
         ("z", 8, 'F', 1),
@@ -498,7 +517,7 @@ mod tests {
 
     /// Binary records of `fields` for `points`: x y z in their type, every other field's
     /// bytes filled with 0xAB.
-    fn records(fields: &[(&str, u64, char, u64)], points: &[[f64; 3]]) -> Vec<u8> {
+    fn records(fields: &[Spec], points: &[[f64; 3]]) -> Vec<u8> {
         let mut b = Vec::new();
         for p in points {
             for &(name, size, kind, count) in fields {
@@ -518,7 +537,7 @@ mod tests {
         b
     }
 
-    fn binary(fields: &[(&str, u64, char, u64)], points: &[[f64; 3]]) -> Vec<u8> {
+    fn binary(fields: &[Spec], points: &[[f64; 3]]) -> Vec<u8> {
         let mut b = head(fields, points.len() as u64, "binary").into_bytes();
         b.extend(records(fields, points));
         b
