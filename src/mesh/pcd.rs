@@ -26,7 +26,7 @@ struct Slot {
     size: usize,
 }
 
-#[derive(Clone, Copy, PartialEq, Eq)]
+#[derive(Clone, Copy)]
 enum Data {
     Ascii,
     Binary,
@@ -59,7 +59,7 @@ pub(crate) fn parse_pcd(bytes: &[u8]) -> Result<Mesh, MeshError> {
         end,
         lines,
     } = parse_header(bytes)?;
-    // Position of x, y, z among a record's values and its bytes; field `f` starts there.
+    // Where field `f` starts among a record's values (ascii) and bytes (binary).
     let mut value = 0u64;
     let mut byte = 0u64;
     let mut xyz = [Slot::default(); 3];
@@ -95,7 +95,7 @@ pub(crate) fn parse_pcd(bytes: &[u8]) -> Result<Mesh, MeshError> {
         Data::Ascii => {
             // A point line holds at least one character and a separator per value.
             let room = payload.len() as u64 + 1;
-            let max = room / values.saturating_mul(2).max(1);
+            let max = room / values.saturating_mul(2);
             if points > max {
                 return Err(MeshError::AbsurdCount {
                     what: "points".into(),
