@@ -18,7 +18,8 @@ pub fn normals(points: &[[f64; 3]], nb: &Neighbourhoods) -> Vec<[f64; 3]> {
         .collect()
 }
 
-/// The normal of the neighbourhood `of` (see [`normals`]).
+/// The normal of the neighbourhood `of` (see [`normals`]), with the reference's sign
+/// ([`super::svd`]); fewer than 3 neighbours fall back to a symmetric eigensolver.
 pub fn normal_of(points: &[[f64; 3]], of: &[u32]) -> [f64; 3] {
     let mut c = [0.0; 3];
     for &j in of {
@@ -28,10 +29,18 @@ pub fn normal_of(points: &[[f64; 3]], of: &[u32]) -> [f64; 3] {
         }
     }
     let c = c.map(|x| x / (of.len() + 1) as f64);
+    let cols: Vec<[f64; 3]> = of
+        .iter()
+        .map(|&j| {
+            let p = points[j as usize];
+            [p[0] - c[0], p[1] - c[1], p[2] - c[2]]
+        })
+        .collect();
+    if cols.len() >= 3 {
+        return unit(super::svd::eigen_jacobi_svd_u2(&cols));
+    }
     let mut m = [[0.0; 3]; 3];
-    for &j in of {
-        let p = points[j as usize];
-        let d = [p[0] - c[0], p[1] - c[1], p[2] - c[2]];
+    for d in &cols {
         for r in 0..3 {
             for s in 0..3 {
                 m[r][s] += d[r] * d[s];

@@ -3,8 +3,9 @@
 //! A cloud is a [`crate::mesh::Mesh`] with no faces. This module holds the geometry that
 //! turns one into a surface the spectral layer can take:
 //! - [`knn`]: the k nearest neighbours of every point (a k-d tree, `kiddo`);
-//! - [`local`]: per point a normal (PCA of its neighbours) and the *star* of its local
-//!   Delaunay triangulation in the tangent plane (`spade`), Sharp & Crane 2020 §5.7;
+//! - [`local`]: per point a normal (PCA of its neighbours, with the reference's sign from
+//!   `svd`) and the *star* of its local Delaunay triangulation in the tangent plane,
+//!   Sharp & Crane 2020 §5.7, as robust-laplacian 1.1 sweeps it;
 //! - [`clean`]: duplicate points merged, outlier clusters dropped, noise projected away;
 //! - [`surface`]: the union of the stars (the reference operator's triangles) or their
 //!   consensus (triangles two of their three corners agree on: a mesh).
@@ -12,6 +13,7 @@ pub mod clean;
 pub mod knn;
 pub mod local;
 pub mod surface;
+mod svd;
 
 pub use clean::{clean_cloud, CleanParams, CleanReport};
 pub use knn::{k_nearest, Neighbourhoods};

@@ -58,9 +58,6 @@ fn point_cloud_laplacian_matches_robust_laplacian() {
                 worst = (g.abs(), ij);
             }
         }
-        let bad: Vec<_> = want.iter().filter(|(ij, w)| (got.get(ij).copied().unwrap_or(0.0) - **w).abs() > 1e-9 * scale).map(|(ij, _)| *ij).collect();
-        let extra = got.keys().filter(|ij| !want.contains_key(ij)).count();
-        eprintln!("{}: {} differing of {}, {} extra; first {:?}", case.name, bad.len(), want.len(), extra, &bad[..bad.len().min(10)]);
         assert!(
             worst.0 <= REF_TOL * scale,
             "{}: L differs by {:e} at {:?} (scale {scale:e})",
@@ -80,13 +77,3 @@ fn point_cloud_laplacian_matches_robust_laplacian() {
     }
 }
 
-#[test]
-#[ignore]
-fn dump_union_faces() {
-    let r: Reference = serde_json::from_str(REFERENCE).unwrap();
-    let case = &r.cases[0];
-    let nb = crate::cloud::k_nearest(&case.points, case.neighbours).unwrap();
-    let normals = crate::cloud::normals(&case.points, &nb);
-    let stars = crate::cloud::local_stars(&case.points, &nb, &normals);
-    std::fs::write("/tmp/faces.json", serde_json::to_string(&stars.tris).unwrap()).unwrap();
-}
