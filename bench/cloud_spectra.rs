@@ -6,7 +6,7 @@
 use csd::cloud::{self, CleanParams};
 use csd::engine::config::MeshCfg;
 use csd::engine::queries::prepare_mesh;
-use csd::mesh::{self, Mesh};
+use csd::mesh;
 use csd::procedural::scan::{sample_surface, scan_noise};
 use csd::spectral::{
     point_cloud_laplacian, robust_laplacian, smallest_eigenpairs, EigenParams, Laplacian,
@@ -74,44 +74,24 @@ fn main() {
             eprintln!("  reference signed: {} area ratio {:.4}", r.join(" "), lap.mass.iter().sum::<f64>() / ml.mass.iter().sum::<f64>());
         }
         errs.push(reference.map_or(f64::NAN, |l| rel_err(&l, &want)));
-        for (denoise, prep) in [(0, false), (0, true), (1, true), (2, true)] {
-            let t = Instant::now();
+        for denoise in [1, 2] {
             let params = CleanParams {
                 neighbours: 30,
                 largest_cluster: true,
                 denoise,
             };
-            let (c, rep) = cloud::clean_cloud(&pts, &params).unwrap();
-            let nb = cloud::k_nearest(&c, 30).unwrap();
-            let normals = cloud::normals(&c, &nb);
-            let stars = cloud::local_stars(&c, &nb, &normals);
-            let (cm, crep) = cloud::consensus_mesh(&c, &stars);
-            let mut notes = Vec::new();
-            let cm: Mesh = if prep {
-                prepare_mesh(cm, &MeshCfg::default(), "c", &mut notes).unwrap()
-            } else {
-                let (m, _) = mesh::repair::repair(cm).unwrap();
-                m
-            };
-            let lap = robust_laplacian(&cm, DEFAULT_MOLLIFY_FACTOR).unwrap();
-            let dt = t.elapsed().as_secs_f64();
-            let e = spectrum(&lap).map_or(f64::NAN, |l| rel_err(&l, &want));
-            if s == 0 {
-                eprintln!(
-                    "  denoise {denoise} prep {prep}: {dt:.3} s, {rep:?}, {crep}, {} verts, notes {notes:?}",
-                    cm.vertices.len()
-                );
-            }
-            errs.push(e);
+            let (c, _) = cloud::clean_cloud(&pts, &params).unwrap();
+            let e = point_cloud_laplacian(&c, 30, DEFAULT_MOLLIFY_FACTOR)
+                .map_err(|e| e.to_string())
+                .and_then(|l| spectrum(&l));
+            errs.push(e.map_or(f64::NAN, |l| rel_err(&l, &want)));
         }
         eprintln!(
-            "{}: reference {:.4} ({t_ref:.2} s)  consensus raw {:.4}  +prep {:.4}  +denoise1 {:.4}  +denoise2 {:.4}",
+            "{}: reference {:.4} ({t_ref:.2} s)  cleaned, denoise 1: {:.4}  denoise 2: {:.4}",
             f.file_name().unwrap().to_string_lossy(),
             errs[0],
             errs[1],
-            errs[2],
-            errs[3],
-            errs[4]
+            errs[2]
         );
         rows.push((f.display().to_string(), errs));
     }

@@ -7,8 +7,7 @@
 //!   `svd`) and the *star* of its local Delaunay triangulation in the tangent plane,
 //!   Sharp & Crane 2020 §5.7, as robust-laplacian 1.1 sweeps it;
 //! - [`clean`]: duplicate points merged, outlier clusters dropped, noise projected away;
-//! - [`surface`]: the union of the stars (the reference operator's triangles) or their
-//!   consensus (triangles two of their three corners agree on: a mesh).
+//! - [`surface`]: the union of the stars (the reference operator's triangles).
 pub mod clean;
 pub mod knn;
 pub mod local;
@@ -18,7 +17,7 @@ mod svd;
 pub use clean::{clean_cloud, CleanParams, CleanReport};
 pub use knn::{k_nearest, Neighbourhoods};
 pub use local::{local_stars, normals, Stars};
-pub use surface::{consensus_mesh, union_mesh, ConsensusReport};
+pub use surface::union_mesh;
 
 /// The neighbourhood size of Sharp & Crane's point-cloud Laplacian (`robust_laplacian`'s
 /// `n_neighbors` default).
