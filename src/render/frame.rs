@@ -11,6 +11,10 @@
 //!    mirror. e₂ is not signed by its own skewness because bodies are left–right symmetric:
 //!    that moment is near zero and its sign would flip from pose to pose.
 //!
+//! A point cloud (no faces) takes the same rule with each point weighing the same: μ, C and
+//! the third moments are plain means over the points. A cloud sampled area-uniformly from a
+//! surface thus estimates that surface's moments, and gets its frame up to sampling noise.
+//!
 //! Every step commutes with a rigid motion (the moments rotate with the shape, and cross
 //! products with proper rotations), so a rotated or translated copy of a mesh gets the same
 //! canonical coordinates up to round-off.
@@ -141,26 +145,62 @@ pub fn symmetric_eigen3(a: [[f64; 3]; 3]) -> ([f64; 3], [[f64; 3]; 3]) {
 }
 
 /// The canonical frame of the module's rule; `None` for a mesh of zero or non-finite area.
+/// A mesh without faces is taken as a point cloud ([`cloud_frame`] of its vertices).
 pub fn canonical_frame(m: &Mesh) -> Option<Frame> {
+    if m.faces.is_empty() {
+        return cloud_frame(&m.vertices);
+    }
     let (area, mu) = area_centroid(m)?;
-    let (variances, e) = symmetric_eigen3(covariance(m, mu, area));
-    let signed = |v: [f64; 3]| {
-        if third_moment(m, mu, v) < 0.0 {
-            v.map(|x| -x)
-        } else {
-            v
+    Some(signed_frame(mu, covariance(m, mu, area), |e| {
+        third_moment(m, mu, e)
+    }))
+}
+
+/// The canonical frame of points of equal weight; `None` for no points or moments that are
+/// not finite. One point, or points on a line, still get a frame (the Jacobi vectors of a
+/// singular covariance).
+pub fn cloud_frame(points: &[[f64; 3]]) -> Option<Frame> {
+    let n = points.len() as f64;
+    let mut mu = [0.0; 3];
+    for p in points {
+        for k in 0..3 {
+            mu[k] += p[k];
         }
-    };
+    }
+    let mu = mu.map(|x| x / n);
+    let mut c = [[0.0; 3]; 3];
+    for p in points {
+        let d = sub(*p, mu);
+        for (i, row) in c.iter_mut().enumerate() {
+            for (j, cij) in row.iter_mut().enumerate() {
+                *cij += d[i] * d[j];
+            }
+        }
+    }
+    let c = c.map(|r| r.map(|x| x / n));
+    let finite = mu.iter().chain(c.iter().flatten()).all(|x| x.is_finite());
+    (!points.is_empty() && finite).then(|| {
+        signed_frame(mu, c, |e| {
+            points.iter().map(|&p| dot(sub(p, mu), e).powi(3)).sum()
+        })
+    })
+}
+
+/// Steps 2 and 3 of the rule from the centroid, the covariance and the third moment along a
+/// unit direction: shared by surfaces and clouds.
+fn signed_frame(mu: [f64; 3], c: [[f64; 3]; 3], third: impl Fn([f64; 3]) -> f64) -> Frame {
+    let (variances, e) = symmetric_eigen3(c);
+    let signed = |v: [f64; 3]| if third(v) < 0.0 { v.map(|x| -x) } else { v };
     let e1 = normalize(signed(e[0]));
     let e3 = normalize(signed(e[2]));
     // Re-orthogonalise e3 against e1 (Jacobi vectors are orthogonal to round-off).
     let e3 = normalize(sub(e3, e1.map(|x| x * dot(e1, e3))));
     let e2 = cross(e3, e1);
-    Some(Frame {
+    Frame {
         origin: mu,
         axes: [e1, e2, e3],
         variances,
-    })
+    }
 }
 
 #[cfg(test)]
@@ -216,6 +256,40 @@ mod tests {
         };
         let x3 = third_moment(&m, [0.0; 3], [1.0, 0.0, 0.0]);
         assert!((x3 - 1.0 / 20.0).abs() < 1e-15, "{x3}");
+    }
+
+    #[test]
+    fn cloud_moments_are_plain_means() {
+        // Box corners with one corner doubled: skewed towards it along every axis.
+        let mut p: Vec<[f64; 3]> = (0..8)
+            .map(|i| {
+                [
+                    (i & 1) as f64 * 4.0,
+                    (i >> 1 & 1) as f64 * 2.0,
+                    (i >> 2) as f64,
+                ]
+            })
+            .collect();
+        p.push([4.0, 2.0, 1.0]);
+        let f = cloud_frame(&p).unwrap();
+        let mu = [20.0 / 9.0, 10.0 / 9.0, 5.0 / 9.0];
+        for k in 0..3 {
+            assert!((f.origin[k] - mu[k]).abs() < 1e-15);
+        }
+        // Variances per axis (x: 4 points at −20/9, 5 at +16/9, …) sum to the trace.
+        let trace = (2880.0 + 720.0 + 180.0) / 729.0;
+        assert!((f.variances.iter().sum::<f64>() - trace).abs() < 1e-12);
+        // The doubled corner pulls the mean its way, so the long tail (negative skew) is on
+        // the other side: e1 ≈ −x, e3 ≈ −z, and e2 = e3 × e1 ≈ +y.
+        assert!(f.axes[0][0] < -0.99 && f.axes[2][2] < -0.99, "{:?}", f.axes);
+        assert!(f.axes[1][1] > 0.99, "{:?}", f.axes);
+        assert_eq!(cloud_frame(&[]), None);
+        assert_eq!(cloud_frame(&[[1e300, 0.0, 0.0], [-1e300, 0.0, 0.0]]), None);
+        // One point: a frame at the point.
+        assert_eq!(
+            cloud_frame(&[[1.0, 2.0, 3.0]]).unwrap().origin,
+            [1.0, 2.0, 3.0]
+        );
     }
 
     #[test]

@@ -10,8 +10,18 @@
 //! margin. Pixels are sampled at their centres with a z-buffer ([`raster`]), flat Lambert
 //! shading from a fixed light and an outline on the silhouette and where a part lies in
 //! front of another. Pure: the same mesh and view give the same bytes.
+//!
+//! A mesh without faces is a point cloud, its vertices the points ([`splat`]): its frame
+//! weighs every point the same ([`frame::cloud_frame`]), its points' projected bounding box
+//! is fitted as a mesh's is, and each point is drawn as a small disc in the tangent plane
+//! of its nearest neighbours ([`knn`]), shaded by that plane's normal with the same light,
+//! z-buffer and outline, its radius a multiple of the cloud's median point spacing (so a
+//! dense cloud looks closed and a sparse one dotted). One point, or a cloud seen end-on so
+//! that it projects to one spot, is one centred dot.
 pub mod frame;
+pub mod knn;
 pub mod raster;
+pub mod splat;
 
 use frame::{canonical_frame, dot, sub};
 use serde::{Deserialize, Serialize};
@@ -55,7 +65,7 @@ pub enum RenderError {
     Size(u32),
     #[error("the view angles must be finite")]
     Angles,
-    #[error("the mesh has no area to draw (no faces, or all of them degenerate)")]
+    #[error("the mesh has nothing to draw (faces all degenerate, or no faces and no points)")]
     NoArea,
     #[error("a face refers to vertex {0}, which does not exist")]
     BadIndex(u32),
@@ -159,28 +169,43 @@ fn lin(a: f64, u: [f64; 3], b: f64, v: [f64; 3]) -> [f64; 3] {
 }
 
 /// Pixel size in model units and the screen coordinates of every vertex: x right and y
-/// down in pixels, z towards the viewer in pixels; the projected bounding box is centred
-/// and its larger side spans `size · (1 − 2·MARGIN)` pixels.
+/// down in pixels, z towards the viewer in pixels; the projected bounding box (of the
+/// faces' vertices, or of every point of a cloud) is centred and its larger side spans
+/// `size · (1 − 2·MARGIN)` pixels. A cloud that projects to one spot (an extent below 1e-9
+/// of its depth range: round-off, not shape) is centred at zero scale (pixel size ∞).
 pub fn screen_coordinates(
     m: &crate::mesh::Mesh,
     t: &ViewTransform,
     size: u32,
 ) -> Result<(f64, Vec<[f64; 3]>), RenderError> {
     let v: Vec<[f64; 3]> = m.vertices.iter().map(|&x| t.apply(x)).collect();
-    let used = m.faces.iter().flatten().map(|&i| v[i as usize]);
-    let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
-    for p in used {
-        for k in 0..2 {
+    let cloud = m.faces.is_empty();
+    let (mut lo, mut hi) = ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]);
+    let mut extend = |p: [f64; 3]| {
+        for k in 0..3 {
             lo[k] = lo[k].min(p[k]);
             hi[k] = hi[k].max(p[k]);
         }
+    };
+    if cloud {
+        v.iter().for_each(|&p| extend(p));
+    } else {
+        m.faces
+            .iter()
+            .flatten()
+            .for_each(|&i| extend(v[i as usize]));
     }
     let extent = (hi[0] - lo[0]).max(hi[1] - lo[1]);
-    if !(extent > 0.0 && extent.is_finite()) {
+    let spot = cloud && (extent == 0.0 || extent <= 1e-9 * (hi[2] - lo[2]));
+    if !(extent > 0.0 && extent.is_finite() || spot) {
         return Err(RenderError::NoArea);
     }
     let s = size as f64;
-    let k = s * (1.0 - 2.0 * MARGIN) / extent;
+    let k = if spot {
+        0.0
+    } else {
+        s * (1.0 - 2.0 * MARGIN) / extent
+    };
     let (cx, cy) = ((lo[0] + hi[0]) / 2.0, (lo[1] + hi[1]) / 2.0);
     let screen = v
         .iter()
@@ -195,11 +220,22 @@ pub fn screen_coordinates(
     Ok((1.0 / k, screen))
 }
 
-/// Draws `m` in its canonical view (module doc).
+/// Draws `m` in its canonical view (module doc): its faces, or its points if it has none.
 pub fn render_mesh(m: &crate::mesh::Mesh, view: &ViewParams) -> Result<GreyImage, RenderError> {
     let t = view_transform(m, view)?;
-    let (_, screen) = screen_coordinates(m, &t, view.size)?;
-    Ok(raster::rasterize(&screen, &m.faces, view.size as usize))
+    let (pixel, screen) = screen_coordinates(m, &t, view.size)?;
+    let size = view.size as usize;
+    if !m.faces.is_empty() {
+        return Ok(raster::rasterize(&screen, &m.faces, size));
+    }
+    let shape = splat::estimate(&m.vertices);
+    let spacing_px = shape
+        .spacing
+        .filter(|_| pixel.is_finite())
+        .map(|h| h / pixel);
+    let r = splat::radius_px(spacing_px, size as f64 * (1.0 - 2.0 * MARGIN));
+    let normals = splat::view_normals(&shape, &t.rows);
+    Ok(splat::rasterize(&screen, &normals, r, size))
 }
 
 /// 8-bit greyscale PNG of an image (deflate "high", adaptive filters: small, and the same

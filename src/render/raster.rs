@@ -93,12 +93,12 @@ pub fn rasterize(screen: &[[f64; 3]], faces: &[[u32; 3]], size: usize) -> GreyIm
 }
 
 /// First pixel whose centre can lie at or after coordinate `v`.
-fn pixel_from(v: f64) -> usize {
+pub(super) fn pixel_from(v: f64) -> usize {
     (v - 0.5).ceil().max(0.0) as usize
 }
 
 /// One past the last pixel whose centre can lie at or before `v`, clipped to the image.
-fn pixel_to(v: f64, size: usize) -> usize {
+pub(super) fn pixel_to(v: f64, size: usize) -> usize {
     ((v - 0.5).floor() + 1.0).clamp(0.0, size as f64) as usize
 }
 
@@ -117,7 +117,7 @@ fn facing_normal(t: [[f64; 3]; 3]) -> [f64; 3] {
 
 /// Outline test of a covered pixel: a 4-neighbour (or the image border) is background, or
 /// a 4-neighbour is nearer by more than [`CREASE_DEPTH_PX`].
-fn outlined(depth: &[f64], size: usize, p: usize) -> bool {
+pub(super) fn outlined(depth: &[f64], size: usize, p: usize) -> bool {
     let (x, y) = (p % size, p / size);
     let here = depth[p];
     let mut neighbours = [None; 4];

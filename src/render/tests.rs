@@ -291,3 +291,273 @@ fn one_body_in_random_rigid_motions_gives_one_picture() {
     eprintln!("upside down: silhouette IoU {iou:.3}");
     assert!(iou < 0.6);
 }
+
+// ------------------------------------------------------------------ point clouds
+
+/// `n` points on `m`'s surface, area-uniform: a triangle with probability ∝ area, then a
+/// uniform barycentric point.
+fn sample_surface(m: &Mesh, n: usize, seed: u64) -> Vec<[f64; 3]> {
+    use rand::{RngExt, SeedableRng};
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    let mut cumulative = Vec::with_capacity(m.faces.len());
+    let mut total = 0.0;
+    for f in &m.faces {
+        let t = f.map(|i| m.vertices[i as usize]);
+        total += triangle_area(t[0], t[1], t[2]);
+        cumulative.push(total);
+    }
+    (0..n)
+        .map(|_| {
+            let u: f64 = rng.random_range(0.0..total);
+            let fi = cumulative
+                .partition_point(|&c| c <= u)
+                .min(m.faces.len() - 1);
+            let [a, b, c] = m.faces[fi].map(|i| m.vertices[i as usize]);
+            let (r1, r2): (f64, f64) = (rng.random_range(0.0..1.0), rng.random_range(0.0..1.0));
+            let s = r1.sqrt();
+            let w = [1.0 - s, s * (1.0 - r2), s * r2];
+            [0, 1, 2].map(|k| w[0] * a[k] + w[1] * b[k] + w[2] * c[k])
+        })
+        .collect()
+}
+
+fn cloud(points: Vec<[f64; 3]>) -> Mesh {
+    Mesh {
+        vertices: points,
+        faces: Vec::new(),
+    }
+}
+
+/// `n` points uniform on the unit sphere (z uniform in [−1, 1], longitude uniform).
+fn unit_sphere_points(n: usize, seed: u64) -> Vec<[f64; 3]> {
+    use rand::{RngExt, SeedableRng};
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    (0..n)
+        .map(|_| {
+            let z: f64 = rng.random_range(-1.0..1.0);
+            let phi: f64 = rng.random_range(0.0..std::f64::consts::TAU);
+            let rho = (1.0 - z * z).sqrt();
+            [rho * phi.cos(), rho * phi.sin(), z]
+        })
+        .collect()
+}
+
+fn differing_pixels(a: &GreyImage, b: &GreyImage) -> usize {
+    a.pixels
+        .iter()
+        .zip(&b.pixels)
+        .filter(|(x, y)| x != y)
+        .count()
+}
+
+#[test]
+fn a_dense_sphere_cloud_is_a_closed_disc_shaded_like_the_mesh() {
+    let m = cloud(unit_sphere_points(40_000, 1));
+    let view = ViewParams {
+        size: 128,
+        yaw: 0.0,
+        pitch: 0.0,
+    };
+    let img = render_mesh(&m, &view).unwrap();
+    let t = view_transform(&m, &view).unwrap();
+    let (pixel, screen) = screen_coordinates(&m, &t, 128).unwrap();
+    // The centre projects to the mean of the points (the frame's origin, view z = 0).
+    let o = t.apply([0.0; 3]);
+    let c0 = screen.iter().zip(&m.vertices).next().unwrap();
+    let c = [
+        c0.0[0] - (t.apply(*c0.1)[0] - o[0]) / pixel,
+        c0.0[1] + (t.apply(*c0.1)[1] - o[1]) / pixel,
+    ];
+    let r = 1.0 / pixel;
+    let disc = std::f64::consts::PI * r * r;
+    let covered = img.covered() as f64;
+    eprintln!("covered {covered} px, π r² = {disc:.1} px (r = {r:.2} px)");
+    assert!((covered - disc).abs() < 0.02 * disc, "{covered} vs {disc}");
+    let (mut errors, mut count, mut holes) = (0.0, 0usize, 0usize);
+    let mut bins = [(0.0, 0usize); 5];
+    for y in 0..128 {
+        for x in 0..128 {
+            let v = img.pixels[y * 128 + x];
+            let (dx, dy) = (x as f64 + 0.5 - c[0], y as f64 + 0.5 - c[1]);
+            let d = (dx * dx + dy * dy).sqrt();
+            if d > r + 1.0 {
+                assert_eq!(v, BACKGROUND, "outside the disc at ({x}, {y})");
+            }
+            if d < 0.85 * r {
+                holes += usize::from(v == BACKGROUND || v == OUTLINE);
+                if v == BACKGROUND || v == OUTLINE {
+                    continue;
+                }
+                let n = [dx / r, -dy / r, (1.0 - (d / r).powi(2)).sqrt()];
+                errors += (v as f64 - shade_level(lambert(n)) as f64).abs();
+                count += 1;
+                let ndl = frame::dot(n, normalize(raster::LIGHT));
+                let b = (((ndl + 1.0) / 2.0 * 5.0) as usize).min(4);
+                bins[b].0 += v as f64;
+                bins[b].1 += 1;
+            }
+        }
+    }
+    let mean_error = errors / count as f64;
+    eprintln!("mean |shade − Lambert| {mean_error:.2}, {holes} holes or specks of {count}");
+    assert!(holes * 200 < count, "{holes} of {count} inner pixels open");
+    assert!(mean_error < 4.0, "mean |shade − Lambert| = {mean_error}");
+    let means: Vec<f64> = bins
+        .iter()
+        .filter(|b| b.1 > 20)
+        .map(|b| b.0 / b.1 as f64)
+        .collect();
+    assert!(means.len() >= 3, "{bins:?}");
+    assert!(means.windows(2).all(|w| w[1] > w[0] + 5.0), "{means:?}");
+}
+
+#[test]
+fn a_sparse_cloud_is_dots() {
+    // 300 points on the sphere: the radius reaches its cap, most of the disc stays open.
+    let m = cloud(unit_sphere_points(300, 2));
+    let view = ViewParams::with_size(128);
+    let img = render_mesh(&m, &view).unwrap();
+    let t = view_transform(&m, &view).unwrap();
+    let (pixel, _) = screen_coordinates(&m, &t, 128).unwrap();
+    let disc = std::f64::consts::PI / (pixel * pixel);
+    let share = img.covered() as f64 / disc;
+    eprintln!("sparse cloud covers {share:.3} of its disc");
+    assert!(share > 0.05 && share < 0.5, "{share}");
+}
+
+#[test]
+fn a_cloud_gets_the_frame_of_the_surface_it_was_sampled_from() {
+    let m = lopsided();
+    let f = frame::canonical_frame(&m).unwrap();
+    let g = frame::canonical_frame(&cloud(sample_surface(&m, 50_000, 3))).unwrap();
+    let g2 = frame::cloud_frame(&sample_surface(&m, 50_000, 3)).unwrap();
+    assert_eq!(g, g2);
+    for k in 0..3 {
+        let cos = frame::dot(f.axes[k], g.axes[k]);
+        eprintln!(
+            "axis {k}: cos {cos:.5}, variance {} vs {}",
+            f.variances[k], g.variances[k]
+        );
+        assert!(cos > 0.995, "axis {k}: {:?} vs {:?}", f.axes[k], g.axes[k]);
+        assert!((f.origin[k] - g.origin[k]).abs() < 0.02);
+        assert!((f.variances[k] / g.variances[k] - 1.0).abs() < 0.03);
+    }
+}
+
+#[test]
+fn a_sampled_cloud_has_the_silhouette_of_its_mesh() {
+    let spec = crate::procedural::demo::DemoSpec::default();
+    let body = crate::procedural::demo::generate_shape(&spec, 1, 0);
+    for (name, m, n) in [("lopsided", lopsided(), 30_000), ("body", body, 30_000)] {
+        for view in [ViewParams::THUMBNAIL, ViewParams::with_size(256)] {
+            let a = render_mesh(&m, &view).unwrap();
+            let b = render_mesh(&cloud(sample_surface(&m, n, 4)), &view).unwrap();
+            let iou = silhouette_iou(&a, &b);
+            eprintln!("{name} at {} px: silhouette IoU {iou:.3}", view.size);
+            assert!(iou > 0.9, "{name} at {} px: IoU {iou}", view.size);
+        }
+    }
+}
+
+#[test]
+fn rotated_and_translated_clouds_give_the_same_picture() {
+    let points = sample_surface(&lopsided(), 20_000, 5);
+    let view = ViewParams::THUMBNAIL;
+    let a = render_mesh(&cloud(points.clone()), &view).unwrap();
+    for (axis, angle, shift) in [
+        ([0.3, -1.0, 0.5], 1.1, [10.0, -3.0, 7.5]),
+        ([1.0, 1.0, 1.0], 2.9, [0.0, 0.0, -100.0]),
+    ] {
+        let m = moved(&cloud(points.clone()), axis, angle, shift);
+        let b = render_mesh(&m, &view).unwrap();
+        // Round-off can flip a pixel centre on a splat's rim or a z-test between nearly
+        // coincident splats.
+        let differ = differing_pixels(&a, &b);
+        eprintln!("cloud rotated about {axis:?}: {differ} pixels differ");
+        assert!(differ <= 20, "{differ} pixels differ (axis {axis:?})");
+    }
+}
+
+#[test]
+fn cloud_pictures_are_deterministic() {
+    let m = cloud(sample_surface(&lopsided(), 20_000, 6));
+    let view = ViewParams::with_size(96);
+    let png = render_png(&m, &view).unwrap();
+    assert_eq!(png, render_png(&m, &view).unwrap());
+    // On a one-thread pool too (nothing in the renderer may depend on the pool).
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .unwrap();
+    assert_eq!(pool.install(|| render_png(&m, &view).unwrap()), png);
+}
+
+#[test]
+fn tiny_and_degenerate_clouds_are_dots() {
+    let view = ViewParams::with_size(100);
+    let dot_area = |img: &GreyImage| img.covered();
+    // One point, and many at one position: one centred dot of the largest radius.
+    let one = render_mesh(&cloud(vec![[1.0, 2.0, 3.0]]), &view).unwrap();
+    let same = render_mesh(&cloud(vec![[1.0, 2.0, 3.0]; 50]), &view).unwrap();
+    assert_eq!(one, same);
+    let r = splat::MAX_RADIUS * 100.0 * (1.0 - 2.0 * MARGIN);
+    let area = std::f64::consts::PI * r * r;
+    assert!(
+        (dot_area(&one) as f64 - area).abs() < 0.5 * area + 4.0,
+        "{}",
+        dot_area(&one)
+    );
+    for y in [49, 50] {
+        for x in [49, 50] {
+            assert_ne!(one.pixels[y * 100 + x], BACKGROUND);
+        }
+    }
+    // Two points: two dots, one at the top and one at the bottom of the fitted box (the
+    // long axis is vertical).
+    let two = render_mesh(&cloud(vec![[0.0; 3], [0.0, 0.0, 5.0]]), &view).unwrap();
+    assert!(
+        dot_area(&two) >= 2 * dot_area(&one) - 4,
+        "{}",
+        dot_area(&two)
+    );
+    let row = |y: usize| (0..100).any(|x| two.pixels[y * 100 + x] != BACKGROUND);
+    assert!(row(6) && row(93) && !row(50));
+    // Seen end-on (pitch 90°: the long axis along the view), they project to one spot.
+    let end_on = ViewParams {
+        size: 100,
+        yaw: 0.0,
+        pitch: 90.0,
+    };
+    let spot = render_mesh(&cloud(vec![[0.0; 3], [0.0, 0.0, 5.0]]), &end_on).unwrap();
+    assert!(spot.covered() > 0 && spot.pixels[50 * 100 + 50] != BACKGROUND);
+    // Collinear points: no plane, drawn as discs facing the viewer.
+    let line: Vec<[f64; 3]> = (0..40).map(|i| [i as f64, 0.0, 0.0]).collect();
+    assert!(render_mesh(&cloud(line), &view).unwrap().covered() > 0);
+}
+
+#[test]
+fn bad_clouds_are_errors() {
+    let view = ViewParams::THUMBNAIL;
+    assert_eq!(
+        render_mesh(&cloud(Vec::new()), &view),
+        Err(RenderError::NoArea)
+    );
+    assert_eq!(
+        render_mesh(&cloud(vec![[0.0; 3], [f64::NAN, 0.0, 0.0]]), &view),
+        Err(RenderError::NonFinite)
+    );
+    assert_eq!(
+        render_mesh(&cloud(vec![[f64::INFINITY, 0.0, 0.0]]), &view),
+        Err(RenderError::NonFinite)
+    );
+    // Moments that overflow.
+    assert_eq!(
+        render_mesh(&cloud(vec![[1e300, 0.0, 0.0], [-1e300, 1.0, 0.0]]), &view),
+        Err(RenderError::NoArea)
+    );
+    let m = cloud(vec![[0.0; 3], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]);
+    assert_eq!(
+        render_mesh(&m, &ViewParams::with_size(8)),
+        Err(RenderError::Size(8))
+    );
+}
