@@ -273,8 +273,8 @@ mod tests {
         p.push([4.0, 2.0, 1.0]);
         let f = cloud_frame(&p).unwrap();
         let mu = [20.0 / 9.0, 10.0 / 9.0, 5.0 / 9.0];
-        for k in 0..3 {
-            assert!((f.origin[k] - mu[k]).abs() < 1e-15);
+        for (o, m) in f.origin.iter().zip(mu) {
+            assert!((o - m).abs() < 1e-15);
         }
         // Variances per axis (x: 4 points at −20/9, 5 at +16/9, …) sum to the trace.
         let trace = (2880.0 + 720.0 + 180.0) / 729.0;

@@ -1,5 +1,5 @@
 //! k nearest neighbours of points in 3D: a k-d tree built by median splits on the widest
-//! axis. Sequential and a pure function of the points (ties broken by index), so a cloud's
+//! axis. Sequential and a pure function of the points in their order, so a cloud's
 //! neighbourhoods, hence its picture, do not depend on the thread count.
 
 /// Points per leaf.

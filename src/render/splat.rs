@@ -11,10 +11,12 @@
 //! Radius (pixels) = [`SPACINGS`] × the cloud's median spacing, at most [`MAX_RADIUS`] of
 //! the fitted extent and at least [`MIN_RADIUS_PX`]. For points spread at random on a
 //! surface, a share 2^(−c²) of it lies farther than c median spacings from every point, so
-//! c = 3 leaves 0.2% open: a dense cloud reads as a closed surface. A sparse one reaches the
-//! cap first and reads as dots (a body below a few thousand points, a sphere below ~20k).
-//! Without a spacing (one point, or all at one position) or when the cloud projects to one
-//! spot, the radius is the cap.
+//! c = 3.5 leaves 0.02% open, and the pixels so left open inside the picture are filled
+//! from their neighbours ([`fill_pinholes`]): a dense cloud reads as a closed surface. A
+//! sparse one reaches the cap first and reads as dots (a body below a few thousand points,
+//! a sphere below ~20k). Without a spacing (one point, or all at one position) or when the
+//! cloud projects to one spot, the radius is the cap. Splats lie in their tangent planes,
+//! so those at the rim are seen edge-on and the silhouette does not grow by the radius.
 use super::frame::{dot, symmetric_eigen3};
 use super::knn::KdTree;
 use super::raster::{
