@@ -18,9 +18,9 @@
 //! Every step commutes with a rigid motion (the moments rotate with the shape, and cross
 //! products with proper rotations), so a rotated or translated copy of a mesh gets the same
 //! canonical coordinates up to round-off.
+pub use crate::linalg::symmetric_eigen3;
 use crate::mesh::repair::triangle_area;
 use crate::mesh::Mesh;
-pub use crate::linalg::symmetric_eigen3;
 
 /// Origin and orthonormal right-handed axes (`axes[k]` is e_{k+1}), variances descending.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -17,12 +17,13 @@
 //! a sphere below ~20k). Without a spacing (one point, or all at one position) or when the
 //! cloud projects to one spot, the radius is the cap. Splats lie in their tangent planes,
 //! so those at the rim are seen edge-on and the silhouette does not grow by the radius.
-use super::frame::{dot, symmetric_eigen3};
+use super::frame::dot;
 use super::knn::KdTree;
 use super::raster::{
     lambert, outlined, pixel_from, pixel_to, shade_level, BACKGROUND, CREASE_DEPTH_PX, OUTLINE,
 };
 use super::GreyImage;
+use crate::linalg::symmetric_eigen3;
 
 /// Neighbours (the point included) whose principal axes give a point's normal.
 pub const NORMAL_NEIGHBOURS: usize = 12;
