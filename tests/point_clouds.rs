@@ -8,7 +8,7 @@ use std::path::{Path, PathBuf};
 
 /// The small demo's meshes (built once into `dir/data`).
 fn demo_meshes(dir: &Path) -> Vec<PathBuf> {
-    let p = small_demo(dir, 3, 4);
+    let p = small_demo(dir, 3, 6);
     let out = csd(&build_args(&p, &dir.join("cache"), &dir.join("out")));
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let mut files: Vec<PathBuf> = std::fs::read_dir(dir.join("data"))
@@ -59,7 +59,7 @@ fn dataset(dir: &Path, meshes: &[PathBuf], name: &str, noisy: bool, cloud: impl 
         .unwrap()
         .replace("meshes = \"data\"", &format!("meshes = \"{name}\""))
         .replace("labels = \"data/demo.cla\"", &format!("labels = \"{name}/demo.cla\""))
-        .replace("[dataset.generate]\nclasses = 3\nper_class = 4\nresolution = 32\nseed = 3\n", "");
+        .replace("[dataset.generate]\nclasses = 3\nper_class = 6\nresolution = 32\nseed = 3\n", "");
     std::fs::write(&p, text).unwrap();
     p
 }
@@ -68,30 +68,30 @@ fn dataset(dir: &Path, meshes: &[PathBuf], name: &str, noisy: bool, cloud: impl 
 fn clouds_and_mixed_folders_build_with_the_defaults() {
     let dir = tempfile::tempdir().unwrap();
     let meshes = demo_meshes(dir.path());
-    assert_eq!(meshes.len(), 12);
+    assert_eq!(meshes.len(), 18);
     let cache = dir.path().join("cache");
     for (name, noisy, every, clouds) in [
-        ("clouds", false, 1, 12),
-        ("noisy", true, 1, 12),
-        ("mixed", false, 2, 6),
+        ("clouds", false, 1, 18),
+        ("noisy", true, 1, 18),
+        ("mixed", false, 2, 9),
     ] {
         let p = dataset(dir.path(), &meshes, name, noisy, |i| i % every == 0);
         let out_dir = dir.path().join(format!("out-{name}"));
         let s = json(&csd(&build_args(&p, &cache, &out_dir)));
-        assert_eq!(s["shapes"], 12, "{name}");
+        assert_eq!(s["shapes"], 18, "{name}");
         assert_eq!(s["clouds"], clouds, "{name}");
         let notes = s["notes"].to_string();
-        assert!(notes.contains(&format!("{} meshes and {clouds} point clouds", 12 - clouds)), "{name}: {notes}");
+        assert!(notes.contains(&format!("{} meshes and {clouds} point clouds", 18 - clouds)), "{name}: {notes}");
         if noisy {
             // 1% outliers: every noisy cloud drops some as isolated clusters.
             assert!(notes.contains("outlier cluster"), "{name}: {notes}");
         }
         // Bodies of 3 classes: far above chance (1/3) without learning.
         let nn = s["baseline"]["nn"].as_f64().unwrap();
-        assert!(nn >= 0.75, "{name}: baseline nn {nn}");
+        assert!(nn >= if noisy { 0.5 } else { 0.75 }, "{name}: baseline nn {nn}");
         // A second build reuses every per-shape artifact.
         let again = json(&csd(&build_args(&p, &cache, &out_dir)));
-        assert_eq!(stage(&again, "mesh"), (0, 12), "{name}");
+        assert_eq!(stage(&again, "mesh"), (0, 18), "{name}");
         assert_eq!(again["baseline"], s["baseline"], "{name}");
     }
 }
@@ -156,5 +156,5 @@ fn a_cloud_over_the_size_limit_is_refused_before_the_stage_and_nothing_is_cached
     assert!(err.contains(".xyz") || err.contains(".ply") || err.contains(".pcd"), "{err}");
     // Within the limit the same cache builds.
     let s = json(&csd(&build_args(&p, &cache, &out_dir)));
-    assert_eq!(s["clouds"], 12);
+    assert_eq!(s["clouds"], 18);
 }

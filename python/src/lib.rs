@@ -219,7 +219,7 @@ fn laplacian<'py>(
 ) -> PyResult<CscParts<'py>> {
     let cfg = laplacian_cfg(kind, mollify)?;
     let mesh = to_mesh(&v, &f)?;
-    let lap = heavy(py, || q::laplacian_of(&mesh, &cfg).map_err(spectral_error))?;
+    let lap = heavy(py, || q::laplacian_of(&mesh, &cfg, &Default::default()).map_err(spectral_error))?;
     let (indptr, indices, data) = lap.stiffness.into_raw_storage();
     Ok((
         PyArray1::from_vec(py, indptr.into_iter().map(|x| x as i64).collect()),
@@ -275,7 +275,7 @@ fn eigenpairs_mesh<'py>(
     let mesh = to_mesh(&v, &f)?;
     let params = eigen_params(k, shift, tol, slices);
     let e = heavy(py, || {
-        let lap = q::laplacian_of(&mesh, &cfg).map_err(spectral_error)?;
+        let lap = q::laplacian_of(&mesh, &cfg, &Default::default()).map_err(spectral_error)?;
         spectral::smallest_eigenpairs(&lap, &params).map_err(spectral_error)
     })?;
     pairs_arrays(py, e.values, e.n, e.vectors)

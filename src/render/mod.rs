@@ -14,12 +14,11 @@
 //! A mesh without faces is a point cloud, its vertices the points ([`splat`]): its frame
 //! weighs every point the same ([`frame::cloud_frame`]), its points' projected bounding box
 //! is fitted as a mesh's is, and each point is drawn as a small disc in the tangent plane
-//! of its nearest neighbours ([`knn`]), shaded by that plane's normal with the same light,
+//! of its nearest neighbours (a `kiddo` k-d tree), shaded by that plane's normal with the same light,
 //! z-buffer and outline, its radius a multiple of the cloud's median point spacing (so a
 //! dense cloud looks closed and a sparse one dotted). One point, or a cloud seen end-on so
 //! that it projects to one spot, is one centred dot.
 pub mod frame;
-pub mod knn;
 pub mod raster;
 pub mod splat;
 

@@ -18,7 +18,8 @@
 //! cloud projects to one spot, the radius is the cap. Splats lie in their tangent planes,
 //! so those at the rim are seen edge-on and the silhouette does not grow by the radius.
 use super::frame::dot;
-use super::knn::KdTree;
+use kiddo::{ImmutableKdTree, SquaredEuclidean};
+use std::num::NonZero;
 use super::raster::{
     lambert, outlined, pixel_from, pixel_to, shade_level, BACKGROUND, CREASE_DEPTH_PX, OUTLINE,
 };
@@ -46,12 +47,23 @@ pub struct CloudShape {
 
 /// Normals and spacing of the module doc (finite coordinates).
 pub fn estimate(points: &[[f64; 3]]) -> CloudShape {
-    let tree = KdTree::new(points);
-    let mut near = Vec::with_capacity(NORMAL_NEIGHBOURS);
     let mut spacings = Vec::with_capacity(points.len());
     let mut normals = vec![None; points.len()];
-    for &i in tree.leaf_order() {
-        tree.nearest(points[i as usize], NORMAL_NEIGHBOURS, &mut near);
+    let Some(k) = NonZero::new(NORMAL_NEIGHBOURS.min(points.len())) else {
+        return CloudShape {
+            normals,
+            spacing: None,
+        };
+    };
+    let tree: ImmutableKdTree<f64, 3> = ImmutableKdTree::new_from_slice(points);
+    let mut near: Vec<(f64, u32)> = Vec::with_capacity(NORMAL_NEIGHBOURS);
+    for i in 0..points.len() {
+        near.clear();
+        near.extend(
+            tree.nearest_n::<SquaredEuclidean>(&points[i], k)
+                .iter()
+                .map(|f| (f.distance, f.item as u32)),
+        );
         if let Some(&(d, _)) = near.iter().find(|x| x.0 > 0.0) {
             spacings.push(d.sqrt());
         }
