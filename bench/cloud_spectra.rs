@@ -68,10 +68,19 @@ fn main() {
             .and_then(|l| spectrum(&l));
         let t_ref = t.elapsed().as_secs_f64();
         if let Ok(l) = &reference {
-            let r: Vec<String> = l.iter().zip(&want).take(12).map(|(a, b)| format!("{:+.3}", a / b - 1.0)).collect();
+            let r: Vec<String> = l
+                .iter()
+                .zip(&want)
+                .take(12)
+                .map(|(a, b)| format!("{:+.3}", a / b - 1.0))
+                .collect();
             let lap = point_cloud_laplacian(&pts, 30, DEFAULT_MOLLIFY_FACTOR).unwrap();
             let ml = robust_laplacian(&m, DEFAULT_MOLLIFY_FACTOR).unwrap();
-            eprintln!("  reference signed: {} area ratio {:.4}", r.join(" "), lap.mass.iter().sum::<f64>() / ml.mass.iter().sum::<f64>());
+            eprintln!(
+                "  reference signed: {} area ratio {:.4}",
+                r.join(" "),
+                lap.mass.iter().sum::<f64>() / ml.mass.iter().sum::<f64>()
+            );
         }
         errs.push(reference.map_or(f64::NAN, |l| rel_err(&l, &want)));
         for denoise in [1, 2] {

@@ -147,8 +147,9 @@ pub fn bench_shape(path: &Path, opts: &BenchOptions) -> Result<ShapeTiming, Stri
     let raw = mesh::parse_mesh(&bytes, format).map_err(|e| format!("{at}: {e}"))?;
     let cloud = crate::engine::config::CloudCfg::default();
     let (mut m, _report) = if raw.faces.is_empty() {
-        let c = crate::engine::queries::prepare_cloud(raw, &cloud, &at.to_string(), &mut Vec::new())
-            .map_err(|e| e.to_string())?;
+        let c =
+            crate::engine::queries::prepare_cloud(raw, &cloud, &at.to_string(), &mut Vec::new())
+                .map_err(|e| e.to_string())?;
         (c, Default::default())
     } else {
         mesh::repair::repair(raw).map_err(|e| format!("{at}: {e}"))?

@@ -294,7 +294,6 @@ pub fn symmetric_eigen3(a: [[f64; 3]; 3]) -> ([f64; 3], [[f64; 3]; 3]) {
     (values, vectors)
 }
 
-
 #[cfg(test)]
 mod tests {
     use super::*;

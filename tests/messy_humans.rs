@@ -144,7 +144,9 @@ fn deviations(
         let mut notes = Vec::new();
         let m = prepare_mesh(raw, cfg, &stem, &mut notes).unwrap();
         let spectrum = |m: &csd::mesh::Mesh| {
-            let (e, _) = unit_area_eigenpairs(&laplacian_of(m, lap, &Default::default()).unwrap(), &params).unwrap();
+            let (e, _) =
+                unit_area_eigenpairs(&laplacian_of(m, lap, &Default::default()).unwrap(), &params)
+                    .unwrap();
             e.values
         };
         let (a, b) = (spectrum(&m), spectrum(&g.retriangulated));

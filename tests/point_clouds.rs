@@ -10,7 +10,11 @@ use std::path::{Path, PathBuf};
 fn demo_meshes(dir: &Path) -> Vec<PathBuf> {
     let p = small_demo(dir, 3, 6);
     let out = csd(&build_args(&p, &dir.join("cache"), &dir.join("out")));
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let mut files: Vec<PathBuf> = std::fs::read_dir(dir.join("data"))
         .unwrap()
         .map(|e| e.unwrap().path())
@@ -36,7 +40,13 @@ fn write_cloud(path: &Path, points: Vec<[f64; 3]>) {
 }
 
 /// A copy of the demo in `name/`: shape i a cloud (formats in turn) when `cloud(i)`, else its mesh.
-fn dataset(dir: &Path, meshes: &[PathBuf], name: &str, noisy: bool, cloud: impl Fn(usize) -> bool) -> PathBuf {
+fn dataset(
+    dir: &Path,
+    meshes: &[PathBuf],
+    name: &str,
+    noisy: bool,
+    cloud: impl Fn(usize) -> bool,
+) -> PathBuf {
     let d = dir.join(name);
     std::fs::create_dir_all(&d).unwrap();
     std::fs::copy(dir.join("data/demo.cla"), d.join("demo.cla")).unwrap();
@@ -58,8 +68,14 @@ fn dataset(dir: &Path, meshes: &[PathBuf], name: &str, noisy: bool, cloud: impl 
     let text = std::fs::read_to_string(dir.join("small.toml"))
         .unwrap()
         .replace("meshes = \"data\"", &format!("meshes = \"{name}\""))
-        .replace("labels = \"data/demo.cla\"", &format!("labels = \"{name}/demo.cla\""))
-        .replace("[dataset.generate]\nclasses = 3\nper_class = 6\nresolution = 32\nseed = 3\n", "");
+        .replace(
+            "labels = \"data/demo.cla\"",
+            &format!("labels = \"{name}/demo.cla\""),
+        )
+        .replace(
+            "[dataset.generate]\nclasses = 3\nper_class = 6\nresolution = 32\nseed = 3\n",
+            "",
+        );
     std::fs::write(&p, text).unwrap();
     p
 }
@@ -81,14 +97,20 @@ fn clouds_and_mixed_folders_build_with_the_defaults() {
         assert_eq!(s["shapes"], 18, "{name}");
         assert_eq!(s["clouds"], clouds, "{name}");
         let notes = s["notes"].to_string();
-        assert!(notes.contains(&format!("{} meshes and {clouds} point clouds", 18 - clouds)), "{name}: {notes}");
+        assert!(
+            notes.contains(&format!("{} meshes and {clouds} point clouds", 18 - clouds)),
+            "{name}: {notes}"
+        );
         if noisy {
             // 1% outliers: every noisy cloud drops some as isolated clusters.
             assert!(notes.contains("outlier cluster"), "{name}: {notes}");
         }
         // Bodies of 3 classes: far above chance (1/3) without learning.
         let nn = s["baseline"]["nn"].as_f64().unwrap();
-        assert!(nn >= if noisy { 0.5 } else { 0.75 }, "{name}: baseline nn {nn}");
+        assert!(
+            nn >= if noisy { 0.5 } else { 0.75 },
+            "{name}: baseline nn {nn}"
+        );
         // A second build reuses every per-shape artifact.
         let again = json(&csd(&build_args(&p, &cache, &out_dir)));
         assert_eq!(stage(&again, "mesh"), (0, 18), "{name}");
@@ -104,8 +126,14 @@ fn refuses(path: &Path, extra: &[&str], what: &str) {
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(!out.status.success(), "{what}: accepted");
     assert!(!err.contains("panicked"), "{what}: {err}");
-    let line = err.lines().find(|l| l.starts_with("error")).unwrap_or_else(|| panic!("{what}: {err}"));
-    assert!(line.contains(path.file_name().unwrap().to_str().unwrap()), "{what}: {line}");
+    let line = err
+        .lines()
+        .find(|l| l.starts_with("error"))
+        .unwrap_or_else(|| panic!("{what}: {err}"));
+    assert!(
+        line.contains(path.file_name().unwrap().to_str().unwrap()),
+        "{what}: {line}"
+    );
     assert!(line.contains(what), "{what}: {line}");
 }
 
@@ -128,16 +156,33 @@ fn bad_clouds_are_refused_with_one_line() {
     let plane: Vec<[f64; 3]> = (0..900)
         .map(|i| {
             let t = i as f64;
-            [(i % 30) as f64 + 0.3 * (t * 1.7).sin(), (i / 30) as f64 + 0.3 * (t * 2.3).cos(), 0.0]
+            [
+                (i % 30) as f64 + 0.3 * (t * 1.7).sin(),
+                (i / 30) as f64 + 0.3 * (t * 2.3).cos(),
+                0.0,
+            ]
         })
         .collect();
     write_cloud(&d.join("plane.xyz"), plane);
-    let out = csd(&["spectrum", d.join("plane.xyz").to_str().unwrap(), "--k", "6", "--json"]);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let out = csd(&[
+        "spectrum",
+        d.join("plane.xyz").to_str().unwrap(),
+        "--k",
+        "6",
+        "--json",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(v["faces"], 0);
     let l = v["eigenvalues"].as_array().unwrap();
-    assert!(l[0].as_f64().unwrap().abs() < 1e-8 && l[1].as_f64().unwrap() > 1e-4, "{l:?}");
+    assert!(
+        l[0].as_f64().unwrap().abs() < 1e-8 && l[1].as_f64().unwrap() > 1e-4,
+        "{l:?}"
+    );
 }
 
 #[test]
@@ -153,7 +198,10 @@ fn a_cloud_over_the_size_limit_is_refused_before_the_stage_and_nothing_is_cached
     assert!(!out.status.success());
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("more than cloud.max_points = 1000"), "{err}");
-    assert!(err.contains(".xyz") || err.contains(".ply") || err.contains(".pcd"), "{err}");
+    assert!(
+        err.contains(".xyz") || err.contains(".ply") || err.contains(".pcd"),
+        "{err}"
+    );
     // Within the limit the same cache builds.
     let s = json(&csd(&build_args(&p, &cache, &out_dir)));
     assert_eq!(s["clouds"], 18);

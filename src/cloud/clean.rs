@@ -205,7 +205,7 @@ fn project(points: &[[f64; 3]], nb: &Neighbourhoods) -> Vec<[f64; 3]> {
 fn project_one(points: &[[f64; 3]], i: usize, of: &[u32], dist: &[f64]) -> [f64; 3] {
     let p = points[i];
     let r = dist.last().copied().unwrap_or(0.0) * 1.01;
-    if !(r > 0.0) {
+    if r.is_nan() || r <= 0.0 {
         return p;
     }
     let n = normal_of(points, of);
@@ -231,12 +231,16 @@ fn project_one(points: &[[f64; 3]], i: usize, of: &[u32], dist: &[f64]) -> [f64;
         wsum += wt;
         hsum += wt * h;
     }
-    if !(wsum > 0.0) {
+    if wsum.is_nan() || wsum <= 0.0 {
         return p;
     }
     let height = solve6(ata, atb).map_or(hsum / wsum, |c| c[0]);
     let height = height.clamp(-1.0, 1.0) * r;
-    [p[0] + height * n[0], p[1] + height * n[1], p[2] + height * n[2]]
+    [
+        p[0] + height * n[0],
+        p[1] + height * n[1],
+        p[2] + height * n[2],
+    ]
 }
 
 /// Solves the symmetric positive definite 6×6 system by Cholesky; `None` when a pivot falls
@@ -248,7 +252,7 @@ fn solve6(a: [[f64; 6]; 6], b: [f64; 6]) -> Option<[f64; 6]> {
         for j in 0..=i {
             let s: f64 = a[i][j] - (0..j).map(|k| l[i][k] * l[j][k]).sum::<f64>();
             if i == j {
-                if !(s > 1e-10 * scale) {
+                if s.is_nan() || s <= 1e-10 * scale {
                     return None;
                 }
                 l[i][i] = s.sqrt();

@@ -83,7 +83,11 @@ mod tests {
         let pts: Vec<[f64; 3]> = (0..300)
             .map(|i| {
                 let t = i as f64;
-                [(t * 0.731).sin(), (t * 1.377).cos(), (t * 0.419).sin() * 0.5]
+                [
+                    (t * 0.731).sin(),
+                    (t * 1.377).cos(),
+                    (t * 0.419).sin() * 0.5,
+                ]
             })
             .collect();
         let nb = k_nearest(&pts, 7).unwrap();
@@ -103,7 +107,10 @@ mod tests {
         let pts = vec![[0.0, 0.0, 0.0]; 5];
         assert!(matches!(
             k_nearest(&pts, 5),
-            Err(CloudError::TooFewPoints { points: 5, needed: 6 })
+            Err(CloudError::TooFewPoints {
+                points: 5,
+                needed: 6
+            })
         ));
         let mut pts = vec![[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]];
         pts[1][2] = f64::NAN;

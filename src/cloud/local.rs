@@ -297,9 +297,14 @@ mod tests {
                 let b = pts[t[2] as usize];
                 let c = pts[i];
                 let (ua, ub) = ([a[0] - c[0], a[1] - c[1]], [b[0] - c[0], b[1] - c[1]]);
-                angle += (ua[0] * ub[1] - ua[1] * ub[0]).atan2(ua[0] * ub[0] + ua[1] * ub[1]).abs();
+                angle += (ua[0] * ub[1] - ua[1] * ub[0])
+                    .atan2(ua[0] * ub[0] + ua[1] * ub[1])
+                    .abs();
             }
-            assert!((angle - std::f64::consts::TAU).abs() < 1e-9, "point {i}: {angle}");
+            assert!(
+                (angle - std::f64::consts::TAU).abs() < 1e-9,
+                "point {i}: {angle}"
+            );
         }
     }
 }

@@ -4,6 +4,13 @@
 //! SSE2 summation order. Its sign decides how the reference orients each local triangle and
 //! so, through the radial order of copies in the tufted cover, the operator itself;
 //! `bench/svd_emu/` compares it with Eigen bit for bit (350,000 matrices, no difference).
+// The loops mirror Eigen's, index for index and operation for operation.
+#![allow(
+    clippy::assign_op_pattern,
+    clippy::needless_range_loop,
+    clippy::unnecessary_cast
+)]
+
 // Bit-faithful emulation of Eigen 3.3.5
 //   JacobiSVD<MatrixXd>(A, ComputeThinU).matrixU().col(2)
 // for a 3 x k double matrix A (k >= 3), default ColPivHouseholderQR
@@ -62,7 +69,10 @@ fn gemv_row(a: &[f64], l: usize, r: usize, depth: usize, a_s: usize, a_sz: usize
         let mut p = [0.0f64, 0.0f64];
         let mut j = a_s;
         while j < a_sz {
-            p = [p[0] + a[l + j] * a[r + j], p[1] + a[l + j + 1] * a[r + j + 1]];
+            p = [
+                p[0] + a[l + j] * a[r + j],
+                p[1] + a[l + j + 1] * a[r + j + 1],
+            ];
             j += 2;
         }
         t = t + (p[0] + p[1]);
@@ -118,10 +128,17 @@ fn make_jacobi(x: f64, y: f64, z: f64) -> Rot {
     }
     let tau = (x - z) / deno;
     let w = (tau * tau + 1.0).sqrt();
-    let t = if tau > 0.0 { 1.0 / (tau + w) } else { 1.0 / (tau - w) };
+    let t = if tau > 0.0 {
+        1.0 / (tau + w)
+    } else {
+        1.0 / (tau - w)
+    };
     let sign_t = if t > 0.0 { 1.0 } else { -1.0 };
     let n = 1.0 / (t * t + 1.0).sqrt();
-    Rot { c: n, s: -sign_t * (y / y.abs()) * t.abs() * n }
+    Rot {
+        c: n,
+        s: -sign_t * (y / y.abs()) * t.abs() * n,
+    }
 }
 
 // internal::real_2x2_jacobi_svd -> (j_left, j_right)
@@ -134,7 +151,10 @@ fn real_2x2(w: &[[f64; 3]; 3], p: usize, q: usize) -> (Rot, Rot) {
     } else {
         let u = t / d;
         let tmp = (1.0 + u * u).sqrt();
-        Rot { c: u / tmp, s: 1.0 / tmp }
+        Rot {
+            c: u / tmp,
+            s: 1.0 / tmp,
+        }
     };
     if !(rot1.c == 1.0 && rot1.s == 0.0) {
         for c in 0..2 {
@@ -146,7 +166,10 @@ fn real_2x2(w: &[[f64; 3]; 3], p: usize, q: usize) -> (Rot, Rot) {
     let jr = make_jacobi(m[0][0], m[0][1], m[1][1]);
     // rot1 * jr.transpose()
     let (oc, os) = (jr.c, -jr.s);
-    let jl = Rot { c: rot1.c * oc - rot1.s * os, s: rot1.c * os + rot1.s * oc };
+    let jl = Rot {
+        c: rot1.c * oc - rot1.s * os,
+        s: rot1.c * os + rot1.s * oc,
+    };
     (jl, jr)
 }
 
@@ -211,7 +234,11 @@ pub fn eigen_jacobi_svd_u2(m: &[[f64; 3]]) -> [f64; 3] {
             // makeHouseholderInPlace on col k, rows k..n
             let c0i = k * n + k;
             let tail_len = n - k - 1;
-            let tail_sq = if n - k == 1 { 0.0 } else { sq_norm(&a, c0i + 1, tail_len) };
+            let tail_sq = if n - k == 1 {
+                0.0
+            } else {
+                sq_norm(&a, c0i + 1, tail_len)
+            };
             let c0 = a[c0i];
             let (tau, beta);
             if tail_sq <= f64::MIN_POSITIVE {
@@ -320,7 +347,11 @@ pub fn eigen_jacobi_svd_u2(m: &[[f64; 3]]) -> [f64; 3] {
         finished = true;
         for p in 1..3 {
             for q in 0..p {
-                let thr = if zero > precision * max_diag { zero } else { precision * max_diag };
+                let thr = if zero > precision * max_diag {
+                    zero
+                } else {
+                    precision * max_diag
+                };
                 if w[p][q].abs() > thr || w[q][p].abs() > thr {
                     finished = false;
                     let (jl, jr) = real_2x2(&w, p, q);
@@ -364,10 +395,8 @@ pub fn eigen_jacobi_svd_u2(m: &[[f64; 3]]) -> [f64; 3] {
         }
         if pos != i {
             sv.swap(i, pos);
-            for r in 0..3 {
-                let t = u[r][i];
-                u[r][i] = u[r][pos];
-                u[r][pos] = t;
+            for row in u.iter_mut() {
+                row.swap(i, pos);
             }
         }
     }

@@ -703,12 +703,18 @@ impl Pipeline {
             );
         }
         if c.denoise > 10 {
-            return bad("cloud.denoise", format!("must be in 0..=10 passes, got {}", c.denoise));
+            return bad(
+                "cloud.denoise",
+                format!("must be in 0..=10 passes, got {}", c.denoise),
+            );
         }
         if c.max_points <= c.neighbors {
             return bad(
                 "cloud.max_points",
-                format!("must exceed cloud.neighbors ({}), got {}", c.neighbors, c.max_points),
+                format!(
+                    "must exceed cloud.neighbors ({}), got {}",
+                    c.neighbors, c.max_points
+                ),
             );
         }
         let m = self.laplacian.mollify;

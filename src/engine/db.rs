@@ -1,8 +1,8 @@
 //! The salsa database, its inputs and interned ids, stage errors, and store access
 //! ([`produce`], [`ensure`]) shared by every stage.
 use super::config::{
-    CloudCfg, Descriptor, EigenCfg, EvalCfg, HksCfg, LaplacianCfg, LearnCfg, MeshCfg, PointStore, SihksCfg,
-    WksCfg,
+    CloudCfg, Descriptor, EigenCfg, EvalCfg, HksCfg, LaplacianCfg, LearnCfg, MeshCfg, PointStore,
+    SihksCfg, WksCfg,
 };
 use super::key::Key;
 use super::log::{BuildLog, Observer};

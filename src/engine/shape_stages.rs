@@ -298,7 +298,9 @@ pub fn laplacian_of(
             LaplacianKind::Robust => {
                 spectral::point_cloud_laplacian(&m.vertices, cloud.neighbors, c.mollify)
             }
-            LaplacianKind::Cotan => spectral::cloud_cotangent_laplacian(&m.vertices, cloud.neighbors),
+            LaplacianKind::Cotan => {
+                spectral::cloud_cotangent_laplacian(&m.vertices, cloud.neighbors)
+            }
         };
     }
     match c.kind {

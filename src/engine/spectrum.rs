@@ -16,6 +16,7 @@ pub struct Spectrum {
 /// Runs the pipeline's mesh stage (`mesh`: weld, repairs, components, holes) on the file,
 /// scales it, builds the `laplacian` operator and solves for the `k` smallest eigenpairs.
 /// Errors are one line without the path (the caller prefixes it).
+#[allow(clippy::too_many_arguments)]
 pub fn spectrum(
     path: &std::path::Path,
     k: usize,
@@ -36,7 +37,11 @@ pub fn spectrum(
         return Err(format!(
             "--k {k} must be in 1..{n} (the {} has {n} {})",
             if m.faces.is_empty() { "cloud" } else { "mesh" },
-            if m.faces.is_empty() { "points" } else { "vertices" }
+            if m.faces.is_empty() {
+                "points"
+            } else {
+                "vertices"
+            }
         ));
     }
     let lap = laplacian_of(&m, laplacian, cloud_cfg).map_err(|e| e.to_string())?;

@@ -21,6 +21,6 @@ pub const DATABASE: u32 = 1;
 
 /// Every stage version above (the query index is keyed by them all).
 pub const ALL: [u32; 16] = [
-    MESH, CLOUD, LAPLACIAN, EIGEN, WKS, SIHKS, HKS, POOLED, LMNN, METRICS, IMPORT, SEARCH, TRIAL, SCALE,
-    THUMBNAIL, DATABASE,
+    MESH, CLOUD, LAPLACIAN, EIGEN, WKS, SIHKS, HKS, POOLED, LMNN, METRICS, IMPORT, SEARCH, TRIAL,
+    SCALE, THUMBNAIL, DATABASE,
 ];

@@ -28,12 +28,18 @@ fn off_faces(bytes: &[u8]) -> bool {
             Some(c) => &line[..c],
             None => line,
         };
-        for tok in line.split(|b| b.is_ascii_whitespace()).filter(|t| !t.is_empty()) {
+        for tok in line
+            .split(|b| b.is_ascii_whitespace())
+            .filter(|t| !t.is_empty())
+        {
             if numbers.is_empty() && tok.iter().any(|b| b.is_ascii_alphabetic()) {
                 // The keyword (OFF, COFF, NOFF, …); digits glued to it (e.g. "OFF3") are no count.
                 continue;
             }
-            match std::str::from_utf8(tok).ok().and_then(|s| s.parse::<u64>().ok()) {
+            match std::str::from_utf8(tok)
+                .ok()
+                .and_then(|s| s.parse::<u64>().ok())
+            {
                 Some(v) => numbers.push(v),
                 None => return true,
             }
@@ -48,14 +54,18 @@ fn off_faces(bytes: &[u8]) -> bool {
 /// PLY: an `element face N` or `element tristrips N` header line with N > 0.
 fn ply_faces(bytes: &[u8]) -> bool {
     for line in bytes.split(|&b| b == b'\n').take(10_000) {
-        let mut toks = line.split(|b| b.is_ascii_whitespace()).filter(|t| !t.is_empty());
+        let mut toks = line
+            .split(|b| b.is_ascii_whitespace())
+            .filter(|t| !t.is_empty());
         match toks.next() {
             Some(b"end_header") => return false,
             Some(b"element") => {
                 let name = toks.next().unwrap_or_default();
                 let count = toks.next().unwrap_or_default();
                 if name == b"face" || name == b"tristrips" {
-                    let n = std::str::from_utf8(count).ok().and_then(|s| s.parse::<u64>().ok());
+                    let n = std::str::from_utf8(count)
+                        .ok()
+                        .and_then(|s| s.parse::<u64>().ok());
                     if n != Some(0) {
                         return true;
                     }
@@ -80,11 +90,22 @@ mod tests {
         assert!(declares_faces(b"OFF\n# c\n3 1 0\n", MeshFormat::Off));
         assert!(!declares_faces(b"OFF\n3 0 0\n0 0 0\n", MeshFormat::Off));
         assert!(!declares_faces(b"3 0 0\n", MeshFormat::Off));
-        let ply = |e: &str| format!("ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\n{e}end_header\n");
+        let ply = |e: &str| {
+            format!("ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\n{e}end_header\n")
+        };
         assert!(!declares_faces(ply("").as_bytes(), MeshFormat::Ply));
-        assert!(!declares_faces(ply("element face 0\nproperty list uchar int vertex_indices\n").as_bytes(), MeshFormat::Ply));
-        assert!(declares_faces(ply("element face 2\nproperty list uchar int vertex_indices\n").as_bytes(), MeshFormat::Ply));
-        assert!(declares_faces(ply("element tristrips 1\nproperty list int int vertex_indices\n").as_bytes(), MeshFormat::Ply));
+        assert!(!declares_faces(
+            ply("element face 0\nproperty list uchar int vertex_indices\n").as_bytes(),
+            MeshFormat::Ply
+        ));
+        assert!(declares_faces(
+            ply("element face 2\nproperty list uchar int vertex_indices\n").as_bytes(),
+            MeshFormat::Ply
+        ));
+        assert!(declares_faces(
+            ply("element tristrips 1\nproperty list int int vertex_indices\n").as_bytes(),
+            MeshFormat::Ply
+        ));
         assert!(declares_faces(b"solid x\nendsolid x\n", MeshFormat::Stl));
     }
 }

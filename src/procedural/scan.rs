@@ -15,14 +15,16 @@ pub fn sample_surface(mesh: &Mesh, n: usize, seed: u64) -> Vec<[f64; 3]> {
         total += crate::mesh::repair::triangle_area(a, b, c);
         cumulative.push(total);
     }
-    if !(total > 0.0) {
+    if total.is_nan() || total <= 0.0 {
         return Vec::new();
     }
     let mut rng = ChaCha8Rng::seed_from_u64(mix(seed ^ 0x5CA7));
     (0..n)
         .map(|_| {
             let t = unit(&mut rng) * total;
-            let f = cumulative.partition_point(|&c| c <= t).min(mesh.faces.len() - 1);
+            let f = cumulative
+                .partition_point(|&c| c <= t)
+                .min(mesh.faces.len() - 1);
             let [a, b, c] = mesh.faces[f].map(|i| mesh.vertices[i as usize]);
             let (r1, r2) = (unit(&mut rng).sqrt(), unit(&mut rng));
             let (wa, wb, wc) = (1.0 - r1, r1 * (1.0 - r2), r1 * r2);
@@ -34,7 +36,12 @@ pub fn sample_surface(mesh: &Mesh, n: usize, seed: u64) -> Vec<[f64; 3]> {
 /// A noisy scan of `points`: every coordinate gets Gaussian noise of standard deviation
 /// `noise_rel` × the bounding-box diagonal, and `outlier_frac` × n extra points are drawn
 /// uniformly in the bounding box grown by 10% of its size on every side (appended last).
-pub fn scan_noise(points: &[[f64; 3]], noise_rel: f64, outlier_frac: f64, seed: u64) -> Vec<[f64; 3]> {
+pub fn scan_noise(
+    points: &[[f64; 3]],
+    noise_rel: f64,
+    outlier_frac: f64,
+    seed: u64,
+) -> Vec<[f64; 3]> {
     let mut lo = [f64::INFINITY; 3];
     let mut hi = [f64::NEG_INFINITY; 3];
     for p in points {
@@ -98,10 +105,16 @@ mod tests {
         let q = scan_noise(&p, 0.01, 0.02, 3);
         assert_eq!(q.len(), 5100);
         let diag = 12f64.sqrt() * 0.999;
-        let var: f64 = p.iter().zip(&q).map(|(a, b)| crate::cloud::dist2(*a, *b)).sum::<f64>()
+        let var: f64 = p
+            .iter()
+            .zip(&q)
+            .map(|(a, b)| crate::cloud::dist2(*a, *b))
+            .sum::<f64>()
             / (3.0 * p.len() as f64);
         let sd = var.sqrt() / diag;
         assert!((sd - 0.01).abs() < 0.001, "{sd}");
-        assert!(q[5000..].iter().all(|o| o.iter().all(|c| c.abs() <= 1.2 + 1e-9)));
+        assert!(q[5000..]
+            .iter()
+            .all(|o| o.iter().all(|c| c.abs() <= 1.2 + 1e-9)));
     }
 }

@@ -18,13 +18,13 @@
 //! cloud projects to one spot, the radius is the cap. Splats lie in their tangent planes,
 //! so those at the rim are seen edge-on and the silhouette does not grow by the radius.
 use super::frame::dot;
-use kiddo::{ImmutableKdTree, SquaredEuclidean};
-use std::num::NonZero;
 use super::raster::{
     lambert, outlined, pixel_from, pixel_to, shade_level, BACKGROUND, CREASE_DEPTH_PX, OUTLINE,
 };
 use super::GreyImage;
 use crate::linalg::symmetric_eigen3;
+use kiddo::{ImmutableKdTree, SquaredEuclidean};
+use std::num::NonZero;
 
 /// Neighbours (the point included) whose principal axes give a point's normal.
 pub const NORMAL_NEIGHBOURS: usize = 12;
@@ -57,17 +57,17 @@ pub fn estimate(points: &[[f64; 3]]) -> CloudShape {
     };
     let tree: ImmutableKdTree<f64, 3> = ImmutableKdTree::new_from_slice(points);
     let mut near: Vec<(f64, u32)> = Vec::with_capacity(NORMAL_NEIGHBOURS);
-    for i in 0..points.len() {
+    for (i, p) in points.iter().enumerate() {
         near.clear();
         near.extend(
-            tree.nearest_n::<SquaredEuclidean>(&points[i], k)
+            tree.nearest_n::<SquaredEuclidean>(p, k)
                 .iter()
                 .map(|f| (f.distance, f.item as u32)),
         );
         if let Some(&(d, _)) = near.iter().find(|x| x.0 > 0.0) {
             spacings.push(d.sqrt());
         }
-        normals[i as usize] = plane_normal(points, &near);
+        normals[i] = plane_normal(points, &near);
     }
     // The median as a value does not depend on the order the spacings came in.
     let spacing = (!spacings.is_empty()).then(|| {

@@ -112,6 +112,6 @@ pub enum SpectralError {
 }
 
 #[cfg(test)]
-mod tests;
-#[cfg(test)]
 mod robust_cloud_tests;
+#[cfg(test)]
+mod tests;

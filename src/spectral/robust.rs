@@ -544,6 +544,57 @@ fn normalize(a: [f64; 3]) -> [f64; 3] {
     [a[0] * r, a[1] * r, a[2] * r]
 }
 
+/// Sharp & Crane's point-cloud Laplacian (SGP 2020, §5.7), as
+/// `robust_laplacian.point_cloud_laplacian(points, mollify_factor, n_neighbors)` computes it:
+/// each point's star in its tangent-plane Delaunay triangulation of itself and its
+/// `neighbours` nearest points ([`crate::cloud::local_stars`]), the union of all stars as one
+/// polygon soup (a triangle the three stars agree on is in it three times), its
+/// [`robust_laplacian`], divided by 3. A point in no star triangle (its neighbours all
+/// project onto one line) is an error.
+pub fn point_cloud_laplacian(
+    points: &[[f64; 3]],
+    neighbours: usize,
+    mollify_factor: f64,
+) -> Result<Laplacian, SpectralError> {
+    let soup = cloud_soup(points, neighbours)?;
+    Ok(third(robust_laplacian(&soup, mollify_factor)?))
+}
+
+/// The cotangent Laplacian ([`super::cotangent_laplacian`]) of the same union of local
+/// triangulations as [`point_cloud_laplacian`], divided by 3: no tufted cover, no flips.
+pub fn cloud_cotangent_laplacian(
+    points: &[[f64; 3]],
+    neighbours: usize,
+) -> Result<Laplacian, SpectralError> {
+    let soup = cloud_soup(points, neighbours)?;
+    Ok(third(super::cotangent_laplacian(&soup)?))
+}
+
+/// The union of the points' stars as a polygon soup.
+fn cloud_soup(points: &[[f64; 3]], neighbours: usize) -> Result<Mesh, SpectralError> {
+    let nb = crate::cloud::k_nearest(points, neighbours)?;
+    let normals = crate::cloud::normals(points, &nb);
+    let stars = crate::cloud::local_stars(points, &nb, &normals);
+    if let Some(vertex) = (0..points.len()).find(|&i| stars.of(i).is_empty()) {
+        // Its neighbours project onto one line: no star, and no mass.
+        return Err(if stars.tris.is_empty() {
+            crate::cloud::CloudError::NoSurface.into()
+        } else {
+            SpectralError::IsolatedVertex { vertex }
+        });
+    }
+    Ok(crate::cloud::union_mesh(points, &stars))
+}
+
+/// Every triangle of a cloud's soup is in it once per corner that agrees on it.
+fn third(mut lap: Laplacian) -> Laplacian {
+    lap.stiffness.map_inplace(|&v| v / 3.0);
+    for m in &mut lap.mass {
+        *m /= 3.0;
+    }
+    lap
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -1033,55 +1084,4 @@ mod tests {
             cover.len.len()
         );
     }
-}
-
-/// Sharp & Crane's point-cloud Laplacian (SGP 2020, §5.7), as
-/// `robust_laplacian.point_cloud_laplacian(points, mollify_factor, n_neighbors)` computes it:
-/// each point's star in its tangent-plane Delaunay triangulation of itself and its
-/// `neighbours` nearest points ([`crate::cloud::local_stars`]), the union of all stars as one
-/// polygon soup (a triangle the three stars agree on is in it three times), its
-/// [`robust_laplacian`], divided by 3. A point in no star triangle (its neighbours all
-/// project onto one line) is an error.
-pub fn point_cloud_laplacian(
-    points: &[[f64; 3]],
-    neighbours: usize,
-    mollify_factor: f64,
-) -> Result<Laplacian, SpectralError> {
-    let soup = cloud_soup(points, neighbours)?;
-    Ok(third(robust_laplacian(&soup, mollify_factor)?))
-}
-
-/// The cotangent Laplacian ([`super::cotangent_laplacian`]) of the same union of local
-/// triangulations as [`point_cloud_laplacian`], divided by 3: no tufted cover, no flips.
-pub fn cloud_cotangent_laplacian(
-    points: &[[f64; 3]],
-    neighbours: usize,
-) -> Result<Laplacian, SpectralError> {
-    let soup = cloud_soup(points, neighbours)?;
-    Ok(third(super::cotangent_laplacian(&soup)?))
-}
-
-/// The union of the points' stars as a polygon soup.
-fn cloud_soup(points: &[[f64; 3]], neighbours: usize) -> Result<Mesh, SpectralError> {
-    let nb = crate::cloud::k_nearest(points, neighbours)?;
-    let normals = crate::cloud::normals(points, &nb);
-    let stars = crate::cloud::local_stars(points, &nb, &normals);
-    if let Some(vertex) = (0..points.len()).find(|&i| stars.of(i).is_empty()) {
-        // Its neighbours project onto one line: no star, and no mass.
-        return Err(if stars.tris.is_empty() {
-            crate::cloud::CloudError::NoSurface.into()
-        } else {
-            SpectralError::IsolatedVertex { vertex }
-        });
-    }
-    Ok(crate::cloud::union_mesh(points, &stars))
-}
-
-/// Every triangle of a cloud's soup is in it once per corner that agrees on it.
-fn third(mut lap: Laplacian) -> Laplacian {
-    lap.stiffness.map_inplace(|&v| v / 3.0);
-    for m in &mut lap.mass {
-        *m /= 3.0;
-    }
-    lap
 }

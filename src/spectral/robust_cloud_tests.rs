@@ -76,4 +76,3 @@ fn point_cloud_laplacian_matches_robust_laplacian() {
         }
     }
 }
-
