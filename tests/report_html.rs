@@ -39,6 +39,7 @@ fn summary(acc: f64, shapes: usize, classes: usize) -> Summary {
     Summary {
         pipeline: "demo".to_string(),
         shapes,
+        clouds: 0,
         classes,
         dataset: DatasetPaths {
             meshes: "data/meshes".to_string(),
