@@ -29,9 +29,17 @@ def test_malformed_mesh_names_the_line(tmp_path, csd_bin):
 
 
 def test_unknown_extension(tmp_path):
-    p = tmp_path / "mesh.xyz"
+    p = tmp_path / "mesh.abc"
     p.write_text("")
     with pytest.raises(ValueError, match="unsupported mesh file extension"):
+        csd.read_mesh(p)
+
+
+def test_empty_point_cloud_file(tmp_path):
+    # .xyz is a point-cloud format now: an empty one is an error naming the file.
+    p = tmp_path / "cloud.xyz"
+    p.write_text("")
+    with pytest.raises(ValueError, match="cloud.xyz: file is empty"):
         csd.read_mesh(p)
 
 
