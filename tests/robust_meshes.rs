@@ -208,11 +208,18 @@ fn truncated_obj() {
         .rposition(|&b| b == b'\n')
         .unwrap()
         + 1;
-    rejected(
-        "obj cut in the vertices",
-        "obj",
-        &full[..third],
-        &["no faces"],
+    // Cut in the vertex block at a line end: vertices and no faces, a point cloud now.
+    let dir = tempfile::tempdir().unwrap();
+    let cloud = dir.path().join("cut.obj");
+    std::fs::write(&cloud, &full[..third]).unwrap();
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_csd"))
+        .args(["spectrum", cloud.to_str().unwrap(), "--k", "5"])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        out.status.success() && err.contains("point cloud of"),
+        "{err}"
     );
     // Inside a vertex line, after its first coordinate.
     let cut = third + full[third..].iter().position(|&b| b == b' ').unwrap() + 3;
