@@ -30,14 +30,12 @@ pub struct CleanParams {
 }
 
 /// What [`clean_cloud`] changed.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct CleanReport {
     pub points_in: usize,
     pub merged: usize,
     pub dropped_clusters: usize,
     pub dropped_points: usize,
-    /// Mean displacement of the projection, relative to the median spacing.
-    pub moved: f64,
 }
 
 impl CleanReport {
@@ -96,10 +94,13 @@ pub fn clean_cloud(
             needed,
         });
     }
+    // One neighbour query serves the cluster rule (a prefix of each row) and, when no
+    // point is dropped, the first projection pass.
     let mut pts = pts;
+    let mut nb = None;
     if params.largest_cluster {
-        let nb = k_nearest(&pts, LINK_NEIGHBOURS)?;
-        let (keep, clusters) = largest_cluster(&nb);
+        let all = k_nearest(&pts, params.neighbours.max(LINK_NEIGHBOURS))?;
+        let (keep, clusters) = largest_cluster(&all);
         if clusters > 1 {
             report.dropped_clusters = clusters - 1;
             report.dropped_points = pts.len() - keep.len();
@@ -110,28 +111,17 @@ pub fn clean_cloud(
                     needed,
                 });
             }
+        } else if all.k == params.neighbours {
+            nb = Some(all);
         }
     }
-    let mut moved = 0.0;
     for _ in 0..params.denoise {
-        let nb = k_nearest(&pts, params.neighbours)?;
-        let next = project(&pts, &nb);
-        let mut spacing: Vec<f64> = (0..pts.len())
-            .map(|i| nb.dist_of(i)[SPACING_RANK.min(nb.k) - 1])
-            .collect();
-        spacing.sort_by(f64::total_cmp);
-        let s = spacing[spacing.len() / 2];
-        let total: f64 = pts
-            .iter()
-            .zip(&next)
-            .map(|(a, b)| super::dist2(*a, *b).sqrt())
-            .sum();
-        if s > 0.0 {
-            moved = total / pts.len() as f64 / s;
-        }
-        pts = next;
+        let nb = match nb.take() {
+            Some(nb) => nb,
+            None => k_nearest(&pts, params.neighbours)?,
+        };
+        pts = project(&pts, &nb);
     }
-    report.moved = moved;
     Ok((pts, report))
 }
 

@@ -42,11 +42,8 @@ pub(crate) fn dist2(a: [f64; 3], b: [f64; 3]) -> f64 {
     d[0] * d[0] + d[1] * d[1] + d[2] * d[2]
 }
 
-/// Length of the bounding-box diagonal of `points` (0 for none).
-pub fn diagonal(points: &[[f64; 3]]) -> f64 {
-    if points.is_empty() {
-        return 0.0;
-    }
+/// The axis-aligned bounding box (min, max) of `points` (±∞ for none).
+pub fn bounding_box(points: &[[f64; 3]]) -> ([f64; 3], [f64; 3]) {
     let mut lo = [f64::INFINITY; 3];
     let mut hi = [f64::NEG_INFINITY; 3];
     for p in points {
@@ -55,6 +52,15 @@ pub fn diagonal(points: &[[f64; 3]]) -> f64 {
             hi[d] = hi[d].max(p[d]);
         }
     }
+    (lo, hi)
+}
+
+/// Length of the bounding-box diagonal of `points` (0 for none).
+pub fn diagonal(points: &[[f64; 3]]) -> f64 {
+    if points.is_empty() {
+        return 0.0;
+    }
+    let (lo, hi) = bounding_box(points);
     dist2(lo, hi).sqrt()
 }
 

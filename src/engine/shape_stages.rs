@@ -83,16 +83,28 @@ fn compute_mesh(
         ));
     }
     let mut notes = Vec::new();
-    let m = if shape.cloud(db) {
-        prepare_cloud(raw, settings.cloud(db), &at, &mut notes)?
-    } else {
-        prepare_mesh(raw, settings.mesh(db), &at, &mut notes)?
-    };
+    let m = prepare_shape(raw, settings.mesh(db), settings.cloud(db), &at, &mut notes)?;
     for n in &notes {
         db.ctx().log.note(n.clone());
         db.ctx().observer.note(n);
     }
     Ok(MeshArtifact { mesh: m, notes })
+}
+
+/// The first stage's work on a parsed file: [`prepare_cloud`] for a file without faces,
+/// [`prepare_mesh`] otherwise.
+pub fn prepare_shape(
+    raw: Mesh,
+    mesh: &MeshCfg,
+    cloud: &CloudCfg,
+    at: &str,
+    notes: &mut Vec<String>,
+) -> Result<Mesh, StageError> {
+    if raw.faces.is_empty() {
+        prepare_cloud(raw, cloud, at, notes)
+    } else {
+        prepare_mesh(raw, mesh, at, notes)
+    }
 }
 
 /// The mesh stage's work on a parsed mesh (also what `csd spectrum` runs), each change one

@@ -1,7 +1,7 @@
 //! `csd spectrum` and `csd render`: one mesh file through the mesh stage, then its smallest
 //! eigenvalues or its picture, without the cache.
 use crate::engine::config::{CloudCfg, EigenCfg, LaplacianCfg, MeshCfg};
-use crate::engine::queries::{laplacian_of, prepare_cloud, prepare_mesh};
+use crate::engine::queries::{laplacian_of, prepare_shape};
 use crate::mesh::{self, MeshFormat};
 use crate::spectral;
 
@@ -75,12 +75,7 @@ pub fn prepared_mesh(
     let raw = mesh::parse_mesh(&bytes, format).map_err(|e| e.to_string())?;
     let mut notes = Vec::new();
     let at = path.display().to_string();
-    let m = if raw.faces.is_empty() {
-        prepare_cloud(raw, cloud_cfg, &at, &mut notes)
-    } else {
-        prepare_mesh(raw, mesh_cfg, &at, &mut notes)
-    }
-    .map_err(|e| e.message)?;
+    let m = prepare_shape(raw, mesh_cfg, cloud_cfg, &at, &mut notes).map_err(|e| e.message)?;
     Ok((m, notes))
 }
 

@@ -42,17 +42,9 @@ pub fn scan_noise(
     outlier_frac: f64,
     seed: u64,
 ) -> Vec<[f64; 3]> {
-    let mut lo = [f64::INFINITY; 3];
-    let mut hi = [f64::NEG_INFINITY; 3];
-    for p in points {
-        for d in 0..3 {
-            lo[d] = lo[d].min(p[d]);
-            hi[d] = hi[d].max(p[d]);
-        }
-    }
+    let (lo, hi) = crate::cloud::bounding_box(points);
     let size = [hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2]];
-    let diag = (size[0] * size[0] + size[1] * size[1] + size[2] * size[2]).sqrt();
-    let sigma = noise_rel * diag;
+    let sigma = noise_rel * crate::cloud::diagonal(points);
     let mut rng = ChaCha8Rng::seed_from_u64(mix(seed ^ 0x0015E));
     let mut out: Vec<[f64; 3]> = points
         .iter()

@@ -549,8 +549,7 @@ fn normalize(a: [f64; 3]) -> [f64; 3] {
 /// each point's star in its tangent-plane Delaunay triangulation of itself and its
 /// `neighbours` nearest points ([`crate::cloud::local_stars`]), the union of all stars as one
 /// polygon soup (a triangle the three stars agree on is in it three times), its
-/// [`robust_laplacian`], divided by 3. A point in no star triangle (its neighbours all
-/// project onto one line) is an error.
+/// [`robust_laplacian`], divided by 3. A point in no triangle of any star is an error.
 pub fn point_cloud_laplacian(
     points: &[[f64; 3]],
     neighbours: usize,
@@ -575,13 +574,9 @@ fn cloud_soup(points: &[[f64; 3]], neighbours: usize) -> Result<Mesh, SpectralEr
     let nb = crate::cloud::k_nearest(points, neighbours)?;
     let normals = crate::cloud::normals(points, &nb);
     let stars = crate::cloud::local_stars(points, &nb, &normals);
-    if let Some(vertex) = (0..points.len()).find(|&i| stars.of(i).is_empty()) {
-        // Its neighbours project onto one line: no star, and no mass.
-        return Err(if stars.tris.is_empty() {
-            crate::cloud::CloudError::NoSurface.into()
-        } else {
-            SpectralError::IsolatedVertex { vertex }
-        });
+    // A point in no triangle at all is the operator's to report (no mass).
+    if stars.tris.is_empty() {
+        return Err(crate::cloud::CloudError::NoSurface.into());
     }
     Ok(crate::cloud::union_mesh(points, &stars))
 }
