@@ -1,16 +1,18 @@
-//! How close a cloud's spectrum is to its source mesh's: for the first N meshes of a folder,
+//! How close a cloud's spectrum is to its source mesh's: for N meshes spread over a folder,
 //! sample an area-uniform cloud, run the point-cloud stage variants and compare λ1..λ30
 //! (after normalising to unit area) with the mesh's (mesh stage + robust Laplacian).
+//! Columns: the reference operator on the raw cloud; the star operator on the raw cloud;
+//! the default stage (cleaning with 1 and 2 denoise passes, then the star operator).
 //!
-//!     cargo run --release --example cloud_spectra -- DIR [N] [POINTS] [--noisy]
+//!     cargo run --release --example cloud_spectra -- DIR [N] [POINTS] [--noisy] [--k K]
 use csd::cloud::{self, CleanParams};
 use csd::engine::config::MeshCfg;
 use csd::engine::queries::prepare_mesh;
 use csd::mesh;
 use csd::procedural::scan::{sample_surface, scan_noise};
 use csd::spectral::{
-    point_cloud_laplacian, robust_laplacian, smallest_eigenpairs, EigenParams, Laplacian,
-    DEFAULT_MOLLIFY_FACTOR,
+    point_cloud_laplacian, robust_laplacian, smallest_eigenpairs, star_laplacian, EigenParams,
+    Laplacian, DEFAULT_MOLLIFY_FACTOR,
 };
 use std::time::Instant;
 
@@ -41,7 +43,14 @@ fn rel_err(a: &[f64], b: &[f64]) -> f64 {
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let noisy = args.iter().any(|a| a == "--noisy");
-    let pos: Vec<&String> = args.iter().filter(|a| !a.starts_with("--")).collect();
+    let k_at = args.iter().position(|a| a == "--k");
+    let nk: usize = k_at.map_or(30, |i| args[i + 1].parse().expect("--k K"));
+    let pos: Vec<&String> = args
+        .iter()
+        .enumerate()
+        .filter(|(i, a)| !a.starts_with("--") && Some(i.wrapping_sub(1)) != k_at)
+        .map(|(_, a)| a)
+        .collect();
     let dir = std::path::Path::new(pos[0]);
     let count: usize = pos.get(1).map_or(5, |s| s.parse().unwrap());
     let points: usize = pos.get(2).map_or(5000, |s| s.parse().unwrap());
@@ -63,7 +72,7 @@ fn main() {
         }
         let mut errs = Vec::new();
         let t = Instant::now();
-        let reference = point_cloud_laplacian(&pts, 30, DEFAULT_MOLLIFY_FACTOR)
+        let reference = point_cloud_laplacian(&pts, nk, DEFAULT_MOLLIFY_FACTOR)
             .map_err(|e| e.to_string())
             .and_then(|l| spectrum(&l));
         let t_ref = t.elapsed().as_secs_f64();
@@ -74,7 +83,7 @@ fn main() {
                 .take(12)
                 .map(|(a, b)| format!("{:+.3}", a / b - 1.0))
                 .collect();
-            let lap = point_cloud_laplacian(&pts, 30, DEFAULT_MOLLIFY_FACTOR).unwrap();
+            let lap = point_cloud_laplacian(&pts, nk, DEFAULT_MOLLIFY_FACTOR).unwrap();
             let ml = robust_laplacian(&m, DEFAULT_MOLLIFY_FACTOR).unwrap();
             eprintln!(
                 "  reference signed: {} area ratio {:.4}",
@@ -83,24 +92,33 @@ fn main() {
             );
         }
         errs.push(reference.map_or(f64::NAN, |l| rel_err(&l, &want)));
+        let t = Instant::now();
+        let stars = star_laplacian(&pts, nk)
+            .map_err(|e| e.to_string())
+            .and_then(|l| spectrum(&l));
+        let t_stars = t.elapsed().as_secs_f64();
+        errs.push(stars.map_or(f64::NAN, |l| rel_err(&l, &want)));
         for denoise in [1, 2] {
+            let fit: usize = std::env::var("FIT").map_or(nk, |v| v.parse().unwrap());
             let params = CleanParams {
-                neighbours: 30,
+                neighbours: fit,
                 largest_cluster: true,
                 denoise,
             };
             let (c, _) = cloud::clean_cloud(&pts, &params).unwrap();
-            let e = point_cloud_laplacian(&c, 30, DEFAULT_MOLLIFY_FACTOR)
+            let e = star_laplacian(&c, nk)
                 .map_err(|e| e.to_string())
                 .and_then(|l| spectrum(&l));
             errs.push(e.map_or(f64::NAN, |l| rel_err(&l, &want)));
         }
         eprintln!(
-            "{}: reference {:.4} ({t_ref:.2} s)  cleaned, denoise 1: {:.4}  denoise 2: {:.4}",
+            "{}: reference {:.4} ({t_ref:.2} s)  stars {:.4} ({t_stars:.2} s)  \
+             cleaned, denoise 1: {:.4}  denoise 2: {:.4}",
             f.file_name().unwrap().to_string_lossy(),
             errs[0],
             errs[1],
-            errs[2]
+            errs[2],
+            errs[3]
         );
         rows.push((f.display().to_string(), errs));
     }

@@ -4,7 +4,11 @@
 //! bounding-box diagonal and 1% outliers in the grown bounding box.
 //!
 //!     cargo run --release --example clouds -- SRC_DIR OUT_DIR [--noisy] [--points MIN-MAX]
-//!         [--format mixed|xyz|ply|pcd] [--seed S]
+//!         [--format mixed|xyz|ply|pcd] [--seed S] [--noise SIGMA] [--outliers FRACTION]
+//!
+//! `--noise` and `--outliers` set the two parts of `--noisy` apart (fractions of the
+//! diagonal and of the points; each defaults to `--noisy`'s value when `--noisy` is given
+//! and to 0 otherwise).
 use csd::mesh::{self, Mesh};
 use csd::procedural::scan::{sample_surface, scan_noise};
 use std::path::Path;
@@ -17,6 +21,12 @@ fn main() {
             .and_then(|i| args.get(i + 1).cloned())
     };
     let noisy = args.iter().any(|a| a == "--noisy");
+    let sigma: f64 = flag("--noise").map_or(if noisy { 0.002 } else { 0.0 }, |v| {
+        v.parse().expect("--noise SIGMA")
+    });
+    let outliers: f64 = flag("--outliers").map_or(if noisy { 0.01 } else { 0.0 }, |v| {
+        v.parse().expect("--outliers FRACTION")
+    });
     let (lo, hi) = flag("--points")
         .map(|r| {
             let (a, b) = r.split_once('-').expect("--points MIN-MAX");
@@ -61,8 +71,8 @@ fn main() {
         let s = seed.wrapping_mul(1_000_003).wrapping_add(written as u64);
         let n = lo + (csd_mix(s) % (hi - lo + 1) as u64) as usize;
         let mut pts = sample_surface(&m, n, s);
-        if noisy {
-            pts = scan_noise(&pts, 0.002, 0.01, s);
+        if sigma > 0.0 || outliers > 0.0 {
+            pts = scan_noise(&pts, sigma, outliers, s);
         }
         let cloud = Mesh {
             vertices: pts,

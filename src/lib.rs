@@ -30,3 +30,4 @@ pub mod procedural;
 pub mod render;
 pub mod report;
 pub mod spectral;
+pub mod vec3;

@@ -203,6 +203,10 @@ pub struct SpectrumArgs {
     /// Point clouds: passes of the noise projection (`cloud.denoise`; 0: none).
     #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(0..=10))]
     pub denoise: u32,
+    /// Point clouds: the operator (`cloud.operator`): each point's Delaunay star, or Sharp &
+    /// Crane's as robust-laplacian 1.1 builds it.
+    #[arg(long = "cloud-operator", default_value = "stars", value_parser = ["stars", "reference"])]
+    pub cloud_operator: String,
     #[arg(long)]
     pub json: bool,
 }
@@ -416,6 +420,10 @@ fn spectrum(a: SpectrumArgs) -> anyhow::Result<()> {
         neighbors: a.neighbors as usize,
         components: components_of(&a.components),
         denoise: a.denoise as usize,
+        operator: match a.cloud_operator.as_str() {
+            "reference" => crate::engine::config::CloudOperator::Reference,
+            _ => crate::engine::config::CloudOperator::Stars,
+        },
         ..Default::default()
     };
     let s = on_pool(|| {

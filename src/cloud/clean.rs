@@ -1,7 +1,7 @@
 //! What a raw cloud needs before its operator: duplicate points merged, outlier clusters
 //! dropped, noise projected onto a fitted surface.
 use super::knn::{k_nearest, Neighbourhoods};
-use super::local::{normal_of, tangent_basis};
+use super::local::{pca_normal_of, tangent_basis};
 use super::{check_finite, diagonal, CloudError};
 use crate::disjoint_sets::DisjointSets;
 use rayon::prelude::*;
@@ -198,7 +198,7 @@ fn project_one(points: &[[f64; 3]], i: usize, of: &[u32], dist: &[f64]) -> [f64;
     if r.is_nan() || r <= 0.0 {
         return p;
     }
-    let n = normal_of(points, of);
+    let n = pca_normal_of(points, i, of);
     let (bx, by) = tangent_basis(n);
     let dot = |a: [f64; 3], b: [f64; 3]| a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
     // Normal equations of the weighted fit in coordinates scaled by R.

@@ -50,6 +50,42 @@ pub fn normal_of(points: &[[f64; 3]], of: &[u32]) -> [f64; 3] {
     symmetric_eigen3(m).1[2]
 }
 
+/// The unit normal of each point by principal component analysis: the eigenvector of the
+/// smallest eigenvalue of Σ (p − c)(p − c)ᵀ over the point and its neighbours, c their
+/// mean. Unlike [`normals`] (the reference's, whose centre is (Σ neighbours)/(k + 1)) it
+/// does not depend on where the origin is: the reference's centre is pulled towards the
+/// origin by |p|/(k + 1), which on a body in metres is the size of the neighbourhood
+/// itself and tilts the normal. The sign is arbitrary.
+pub fn pca_normals(points: &[[f64; 3]], nb: &Neighbourhoods) -> Vec<[f64; 3]> {
+    (0..points.len())
+        .into_par_iter()
+        .with_min_len(256)
+        .map(|i| pca_normal_of(points, i, nb.of(i)))
+        .collect()
+}
+
+/// The normal of point `i` with neighbours `of` (see [`pca_normals`]).
+pub fn pca_normal_of(points: &[[f64; 3]], i: usize, of: &[u32]) -> [f64; 3] {
+    let all = || std::iter::once(points[i]).chain(of.iter().map(|&j| points[j as usize]));
+    let mut c = [0.0; 3];
+    for p in all() {
+        for d in 0..3 {
+            c[d] += p[d];
+        }
+    }
+    let c = c.map(|x| x / (of.len() + 1) as f64);
+    let mut m = [[0.0; 3]; 3];
+    for p in all() {
+        let d = [p[0] - c[0], p[1] - c[1], p[2] - c[2]];
+        for r in 0..3 {
+            for s in 0..3 {
+                m[r][s] += d[r] * d[s];
+            }
+        }
+    }
+    symmetric_eigen3(m).1[2]
+}
+
 /// Two unit vectors that make (x, y, n) a right-handed orthonormal frame
 /// (geometry-central's `Vector3::buildTangentBasis`: x = e₁ × n, or e₂ × n when n is
 /// within 0.9 of e₁).

@@ -9,6 +9,7 @@
 //! - [`clean`]: duplicate points merged, outlier clusters dropped, noise projected away;
 //! - [`surface`]: the union of the stars (the reference operator's triangles).
 pub mod clean;
+pub mod delaunay;
 pub mod knn;
 pub mod local;
 pub mod surface;

@@ -237,8 +237,20 @@ impl Default for MeshCfg {
     }
 }
 
+/// `cloud.operator`: the Laplacian of a cleaned point cloud.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum CloudOperator {
+    /// Each point's Delaunay star weights its own spokes (`spectral::star_laplacian`).
+    #[default]
+    Stars,
+    /// Sharp & Crane's operator exactly as robust-laplacian 1.1 builds it
+    /// (`spectral::point_cloud_laplacian`; `laplacian.kind = "cotan"` drops its flips).
+    Reference,
+}
+
 /// The `[cloud]` section: the point-cloud stage, for dataset files with vertices and no
-/// faces (`cloud::clean_cloud`, then `spectral::point_cloud_laplacian`).
+/// faces (`cloud::clean_cloud`, then the operator `cloud.operator` names).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct CloudCfg {
@@ -252,6 +264,20 @@ pub struct CloudCfg {
     /// A cloud with more points is refused (one line naming the file) before the stage
     /// allocates anything beyond the parsed points.
     pub max_points: usize,
+    /// The operator of the cleaned cloud (not part of the cleaned cloud's key).
+    pub operator: CloudOperator,
+}
+
+impl CloudCfg {
+    /// What the cleaned cloud depends on: every field but `operator`.
+    pub fn clean_key(&self) -> (usize, ComponentsCfg, usize, usize) {
+        (
+            self.neighbors,
+            self.components,
+            self.denoise,
+            self.max_points,
+        )
+    }
 }
 
 /// Default of `cloud.max_points`: a scan of 2·10⁶ points takes about a minute and 2 GB in
@@ -265,6 +291,7 @@ impl Default for CloudCfg {
             components: ComponentsCfg::default(),
             denoise: 1,
             max_points: DEFAULT_MAX_POINTS,
+            operator: CloudOperator::default(),
         }
     }
 }

@@ -2,7 +2,8 @@
 //! keys ([`shape_keys`]) and the chain ([`ensure_shape`]); the automatic dataset scale.
 use super::artifacts::*;
 use super::config::{
-    CloudCfg, ComponentsCfg, Descriptor, LaplacianCfg, LaplacianKind, MeshCfg, PointStore, SihksCfg,
+    CloudCfg, CloudOperator, ComponentsCfg, Descriptor, LaplacianCfg, LaplacianKind, MeshCfg,
+    PointStore, SihksCfg,
 };
 use super::db::*;
 use super::key::Key;
@@ -30,7 +31,7 @@ pub fn mesh_key(db: &dyn Db, settings: Settings, shape: ShapeInput) -> Key {
         return Key::derive(
             "cloud",
             version::CLOUD,
-            settings.cloud(db),
+            &settings.cloud(db).clean_key(),
             &[shape.content(db)],
         );
     }
@@ -251,7 +252,16 @@ pub fn load_thumbnail(
     })
 }
 
-fn laplacian_key_of(db: &dyn Db, settings: Settings, mesh: Key) -> Key {
+fn laplacian_key_of(db: &dyn Db, settings: Settings, shape: ShapeInput, mesh: Key) -> Key {
+    let cloud = settings.cloud(db);
+    if shape.cloud(db) && cloud.operator == CloudOperator::Stars {
+        return Key::derive(
+            "laplacian",
+            version::LAPLACIAN,
+            &("cloud-stars", cloud.neighbors),
+            &[mesh],
+        );
+    }
     let c = settings.laplacian(db);
     match c.kind {
         // The cotangent operator's key is what it was before `laplacian.kind` existed.
@@ -271,7 +281,7 @@ fn laplacian_key_of(db: &dyn Db, settings: Settings, mesh: Key) -> Key {
 }
 
 pub fn laplacian_key(db: &dyn Db, settings: Settings, shape: ShapeInput) -> Key {
-    laplacian_key_of(db, settings, mesh_key(db, settings, shape))
+    laplacian_key_of(db, settings, shape, mesh_key(db, settings, shape))
 }
 
 pub fn load_laplacian(
@@ -295,17 +305,21 @@ fn compute_laplacian(
         .map_err(|e| StageError::new(origin(db, shape), "laplacian", e))
 }
 
-/// The operator `laplacian.kind` names. A mesh without faces is a cleaned point cloud: its
-/// operator is built on the union of its points' local triangulations
-/// (`cloud.neighbors` each): the robust kind is Sharp & Crane's point-cloud Laplacian
-/// (`spectral::point_cloud_laplacian`), the cotangent kind the cotangent Laplacian of the
-/// same union, divided by 3 the same way.
+/// The operator `laplacian.kind` names. A mesh without faces is a cleaned point cloud,
+/// whose operator `cloud.operator` names (`cloud.neighbors` neighbours each): by default
+/// the star Laplacian (`spectral::star_laplacian`); with `"reference"`, Sharp & Crane's
+/// point-cloud Laplacian (`spectral::point_cloud_laplacian`) for the robust kind and the
+/// cotangent Laplacian of the same union of local triangulations, divided by 3 the same
+/// way, for the cotangent kind.
 pub fn laplacian_of(
     m: &Mesh,
     c: &LaplacianCfg,
     cloud: &CloudCfg,
 ) -> Result<Laplacian, spectral::SpectralError> {
     if m.faces.is_empty() {
+        if cloud.operator == CloudOperator::Stars {
+            return spectral::star_laplacian(&m.vertices, cloud.neighbors);
+        }
         return match c.kind {
             LaplacianKind::Robust => {
                 spectral::point_cloud_laplacian(&m.vertices, cloud.neighbors, c.mollify)
@@ -567,7 +581,7 @@ impl ShapeKeys {
 /// The keys of one shape's chain, derived without I/O.
 pub fn shape_keys(db: &dyn Db, settings: Settings, shape: ShapeInput) -> ShapeKeys {
     let mesh = mesh_key(db, settings, shape);
-    let laplacian = laplacian_key_of(db, settings, mesh);
+    let laplacian = laplacian_key_of(db, settings, shape, mesh);
     let eigen = eigen_key_of(db, settings, laplacian);
     let mut point = Vec::new();
     let mut pooled = Vec::new();

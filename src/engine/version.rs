@@ -2,7 +2,7 @@
 pub const MESH: u32 = 3;
 /// The point-cloud stage (stored under the `mesh` stage: a cleaned cloud is a mesh without
 /// faces).
-pub const CLOUD: u32 = 1;
+pub const CLOUD: u32 = 2;
 pub const LAPLACIAN: u32 = 1;
 pub const EIGEN: u32 = 5;
 pub const WKS: u32 = 3;

@@ -12,12 +12,14 @@ pub mod laplacian;
 pub(crate) mod problem;
 mod robust;
 pub mod slicing;
+mod stars;
 
 pub use eigen::{smallest_eigenpairs, EigenParams, EigenPhases, EigenStats, Eigenpairs};
 pub use laplacian::{cotangent_laplacian, Laplacian};
 pub use robust::{
     cloud_cotangent_laplacian, point_cloud_laplacian, robust_laplacian, DEFAULT_MOLLIFY_FACTOR,
 };
+pub use stars::star_laplacian;
 
 /// Errors of the spectral layer. Vertex and triangle indices are 0-based.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]

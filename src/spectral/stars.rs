@@ -1,0 +1,265 @@
+//! The point-cloud operator csd uses by default (`cloud.operator = "stars"`): every point's
+//! star in the exact Delaunay triangulation of its neighbours in its tangent plane gives
+//! the cotangent weights of its own spokes, and the two ends of a spoke average them.
+use super::{Laplacian, SpectralError};
+use crate::cloud::{self, CloudError};
+use crate::vec3::{cross, dot, norm, sub};
+use rayon::prelude::*;
+use sprs::TriMat;
+
+/// The star Laplacian of a cloud (finite points, more than `neighbours`).
+///
+/// With `nb` the `neighbours` nearest points, normals by PCA of each point and its
+/// neighbours ([`cloud::local::pca_normals`]), and Sᵢ the triangles at point i of the
+/// Delaunay triangulation of i and its neighbours projected onto i's tangent plane
+/// ([`cloud::delaunay::delaunay_stars`]):
+///
+/// - wᵢⱼ = max(0, ½ Σ cot θ) over the triangles of Sᵢ on the spoke ij, θ the 3D angle
+///   opposite the spoke (the cotangent formula, PAPER.md eq. 1, on i's own ring);
+/// - Aᵢⱼ = −½ (wᵢⱼ + wⱼᵢ) for i ≠ j, Aᵢᵢ = −Σⱼ Aᵢⱼ;
+/// - Bᵢᵢ = Σ |t| / 9 over the triangles t ∋ i of all stars (each surface triangle is in
+///   the stars of its three corners, and gives a third of its area to each).
+///
+/// On a mesh whose every vertex ring is its neighbours' Delaunay ring this is the
+/// cotangent Laplacian. Unlike Sharp & Crane's operator it takes no intrinsic Delaunay
+/// flips on the union of stars: on a cloud those flips join triangles of different stars
+/// that overlap, which lowers the Dirichlet energy below the surface's (every λ of a random
+/// unit-sphere cloud comes out 5% low). The weights are non-negative, so A is positive
+/// semi-definite by construction.
+pub fn star_laplacian(points: &[[f64; 3]], neighbours: usize) -> Result<Laplacian, SpectralError> {
+    let nb = cloud::k_nearest(points, neighbours)?;
+    let normals = cloud::local::pca_normals(points, &nb);
+    let stars = cloud::delaunay::delaunay_stars(points, &nb, &normals);
+    if stars.tris.is_empty() {
+        return Err(CloudError::NoSurface.into());
+    }
+    let n = points.len();
+    let spokes: Vec<Vec<(u32, f64)>> = (0..n)
+        .into_par_iter()
+        .with_min_len(256)
+        .map(|i| spoke_weights(points, stars.of(i)))
+        .collect();
+    let mut mass = vec![0.0; n];
+    for t in &stars.tris {
+        let a = area(points, *t);
+        for &v in t {
+            mass[v as usize] += a / 9.0;
+        }
+    }
+    if let Some(vertex) = mass.iter().position(|&m| m <= 0.0) {
+        return Err(SpectralError::IsolatedVertex { vertex });
+    }
+    if let Some(vertex) = mass.iter().position(|m| !m.is_finite()) {
+        return Err(SpectralError::NonFiniteMass { vertex });
+    }
+    let entries: usize = spokes.iter().map(Vec::len).sum();
+    let mut tri = TriMat::with_capacity((n, n), 2 * entries + n);
+    let mut diag = vec![0.0; n];
+    for (i, row) in spokes.iter().enumerate() {
+        for &(j, w) in row {
+            let (j, h) = (j as usize, 0.5 * w);
+            tri.add_triplet(i, j, -h);
+            tri.add_triplet(j, i, -h);
+            diag[i] += h;
+            diag[j] += h;
+        }
+    }
+    for (i, d) in diag.into_iter().enumerate() {
+        tri.add_triplet(i, i, d);
+    }
+    let stiffness = tri.to_csc();
+    for (v, (r, c)) in stiffness.iter() {
+        if !v.is_finite() {
+            return Err(SpectralError::NonFiniteEntry { row: r, col: c });
+        }
+    }
+    Ok(Laplacian { stiffness, mass })
+}
+
+/// The clamped cotangent weight of each spoke of one star (i, a, b)…, by neighbour index.
+fn spoke_weights(points: &[[f64; 3]], star: &[[u32; 3]]) -> Vec<(u32, f64)> {
+    let mut w: Vec<(u32, f64)> = Vec::with_capacity(2 * star.len());
+    for &[i, a, b] in star {
+        let (c, pa, pb) = (points[i as usize], points[a as usize], points[b as usize]);
+        let area2 = norm(cross(sub(pa, c), sub(pb, c)));
+        if !(area2 > 0.0) {
+            continue;
+        }
+        // The angle at b is opposite the spoke ia, the angle at a opposite ib.
+        w.push((a, 0.5 * dot(sub(c, pb), sub(pa, pb)) / area2));
+        w.push((b, 0.5 * dot(sub(c, pa), sub(pb, pa)) / area2));
+    }
+    w.sort_by_key(|&(j, _)| j);
+    let mut out: Vec<(u32, f64)> = Vec::with_capacity(w.len());
+    for (j, x) in w {
+        match out.last_mut() {
+            Some((k, s)) if *k == j => *s += x,
+            _ => out.push((j, x)),
+        }
+    }
+    for e in &mut out {
+        e.1 = e.1.max(0.0);
+    }
+    out.retain(|e| e.1 > 0.0);
+    out
+}
+
+fn area(points: &[[f64; 3]], t: [u32; 3]) -> f64 {
+    let [a, b, c] = t.map(|v| points[v as usize]);
+    0.5 * norm(cross(sub(b, a), sub(c, a)))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::procedural::primitives::{grid_square, icosphere};
+    use crate::procedural::scan::sample_surface;
+    use crate::spectral::{point_cloud_laplacian, smallest_eigenpairs, EigenParams};
+
+    /// `n` random points on the unit sphere (area-uniform on a fine icosphere, pushed out).
+    fn sphere_cloud(n: usize, seed: u64) -> Vec<[f64; 3]> {
+        sample_surface(&icosphere(5), n, seed)
+            .into_iter()
+            .map(|p| crate::vec3::unit(p))
+            .collect()
+    }
+
+    fn eigenvalues(lap: &Laplacian, k: usize) -> Vec<f64> {
+        let p = EigenParams {
+            k,
+            ..Default::default()
+        };
+        smallest_eigenpairs(lap, &p).unwrap().values
+    }
+
+    fn dense(lap: &Laplacian) -> Vec<Vec<f64>> {
+        let n = lap.n();
+        let mut a = vec![vec![0.0; n]; n];
+        for (v, (r, c)) in lap.stiffness.iter() {
+            a[r][c] += *v;
+        }
+        a
+    }
+
+    /// The unit sphere's l(l + 1) with multiplicity 2l + 1, from 4,000 random points: within
+    /// 1.5% for l = 1 and 2.5% for l = 2. Sharp & Crane's operator as robust-laplacian 1.1
+    /// builds it is 5% low on the same cloud (its normals are tilted, and the intrinsic
+    /// flips on the union of stars lower the energy).
+    #[test]
+    fn random_sphere_cloud_has_the_spheres_spectrum() {
+        let pts = sphere_cloud(4000, 3);
+        let lap = star_laplacian(&pts, 30).unwrap();
+        let area: f64 = lap.mass.iter().sum();
+        assert!(
+            (area / (4.0 * std::f64::consts::PI) - 1.0).abs() < 0.01,
+            "{area}"
+        );
+        let l = eigenvalues(&lap, 9);
+        assert!(l[0].abs() < 1e-8, "{l:?}");
+        for (i, &x) in l.iter().enumerate().skip(1) {
+            let (want, tol) = if i <= 3 { (2.0, 0.015) } else { (6.0, 0.025) };
+            assert!(
+                (x / want - 1.0).abs() < tol,
+                "λ{i} = {x}, want {want}: {l:?}"
+            );
+        }
+        let r = eigenvalues(&point_cloud_laplacian(&pts, 30, 1e-5).unwrap(), 4);
+        assert!(
+            r[1] < 2.0 * 0.97,
+            "the reference was expected 3%+ low: {r:?}"
+        );
+    }
+
+    /// Moving the cloud changes nothing: normals, stars and weights only see differences.
+    #[test]
+    fn translation_and_rotation_leave_the_operator_unchanged() {
+        let pts = sphere_cloud(1500, 5);
+        let base = star_laplacian(&pts, 20).unwrap();
+        let (c, s) = (0.6f64.cos(), 0.6f64.sin());
+        let moved: Vec<[f64; 3]> = pts
+            .iter()
+            .map(|p| {
+                [
+                    c * p[0] - s * p[1] + 40.0,
+                    s * p[0] + c * p[1] - 25.0,
+                    p[2] + 90.0,
+                ]
+            })
+            .collect();
+        let other = star_laplacian(&moved, 20).unwrap();
+        let (a, b) = (dense(&base), dense(&other));
+        for i in 0..pts.len() {
+            assert!((base.mass[i] - other.mass[i]).abs() < 1e-9 * base.mass[i]);
+            for j in 0..pts.len() {
+                assert!(
+                    (a[i][j] - b[i][j]).abs() < 1e-8 * (1.0 + a[i][i].abs()),
+                    "{i} {j}"
+                );
+            }
+        }
+    }
+
+    /// Listing the points in another order permutes the operator.
+    #[test]
+    fn reordering_the_points_permutes_the_operator() {
+        let pts = sphere_cloud(800, 9);
+        let n = pts.len();
+        let perm: Vec<usize> = (0..n).map(|i| (i * 37 + 11) % n).collect();
+        let shuffled: Vec<[f64; 3]> = perm.iter().map(|&i| pts[i]).collect();
+        let (a, b) = (
+            star_laplacian(&pts, 20).unwrap(),
+            star_laplacian(&shuffled, 20).unwrap(),
+        );
+        let (da, db) = (dense(&a), dense(&b));
+        for (x, &i) in perm.iter().enumerate() {
+            assert!((a.mass[i] - b.mass[x]).abs() < 1e-12 * a.mass[i]);
+            for (y, &j) in perm.iter().enumerate() {
+                assert!(
+                    (da[i][j] - db[x][y]).abs() < 1e-10 * (1.0 + da[i][i]),
+                    "{i} {j}"
+                );
+            }
+        }
+    }
+
+    /// On a flat cloud every interior star is the global Delaunay ring, so the operator is the
+    /// planar cotangent Laplacian: it annihilates linear functions away from the boundary,
+    /// every weight is non-negative and the rows sum to zero.
+    #[test]
+    fn flat_cloud_reproduces_linear_functions() {
+        let g = grid_square(24, 24);
+        // Jitter the grid (seeded) so that no four points are cocircular.
+        let pts: Vec<[f64; 3]> = g
+            .vertices
+            .iter()
+            .enumerate()
+            .map(|(i, p)| {
+                let h = crate::procedural::scan::sample_surface(&icosphere(1), 1, i as u64)[0];
+                [p[0] + 0.01 * h[0], p[1] + 0.01 * h[1], 0.0]
+            })
+            .collect();
+        let lap = star_laplacian(&pts, 30).unwrap();
+        let a = dense(&lap);
+        for (i, p) in pts.iter().enumerate() {
+            let row_sum: f64 = a[i].iter().sum();
+            assert!(row_sum.abs() < 1e-12 * a[i][i], "row {i} sums to {row_sum}");
+            for (j, &v) in a[i].iter().enumerate() {
+                assert!(i == j || v <= 0.0, "positive off-diagonal at {i} {j}: {v}");
+            }
+            let interior = (0..2).all(|d| p[d] > 0.15 && p[d] < 0.85);
+            if interior {
+                for d in 0..2 {
+                    let lx: f64 = (0..pts.len()).map(|j| a[i][j] * pts[j][d]).sum();
+                    assert!(lx.abs() < 1e-10, "point {i}: (A x_{d}) = {lx}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn too_few_points_or_a_line_is_an_error() {
+        let line: Vec<[f64; 3]> = (0..40).map(|i| [i as f64, 0.0, 0.0]).collect();
+        assert!(star_laplacian(&line, 30).is_err());
+        assert!(star_laplacian(&line[..10], 30).is_err());
+    }
+}
