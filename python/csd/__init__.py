@@ -4,7 +4,8 @@ Python face of the csd Rust library: the same code as the ``csd`` command, so Py
 the CLI give identical numbers.
 
 Geometry and descriptors
-    read_mesh, prepare_mesh, laplacian, eigenpairs, wks, sihks, hks, pool, combine
+    read_mesh, prepare_mesh, prepare_points, laplacian, eigenpairs, wks, sihks, hks, pool,
+    combine; a point cloud is V with an empty F (shape (0, 3)) or no F at all
 Metric learning
     LMNN: a scikit-learn transformer (fit / transform, Pipeline, GridSearchCV)
 Builds
@@ -32,6 +33,7 @@ from ._lmnn import LMNN
 __all__ = [
     "read_mesh",
     "prepare_mesh",
+    "prepare_points",
     "laplacian",
     "eigenpairs",
     "wks",
@@ -51,10 +53,18 @@ PathLike = Union[str, "os.PathLike[str]"]
 
 
 def _mesh_arrays(V, F) -> Tuple[np.ndarray, np.ndarray]:
+    """(V, F) checked and converted; ``F = None`` is a point cloud (F of shape (0, 3))."""
     V = np.ascontiguousarray(V, dtype=np.float64)
-    F = np.asarray(F)
     if V.ndim != 2 or V.shape[1] != 3:
         raise ValueError(f"V must have shape (n, 3), got {V.shape}")
+    if F is None:
+        return V, np.empty((0, 3), dtype=np.int64)
+    if isinstance(F, (int, float, np.integer, np.floating)) and not isinstance(F, bool):
+        raise TypeError(
+            f"F must be an (m, 3) array of triangles or None (a point cloud), got {F!r}; "
+            "pass k by keyword for a cloud: eigenpairs(P, k=...)"
+        )
+    F = np.asarray(F)
     if F.ndim != 2 or F.shape[1] != 3:
         raise ValueError(f"F must have shape (m, 3) (triangles), got {F.shape}")
     if F.size and not np.issubdtype(F.dtype, np.integer):
@@ -63,12 +73,13 @@ def _mesh_arrays(V, F) -> Tuple[np.ndarray, np.ndarray]:
 
 
 def read_mesh(path: PathLike) -> Tuple[np.ndarray, np.ndarray]:
-    """Reads an OBJ, OFF, PLY or STL file as it is (no repairs).
+    """Reads a mesh (OBJ, OFF, PLY, STL) or point-cloud file (.xyz / .pts / .txt, PCD, and
+    PLY / OBJ / OFF with vertices only) as it is (no repairs).
 
     Returns ``(V, F)``: vertices ``(n, 3)`` float64 and 0-based triangles ``(m, 3)`` int64
-    (polygons are fan-triangulated; an STL is a raw soup, see :func:`prepare_mesh`).
-    Raises FileNotFoundError / OSError when the file cannot be read and ValueError when it
-    is malformed (the message names the line).
+    (polygons are fan-triangulated; an STL is a raw soup, see :func:`prepare_mesh`). A point
+    cloud has ``F.shape == (0, 3)``. Raises FileNotFoundError / OSError when the file cannot
+    be read and ValueError when it is malformed (the message names the line).
     """
     return _csd.read_mesh(os.fspath(path))
 
@@ -83,7 +94,10 @@ def prepare_mesh(
     """The pipeline's mesh stage: weld, standard repairs, components, hole filling and
     optional decimation, with the ``[mesh]`` keys and defaults of a pipeline.
 
-    Returns ``(V, F, notes)``, notes saying what each repair did.
+    Returns ``(V, F, notes)``, notes saying what each repair did. As in a build, a point
+    cloud (``F`` of shape ``(0, 3)``, what :func:`read_mesh` gives for a cloud file) goes
+    through the point-cloud stage instead, with the ``[cloud]`` defaults (the ``[mesh]``
+    arguments do not apply); :func:`prepare_points` takes its keys.
     """
     V, F = _mesh_arrays(V, F)
     fill_holes = _count("fill_holes", fill_holes, 0)
@@ -92,17 +106,61 @@ def prepare_mesh(
     return _csd.prepare_mesh(V, F, components, fill_holes, target_faces)
 
 
-def laplacian(V, F, kind: str = "robust", mollify: float = 1e-5):
-    """The Laplace–Beltrami operator of a triangle mesh as ``(L, M)``, scipy.sparse CSC.
+def prepare_points(
+    P,
+    neighbors: int = 30,
+    denoise: int = 1,
+    components: str = "largest",
+    *,
+    max_points: int = 2_000_000,
+) -> Tuple[np.ndarray, list]:
+    """The pipeline's point-cloud stage on the points ``P`` ``(n, 3)``, with the
+    ``[cloud]`` keys and defaults of a pipeline: duplicates merged, outlier clusters dropped
+    (``components="largest"``; ``"all"`` keeps every point), ``denoise`` passes of the
+    quadric projection onto the surface fitted to each point's ``neighbors`` nearest points;
+    a cloud of more than ``max_points`` points is refused.
+
+    Returns ``(P, notes)``: the cleaned points, exactly what a build stores for a cloud file
+    with these settings (its Laplacian is ``laplacian(P, neighbors=neighbors)``), and notes
+    saying what was changed. ValueError for bad points (NaN, too few, all on a line) or
+    arguments.
+    """
+    P = _points(P)
+    return _csd.prepare_points(
+        P,
+        _count("neighbors", neighbors, 0),
+        _count("denoise", denoise, 0),
+        components,
+        _count("max_points", max_points, 0),
+    )
+
+
+def _points(P) -> np.ndarray:
+    P = np.ascontiguousarray(P, dtype=np.float64)
+    if P.ndim != 2 or P.shape[1] != 3:
+        raise ValueError(f"P must have shape (n, 3) (one point per row), got {P.shape}")
+    return P
+
+
+def laplacian(V, F=None, kind: str = "robust", mollify: float = 1e-5, *, neighbors: int = 30):
+    """The Laplace–Beltrami operator of a triangle mesh or a point cloud as ``(L, M)``,
+    scipy.sparse CSC.
 
     ``L`` is the stiffness (symmetric positive semi-definite, rows summing to zero), ``M``
     the lumped (diagonal) mass, so the eigenproblem is ``L φ = λ M φ``. ``kind="robust"``
     (the pipeline default) is Sharp & Crane's robust Laplacian with mollification
     ``mollify`` relative to the mean edge length; ``"cotan"`` is the cotangent operator on
     the mesh as given.
+
+    Without ``F`` (``laplacian(P)``, ``F=None`` or ``F`` of shape ``(0, 3)``) ``V`` is a
+    point cloud and the operator is the one a build uses for a cloud: Sharp & Crane's
+    point-cloud Laplacian on the union of each point's tangent-plane Delaunay star among its
+    ``neighbors`` nearest points (``cloud.neighbors``), divided by 3; ``"cotan"`` is the
+    cotangent Laplacian of that union. ``neighbors`` is not used for a mesh.
     """
     V, F = _mesh_arrays(V, F)
-    indptr, indices, data, mass = _csd.laplacian(V, F, kind, float(mollify))
+    neighbors = _count("neighbors", neighbors, 0)
+    indptr, indices, data, mass = _csd.laplacian(V, F, kind, float(mollify), neighbors)
     n = mass.shape[0]
     L = sp.csc_matrix((data, indices, indptr), shape=(n, n))
     M = sp.diags(mass, format="csc")
@@ -139,11 +197,13 @@ def eigenpairs(
     kind: str = "robust",
     mollify: float = 1e-5,
     slices: int = 0,
+    neighbors: int = 30,
 ) -> Tuple[np.ndarray, np.ndarray]:
     """The ``k`` smallest eigenpairs of ``L φ = λ M φ``.
 
-    Give a mesh ``eigenpairs(V, F, k)`` (its Laplacian of ``kind``, see :func:`laplacian`)
-    or an operator ``eigenpairs(L=L, M=M, k=k)`` (also positionally, ``eigenpairs(L, M,
+    Give a mesh ``eigenpairs(V, F, k)`` (its Laplacian of ``kind``, see :func:`laplacian`),
+    a point cloud ``eigenpairs(P, k=k)`` (``F`` None or of shape ``(0, 3)``; its operator
+    with ``neighbors``, as :func:`laplacian`) or an operator ``eigenpairs(L=L, M=M, k=k)`` (also positionally, ``eigenpairs(L, M,
     k)``, when the first argument is a scipy.sparse matrix): ``L`` symmetric, ``M``
     diagonal and positive. ``shift`` is the shift-invert σ (below the smallest eigenvalue),
     ``tol`` the residual tolerance ``‖Lφ − λMφ‖ ≤ tol (|λ| + ‖L‖₁) ‖φ‖_M`` and ``slices``
@@ -184,10 +244,11 @@ def eigenpairs(
             tol,
             slices,
         )
-    if V is None or F is None:
-        raise ValueError("give a mesh (V, F) or an operator (L=..., M=...)")
+    if V is None:
+        raise ValueError("give a mesh (V, F), a point cloud (V) or an operator (L=..., M=...)")
     V, F = _mesh_arrays(V, F)
-    return _csd.eigenpairs_mesh(V, F, kind, float(mollify), k, shift, tol, slices)
+    neighbors = _count("neighbors", neighbors, 0)
+    return _csd.eigenpairs_mesh(V, F, kind, float(mollify), neighbors, k, shift, tol, slices)
 
 
 def _eigen_arrays(evals, evecs):
@@ -346,7 +407,8 @@ class Dataset:
         return evals, evecs
 
     def mesh(self, i: int) -> Tuple[np.ndarray, np.ndarray]:
-        """Shape ``i``'s mesh after the pipeline's mesh stage (file units), as stored."""
+        """Shape ``i``'s mesh after the pipeline's mesh stage (file units), as stored; for a
+        point cloud the cleaned points and ``F`` of shape ``(0, 3)``."""
         return self._inner.mesh(_count("i", i, 0))
 
     def lmnn(self, split: int = 0) -> dict:

@@ -18,7 +18,9 @@ use csd::descriptors::{
     self, DescriptorError, HksParams, PointDescriptors, SihksParams, WksParams,
 };
 use csd::engine::build::{BuildError, BuildOptions, Engine};
-use csd::engine::config::{LaplacianCfg, LaplacianKind, LearnMethod, LoadedPipeline, MeshCfg};
+use csd::engine::config::{
+    CloudCfg, LaplacianCfg, LaplacianKind, LearnMethod, LoadedPipeline, MeshCfg,
+};
 use csd::engine::dataset::ResolvedDataset;
 use csd::engine::log::{Observer, Silent};
 use csd::engine::queries as q;
@@ -151,8 +153,19 @@ fn read_mesh(py: Python<'_>, path: PathBuf) -> PyResult<MeshArrays<'_>> {
     mesh_arrays(py, m)
 }
 
-/// The pipeline's mesh stage (weld, repairs, components, holes, decimation) on (V, F);
-/// returns the prepared mesh and one note per change.
+fn components_of(components: &str) -> PyResult<Components> {
+    match components {
+        "largest" => Ok(Components::Largest),
+        "all" => Ok(Components::All),
+        c => Err(value_error(format!(
+            "components must be \"largest\" or \"all\", got {c:?}"
+        ))),
+    }
+}
+
+/// The pipeline's first stage on (V, F), as a build runs it on a file (`prepare_shape`):
+/// the mesh stage (weld, repairs, components, holes, decimation), or for F without rows the
+/// point-cloud stage with the `[cloud]` defaults; returns the result and one note per change.
 #[pyfunction]
 #[pyo3(signature = (v, f, components, fill_holes, target_faces))]
 fn prepare_mesh<'py>(
@@ -163,15 +176,7 @@ fn prepare_mesh<'py>(
     fill_holes: usize,
     target_faces: Option<usize>,
 ) -> PyResult<Prepared<'py>> {
-    let components = match components {
-        "largest" => Components::Largest,
-        "all" => Components::All,
-        c => {
-            return Err(value_error(format!(
-                "components must be \"largest\" or \"all\", got {c:?}"
-            )))
-        }
-    };
+    let components = components_of(components)?;
     let mesh = to_mesh(&v, &f)?;
     let cfg = MeshCfg {
         components,
@@ -180,11 +185,77 @@ fn prepare_mesh<'py>(
     };
     let (m, notes) = heavy(py, || {
         let mut notes = Vec::new();
-        let m = q::prepare_mesh(mesh, &cfg, "mesh", &mut notes).map_err(value_error)?;
+        let m = q::prepare_shape(mesh, &cfg, &CloudCfg::default(), "mesh", &mut notes)
+            .map_err(value_error)?;
         Ok((m, notes))
     })?;
     let (v, f) = mesh_arrays(py, m)?;
     Ok((v, f, notes))
+}
+
+/// The `[cloud]` section of these arguments, checked as a pipeline's is (the message names
+/// the argument, `neighbors`, not the key, `cloud.neighbors`).
+fn cloud_cfg(
+    neighbors: usize,
+    denoise: usize,
+    components: &str,
+    max_points: usize,
+) -> PyResult<CloudCfg> {
+    let cfg = CloudCfg {
+        neighbors,
+        components: components_of(components)?,
+        denoise,
+        max_points,
+    };
+    match cfg.problem() {
+        Some((key, what)) => Err(value_error(format!(
+            "{} {}",
+            key.trim_start_matches("cloud."),
+            what.replace("cloud.", "")
+        ))),
+        None => Ok(cfg),
+    }
+}
+
+/// `prepare_points(P, neighbors, denoise, components, max_points) -> (P, notes)`: the
+/// pipeline's point-cloud stage (`prepare_cloud`: the size check, duplicates merged,
+/// outlier clusters dropped, denoising), what a build stores for a cloud file.
+#[pyfunction]
+#[pyo3(signature = (p, neighbors, denoise, components, max_points))]
+fn prepare_points<'py>(
+    py: Python<'py>,
+    p: PyReadonlyArray2<'py, f64>,
+    neighbors: usize,
+    denoise: usize,
+    components: &str,
+    max_points: usize,
+) -> PyResult<(Bound<'py, PyArray2<f64>>, Vec<String>)> {
+    let cfg = cloud_cfg(neighbors, denoise, components, max_points)?;
+    let raw = to_points(&p)?;
+    let (m, notes) = heavy(py, || {
+        let mut notes = Vec::new();
+        let m = q::prepare_cloud(raw, &cfg, "points", &mut notes).map_err(value_error)?;
+        Ok((m, notes))
+    })?;
+    let (v, _) = mesh_arrays(py, m)?;
+    Ok((v, notes))
+}
+
+/// A (n, 3) float64 array (C-contiguous, checked by the Python layer) as a cloud: a mesh
+/// without faces.
+fn to_points(p: &PyReadonlyArray2<'_, f64>) -> PyResult<Mesh> {
+    if p.shape()[1] != 3 {
+        return Err(value_error("P must have shape (n, 3)"));
+    }
+    let vertices = p
+        .as_slice()?
+        .chunks_exact(3)
+        .map(|x| [x[0], x[1], x[2]])
+        .collect();
+    Ok(Mesh {
+        vertices,
+        faces: Vec::new(),
+    })
 }
 
 fn laplacian_cfg(kind: &str, mollify: f64) -> PyResult<LaplacianCfg> {
@@ -207,8 +278,16 @@ type CscParts<'py> = (
     Bound<'py, PyArray1<f64>>,
 );
 
-/// `laplacian(V, F, kind, mollify) -> (indptr, indices, data, mass)`: the stiffness A in CSC
-/// form and the lumped mass diagonal (the Python layer makes scipy.sparse matrices of them).
+/// The `[cloud]` defaults with `neighbors`: what the Laplacian stage reads of the section.
+fn cloud_neighbors(neighbors: usize) -> PyResult<CloudCfg> {
+    let d = CloudCfg::default();
+    cloud_cfg(neighbors, d.denoise, "largest", d.max_points)
+}
+
+/// `laplacian(V, F, kind, mollify, neighbors) -> (indptr, indices, data, mass)`: the
+/// stiffness A in CSC form and the lumped mass diagonal (the Python layer makes
+/// scipy.sparse matrices of them). F without rows: the point-cloud operator of the points V
+/// (`neighbors` each), as the build's Laplacian stage.
 #[pyfunction]
 fn laplacian<'py>(
     py: Python<'py>,
@@ -216,10 +295,14 @@ fn laplacian<'py>(
     f: PyReadonlyArray2<'py, i64>,
     kind: &str,
     mollify: f64,
+    neighbors: usize,
 ) -> PyResult<CscParts<'py>> {
     let cfg = laplacian_cfg(kind, mollify)?;
+    let cloud = cloud_neighbors(neighbors)?;
     let mesh = to_mesh(&v, &f)?;
-    let lap = heavy(py, || q::laplacian_of(&mesh, &cfg, &Default::default()).map_err(spectral_error))?;
+    let lap = heavy(py, || {
+        q::laplacian_of(&mesh, &cfg, &cloud).map_err(spectral_error)
+    })?;
     let (indptr, indices, data) = lap.stiffness.into_raw_storage();
     Ok((
         PyArray1::from_vec(py, indptr.into_iter().map(|x| x as i64).collect()),
@@ -257,7 +340,8 @@ fn pairs_arrays(
     ))
 }
 
-/// The k smallest eigenpairs of A φ = λ B φ for the Laplacian of (V, F).
+/// The k smallest eigenpairs of A φ = λ B φ for the Laplacian of (V, F) (of the cloud V,
+/// `neighbors` each, when F has no rows).
 #[pyfunction]
 #[allow(clippy::too_many_arguments)]
 fn eigenpairs_mesh<'py>(
@@ -266,16 +350,18 @@ fn eigenpairs_mesh<'py>(
     f: PyReadonlyArray2<'py, i64>,
     kind: &str,
     mollify: f64,
+    neighbors: usize,
     k: usize,
     shift: f64,
     tol: f64,
     slices: usize,
 ) -> PyResult<Pairs<'py>> {
     let cfg = laplacian_cfg(kind, mollify)?;
+    let cloud = cloud_neighbors(neighbors)?;
     let mesh = to_mesh(&v, &f)?;
     let params = eigen_params(k, shift, tol, slices);
     let e = heavy(py, || {
-        let lap = q::laplacian_of(&mesh, &cfg, &Default::default()).map_err(spectral_error)?;
+        let lap = q::laplacian_of(&mesh, &cfg, &cloud).map_err(spectral_error)?;
         spectral::smallest_eigenpairs(&lap, &params).map_err(spectral_error)
     })?;
     pairs_arrays(py, e.values, e.n, e.vectors)
@@ -736,6 +822,7 @@ fn _panic_for_tests(py: Python<'_>) -> PyResult<()> {
 fn _csd(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(read_mesh, m)?)?;
     m.add_function(wrap_pyfunction!(prepare_mesh, m)?)?;
+    m.add_function(wrap_pyfunction!(prepare_points, m)?)?;
     m.add_function(wrap_pyfunction!(laplacian, m)?)?;
     m.add_function(wrap_pyfunction!(eigenpairs_mesh, m)?)?;
     m.add_function(wrap_pyfunction!(eigenpairs_operator, m)?)?;
@@ -749,5 +836,9 @@ fn _csd(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(_panic_for_tests, m)?)?;
     m.add_class::<Dataset>()?;
     m.add("DEFAULT_MOLLIFY", csd::spectral::DEFAULT_MOLLIFY_FACTOR)?;
+    let cloud = CloudCfg::default();
+    m.add("DEFAULT_NEIGHBORS", cloud.neighbors)?;
+    m.add("DEFAULT_DENOISE", cloud.denoise)?;
+    m.add("DEFAULT_MAX_POINTS", cloud.max_points)?;
     Ok(())
 }

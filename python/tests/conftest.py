@@ -9,6 +9,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+import csd
+
 REPO = Path(__file__).resolve().parents[2]
 
 
@@ -29,6 +31,39 @@ def torus(nu=40, nv=20, R=1.0, r=0.4):
             a, b, c, d = idx(i, j), idx(i + 1, j), idx(i + 1, j + 1), idx(i, j + 1)
             F += [[a, b, c], [a, c, d]]
     return V, np.asarray(F, dtype=np.int64)
+
+
+def sphere_cloud(n=3000, seed=0):
+    """n points drawn uniformly on the unit sphere (area 4π, λ₁ = λ₂ = λ₃ = 2)."""
+    P = np.random.default_rng(seed).normal(size=(n, 3))
+    return P / np.linalg.norm(P, axis=1, keepdims=True)
+
+
+def sample_surface(V, F, n, seed):
+    """n points drawn area-uniformly on the triangles (V, F)."""
+    rng = np.random.default_rng(seed)
+    a, b, c = V[F[:, 0]], V[F[:, 1]], V[F[:, 2]]
+    area = np.linalg.norm(np.cross(b - a, c - a), axis=1)
+    t = rng.choice(len(F), size=n, p=area / area.sum())
+    u, v = rng.random(n), rng.random(n)
+    out = u + v > 1
+    u[out], v[out] = 1 - u[out], 1 - v[out]
+    return a[t] + u[:, None] * (b[t] - a[t]) + v[:, None] * (c[t] - a[t])
+
+
+def write_xyz(path, P):
+    np.savetxt(path, P, fmt="%.17g")  # round-trips every float64
+    return path
+
+
+def write_ply_points(path, P):
+    """An ascii PLY with only `element vertex`: a point cloud."""
+    with open(path, "w") as f:
+        f.write(f"ply\nformat ascii 1.0\nelement vertex {len(P)}\n")
+        f.write("property double x\nproperty double y\nproperty double z\nend_header\n")
+        for p in P:
+            f.write("%.17g %.17g %.17g\n" % tuple(p))
+    return path
 
 
 def write_obj(path, V, F):
@@ -104,6 +139,31 @@ def tiny(tmp_path_factory, csd_bin):
     d = tmp_path_factory.mktemp("tiny")
     pipeline = d / "tiny.toml"
     pipeline.write_text(TINY)
+    cache = d / "cache"
+    p = run_cli(csd_bin, "build", pipeline, "--cache", cache, "--out", d / "out", "--json", "--quiet")
+    return pipeline, cache, json.loads(p.stdout)
+
+
+@pytest.fixture(scope="session")
+def tiny_clouds(tmp_path_factory, csd_bin, tiny):
+    """The tiny dataset as point clouds (1,500 points per body, .xyz and vertex-only .ply in
+    turn) built by the CLI: (pipeline path, cache path, CLI summary)."""
+    data = tiny[0].parent / "data"
+    d = tmp_path_factory.mktemp("tiny_clouds")
+    (d / "clouds").mkdir()
+    shutil.copy(data / "demo.cla", d / "clouds" / "demo.cla")
+    for i, f in enumerate(sorted(data.glob("*.obj"))):
+        V, F = csd.read_mesh(f)
+        P = sample_surface(V, F, 1500, seed=i)
+        if i % 2:
+            write_ply_points(d / "clouds" / f"{f.stem}.ply", P)
+        else:
+            write_xyz(d / "clouds" / f"{f.stem}.xyz", P)
+    text = TINY.replace('meshes = "data"', 'meshes = "clouds"')
+    text = text.replace('labels = "data/demo.cla"', 'labels = "clouds/demo.cla"')
+    text = text.split("[dataset.generate]")[0] + "[eigen]" + text.split("[eigen]")[1]
+    pipeline = d / "tiny_clouds.toml"
+    pipeline.write_text(text)
     cache = d / "cache"
     p = run_cli(csd_bin, "build", pipeline, "--cache", cache, "--out", d / "out", "--json", "--quiet")
     return pipeline, cache, json.loads(p.stdout)

@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 
 import csd
-from conftest import run_cli, torus, write_obj
+from conftest import run_cli, sphere_cloud, torus, write_obj
 
 
 def test_missing_file(tmp_path):
@@ -123,3 +123,42 @@ def test_a_panic_is_a_runtime_error_not_an_abort():
     with pytest.raises(RuntimeError, match="internal error in csd .*a deliberate panic"):
         csd._csd._panic_for_tests()
     assert csd.combine([3.0], [4.0]).tolist() == [0.6, 0.8]  # the interpreter goes on
+
+
+def test_bad_point_clouds():
+    P = sphere_cloud(500)
+    with pytest.raises(ValueError, match=r"V must have shape \(n, 3\), got \(500, 2\)"):
+        csd.laplacian(P[:, :2])
+    with pytest.raises(ValueError, match=r"P must have shape \(n, 3\)"):
+        csd.prepare_points(P[:, :2])
+    W = P.copy()
+    W[5, 1] = np.nan
+    for call in (
+        lambda: csd.laplacian(W),
+        lambda: csd.eigenpairs(W, k=5),
+        lambda: csd.prepare_points(W),
+    ):
+        with pytest.raises(ValueError, match="point 5 has a non-finite coordinate") as e:
+            call()
+        assert "\n" not in str(e.value)
+    with pytest.raises(ValueError, match="at least 31 are needed"):
+        csd.prepare_points(P[:20])
+    with pytest.raises(ValueError, match="at least 31 are needed|more than 30"):
+        csd.laplacian(P[:20])
+    line = np.outer(np.arange(100.0), [1.0, 2.0, 0.5])
+    with pytest.raises(ValueError, match="the points span no surface"):
+        csd.laplacian(line)
+    with pytest.raises(ValueError, match=r"neighbors must be in 3\.\.=128, got 200"):
+        csd.prepare_points(P, neighbors=200)
+    with pytest.raises(ValueError, match=r"neighbors must be in 3\.\.=128, got 2"):
+        csd.laplacian(P, neighbors=2)
+    with pytest.raises(ValueError, match=r"denoise must be in 0\.\.=10"):
+        csd.prepare_points(P, denoise=11)
+    with pytest.raises(ValueError, match='components must be "largest" or "all"'):
+        csd.prepare_points(P, components="some")
+    with pytest.raises(ValueError, match="more than cloud.max_points = 100"):
+        csd.prepare_points(P, max_points=100)
+    with pytest.raises(TypeError, match="pass k by keyword"):
+        csd.eigenpairs(P, 10)
+    with pytest.raises(TypeError, match="neighbors must be an integer"):
+        csd.laplacian(P, neighbors=12.5)

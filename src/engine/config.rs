@@ -258,6 +258,36 @@ pub struct CloudCfg {
 /// the point-cloud stage on two cores; thin larger ones first.
 pub const DEFAULT_MAX_POINTS: usize = 2_000_000;
 
+impl CloudCfg {
+    /// The first key of the section out of its range and what is wrong with it (`validate`
+    /// reports it after the key; the Python package's `prepare_points` checks its arguments
+    /// with it).
+    pub fn problem(&self) -> Option<(&'static str, String)> {
+        if !(3..=128).contains(&self.neighbors) {
+            return Some((
+                "cloud.neighbors",
+                format!("must be in 3..=128, got {}", self.neighbors),
+            ));
+        }
+        if self.denoise > 10 {
+            return Some((
+                "cloud.denoise",
+                format!("must be in 0..=10 passes, got {}", self.denoise),
+            ));
+        }
+        if self.max_points <= self.neighbors {
+            return Some((
+                "cloud.max_points",
+                format!(
+                    "must exceed cloud.neighbors ({}), got {}",
+                    self.neighbors, self.max_points
+                ),
+            ));
+        }
+        None
+    }
+}
+
 impl Default for CloudCfg {
     fn default() -> Self {
         CloudCfg {
@@ -695,27 +725,8 @@ impl Pipeline {
                 ),
             );
         }
-        let c = &self.cloud;
-        if !(3..=128).contains(&c.neighbors) {
-            return bad(
-                "cloud.neighbors",
-                format!("must be in 3..=128, got {}", c.neighbors),
-            );
-        }
-        if c.denoise > 10 {
-            return bad(
-                "cloud.denoise",
-                format!("must be in 0..=10 passes, got {}", c.denoise),
-            );
-        }
-        if c.max_points <= c.neighbors {
-            return bad(
-                "cloud.max_points",
-                format!(
-                    "must exceed cloud.neighbors ({}), got {}",
-                    c.neighbors, c.max_points
-                ),
-            );
+        if let Some((key, what)) = self.cloud.problem() {
+            return bad(key, what);
         }
         let m = self.laplacian.mollify;
         if !(m.is_finite() && (0.0..0.1).contains(&m)) {
