@@ -89,6 +89,22 @@ pub fn build_args<'a>(pipeline: &'a Path, cache: &'a Path, out: &'a Path) -> Vec
     ]
 }
 
+/// Sets the modification time of `dir`, its files and itself to `age` ago
+/// (the query index trusts no file modified within 2 s of being read).
+pub fn age_tree(dir: &Path, age: std::time::Duration) {
+    let t = std::time::SystemTime::now() - age;
+    for e in std::fs::read_dir(dir).unwrap() {
+        let path = e.unwrap().path();
+        std::fs::File::options()
+            .write(true)
+            .open(&path)
+            .unwrap()
+            .set_modified(t)
+            .unwrap();
+    }
+    std::fs::File::open(dir).unwrap().set_modified(t).unwrap();
+}
+
 /// A JSON number with 4 decimals, as the reports print metrics.
 pub fn n4(x: &serde_json::Value) -> String {
     format!("{:.4}", x.as_f64().unwrap())

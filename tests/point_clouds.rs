@@ -206,3 +206,124 @@ fn a_cloud_over_the_size_limit_is_refused_before_the_stage_and_nothing_is_cached
     let s = json(&csd(&build_args(&p, &cache, &out_dir)));
     assert_eq!(s["clouds"], 18);
 }
+
+/// `csd query PIPELINE FILE --top 5 --json` with `extra` arguments: the answer, and whether
+/// the query index answered it (the build skipped; said on stderr without `--quiet`).
+fn query(p: &Path, cache: &Path, file: &Path, extra: &[&str]) -> (serde_json::Value, bool) {
+    let mut args = vec![
+        "query",
+        p.to_str().unwrap(),
+        file.to_str().unwrap(),
+        "--cache",
+        cache.to_str().unwrap(),
+        "--top",
+        "5",
+        "--json",
+    ];
+    args.extend_from_slice(extra);
+    let out = csd(&args);
+    let from_index = String::from_utf8_lossy(&out.stderr).contains("query index: none of");
+    (json(&out), from_index)
+}
+
+fn class_of(dir: &Path, id: u64) -> String {
+    let cla = std::fs::read_to_string(dir.join("data/demo.cla")).unwrap();
+    let labels = mesh::labels::parse_cla(&cla).unwrap();
+    labels.class_names[labels.class_of(id).unwrap()].clone()
+}
+
+/// `csd query` with a cloud: the dataset's own cloud files (one per format) are found at
+/// distance 0 and fresh samplings of a body are a new shape of its class, against a cloud
+/// database built with a non-default `[cloud]` section and against the meshes' database; a
+/// mesh queries the cloud database; a bad query cloud is one line naming it.
+#[test]
+fn a_cloud_queries_a_cloud_database_and_a_mesh_database() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let meshes = demo_meshes(d);
+    let cache = d.join("cache");
+    let p = dataset(d, &meshes, "clouds", false, |_| true);
+    age_tree(&d.join("clouds"), std::time::Duration::from_secs(3600));
+    // The query must go through the pipeline's [cloud] section, as the dataset did.
+    let set = ["--set", "cloud.neighbors=20"];
+    let out_dir = d.join("out-clouds");
+    let mut args = build_args(&p, &cache, &out_dir);
+    args.extend_from_slice(&set);
+    assert_eq!(json(&csd(&args))["clouds"], 18);
+    // The dataset's own files (shape i is .xyz, .ply, .pcd for i mod 3 = 0, 1, 2): each
+    // ranks itself first at distance 0 (the same cached artifacts) and gets its class. The
+    // first query builds and writes the query index; the later ones are answered from it.
+    for (n, (id, own)) in [(4u64, "0004.ply"), (9, "0009.xyz"), (14, "0014.pcd")]
+        .into_iter()
+        .enumerate()
+    {
+        let (r, from_index) = query(&p, &cache, &d.join("clouds").join(own), &set);
+        assert_eq!(from_index, n > 0, "{own}");
+        assert_eq!(r["results"][0]["shape"], format!("{id:04}").as_str(), "{r}");
+        assert!(r["results"][0]["distance"].as_f64().unwrap() < 1e-12, "{r}");
+        assert_eq!(r["predicted"], class_of(d, id).as_str(), "{r}");
+    }
+    // Fresh clouds (another sampling and size) of bodies of the class without a near-twin
+    // (class_0; bodies of the twin classes 1 and 2 are confused by a resampling about half
+    // of the time, as the baseline confuses them): a new shape, whose nearest shape and
+    // predicted class are its body's, against the clouds and against the meshes.
+    let fresh_dir = d.join("queries");
+    std::fs::create_dir_all(&fresh_dir).unwrap();
+    for id in [1u64, 3, 12] {
+        let class = class_of(d, id);
+        assert_eq!(class, "class_0");
+        let m = mesh::read_mesh(&meshes[id as usize]).unwrap();
+        let fresh = fresh_dir.join(format!("fresh{id}.xyz"));
+        write_cloud(&fresh, sample_surface(&m, 3100, 1000 + id));
+        let (r, from_index) = query(&p, &cache, &fresh, &set);
+        assert!(from_index, "the dataset did not change");
+        assert!(r["results"][0]["distance"].as_f64().unwrap() > 1e-6, "{r}");
+        assert_eq!(r["results"][0]["class"], class.as_str(), "{r}");
+        assert_eq!(r["predicted"], class.as_str(), "{r}");
+        let (r, _) = query(&d.join("small.toml"), &cache, &fresh, &[]);
+        assert_eq!(r["predicted"], class.as_str(), "against the meshes: {r}");
+    }
+    // The query page draws the query cloud and its 5 nearest clouds.
+    let page = d.join("query.html");
+    let fresh = fresh_dir.join("fresh1.xyz");
+    let (r, _) = query(
+        &p,
+        &cache,
+        &fresh,
+        &[set[0], set[1], "--report", page.to_str().unwrap()],
+    );
+    let html = std::fs::read_to_string(&page).unwrap();
+    assert_eq!(html.matches("<figure class=\"slot").count(), 6, "{html}");
+    assert_eq!(html.matches("<figure class=\"slot query\">").count(), 1);
+    let first = r["results"][0]["shape"].as_str().unwrap();
+    assert!(html.contains(&format!("<td>{first}</td>")), "{first}");
+    // A mesh queries the cloud database.
+    let (r, _) = query(&p, &cache, &meshes[12], &set);
+    assert_eq!(r["predicted"], "class_0", "{r}");
+    // A bad query cloud: one line naming the file, with the pipeline's cloud.neighbors (20).
+    let few = fresh_dir.join("few.xyz");
+    write_cloud(
+        &few,
+        (0..15).map(|i| [i as f64, (i * i) as f64, 1.0]).collect(),
+    );
+    let mut args = vec![
+        "query",
+        p.to_str().unwrap(),
+        few.to_str().unwrap(),
+        "--cache",
+        cache.to_str().unwrap(),
+        "--quiet",
+    ];
+    args.extend_from_slice(&set);
+    let out = csd(&args);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success() && !err.contains("panicked"), "{err}");
+    let line = err
+        .lines()
+        .find(|l| l.starts_with("error"))
+        .unwrap_or_default();
+    assert!(
+        line.contains("few.xyz") && line.contains("at least 21 are needed"),
+        "{err}"
+    );
+}

@@ -107,21 +107,6 @@ fn query_of_a_moved_reordered_database_shape_ranks_it_first() {
     assert_eq!(r["predicted"].as_str().unwrap(), class);
 }
 
-/// Sets the modification time of `dir`, its files and itself to `age` ago.
-fn age_tree(dir: &Path, age: std::time::Duration) {
-    let t = std::time::SystemTime::now() - age;
-    for e in std::fs::read_dir(dir).unwrap() {
-        let path = e.unwrap().path();
-        std::fs::File::options()
-            .write(true)
-            .open(&path)
-            .unwrap()
-            .set_modified(t)
-            .unwrap();
-    }
-    std::fs::File::open(dir).unwrap().set_modified(t).unwrap();
-}
-
 #[test]
 fn query_index_skips_an_unchanged_dataset_and_notices_a_changed_file() {
     let dir = tempfile::tempdir().unwrap();
