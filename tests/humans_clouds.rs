@@ -1,0 +1,114 @@
+//! Point clouds of real bodies, a CI-sized subset: 5 identities × 8 poses of
+//! `../shared/data/humans` sampled as seeded area-uniform clouds of 4,000–9,000 points (as
+//! `bench/clouds.rs` writes them: .xyz, binary .ply and binary .pcd in turn), built with the
+//! default settings. Skipped, with the reason, when the data is absent.
+mod common;
+use common::*;
+use csd::mesh::{self, Mesh};
+use csd::procedural::scan::sample_surface;
+use std::fmt::Write as _;
+use std::time::Instant;
+
+/// man_0, man_3, woman_1, woman_4, child_2: every third identity of the .cla. (Five
+/// neighbouring identities, e.g. the five men, are much harder at 8 poses: CSD+LMNN
+/// 0.74–0.84 with a split-to-split std of 0.05–0.13, too noisy for a threshold.)
+const CLASSES: [usize; 5] = [0, 3, 6, 9, 12];
+/// The first poses (smallest model ids) of each.
+const POSES: usize = 8;
+
+/// The cloud size of model `id`: 4,000–9,000 points, fixed by the id (SplitMix64).
+fn points_of(id: u64) -> usize {
+    let mut z = id.wrapping_add(0x9E37_79B9_7F4A_7C15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    4000 + ((z ^ (z >> 31)) % 5001) as usize
+}
+
+#[test]
+fn humans_as_clouds_build_with_the_defaults() {
+    let Some(src) = shared_humans() else {
+        println!("skipped: ../shared/data/humans is not present beside the repository");
+        return;
+    };
+    let labels = mesh::parse_cla(&std::fs::read_to_string(src.join("humans.cla")).unwrap())
+        .expect("humans.cla");
+    let dir = tempfile::tempdir().unwrap();
+    let data = dir.path().join("clouds");
+    std::fs::create_dir_all(&data).unwrap();
+    let t = Instant::now();
+    let mut cla = String::new();
+    let mut written = 0;
+    for &c in &CLASSES {
+        let ids: Vec<u64> = labels
+            .models
+            .iter()
+            .filter(|m| m.1 == c)
+            .map(|m| m.0)
+            .take(POSES)
+            .collect();
+        assert_eq!(ids.len(), POSES);
+        writeln!(cla, "{} 0 {POSES}", labels.class_names[c]).unwrap();
+        for &id in &ids {
+            writeln!(cla, "{id}").unwrap();
+            let m = mesh::read_mesh(&src.join(format!("{id:04}.obj"))).unwrap();
+            let cloud = Mesh {
+                vertices: sample_surface(&m, points_of(id), id),
+                faces: Vec::new(),
+            };
+            let ext = ["xyz", "ply", "pcd"][written % 3];
+            let path = data.join(format!("{id:04}.{ext}"));
+            let mut w = std::io::BufWriter::new(std::fs::File::create(&path).unwrap());
+            match ext {
+                "xyz" => mesh::write_xyz(&cloud, &mut w),
+                "ply" => mesh::write_ply_binary(&cloud, &mut w),
+                _ => mesh::write_pcd_binary(&cloud, &mut w),
+            }
+            .unwrap();
+            written += 1;
+        }
+        cla.push('\n');
+    }
+    let n = CLASSES.len() * POSES;
+    let cla = format!("PSB 1\n{} {n}\n\n{cla}", CLASSES.len());
+    std::fs::write(data.join("humans.cla"), cla).unwrap();
+    let written_s = t.elapsed().as_secs_f64();
+    // The defaults: only the dataset is set.
+    let p = dir.path().join("humans_clouds.toml");
+    std::fs::write(
+        &p,
+        "name = \"humans_clouds\"\n[dataset]\nmeshes = \"clouds\"\nlabels = \"clouds/humans.cla\"\n",
+    )
+    .unwrap();
+    let t = Instant::now();
+    let s = json(&csd(&build_args(
+        &p,
+        &dir.path().join("cache"),
+        &dir.path().join("out"),
+    )));
+    let build_s = t.elapsed().as_secs_f64();
+    assert_eq!(s["shapes"], n);
+    assert_eq!(s["clouds"], n);
+    assert_eq!(s["classes"], CLASSES.len());
+    assert!(
+        s["skipped"].as_array().unwrap().is_empty(),
+        "{}",
+        s["skipped"]
+    );
+    let acc = s["learned"]["accuracy"]["mean"].as_f64().unwrap();
+    let acc_std = s["learned"]["accuracy"]["std"].as_f64().unwrap();
+    let euclid = s["learned"]["euclidean_accuracy"]["mean"].as_f64().unwrap();
+    let nn = s["baseline"]["nn"].as_f64().unwrap();
+    println!(
+        "humans as clouds ({n} shapes, {} classes): CSD+LMNN accuracy {acc:.3} ± {acc_std:.3}, \
+         Euclidean kNN accuracy {euclid:.3}, no-learning NN {nn:.3}; clouds written in \
+         {written_s:.1} s, build {build_s:.1} s wall",
+        CLASSES.len()
+    );
+    // Measured: CSD+LMNN 0.970 ± 0.024, Euclidean 0.930, NN 0.975 with these
+    // seeds; with the sampling seeds moved by 1000, 2000, 3000: CSD+LMNN 0.94–0.97,
+    // Euclidean 0.89–0.91, NN 0.925 each time. 20 test shapes per split (100 in all over
+    // the 5 splits), 40 queries for NN: one shape is 0.01 of the accuracy, 0.025 of NN.
+    assert!(acc >= 0.88, "CSD+LMNN accuracy {acc}");
+    assert!(nn >= 0.85, "no-learning NN {nn}");
+    assert!(acc >= euclid, "LMNN {acc} below Euclidean kNN {euclid}");
+}
