@@ -327,3 +327,35 @@ fn a_cloud_queries_a_cloud_database_and_a_mesh_database() {
         "{err}"
     );
 }
+
+#[test]
+fn out_of_range_cloud_settings_are_refused_naming_the_key() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = small_demo(dir.path(), 3, 6);
+    let cache = dir.path().join("cache");
+    let out_dir = dir.path().join("out");
+    for (set, want) in [
+        (
+            "cloud.neighbors=200",
+            "cloud.neighbors must be in 3..=128, got 200",
+        ),
+        (
+            "cloud.denoise=11",
+            "cloud.denoise must be in 0..=10 passes, got 11",
+        ),
+        (
+            "cloud.max_points=30",
+            "cloud.max_points must exceed cloud.neighbors (30), got 30",
+        ),
+    ] {
+        let mut args = build_args(&p, &cache, &out_dir);
+        args.extend(["--set", set]);
+        let out = csd(&args);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success() && err.contains(want), "{set}: {err}");
+        assert!(
+            !dir.path().join("data").exists(),
+            "{set}: work before validation"
+        );
+    }
+}
