@@ -201,11 +201,14 @@ fn cloud_cfg(
     components: &str,
     max_points: usize,
 ) -> PyResult<CloudCfg> {
+    // Keys these functions do not take (the section may grow) keep the pipeline's defaults.
+    #[allow(clippy::needless_update)]
     let cfg = CloudCfg {
         neighbors,
         components: components_of(components)?,
         denoise,
         max_points,
+        ..CloudCfg::default()
     };
     match cfg.problem() {
         Some((key, what)) => Err(value_error(format!(
