@@ -68,7 +68,8 @@ fn main() {
         let want = spectrum(&robust_laplacian(&m, DEFAULT_MOLLIFY_FACTOR).unwrap()).unwrap();
         let mut pts = sample_surface(&m, points, s as u64);
         if noisy {
-            pts = scan_noise(&pts, 0.002, 0.01, s as u64);
+            let env = |k: &str, d: f64| std::env::var(k).map_or(d, |v| v.parse().unwrap());
+            pts = scan_noise(&pts, env("NOISE", 0.002), env("OUTLIERS", 0.01), s as u64);
         }
         let mut errs = Vec::new();
         let t = Instant::now();
@@ -105,7 +106,21 @@ fn main() {
                 largest_cluster: true,
                 denoise,
             };
-            let (c, _) = cloud::clean_cloud(&pts, &params).unwrap();
+            let (c, rep) = cloud::clean_cloud(&pts, &params).unwrap();
+            if std::env::var("VERBOSE").is_ok() {
+                let l = spectrum(&star_laplacian(&c, nk).unwrap()).unwrap();
+                let r: Vec<String> = l
+                    .iter()
+                    .zip(&want)
+                    .take(12)
+                    .map(|(a, b)| format!("{:+.3}", a / b - 1.0))
+                    .collect();
+                eprintln!(
+                    "  denoise {denoise}: {rep} ({} left) signed {}",
+                    c.len(),
+                    r.join(" ")
+                );
+            }
             let e = star_laplacian(&c, nk)
                 .map_err(|e| e.to_string())
                 .and_then(|l| spectrum(&l));
