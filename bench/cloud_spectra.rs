@@ -5,6 +5,11 @@
 //! the default stage (cleaning with 1 and 2 denoise passes, then the star operator).
 //!
 //!     cargo run --release --example cloud_spectra -- DIR [N] [POINTS] [--noisy] [--k K]
+//!     cargo run --release --example cloud_spectra -- --sphere POINTS
+//!
+//! `--sphere`: a random unit-sphere cloud instead, λ1..λ30 against l(l + 1), for the reference
+//! operator with 30 and 12 neighbours and the star operator with 30. `NOISE` and `OUTLIERS`
+//! in the environment override `--noisy`'s 0.002 and 0.01.
 use csd::cloud::{self, CleanParams};
 use csd::engine::config::MeshCfg;
 use csd::engine::queries::prepare_mesh;
@@ -40,8 +45,49 @@ fn rel_err(a: &[f64], b: &[f64]) -> f64 {
     median(a.iter().zip(b).map(|(x, y)| (x - y).abs() / y).collect())
 }
 
+fn sphere(n: usize) {
+    let pts: Vec<[f64; 3]> = sample_surface(&csd::procedural::primitives::icosphere(5), n, 7)
+        .into_iter()
+        .map(csd::vec3::unit)
+        .collect();
+    let want: Vec<f64> = (1..6usize)
+        .flat_map(|l| std::iter::repeat_n((l * (l + 1)) as f64, 2 * l + 1))
+        .take(K - 1)
+        .collect();
+    let four_pi = 4.0 * std::f64::consts::PI;
+    for (name, lap) in [
+        (
+            "reference, 30 neighbours",
+            point_cloud_laplacian(&pts, 30, DEFAULT_MOLLIFY_FACTOR),
+        ),
+        (
+            "reference, 12 neighbours",
+            point_cloud_laplacian(&pts, 12, DEFAULT_MOLLIFY_FACTOR),
+        ),
+        ("stars, 30 neighbours", star_laplacian(&pts, 30)),
+    ] {
+        let lap = lap.unwrap();
+        let area: f64 = lap.mass.iter().sum();
+        // `spectrum` is at unit area; the sphere's l(l + 1) is at area 4π.
+        let l: Vec<f64> = spectrum(&lap)
+            .unwrap()
+            .iter()
+            .map(|x| x / four_pi)
+            .collect();
+        println!(
+            "{n} points, {name}: area {:.4} × 4π, median relative error of λ1..λ30 {:.4}",
+            area / four_pi,
+            rel_err(&l, &want)
+        );
+    }
+}
+
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
+    if let Some(i) = args.iter().position(|a| a == "--sphere") {
+        sphere(args[i + 1].parse().expect("--sphere POINTS"));
+        return;
+    }
     let noisy = args.iter().any(|a| a == "--noisy");
     let k_at = args.iter().position(|a| a == "--k");
     let nk: usize = k_at.map_or(30, |i| args[i + 1].parse().expect("--k K"));

@@ -1,11 +1,13 @@
 //! Point clouds of real bodies, a CI-sized subset: 5 identities × 8 poses of
 //! `../shared/data/humans` sampled as seeded area-uniform clouds of 4,000–9,000 points (as
 //! `bench/clouds.rs` writes them: .xyz, binary .ply and binary .pcd in turn), built with the
-//! default settings. Skipped, with the reason, when the data is absent.
+//! default settings, clean and as a scanner would deliver them (Gaussian noise of 0.2% of the
+//! bounding-box diagonal and 1% outliers in the grown box, `procedural::scan::scan_noise`).
+//! Skipped, with the reason, when the data is absent.
 mod common;
 use common::*;
 use csd::mesh::{self, Mesh};
-use csd::procedural::scan::sample_surface;
+use csd::procedural::scan::{sample_surface, scan_noise};
 use std::fmt::Write as _;
 use std::time::Instant;
 
@@ -15,6 +17,10 @@ use std::time::Instant;
 const CLASSES: [usize; 5] = [0, 3, 6, 9, 12];
 /// The first poses (smallest model ids) of each.
 const POSES: usize = 8;
+/// Thresholds of the noisy build: measured CSD+LMNN 0.970 ± 0.024, Euclidean kNN 0.950, NN
+/// 0.950 (0.59 and 0.47 before outlier links had to be mutual), so the margin is 3 std.
+const NOISY_ACC: f64 = 0.88;
+const NOISY_NN: f64 = 0.85;
 
 /// The cloud size of model `id`: 4,000–9,000 points, fixed by the id (SplitMix64).
 fn points_of(id: u64) -> usize {
@@ -24,12 +30,15 @@ fn points_of(id: u64) -> usize {
     4000 + ((z ^ (z >> 31)) % 5001) as usize
 }
 
-#[test]
-fn humans_as_clouds_build_with_the_defaults() {
-    let Some(src) = shared_humans() else {
-        println!("skipped: ../shared/data/humans is not present beside the repository");
-        return;
-    };
+/// Figures of one build of the subset.
+struct Figures {
+    acc: f64,
+    euclid: f64,
+    nn: f64,
+}
+
+/// Writes the subset (noisy or not) and builds it with the defaults.
+fn build_subset(src: &std::path::Path, noisy: bool) -> Figures {
     let labels = mesh::parse_cla(&std::fs::read_to_string(src.join("humans.cla")).unwrap())
         .expect("humans.cla");
     let dir = tempfile::tempdir().unwrap();
@@ -51,8 +60,12 @@ fn humans_as_clouds_build_with_the_defaults() {
         for &id in &ids {
             writeln!(cla, "{id}").unwrap();
             let m = mesh::read_mesh(&src.join(format!("{id:04}.obj"))).unwrap();
+            let mut vertices = sample_surface(&m, points_of(id), id);
+            if noisy {
+                vertices = scan_noise(&vertices, 0.002, 0.01, id);
+            }
             let cloud = Mesh {
-                vertices: sample_surface(&m, points_of(id), id),
+                vertices,
                 faces: Vec::new(),
             };
             let ext = ["xyz", "ply", "pcd"][written % 3];
@@ -99,18 +112,45 @@ fn humans_as_clouds_build_with_the_defaults() {
     let euclid = s["learned"]["euclidean_accuracy"]["mean"].as_f64().unwrap();
     let nn = s["baseline"]["nn"].as_f64().unwrap();
     println!(
-        "humans as clouds ({n} shapes, {} classes): CSD+LMNN accuracy {acc:.3} ± {acc_std:.3}, \
+        "humans as {} clouds ({n} shapes, {} classes): CSD+LMNN accuracy {acc:.3} ± {acc_std:.3}, \
          Euclidean kNN accuracy {euclid:.3}, no-learning NN {nn:.3}; clouds written in \
          {written_s:.1} s, build {build_s:.1} s wall",
+        if noisy { "noisy" } else { "clean" },
         CLASSES.len()
     );
-    // Measured: CSD+LMNN 0.970 ± 0.024, Euclidean 0.930, NN 0.975 with these
-    // seeds; with the sampling seeds moved by 1000, 2000, 3000: CSD+LMNN 0.94–0.97,
-    // Euclidean 0.89–0.91, NN 0.925 each time. 20 test shapes per split (100 in all over
+    Figures { acc, euclid, nn }
+}
+
+#[test]
+fn humans_as_clouds_build_with_the_defaults() {
+    let Some(src) = shared_humans() else {
+        println!("skipped: ../shared/data/humans is not present beside the repository");
+        return;
+    };
+    let Figures { acc, euclid, nn } = build_subset(&src, false);
+    // Measured with the star operator: CSD+LMNN 0.940 ± 0.037, Euclidean 0.950, NN 0.950
+    // (Sharp & Crane's operator: 0.970 ± 0.024, 0.930, 0.975 with these seeds; with the
+    // sampling seeds moved by 1000, 2000, 3000: CSD+LMNN 0.94–0.97, Euclidean 0.89–0.91,
+    // NN 0.925 each time). 20 test shapes per split (100 in all over
     // the 5 splits), 40 queries for NN: one shape is 0.01 of the accuracy, 0.025 of NN.
     assert!(acc >= 0.88, "CSD+LMNN accuracy {acc}");
     assert!(nn >= 0.85, "no-learning NN {nn}");
     // Learning may lose a shape or two to plain kNN on so few, never many.
+    assert!(
+        acc + 0.05 >= euclid,
+        "LMNN {acc} far below Euclidean kNN {euclid}"
+    );
+}
+
+#[test]
+fn noisy_humans_clouds_with_outliers_build_with_the_defaults() {
+    let Some(src) = shared_humans() else {
+        println!("skipped: ../shared/data/humans is not present beside the repository");
+        return;
+    };
+    let Figures { acc, euclid, nn } = build_subset(&src, true);
+    assert!(acc >= NOISY_ACC, "CSD+LMNN accuracy {acc}");
+    assert!(nn >= NOISY_NN, "no-learning NN {nn}");
     assert!(
         acc + 0.05 >= euclid,
         "LMNN {acc} far below Euclidean kNN {euclid}"

@@ -142,7 +142,15 @@ def _points(P) -> np.ndarray:
     return P
 
 
-def laplacian(V, F=None, kind: str = "robust", mollify: float = 1e-5, *, neighbors: int = 30):
+def laplacian(
+    V,
+    F=None,
+    kind: str = "robust",
+    mollify: float = 1e-5,
+    *,
+    neighbors: int = 30,
+    operator: str = "stars",
+):
     """The Laplace–Beltrami operator of a triangle mesh or a point cloud as ``(L, M)``,
     scipy.sparse CSC.
 
@@ -153,14 +161,19 @@ def laplacian(V, F=None, kind: str = "robust", mollify: float = 1e-5, *, neighbo
     the mesh as given.
 
     Without ``F`` (``laplacian(P)``, ``F=None`` or ``F`` of shape ``(0, 3)``) ``V`` is a
-    point cloud and the operator is the one a build uses for a cloud: Sharp & Crane's
-    point-cloud Laplacian on the union of each point's tangent-plane Delaunay star among its
-    ``neighbors`` nearest points (``cloud.neighbors``), divided by 3; ``"cotan"`` is the
-    cotangent Laplacian of that union. ``neighbors`` is not used for a mesh.
+    point cloud and the operator is the one a build uses for a cloud (``cloud.operator``):
+    ``operator="stars"`` (the default) takes each point's Delaunay star among its
+    ``neighbors`` nearest points in its tangent plane and the cotangent weights of its
+    spokes, averaged over a spoke's two ends (``kind`` and ``mollify`` are not used);
+    ``operator="reference"`` is Sharp & Crane's point-cloud Laplacian as robust-laplacian
+    1.1 builds it (``kind="cotan"``: the cotangent Laplacian of the same union of stars).
+    ``neighbors`` and ``operator`` are not used for a mesh.
     """
     V, F = _mesh_arrays(V, F)
     neighbors = _count("neighbors", neighbors, 0)
-    indptr, indices, data, mass = _csd.laplacian(V, F, kind, float(mollify), neighbors)
+    indptr, indices, data, mass = _csd.laplacian(
+        V, F, kind, float(mollify), neighbors, str(operator)
+    )
     n = mass.shape[0]
     L = sp.csc_matrix((data, indices, indptr), shape=(n, n))
     M = sp.diags(mass, format="csc")
@@ -198,12 +211,13 @@ def eigenpairs(
     mollify: float = 1e-5,
     slices: int = 0,
     neighbors: int = 30,
+    operator: str = "stars",
 ) -> Tuple[np.ndarray, np.ndarray]:
     """The ``k`` smallest eigenpairs of ``L φ = λ M φ``.
 
     Give a mesh ``eigenpairs(V, F, k)`` (its Laplacian of ``kind``, see :func:`laplacian`),
     a point cloud ``eigenpairs(P, k=k)`` (``F`` None or of shape ``(0, 3)``; its operator
-    with ``neighbors``, as :func:`laplacian`) or an operator ``eigenpairs(L=L, M=M, k=k)`` (also positionally, ``eigenpairs(L, M,
+    with ``neighbors`` and ``operator``, as :func:`laplacian`) or an operator ``eigenpairs(L=L, M=M, k=k)`` (also positionally, ``eigenpairs(L, M,
     k)``, when the first argument is a scipy.sparse matrix): ``L`` symmetric, ``M``
     diagonal and positive. ``shift`` is the shift-invert σ (below the smallest eigenvalue),
     ``tol`` the residual tolerance ``‖Lφ − λMφ‖ ≤ tol (|λ| + ‖L‖₁) ‖φ‖_M`` and ``slices``
@@ -248,7 +262,9 @@ def eigenpairs(
         raise ValueError("give a mesh (V, F), a point cloud (V) or an operator (L=..., M=...)")
     V, F = _mesh_arrays(V, F)
     neighbors = _count("neighbors", neighbors, 0)
-    return _csd.eigenpairs_mesh(V, F, kind, float(mollify), neighbors, k, shift, tol, slices)
+    return _csd.eigenpairs_mesh(
+        V, F, kind, float(mollify), neighbors, str(operator), k, shift, tol, slices
+    )
 
 
 def _eigen_arrays(evals, evecs):

@@ -19,7 +19,7 @@ use csd::descriptors::{
 };
 use csd::engine::build::{BuildError, BuildOptions, Engine};
 use csd::engine::config::{
-    CloudCfg, LaplacianCfg, LaplacianKind, LearnMethod, LoadedPipeline, MeshCfg,
+    CloudCfg, CloudOperator, LaplacianCfg, LaplacianKind, LearnMethod, LoadedPipeline, MeshCfg,
 };
 use csd::engine::dataset::ResolvedDataset;
 use csd::engine::log::{Observer, Silent};
@@ -281,13 +281,24 @@ type CscParts<'py> = (
     Bound<'py, PyArray1<f64>>,
 );
 
-/// The `[cloud]` defaults with `neighbors`: what the Laplacian stage reads of the section.
-fn cloud_neighbors(neighbors: usize) -> PyResult<CloudCfg> {
+/// The `[cloud]` defaults with `neighbors` and `operator`: what the Laplacian stage reads of
+/// the section.
+fn cloud_operator(neighbors: usize, operator: &str) -> PyResult<CloudCfg> {
     let d = CloudCfg::default();
-    cloud_cfg(neighbors, d.denoise, "largest", d.max_points)
+    let mut cfg = cloud_cfg(neighbors, d.denoise, "largest", d.max_points)?;
+    cfg.operator = match operator {
+        "stars" => CloudOperator::Stars,
+        "reference" => CloudOperator::Reference,
+        o => {
+            return Err(value_error(format!(
+                "operator must be \"stars\" or \"reference\", got {o:?}"
+            )))
+        }
+    };
+    Ok(cfg)
 }
 
-/// `laplacian(V, F, kind, mollify, neighbors) -> (indptr, indices, data, mass)`: the
+/// `laplacian(V, F, kind, mollify, neighbors, operator) -> (indptr, indices, data, mass)`: the
 /// stiffness A in CSC form and the lumped mass diagonal (the Python layer makes
 /// scipy.sparse matrices of them). F without rows: the point-cloud operator of the points V
 /// (`neighbors` each), as the build's Laplacian stage.
@@ -299,9 +310,10 @@ fn laplacian<'py>(
     kind: &str,
     mollify: f64,
     neighbors: usize,
+    operator: &str,
 ) -> PyResult<CscParts<'py>> {
     let cfg = laplacian_cfg(kind, mollify)?;
-    let cloud = cloud_neighbors(neighbors)?;
+    let cloud = cloud_operator(neighbors, operator)?;
     let mesh = to_mesh(&v, &f)?;
     let lap = heavy(py, || {
         q::laplacian_of(&mesh, &cfg, &cloud).map_err(spectral_error)
@@ -354,13 +366,14 @@ fn eigenpairs_mesh<'py>(
     kind: &str,
     mollify: f64,
     neighbors: usize,
+    operator: &str,
     k: usize,
     shift: f64,
     tol: f64,
     slices: usize,
 ) -> PyResult<Pairs<'py>> {
     let cfg = laplacian_cfg(kind, mollify)?;
-    let cloud = cloud_neighbors(neighbors)?;
+    let cloud = cloud_operator(neighbors, operator)?;
     let mesh = to_mesh(&v, &f)?;
     let params = eigen_params(k, shift, tol, slices);
     let e = heavy(py, || {

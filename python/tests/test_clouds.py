@@ -39,8 +39,11 @@ def test_cloud_laplacian_of_a_unit_sphere():
     assert abs(area / (4 * np.pi) - 1) < 0.03, area
     evals, _ = csd.eigenpairs(L=L, M=M, k=5)
     assert abs(evals[0]) < 1e-8
-    # The sphere's first non-zero eigenvalue, 2, three times over.
-    np.testing.assert_allclose(evals[1:4], 2.0, rtol=0.1)
+    # The sphere's first non-zero eigenvalue, 2, three times over (the star operator; the
+    # reference's is some 5% low).
+    np.testing.assert_allclose(evals[1:4], 2.0, rtol=0.02)
+    ref = csd.eigenpairs(P, k=5, operator="reference")[0]
+    assert (ref[1:4] < 2.0 * 0.98).all(), ref
     assert evals[4] > 4.5  # the next one is 6
     # The same operator however the missing faces are written, and from eigenpairs.
     for other in (csd.laplacian(P, None), csd.laplacian(P, np.empty((0, 3), dtype=np.int64))):
@@ -58,9 +61,15 @@ def test_neighbors_sets_the_cloud_operator_and_not_a_meshs():
     assert abs(L12 - L30).max() > 1e-3
     e12 = csd.eigenpairs(P, k=5, neighbors=12)[0]
     np.testing.assert_array_equal(e12, csd.eigenpairs(L=L12, M=M12, k=5)[0])
-    cot, _ = csd.laplacian(P, kind="cotan")
-    assert abs(cot - L30).max() > 0  # the cotangent operator of the same union
+    # kind chooses between the reference operator and the cotangent one of the same union;
+    # the star operator has no kinds.
+    assert abs(csd.laplacian(P, kind="cotan")[0] - L30).max() == 0
+    ref, _ = csd.laplacian(P, operator="reference")
+    cot, _ = csd.laplacian(P, kind="cotan", operator="reference")
+    assert abs(ref - L30).max() > 1e-3 and abs(cot - ref).max() > 0
     np.testing.assert_allclose(np.asarray(cot.sum(axis=1)).ravel(), 0, atol=1e-10)
+    with pytest.raises(ValueError, match="operator must be"):
+        csd.laplacian(P, operator="robust")
 
 
 def test_the_cloud_defaults_are_the_pipelines():

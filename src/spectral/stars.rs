@@ -46,6 +46,11 @@ pub fn star_laplacian(points: &[[f64; 3]], neighbours: usize) -> Result<Laplacia
             mass[v as usize] += a / 9.0;
         }
     }
+    let massless = mass.iter().filter(|&&m| m <= 0.0).count();
+    // Most points in no triangle: the cloud spans no surface (a line, up to round-off).
+    if 2 * massless > n {
+        return Err(CloudError::NoSurface.into());
+    }
     if let Some(vertex) = mass.iter().position(|&m| m <= 0.0) {
         return Err(SpectralError::IsolatedVertex { vertex });
     }
@@ -258,8 +263,12 @@ mod tests {
 
     #[test]
     fn too_few_points_or_a_line_is_an_error() {
-        let line: Vec<[f64; 3]> = (0..40).map(|i| [i as f64, 0.0, 0.0]).collect();
-        assert!(star_laplacian(&line, 30).is_err());
-        assert!(star_laplacian(&line[..10], 30).is_err());
+        let line: Vec<[f64; 3]> = (0..100)
+            .map(|i| [i as f64, 2.0 * i as f64, 0.5 * i as f64])
+            .collect();
+        let e = star_laplacian(&line, 30).unwrap_err();
+        assert!(e.to_string().contains("span no surface"), "{e}");
+        let e = star_laplacian(&line[..10], 30).unwrap_err();
+        assert!(e.to_string().contains("at least 31"), "{e}");
     }
 }
