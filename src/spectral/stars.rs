@@ -87,7 +87,7 @@ fn spoke_weights(points: &[[f64; 3]], star: &[[u32; 3]]) -> Vec<(u32, f64)> {
     for &[i, a, b] in star {
         let (c, pa, pb) = (points[i as usize], points[a as usize], points[b as usize]);
         let area2 = norm(cross(sub(pa, c), sub(pb, c)));
-        if !(area2 > 0.0) {
+        if area2.is_nan() || area2 <= 0.0 {
             continue;
         }
         // The angle at b is opposite the spoke ia, the angle at a opposite ib.
@@ -125,7 +125,7 @@ mod tests {
     fn sphere_cloud(n: usize, seed: u64) -> Vec<[f64; 3]> {
         sample_surface(&icosphere(5), n, seed)
             .into_iter()
-            .map(|p| crate::vec3::unit(p))
+            .map(crate::vec3::unit)
             .collect()
     }
 
