@@ -46,17 +46,200 @@ pub fn delaunay_stars(points: &[[f64; 3]], nb: &Neighbourhoods, normals: &[[f64;
 /// The star of point `i` (neighbours `of`, normal `n`) in the Delaunay triangulation of
 /// the point and its neighbours projected onto its tangent plane. A neighbour that projects
 /// onto an earlier one is left out (the first keeps the position).
+///
+/// Computed directly (see [`hull_star`]); where that meets a near-tie it cannot decide
+/// with certainty, the full triangulation ([`spade_star`]) answers instead, so the result
+/// is always the exact triangulation's star.
 pub fn delaunay_star(points: &[[f64; 3]], i: usize, of: &[u32], n: [f64; 3]) -> Vec<[u32; 3]> {
+    hull_star(points, i, of, n).unwrap_or_else(|| spade_star(points, i, of, n))
+}
+
+/// The tangent-plane coordinates of point `j` seen from `c` in the basis (`bx`, `by`).
+/// Both star paths use this one expression, so they see bit-identical coordinates.
+#[inline]
+fn project(points: &[[f64; 3]], c: [f64; 3], bx: [f64; 3], by: [f64; 3], j: u32) -> (f64, f64) {
+    let p = points[j as usize];
+    let v = [p[0] - c[0], p[1] - c[1], p[2] - c[2]];
+    (
+        bx[0] * v[0] + bx[1] * v[1] + bx[2] * v[2],
+        by[0] * v[0] + by[1] * v[1] + by[2] * v[2],
+    )
+}
+
+/// A projected neighbour for [`hull_star`]: position, squared distance to the centre, a
+/// key increasing with its angle about the centre, and its index in the cloud.
+#[derive(Clone, Copy)]
+struct Spoke {
+    x: f64,
+    y: f64,
+    r2: f64,
+    key: f64,
+    index: u32,
+}
+
+/// A sign is trusted only where the value exceeds this fraction of the sum of its terms'
+/// magnitudes (the rounding error of the expressions below is under 10 ε of that sum).
+const TIE: f64 = 1e-12;
+
+/// Coordinates are trusted in this magnitude range (zero aside): no product below can
+/// underflow or overflow, and `spade` accepts them all (it skips some outside it).
+const SMALLEST: f64 = 1e-30;
+const LARGEST: f64 = 1e30;
+
+/// A pseudo-angle of (x, y) ≠ 0 in [0, 4): increasing with the angle from the +x axis.
+#[inline]
+fn pseudo_angle(x: f64, y: f64) -> f64 {
+    let t = x.abs() + y.abs();
+    if y >= 0.0 {
+        if x >= 0.0 {
+            y / t
+        } else {
+            1.0 - x / t
+        }
+    } else if x < 0.0 {
+        2.0 - y / t
+    } else {
+        3.0 + x / t
+    }
+}
+
+/// The sign of `a × b` if certain: `Some(true)` positive, `Some(false)` negative.
+#[inline]
+fn cross_sign(a: &Spoke, b: &Spoke) -> Option<bool> {
+    let (l, r) = (a.x * b.y, a.y * b.x);
+    let d = l - r;
+    let e = TIE * (l.abs() + r.abs());
+    if d > e {
+        Some(true)
+    } else if d < -e {
+        Some(false)
+    } else {
+        None
+    }
+}
+
+/// The sign of `(u × v)|w|² + (v × w)|u|² + (w × u)|v|²`, if certain. It is the orientation of the
+/// inverted points u/|u|², v/|v|², w/|w|² (positive: a left turn at v), and the in-circle
+/// determinant of (0, u, v, w).
+#[inline]
+fn turn_sign(u: &Spoke, v: &Spoke, w: &Spoke) -> Option<bool> {
+    let (a1, a2) = (u.x * v.y, u.y * v.x);
+    let (b1, b2) = (v.x * w.y, v.y * w.x);
+    let (c1, c2) = (w.x * u.y, w.y * u.x);
+    let d = (a1 - a2) * w.r2 + (b1 - b2) * u.r2 + (c1 - c2) * v.r2;
+    let e = TIE
+        * ((a1.abs() + a2.abs()) * w.r2
+            + (b1.abs() + b2.abs()) * u.r2
+            + (c1.abs() + c2.abs()) * v.r2);
+    if d > e {
+        Some(true)
+    } else if d < -e {
+        Some(false)
+    } else {
+        None
+    }
+}
+
+/// [`delaunay_star`] without building a triangulation, or `None` where a sign it needs is
+/// too close to a tie to be certain (duplicate or collinear projections, four points nearly
+/// cocircular, coordinates out of range).
+///
+/// Inversion about the centre (q ↦ q/|q|²) maps circles through the centre to lines, their
+/// insides to the far sides: the centre's Delaunay triangles (0, a, b) are exactly the
+/// edges (a', b') of the convex hull of the inverted neighbours and the centre that do not
+/// touch the centre. The hull comes from a Graham scan of the neighbours in angular order:
+/// about the centre when the centre is inside (an interior point: the star closes), from
+/// the centre when the neighbours leave an angle over π empty (a boundary point: the two
+/// hull edges at the centre bound the outer face and give no triangle). Every sign is
+/// computed from the projected coordinates with an error bound, so a certain sign is the
+/// exact one and the star is the exact triangulation's.
+fn hull_star(points: &[[f64; 3]], i: usize, of: &[u32], n: [f64; 3]) -> Option<Vec<[u32; 3]>> {
     let (bx, by) = tangent_basis(n);
     let c = points[i];
-    let proj = |j: u32| {
-        let p = points[j as usize];
-        let v = [p[0] - c[0], p[1] - c[1], p[2] - c[2]];
-        Point2::new(
-            bx[0] * v[0] + bx[1] * v[1] + bx[2] * v[2],
-            by[0] * v[0] + by[1] * v[1] + by[2] * v[2],
-        )
+    let mut q: Vec<Spoke> = Vec::with_capacity(of.len());
+    for &j in of {
+        let (x, y) = project(points, c, bx, by, j);
+        if !(x.is_finite() && y.is_finite()) {
+            continue;
+        }
+        if x == 0.0 && y == 0.0 {
+            // Onto the centre: the triangulation keeps the centre.
+            continue;
+        }
+        let fine = |t: f64| t == 0.0 || (SMALLEST..=LARGEST).contains(&t.abs());
+        if !(fine(x) && fine(y)) {
+            return None;
+        }
+        q.push(Spoke {
+            x,
+            y,
+            r2: x * x + y * y,
+            key: pseudo_angle(x, y),
+            index: j,
+        });
+    }
+    let m = q.len();
+    if m < 2 {
+        return Some(Vec::new());
+    }
+    q.sort_unstable_by(|a, b| a.key.total_cmp(&b.key));
+    // Consecutive spokes must turn counter-clockwise by under π, except across at most one
+    // empty angle over π (a boundary point). A tie (duplicates, spokes collinear with the
+    // centre) or a second wide gap (the angular order in doubt) is left to spade.
+    let mut gap = None;
+    for s in 0..m {
+        match cross_sign(&q[s], &q[(s + 1) % m])? {
+            true => {}
+            false if gap.is_none() => gap = Some(s),
+            false => return None,
+        }
+    }
+    let first = match gap {
+        Some(g) => (g + 1) % m,
+        // Interior: start the scan at a certain hull vertex, the inverted point farthest
+        // from the centre (the nearest neighbour).
+        None => (0..m).min_by(|&a, &b| q[a].r2.total_cmp(&q[b].r2))?,
     };
+    let closed = gap.is_none();
+    let mut hull: Vec<usize> = Vec::with_capacity(m + 1);
+    let order = (0..m)
+        .map(|s| (first + s) % m)
+        .chain(closed.then_some(first));
+    for w in order {
+        // With the centre below the stack's bottom (a boundary point) the bottom always
+        // turns left, so it is never tested.
+        while hull.len() >= 2 {
+            let (u, v) = (hull[hull.len() - 2], hull[hull.len() - 1]);
+            if turn_sign(&q[u], &q[v], &q[w])? {
+                break;
+            }
+            hull.pop();
+        }
+        hull.push(w);
+    }
+    if closed {
+        // The hull closes back at `first` (pushed twice): it must turn left there too.
+        let h = hull.len();
+        if h < 4 || !turn_sign(&q[hull[h - 2]], &q[first], &q[hull[1]])? {
+            return None;
+        }
+    }
+    let i = i as u32;
+    let mut out: Vec<[u32; 3]> = hull
+        .windows(2)
+        .map(|p| [i, q[p[0]].index, q[p[1]].index])
+        .collect();
+    if let Some(m) = (0..out.len()).min_by_key(|&s| out[s][1]) {
+        out.rotate_left(m);
+    }
+    Some(out)
+}
+
+/// [`delaunay_star`] from a full `spade` triangulation of the centre and its projected
+/// neighbours: the reference, and the answer wherever [`hull_star`] meets a tie.
+fn spade_star(points: &[[f64; 3]], i: usize, of: &[u32], n: [f64; 3]) -> Vec<[u32; 3]> {
+    let (bx, by) = tangent_basis(n);
+    let c = points[i];
     let mut dt: DelaunayTriangulation<Projected> = DelaunayTriangulation::new();
     let Ok(centre) = dt.insert(Projected {
         at: Point2::new(0.0, 0.0),
@@ -65,7 +248,8 @@ pub fn delaunay_star(points: &[[f64; 3]], i: usize, of: &[u32], n: [f64; 3]) -> 
         return Vec::new();
     };
     for &j in of {
-        let at = proj(j);
+        let (x, y) = project(points, c, bx, by, j);
+        let at = Point2::new(x, y);
         if !(at.x.is_finite() && at.y.is_finite()) {
             continue;
         }
@@ -92,4 +276,142 @@ pub fn delaunay_star(points: &[[f64; 3]], i: usize, of: &[u32], n: [f64; 3]) -> 
         out.rotate_left(m);
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::cloud::{k_nearest, local::pca_normals};
+    use crate::procedural::{primitives::icosphere, scan::sample_surface};
+
+    /// A seeded uniform in [0, 1) (SplitMix64).
+    fn uniform(state: &mut u64) -> f64 {
+        *state = state.wrapping_add(0x9e37_79b9_7f4a_7c15);
+        let mut z = *state;
+        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+        z ^= z >> 31;
+        (z >> 11) as f64 / (1u64 << 53) as f64
+    }
+
+    fn sphere(n: usize, seed: u64) -> Vec<[f64; 3]> {
+        sample_surface(&icosphere(4), n, seed)
+            .into_iter()
+            .map(|p| {
+                let l = (p[0] * p[0] + p[1] * p[1] + p[2] * p[2]).sqrt();
+                [p[0] / l, p[1] / l, p[2] / l]
+            })
+            .collect()
+    }
+
+    /// Checks the direct star against the triangulation's for every point, with PCA
+    /// normals and k neighbours; returns (points the direct path decided, boundary points
+    /// among them, points left to spade).
+    fn agree(points: &[[f64; 3]], k: usize) -> (usize, usize, usize) {
+        let r = agree_counts(points, k);
+        eprintln!(
+            "{} points, k {k}: (decided, boundary, left to spade) = {r:?}",
+            points.len()
+        );
+        r
+    }
+
+    fn agree_counts(points: &[[f64; 3]], k: usize) -> (usize, usize, usize) {
+        let nb = k_nearest(points, k).unwrap();
+        let normals = pca_normals(points, &nb);
+        let (mut decided, mut boundary, mut left) = (0, 0, 0);
+        for (i, &n) in normals.iter().enumerate() {
+            let reference = spade_star(points, i, nb.of(i), n);
+            assert_eq!(
+                delaunay_star(points, i, nb.of(i), n),
+                reference,
+                "point {i}"
+            );
+            match hull_star(points, i, nb.of(i), n) {
+                Some(s) => {
+                    assert_eq!(s, reference, "point {i}");
+                    decided += 1;
+                    let closed = s.first().map(|t| t[1]) == s.last().map(|t| t[2]);
+                    if !closed {
+                        boundary += 1;
+                    }
+                }
+                None => left += 1,
+            }
+        }
+        (decided, boundary, left)
+    }
+
+    #[test]
+    fn sphere_stars_match_the_triangulation() {
+        for seed in 1..=3 {
+            for k in [30, 12, 6] {
+                let (decided, _, left) = agree(&sphere(3000, seed), k);
+                assert!(
+                    left * 1000 <= decided,
+                    "seed {seed}, k {k}: {left} left to spade"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn jittered_grid_stars_match_the_triangulation() {
+        for seed in 1..=3u64 {
+            let mut s = seed;
+            let mut points = Vec::new();
+            for a in 0..50 {
+                for b in 0..50 {
+                    let x = a as f64 + 0.4 * (uniform(&mut s) - 0.5);
+                    let y = b as f64 + 0.4 * (uniform(&mut s) - 0.5);
+                    points.push([x * 0.01, y * 0.01, 1e-4 * (uniform(&mut s) - 0.5)]);
+                }
+            }
+            let (decided, boundary, left) = agree(&points, 30);
+            assert!(left * 1000 <= decided, "seed {seed}: {left} left to spade");
+            assert!(
+                boundary >= 10,
+                "seed {seed}: only {boundary} boundary points"
+            );
+        }
+    }
+
+    #[test]
+    fn open_patch_stars_match_the_triangulation() {
+        for seed in 1..=3 {
+            let cap: Vec<[f64; 3]> = sphere(6000, seed)
+                .into_iter()
+                .filter(|p| p[2] > 0.4)
+                .collect();
+            for k in [30, 10] {
+                let (decided, boundary, left) = agree(&cap, k);
+                assert!(
+                    left * 1000 <= decided,
+                    "seed {seed}, k {k}: {left} left to spade"
+                );
+                assert!(
+                    boundary >= 3,
+                    "seed {seed}, k {k}: only {boundary} boundary points"
+                );
+            }
+        }
+    }
+
+    /// Degenerate inputs (every square of a regular grid cocircular, duplicate points) still
+    /// give the triangulation's star, through the fallback where needed.
+    #[test]
+    fn degenerate_inputs_fall_back_to_the_triangulation() {
+        let mut points = Vec::new();
+        for a in 0..20 {
+            for b in 0..20 {
+                points.push([a as f64, b as f64, 0.0]);
+            }
+        }
+        let (_, _, left) = agree(&points, 30);
+        assert!(left > 0);
+        let mut doubled = sphere(500, 7);
+        doubled.extend_from_within(..100);
+        let (_, _, left) = agree(&doubled, 30);
+        assert!(left > 0);
+    }
 }
