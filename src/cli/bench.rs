@@ -6,7 +6,8 @@ use std::path::PathBuf;
 
 #[derive(Args, Debug)]
 pub struct BenchArgs {
-    /// Mesh files or folders of meshes (.obj, .off, .ply, .stl).
+    /// Mesh or point-cloud files, or folders of them (.obj, .off, .ply, .stl, .xyz, .pts,
+    /// .txt, .pcd).
     #[arg(required = true)]
     pub paths: Vec<PathBuf>,
     /// Eigenpairs per shape.

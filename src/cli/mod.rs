@@ -25,17 +25,23 @@ pub enum Command {
     Build(BuildArgs),
     /// Build every combination of parameter values, sharing one cache.
     Sweep(SweepArgs),
-    /// Rank a new mesh against a built pipeline's dataset in the learned space.
+    /// Rank a new mesh or point cloud against a built pipeline's dataset in the learned space.
     Query(QueryArgs),
     /// Write a Slurm job array (one job per shard) plus a dependent final build.
     Slurm(SlurmArgs),
-    /// Print the smallest eigenvalues of a mesh's cotangent Laplacian (lumped mass).
+    /// Print the smallest eigenvalues of a mesh's or a point cloud's Laplacian (lumped mass).
+    ///
+    /// The file goes through the mesh or point-cloud stage with the options below first; the
+    /// operator is the robust Laplacian for a mesh by default and the star operator for a
+    /// cloud (`--cloud-operator`).
     Spectrum(SpectrumArgs),
-    /// Draw a mesh in its canonical view as a PNG (the report's thumbnail renderer).
+    /// Draw a mesh or a point cloud in its canonical view as a PNG (the report's thumbnail
+    /// renderer).
     Render(RenderArgs),
     /// Inspect, verify or clean the artifact cache.
     Cache(CacheArgs),
-    /// Time the per-shape stages on meshes (no cache): medians per size class, peak memory.
+    /// Time the per-shape stages on meshes and point clouds (no cache): medians per size
+    /// class, peak memory.
     Bench(bench::BenchArgs),
 }
 
@@ -103,15 +109,19 @@ pub struct SweepArgs {
 
 #[derive(Args, Debug)]
 pub struct QueryArgs {
+    /// The pipeline file (TOML) whose dataset is searched; it is built first if needed.
     pub pipeline: PathBuf,
+    /// The query: a mesh or a point-cloud file.
     pub mesh: PathBuf,
     #[command(flatten)]
     pub common: CommonArgs,
     /// Number of ranked shapes to print.
     #[arg(long, default_value_t = 10)]
     pub top: usize,
+    /// Override a pipeline key, e.g. --set cloud.neighbors=20 (repeatable).
     #[arg(long = "set", value_name = "KEY=VALUE")]
     pub sets: Vec<String>,
+    /// Print the answer as one JSON object.
     #[arg(long)]
     pub json: bool,
     /// Also write an HTML page with the query's picture and its top N as pictures.
@@ -121,7 +131,7 @@ pub struct QueryArgs {
 
 #[derive(Args, Debug)]
 pub struct RenderArgs {
-    /// The mesh file (.obj, .off, .ply, .stl).
+    /// The mesh or point-cloud file (.obj, .off, .ply, .stl, .xyz, .pts, .txt, .pcd).
     pub mesh: PathBuf,
     /// Output PNG file.
     #[arg(short, long, value_name = "FILE.png")]
@@ -171,6 +181,7 @@ pub struct SlurmArgs {
 }
 #[derive(Args, Debug)]
 pub struct SpectrumArgs {
+    /// The mesh or point-cloud file (.obj, .off, .ply, .stl, .xyz, .pts, .txt, .pcd).
     pub mesh: PathBuf,
     /// Number of eigenpairs.
     #[arg(long, default_value_t = 100)]
@@ -207,6 +218,7 @@ pub struct SpectrumArgs {
     /// Crane's as robust-laplacian 1.1 builds it.
     #[arg(long = "cloud-operator", default_value = "stars", value_parser = ["stars", "reference"])]
     pub cloud_operator: String,
+    /// Print the eigenvalues and the mesh's counts as one JSON object.
     #[arg(long)]
     pub json: bool,
 }
