@@ -9,12 +9,14 @@
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-const PACKAGES: [&str; 5] = [
+/// Test dependencies (trimesh only for the duck-typing test: the package does not need it).
+const PACKAGES: [&str; 6] = [
     "maturin>=1.5,<2",
     "numpy",
     "scipy",
     "scikit-learn",
     "pytest",
+    "trimesh",
 ];
 
 fn skip(why: &str) {
@@ -47,7 +49,7 @@ fn venv(root: &Path) -> Result<PathBuf, String> {
         ok(Command::new(&base).arg("-m").arg("venv").arg(&venv))
             .map_err(|e| format!("python3 -m venv does not work ({e})"))?;
     }
-    let have = "import maturin, numpy, scipy, sklearn, pytest";
+    let have = "import maturin, numpy, scipy, sklearn, pytest, trimesh";
     if ok(Command::new(&python).args(["-c", have])).is_err() {
         ok(Command::new(&python)
             .args(["-m", "pip", "install", "--quiet"])

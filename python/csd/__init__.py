@@ -53,17 +53,26 @@ PathLike = Union[str, "os.PathLike[str]"]
 
 
 def _mesh_arrays(V, F) -> Tuple[np.ndarray, np.ndarray]:
-    """(V, F) checked and converted; ``F = None`` is a point cloud (F of shape (0, 3))."""
+    """(V, F) checked and converted; ``F = None`` is a point cloud (F of shape (0, 3)).
+
+    ``V`` may also be a mesh object with ``.vertices`` and ``.faces`` (a ``trimesh.Trimesh``,
+    duck-typed: trimesh is not a dependency) or with ``.vertices`` only (a
+    ``trimesh.PointCloud``), ``F`` then None."""
+    if isinstance(F, (int, float, np.integer, np.floating)) and not isinstance(F, bool):
+        raise TypeError(
+            f"F must be an (m, 3) array of triangles or None (a point cloud), got {F!r}; "
+            "pass k by keyword for a cloud or a mesh object: eigenpairs(P, k=...)"
+        )
+    if not isinstance(V, np.ndarray) and hasattr(V, "vertices"):
+        if F is not None:
+            raise ValueError("give a mesh object alone, without F")
+        faces = getattr(V, "faces", None)
+        V, F = V.vertices, (None if faces is None or len(faces) == 0 else faces)
     V = np.ascontiguousarray(V, dtype=np.float64)
     if V.ndim != 2 or V.shape[1] != 3:
         raise ValueError(f"V must have shape (n, 3), got {V.shape}")
     if F is None:
         return V, np.empty((0, 3), dtype=np.int64)
-    if isinstance(F, (int, float, np.integer, np.floating)) and not isinstance(F, bool):
-        raise TypeError(
-            f"F must be an (m, 3) array of triangles or None (a point cloud), got {F!r}; "
-            "pass k by keyword for a cloud: eigenpairs(P, k=...)"
-        )
     F = np.asarray(F)
     if F.ndim != 2 or F.shape[1] != 3:
         raise ValueError(f"F must have shape (m, 3) (triangles), got {F.shape}")
@@ -86,7 +95,7 @@ def read_mesh(path: PathLike) -> Tuple[np.ndarray, np.ndarray]:
 
 def prepare_mesh(
     V,
-    F,
+    F=None,
     components: str = "largest",
     fill_holes: int = 300,
     target_faces: Optional[int] = None,
@@ -97,7 +106,8 @@ def prepare_mesh(
     Returns ``(V, F, notes)``, notes saying what each repair did. As in a build, a point
     cloud (``F`` of shape ``(0, 3)``, what :func:`read_mesh` gives for a cloud file) goes
     through the point-cloud stage instead, with the ``[cloud]`` defaults (the ``[mesh]``
-    arguments do not apply); :func:`prepare_points` takes its keys.
+    arguments do not apply); :func:`prepare_points` takes its keys. ``V`` may be a mesh
+    object instead, as for :func:`laplacian`.
     """
     V, F = _mesh_arrays(V, F)
     fill_holes = _count("fill_holes", fill_holes, 0)
@@ -168,6 +178,10 @@ def laplacian(
     ``operator="reference"`` is Sharp & Crane's point-cloud Laplacian as robust-laplacian
     1.1 builds it (``kind="cotan"``: the cotangent Laplacian of the same union of stars).
     ``neighbors`` and ``operator`` are not used for a mesh.
+
+    ``V`` may also be a mesh object with ``.vertices`` and ``.faces``, such as a
+    ``trimesh.Trimesh`` (duck-typed; trimesh is not a dependency), or one with ``.vertices``
+    only, such as a ``trimesh.PointCloud``; ``F`` is then left out.
     """
     V, F = _mesh_arrays(V, F)
     neighbors = _count("neighbors", neighbors, 0)
@@ -215,7 +229,8 @@ def eigenpairs(
 ) -> Tuple[np.ndarray, np.ndarray]:
     """The ``k`` smallest eigenpairs of ``L φ = λ M φ``.
 
-    Give a mesh ``eigenpairs(V, F, k)`` (its Laplacian of ``kind``, see :func:`laplacian`),
+    Give a mesh ``eigenpairs(V, F, k)`` or a mesh object ``eigenpairs(mesh, k=k)`` (a
+    ``trimesh.Trimesh``; its Laplacian of ``kind``, see :func:`laplacian`),
     a point cloud ``eigenpairs(P, k=k)`` (``F`` None or of shape ``(0, 3)``; its operator
     with ``neighbors`` and ``operator``, as :func:`laplacian`) or an operator ``eigenpairs(L=L, M=M, k=k)`` (also positionally, ``eigenpairs(L, M,
     k)``, when the first argument is a scipy.sparse matrix): ``L`` symmetric, ``M``

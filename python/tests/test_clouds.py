@@ -146,3 +146,51 @@ def test_open_a_cloud_build_and_reproduce_it(tiny_clouds):
         w = csd.pool(csd.wks(evals, evecs), M, normalise_points=True)
         s = csd.pool(csd.sihks(evals, evecs), M)
         np.testing.assert_array_equal(csd.combine(w, s), ds.X[i])
+
+
+class _MeshObject:
+    """What trimesh.Trimesh offers csd: ``.vertices`` and ``.faces`` (duck typing)."""
+
+    def __init__(self, vertices, faces=None):
+        self.vertices = vertices
+        if faces is not None:
+            self.faces = faces
+
+
+def _tetra():
+    V = np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]]) * [1.0, 1.3, 0.7]
+    F = np.array([[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]])
+    return V, F
+
+
+def test_mesh_objects_are_taken_as_their_arrays():
+    V, F = _tetra()
+    mesh = _MeshObject(V, F)
+    L, M = csd.laplacian(V, F)
+    Lo, Mo = csd.laplacian(mesh)
+    assert abs(Lo - L).max() == 0 and abs(Mo - M).max() == 0
+    np.testing.assert_array_equal(csd.eigenpairs(mesh, k=3)[0], csd.eigenpairs(V, F, k=3)[0])
+    Vp, Fp, _ = csd.prepare_mesh(mesh)
+    Vq, Fq, _ = csd.prepare_mesh(V, F)
+    np.testing.assert_array_equal(Vp, Vq)
+    np.testing.assert_array_equal(Fp, Fq)
+    # Vertices only, or faces of shape (0, 3): a point cloud.
+    P = sphere_cloud(800, seed=4)
+    Lc, _ = csd.laplacian(P)
+    for cloud in (_MeshObject(P), _MeshObject(P, np.empty((0, 3), dtype=np.int64))):
+        assert abs(csd.laplacian(cloud)[0] - Lc).max() == 0
+    with pytest.raises(ValueError, match="without F"):
+        csd.laplacian(mesh, F)
+    with pytest.raises(TypeError, match="pass k by keyword"):
+        csd.eigenpairs(mesh, 3)
+
+
+def test_a_trimesh_mesh_works_where_arrays_do():
+    trimesh = pytest.importorskip("trimesh")
+    V, F = _tetra()
+    mesh = trimesh.Trimesh(vertices=V, faces=F, process=False)
+    L, M = csd.laplacian(V, F)
+    Lo, Mo = csd.laplacian(mesh)
+    assert abs(Lo - L).max() == 0 and abs(Mo - M).max() == 0
+    P = sphere_cloud(800, seed=5)
+    assert abs(csd.laplacian(trimesh.PointCloud(P))[0] - csd.laplacian(P)[0]).max() == 0
