@@ -9,7 +9,8 @@
 //!
 //! `--sphere`: a random unit-sphere cloud instead, λ1..λ30 against l(l + 1), for the reference
 //! operator with 30 and 12 neighbours and the star operator with 30. `NOISE` and `OUTLIERS`
-//! in the environment override `--noisy`'s 0.002 and 0.01.
+//! in the environment override `--noisy`'s 0.002 and 0.01; `FIT` sets the cleaning's
+//! neighbourhood apart from `--k`; `VERBOSE` prints the cleaning report and signed errors.
 use csd::cloud::{self, CleanParams};
 use csd::engine::config::MeshCfg;
 use csd::engine::queries::prepare_mesh;
@@ -39,6 +40,17 @@ fn median(mut v: Vec<f64>) -> f64 {
         return f64::NAN;
     }
     v[v.len() / 2]
+}
+
+/// λ1..λ12 as signed relative differences from `want`.
+fn signed(l: &[f64], want: &[f64]) -> String {
+    let r: Vec<String> = l
+        .iter()
+        .zip(want)
+        .take(12)
+        .map(|(a, b)| format!("{:+.3}", a / b - 1.0))
+        .collect();
+    r.join(" ")
 }
 
 fn rel_err(a: &[f64], b: &[f64]) -> f64 {
@@ -121,24 +133,17 @@ fn main() {
         let t = Instant::now();
         let reference = point_cloud_laplacian(&pts, nk, DEFAULT_MOLLIFY_FACTOR)
             .map_err(|e| e.to_string())
-            .and_then(|l| spectrum(&l));
+            .and_then(|lap| Ok((spectrum(&lap)?, lap)));
         let t_ref = t.elapsed().as_secs_f64();
-        if let Ok(l) = &reference {
-            let r: Vec<String> = l
-                .iter()
-                .zip(&want)
-                .take(12)
-                .map(|(a, b)| format!("{:+.3}", a / b - 1.0))
-                .collect();
-            let lap = point_cloud_laplacian(&pts, nk, DEFAULT_MOLLIFY_FACTOR).unwrap();
+        if let Ok((l, lap)) = &reference {
             let ml = robust_laplacian(&m, DEFAULT_MOLLIFY_FACTOR).unwrap();
             eprintln!(
                 "  reference signed: {} area ratio {:.4}",
-                r.join(" "),
+                signed(l, &want),
                 lap.mass.iter().sum::<f64>() / ml.mass.iter().sum::<f64>()
             );
         }
-        errs.push(reference.map_or(f64::NAN, |l| rel_err(&l, &want)));
+        errs.push(reference.map_or(f64::NAN, |(l, _)| rel_err(&l, &want)));
         let t = Instant::now();
         let stars = star_laplacian(&pts, nk)
             .map_err(|e| e.to_string())
@@ -153,23 +158,16 @@ fn main() {
                 denoise,
             };
             let (c, rep) = cloud::clean_cloud(&pts, &params).unwrap();
-            if std::env::var("VERBOSE").is_ok() {
-                let l = spectrum(&star_laplacian(&c, nk).unwrap()).unwrap();
-                let r: Vec<String> = l
-                    .iter()
-                    .zip(&want)
-                    .take(12)
-                    .map(|(a, b)| format!("{:+.3}", a / b - 1.0))
-                    .collect();
-                eprintln!(
-                    "  denoise {denoise}: {rep} ({} left) signed {}",
-                    c.len(),
-                    r.join(" ")
-                );
-            }
             let e = star_laplacian(&c, nk)
                 .map_err(|e| e.to_string())
                 .and_then(|l| spectrum(&l));
+            if let (Ok(l), true) = (&e, std::env::var("VERBOSE").is_ok()) {
+                eprintln!(
+                    "  denoise {denoise}: {rep} ({} left) signed {}",
+                    c.len(),
+                    signed(l, &want)
+                );
+            }
             errs.push(e.map_or(f64::NAN, |l| rel_err(&l, &want)));
         }
         eprintln!(

@@ -31,9 +31,11 @@ pub fn norm(a: V3) -> f64 {
     dot(a, a).sqrt()
 }
 
-/// `a / |a|` (NaN for the zero vector).
+/// `a / |a|`, each coordinate divided (as geometry-central's `normalize`; NaN for the zero
+/// vector).
 pub fn unit(a: V3) -> V3 {
-    scale(a, 1.0 / norm(a))
+    let l = norm(a);
+    [a[0] / l, a[1] / l, a[2] / l]
 }
 
 #[cfg(test)]

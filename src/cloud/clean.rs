@@ -1,10 +1,10 @@
 //! What a raw cloud needs before its operator: duplicate points merged, outlier clusters
 //! dropped, noise projected onto a fitted surface.
 use super::knn::{k_nearest, Neighbourhoods};
-use super::local::{pca_normal_of, tangent_basis};
+use super::local::{pca_normal_of, pca_plane, tangent_basis};
 use super::{check_finite, diagonal, CloudError};
 use crate::disjoint_sets::DisjointSets;
-use crate::linalg::symmetric_eigen3;
+use crate::vec3::{dot, sub};
 use rayon::prelude::*;
 use std::fmt;
 
@@ -241,22 +241,8 @@ pub fn off_surface(points: &[[f64; 3]], nb: &Neighbourhoods) -> Vec<usize> {
         .map(|i| {
             let of = &nb.of(i)[..k];
             let mean_dist = nb.dist_of(i)[..k].iter().sum::<f64>() / k as f64;
-            let mut c = [0.0; 3];
-            for &j in of {
-                c = crate::vec3::add(c, points[j as usize]);
-            }
-            let c = crate::vec3::scale(c, 1.0 / k as f64);
-            let mut cov = [[0.0; 3]; 3];
-            for &j in of {
-                let d = crate::vec3::sub(points[j as usize], c);
-                for r in 0..3 {
-                    for s in 0..3 {
-                        cov[r][s] += d[r] * d[s];
-                    }
-                }
-            }
-            let n = symmetric_eigen3(cov).1[2];
-            let h = crate::vec3::dot(n, crate::vec3::sub(points[i], c)).abs();
+            let (c, n) = pca_plane(of.iter().map(|&j| points[j as usize]));
+            let h = dot(n, sub(points[i], c)).abs();
             h > OFF_SURFACE_RATIO * mean_dist
         })
         .collect();
@@ -280,7 +266,6 @@ fn project_one(points: &[[f64; 3]], i: usize, of: &[u32], dist: &[f64]) -> [f64;
     }
     let n = pca_normal_of(points, i, of);
     let (bx, by) = tangent_basis(n);
-    let dot = |a: [f64; 3], b: [f64; 3]| a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
     // Normal equations of the weighted fit in coordinates scaled by R.
     let mut ata = [[0.0f64; 6]; 6];
     let mut atb = [0.0f64; 6];

@@ -9,7 +9,6 @@
 //! every interior point.
 use super::knn::Neighbourhoods;
 use super::local::{tangent_basis, Stars};
-use rayon::prelude::*;
 use spade::{DelaunayTriangulation, HasPosition, Point2, Triangulation};
 
 /// A projected neighbour: its position in the tangent plane and its index in the cloud.
@@ -28,19 +27,9 @@ impl HasPosition for Projected {
 /// The Delaunay star of every point (see the module doc), counter-clockwise in each point's
 /// tangent frame, the point first.
 pub fn delaunay_stars(points: &[[f64; 3]], nb: &Neighbourhoods, normals: &[[f64; 3]]) -> Stars {
-    let per: Vec<Vec<[u32; 3]>> = (0..points.len())
-        .into_par_iter()
-        .with_min_len(64)
-        .map(|i| delaunay_star(points, i, nb.of(i), normals[i]))
-        .collect();
-    let mut offsets = Vec::with_capacity(points.len() + 1);
-    offsets.push(0);
-    let mut tris = Vec::with_capacity(per.iter().map(Vec::len).sum());
-    for s in per {
-        tris.extend_from_slice(&s);
-        offsets.push(tris.len());
-    }
-    Stars { offsets, tris }
+    Stars::collect(points.len(), |i| {
+        delaunay_star(points, i, nb.of(i), normals[i])
+    })
 }
 
 /// The star of point `i` (neighbours `of`, normal `n`) in the Delaunay triangulation of
@@ -107,8 +96,12 @@ fn pseudo_angle(x: f64, y: f64) -> f64 {
 #[inline]
 fn cross_sign(a: &Spoke, b: &Spoke) -> Option<bool> {
     let (l, r) = (a.x * b.y, a.y * b.x);
-    let d = l - r;
-    let e = TIE * (l.abs() + r.abs());
+    certain(l - r, TIE * (l.abs() + r.abs()))
+}
+
+/// The sign of `d` when it clears the margin `e`.
+#[inline]
+fn certain(d: f64, e: f64) -> Option<bool> {
     if d > e {
         Some(true)
     } else if d < -e {
@@ -131,13 +124,7 @@ fn turn_sign(u: &Spoke, v: &Spoke, w: &Spoke) -> Option<bool> {
         * ((a1.abs() + a2.abs()) * w.r2
             + (b1.abs() + b2.abs()) * u.r2
             + (c1.abs() + c2.abs()) * v.r2);
-    if d > e {
-        Some(true)
-    } else if d < -e {
-        Some(false)
-    } else {
-        None
-    }
+    certain(d, e)
 }
 
 /// [`delaunay_star`] without building a triangulation, or `None` where a sign it needs is

@@ -3,6 +3,7 @@
 //! `robust_laplacian.point_cloud_laplacian` builds it).
 use super::knn::Neighbourhoods;
 use crate::linalg::symmetric_eigen3;
+use crate::vec3::{cross, sub, unit};
 use rayon::prelude::*;
 
 /// The unit normal of each point, as the reference computes it: the last left singular
@@ -39,15 +40,38 @@ pub fn normal_of(points: &[[f64; 3]], of: &[u32]) -> [f64; 3] {
     if cols.len() >= 3 {
         return unit(super::svd::eigen_jacobi_svd_u2(&cols));
     }
+    symmetric_eigen3(scatter(cols.iter().copied(), [0.0; 3])).1[2]
+}
+
+/// Σ (p − c)(p − c)ᵀ over `points`.
+fn scatter(points: impl Iterator<Item = [f64; 3]>, c: [f64; 3]) -> [[f64; 3]; 3] {
     let mut m = [[0.0; 3]; 3];
-    for d in &cols {
+    for p in points {
+        let d = sub(p, c);
         for r in 0..3 {
             for s in 0..3 {
                 m[r][s] += d[r] * d[s];
             }
         }
     }
-    symmetric_eigen3(m).1[2]
+    m
+}
+
+/// The least-squares plane of `points`: their mean and the unit normal of smallest spread
+/// (its sign arbitrary).
+pub fn pca_plane<I>(points: I) -> ([f64; 3], [f64; 3])
+where
+    I: Iterator<Item = [f64; 3]> + Clone,
+{
+    let (mut c, mut count) = ([0.0; 3], 0usize);
+    for p in points.clone() {
+        for d in 0..3 {
+            c[d] += p[d];
+        }
+        count += 1;
+    }
+    let c = c.map(|x| x / count as f64);
+    (c, symmetric_eigen3(scatter(points, c)).1[2])
 }
 
 /// The unit normal of each point by principal component analysis: the eigenvector of the
@@ -66,24 +90,7 @@ pub fn pca_normals(points: &[[f64; 3]], nb: &Neighbourhoods) -> Vec<[f64; 3]> {
 
 /// The normal of point `i` with neighbours `of` (see [`pca_normals`]).
 pub fn pca_normal_of(points: &[[f64; 3]], i: usize, of: &[u32]) -> [f64; 3] {
-    let all = || std::iter::once(points[i]).chain(of.iter().map(|&j| points[j as usize]));
-    let mut c = [0.0; 3];
-    for p in all() {
-        for d in 0..3 {
-            c[d] += p[d];
-        }
-    }
-    let c = c.map(|x| x / (of.len() + 1) as f64);
-    let mut m = [[0.0; 3]; 3];
-    for p in all() {
-        let d = [p[0] - c[0], p[1] - c[1], p[2] - c[2]];
-        for r in 0..3 {
-            for s in 0..3 {
-                m[r][s] += d[r] * d[s];
-            }
-        }
-    }
-    symmetric_eigen3(m).1[2]
+    pca_plane(std::iter::once(points[i]).chain(of.iter().map(|&j| points[j as usize]))).1
 }
 
 /// Two unit vectors that make (x, y, n) a right-handed orthonormal frame
@@ -99,19 +106,6 @@ pub fn tangent_basis(n: [f64; 3]) -> ([f64; 3], [f64; 3]) {
     (x, unit(cross(n, x)))
 }
 
-fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    [
-        a[1] * b[2] - a[2] * b[1],
-        a[2] * b[0] - a[0] * b[2],
-        a[0] * b[1] - a[1] * b[0],
-    ]
-}
-
-fn unit(a: [f64; 3]) -> [f64; 3] {
-    let l = (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt();
-    [a[0] / l, a[1] / l, a[2] / l]
-}
-
 /// Every point's local triangles: `tris[offsets[i]..offsets[i+1]]` are the triangles
 /// (i, a, b) of point i's star, counter-clockwise in i's tangent frame.
 #[derive(Debug, Clone, PartialEq)]
@@ -124,6 +118,19 @@ impl Stars {
     pub fn of(&self, i: usize) -> &[[u32; 3]] {
         &self.tris[self.offsets[i]..self.offsets[i + 1]]
     }
+
+    /// The stars `star(i)` of points 0..n, computed in parallel, stored in index order.
+    pub fn collect(n: usize, star: impl Fn(usize) -> Vec<[u32; 3]> + Sync + Send) -> Stars {
+        let per: Vec<Vec<[u32; 3]>> = (0..n).into_par_iter().with_min_len(64).map(star).collect();
+        let mut offsets = Vec::with_capacity(n + 1);
+        offsets.push(0);
+        let mut tris = Vec::with_capacity(per.iter().map(Vec::len).sum());
+        for s in per {
+            tris.extend_from_slice(&s);
+            offsets.push(tris.len());
+        }
+        Stars { offsets, tris }
+    }
 }
 
 /// The star of every point (Sharp & Crane §5.7, as robust-laplacian 1.1 builds it): the
@@ -131,19 +138,7 @@ impl Stars {
 /// the triangles of their Delaunay triangulation that have the point as a corner are found
 /// by a sweep around it ([`star_of`]).
 pub fn local_stars(points: &[[f64; 3]], nb: &Neighbourhoods, normals: &[[f64; 3]]) -> Stars {
-    let per: Vec<Vec<[u32; 3]>> = (0..points.len())
-        .into_par_iter()
-        .with_min_len(64)
-        .map(|i| star_of(points, i, nb.of(i), normals[i]))
-        .collect();
-    let mut offsets = Vec::with_capacity(points.len() + 1);
-    offsets.push(0);
-    let mut tris = Vec::with_capacity(per.iter().map(Vec::len).sum());
-    for s in per {
-        tris.extend_from_slice(&s);
-        offsets.push(tris.len());
-    }
-    Stars { offsets, tris }
+    Stars::collect(points.len(), |i| star_of(points, i, nb.of(i), normals[i]))
 }
 
 /// Relative distance below which a neighbour is moved off the point.

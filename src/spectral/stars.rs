@@ -30,9 +30,6 @@ pub fn star_laplacian(points: &[[f64; 3]], neighbours: usize) -> Result<Laplacia
     let nb = cloud::k_nearest(points, neighbours)?;
     let normals = cloud::local::pca_normals(points, &nb);
     let stars = cloud::delaunay::delaunay_stars(points, &nb, &normals);
-    if stars.tris.is_empty() {
-        return Err(CloudError::NoSurface.into());
-    }
     let n = points.len();
     let spokes: Vec<Vec<(u32, f64)>> = (0..n)
         .into_par_iter()
