@@ -1,15 +1,24 @@
-//! The Python package (`python/`): installs it with pip into a virtual environment under
-//! `target/python-venv` (created once, then reused) and runs its pytest suite, which
-//! compares it with this crate's CLI (`CSD_BIN`) and with scipy and scikit-learn.
+//! The Python package (`python/`) as a wheel: `maturin build` packs it once from this
+//! target folder (python/ is a member of this workspace, so the library and its
+//! dependencies compiled for `cargo test` are reused: only pyo3, numpy and the extension
+//! compile here), then
+//! - `python_package_passes_its_tests`: the wheel installed into `TARGET/python-venv`
+//!   (made once, then reused) passes the package's pytest suite, which compares it with
+//!   this crate's CLI (`CSD_BIN`) and with scipy and scikit-learn;
+//! - `wheel_installs_and_runs_without_rust`: the wheel installed into a new venv, with
+//!   neither cargo nor rustc on PATH, gives a `csd` command that prints what the binary
+//!   prints and exits as it does, and an `import csd` whose build gives the same summary.
 //!
-//! Needs python3 with `venv` and PyPI for numpy, scipy, scikit-learn, pytest and maturin
-//! (only the first run downloads them); without them it prints why and skips. The
-//! extension is compiled into `target/python` (its own target folder: incremental
-//! rebuilds, and no lock shared with the `cargo test` that runs this).
+//! Needs python3 with `venv` and PyPI for maturin, numpy, scipy, scikit-learn, pytest and
+//! trimesh (downloaded once; pip's cache serves the new venv); without them it prints why
+//! and skips.
+use std::ffi::OsString;
 use std::path::{Path, PathBuf};
-use std::process::Command;
+use std::process::{Command, Output};
+use std::sync::OnceLock;
 
-/// Test dependencies (trimesh only for the duck-typing test: the package does not need it).
+/// The tools venv's packages (trimesh only for the duck-typing test; the wheel itself
+/// needs numpy, scipy and scikit-learn, from its metadata).
 const PACKAGES: [&str; 6] = [
     "maturin>=1.5,<2",
     "numpy",
@@ -19,13 +28,22 @@ const PACKAGES: [&str; 6] = [
     "trimesh",
 ];
 
+/// How far the shared setup got: `Skip` is a missing python3 / venv / PyPI (the test
+/// passes with a message), `Fail` a broken wheel build.
+#[derive(Clone, Debug)]
+enum Setup<T> {
+    Ready(T),
+    Skip(String),
+    Fail(String),
+}
+
 fn skip(why: &str) {
     println!("skipping the Python package tests: {why}");
 }
 
-fn ok(cmd: &mut Command) -> Result<(), String> {
+fn output(cmd: &mut Command) -> Result<Output, String> {
     match cmd.output() {
-        Ok(o) if o.status.success() => Ok(()),
+        Ok(o) if o.status.success() => Ok(o),
         Ok(o) => Err(format!(
             "{:?} failed ({}):\n{}{}",
             cmd,
@@ -37,61 +55,315 @@ fn ok(cmd: &mut Command) -> Result<(), String> {
     }
 }
 
-/// The venv's interpreter, creating the venv and installing the test dependencies when
-/// needed; `Err` says why the tests cannot run here.
-fn venv(root: &Path) -> Result<PathBuf, String> {
-    let venv = root.join("target/python-venv");
-    let python = venv.join("bin/python");
+fn ok(cmd: &mut Command) -> Result<(), String> {
+    output(cmd).map(|_| ())
+}
+
+fn root() -> &'static Path {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+}
+
+/// The target folder this test was built in and its profile folder (`release` or
+/// `debug`): this binary is `TARGET/PROFILE/deps/python_package-HASH`.
+fn target() -> (PathBuf, String) {
+    let exe = std::env::current_exe().expect("the test binary's path");
+    let profile_dir = exe.parent().and_then(Path::parent).expect("TARGET/PROFILE");
+    let profile = profile_dir
+        .file_name()
+        .unwrap()
+        .to_string_lossy()
+        .into_owned();
+    (profile_dir.parent().unwrap().to_path_buf(), profile)
+}
+
+/// PATH with `bin` first: maturin runs cargo, pip runs maturin's hooks from PATH.
+fn path_with(bin: &Path) -> OsString {
+    let rest = std::env::var_os("PATH").unwrap_or_default();
+    std::env::join_paths(std::iter::once(bin.to_path_buf()).chain(std::env::split_paths(&rest)))
+        .unwrap_or(rest)
+}
+
+/// A new venv at `dir` (removed first when `fresh`); `Err` when python3 or venv fail.
+fn make_venv(dir: &Path, fresh: bool) -> Result<PathBuf, String> {
+    let python = dir.join("bin/python");
+    if fresh {
+        let _ = std::fs::remove_dir_all(dir);
+    }
     if !python.is_file() {
         let base = std::env::var("CSD_PYTHON").unwrap_or_else(|_| "python3".into());
         ok(Command::new(&base).args(["-c", "import sys; assert sys.version_info >= (3, 9)"]))
             .map_err(|e| format!("no python3 >= 3.9 ({e})"))?;
-        ok(Command::new(&base).arg("-m").arg("venv").arg(&venv))
+        ok(Command::new(&base).arg("-m").arg("venv").arg(dir))
             .map_err(|e| format!("python3 -m venv does not work ({e})"))?;
-    }
-    let have = "import maturin, numpy, scipy, sklearn, pytest, trimesh";
-    if ok(Command::new(&python).args(["-c", have])).is_err() {
-        ok(Command::new(&python)
-            .args(["-m", "pip", "install", "--quiet"])
-            .args(PACKAGES))
-        .map_err(|e| format!("cannot install {PACKAGES:?} with pip ({e})"))?;
     }
     Ok(python)
 }
 
-/// PATH with the venv's bin folder first: maturin's build hook runs `maturin` from PATH.
-fn path_with(python: &Path) -> std::ffi::OsString {
-    let bin = python.parent().unwrap_or(Path::new(".")).to_path_buf();
-    let rest = std::env::var_os("PATH").unwrap_or_default();
-    std::env::join_paths(std::iter::once(bin).chain(std::env::split_paths(&rest))).unwrap_or(rest)
+/// The tools venv `TARGET/python-venv` with maturin and the test dependencies.
+fn tools() -> Setup<PathBuf> {
+    static TOOLS: OnceLock<Setup<PathBuf>> = OnceLock::new();
+    TOOLS
+        .get_or_init(|| {
+            let python = match make_venv(&target().0.join("python-venv"), false) {
+                Ok(p) => p,
+                Err(why) => return Setup::Skip(why),
+            };
+            let have = "import maturin, numpy, scipy, sklearn, pytest, trimesh";
+            if ok(Command::new(&python).args(["-c", have])).is_err() {
+                let install = ok(Command::new(&python)
+                    .args(["-m", "pip", "install", "--quiet"])
+                    .args(PACKAGES));
+                if let Err(e) = install {
+                    return Setup::Skip(format!("cannot install {PACKAGES:?} with pip ({e})"));
+                }
+            }
+            Setup::Ready(python)
+        })
+        .clone()
+}
+
+/// The wheel, built once per run by `maturin build` (the README's command) into
+/// `TARGET/python-wheel/`, with this test's profile and target folder.
+fn wheel() -> Setup<PathBuf> {
+    static WHEEL: OnceLock<Setup<PathBuf>> = OnceLock::new();
+    WHEEL
+        .get_or_init(|| {
+            let python = match tools() {
+                Setup::Ready(p) => p,
+                Setup::Skip(why) => return Setup::Skip(why),
+                Setup::Fail(e) => return Setup::Fail(e),
+            };
+            let (target, profile) = target();
+            let out = target.join("python-wheel");
+            let _ = std::fs::remove_dir_all(&out);
+            let profile_arg = if profile == "release" {
+                "release"
+            } else {
+                "dev"
+            };
+            let t = std::time::Instant::now();
+            let built = ok(Command::new(python.with_file_name("maturin"))
+                .args(["build", "--profile", profile_arg, "--interpreter"])
+                .arg(&python)
+                .arg("--out")
+                .arg(&out)
+                .current_dir(root().join("python"))
+                .env("PATH", path_with(python.parent().unwrap()))
+                .env("CARGO_TARGET_DIR", &target));
+            if let Err(e) = built {
+                return Setup::Fail(format!("maturin build failed: {e}"));
+            }
+            println!("maturin build: {:.1} s", t.elapsed().as_secs_f64());
+            let wheels: Vec<PathBuf> = std::fs::read_dir(&out)
+                .map(|d| d.flatten().map(|e| e.path()).collect())
+                .unwrap_or_default();
+            match wheels.as_slice() {
+                [w] => Setup::Ready(w.clone()),
+                _ => Setup::Fail(format!(
+                    "expected one wheel in {}: {wheels:?}",
+                    out.display()
+                )),
+            }
+        })
+        .clone()
+}
+
+fn ready<T>(s: Setup<T>) -> Option<T> {
+    match s {
+        Setup::Ready(t) => Some(t),
+        Setup::Skip(why) => {
+            skip(&why);
+            None
+        }
+        Setup::Fail(e) => panic!("{e}"),
+    }
 }
 
 #[test]
 fn python_package_passes_its_tests() {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
-    let python = match venv(root) {
+    let (Some(python), Some(wheel)) = (ready(tools()), ready(wheel())) else {
+        return;
+    };
+    ok(Command::new(&python)
+        .args([
+            "-m",
+            "pip",
+            "install",
+            "--quiet",
+            "--force-reinstall",
+            "--no-deps",
+        ])
+        .arg(&wheel))
+    .unwrap_or_else(|e| panic!("pip install of the wheel failed: {e}"));
+    let t = std::time::Instant::now();
+    let status = Command::new(&python)
+        .args(["-m", "pytest", "-q", "-p", "no:cacheprovider"])
+        .arg(root().join("python/tests"))
+        .env("CSD_BIN", env!("CARGO_BIN_EXE_csd"))
+        .current_dir(root())
+        .status()
+        .expect("pytest starts");
+    println!("pytest: {:.1} s", t.elapsed().as_secs_f64());
+    assert!(status.success(), "the Python package's pytest suite failed");
+}
+
+/// The tiny generated pipeline of python/tests/conftest.py (15 shapes, k = 24).
+const TINY: &str = r#"name = "tiny"
+[dataset]
+meshes = "data"
+labels = "data/demo.cla"
+[dataset.generate]
+classes = 3
+per_class = 5
+resolution = 32
+seed = 5
+[eigen]
+k = 24
+[learn]
+k = 2
+outdim = 12
+max_iter = 30
+[eval]
+train_ratio = 0.5
+splits = 2
+knn = 1
+"#;
+
+/// A JSON summary with the values of its timing keys (`seconds`, `shapes_per_second`:
+/// the only fields that legitimately differ between two builds) replaced by 0.
+fn without_timings(json: &str) -> String {
+    let re = regex::Regex::new(r#"("(?:seconds|shapes_per_second)": )[-0-9.eE+]+"#).unwrap();
+    re.replace_all(json, "${1}0").into_owned()
+}
+
+/// The environment of a machine without Rust: PATH without any folder holding cargo,
+/// rustc or rustup, and no CARGO* / RUSTUP* / RUSTC* variable (cargo sets many for tests).
+fn without_rust(cmd: &mut Command) -> &mut Command {
+    let path = std::env::var_os("PATH").unwrap_or_default();
+    let kept: Vec<PathBuf> = std::env::split_paths(&path)
+        .filter(|d| {
+            !["cargo", "rustc", "rustup"]
+                .iter()
+                .any(|t| d.join(t).exists())
+        })
+        .collect();
+    for (k, _) in std::env::vars_os() {
+        let k = k.to_string_lossy();
+        if ["CARGO", "RUSTUP", "RUSTC", "RUSTDOC"]
+            .iter()
+            .any(|p| k.starts_with(p))
+        {
+            cmd.env_remove(&*k);
+        }
+    }
+    cmd.env("PATH", std::env::join_paths(kept).unwrap())
+}
+
+/// (stdout, stderr, exit status) of `cmd`.
+fn run(cmd: &mut Command) -> (String, String, Option<i32>) {
+    let o = cmd.output().unwrap_or_else(|e| panic!("{cmd:?}: {e}"));
+    let text = |b: &[u8]| String::from_utf8_lossy(b).into_owned();
+    (text(&o.stdout), text(&o.stderr), o.status.code())
+}
+
+#[test]
+fn wheel_installs_and_runs_without_rust() {
+    let Some(wheel) = ready(wheel()) else {
+        return;
+    };
+    let (target, _) = target();
+    let venv = target.join("python-wheel-venv");
+    let python = match make_venv(&venv, true) {
         Ok(p) => p,
         Err(why) => return skip(&why),
     };
-    // The package's own install (the README's `pip install ./python`), without build
-    // isolation so that the venv's maturin builds it and no download is needed.
+    // Everything from here on runs as on a machine without Rust.
+    let no_rust = |program: &Path| {
+        let mut c = Command::new(program);
+        without_rust(&mut c);
+        c
+    };
+    let which =
+        "import shutil; assert not any(map(shutil.which, ['cargo', 'rustc'])), 'Rust on PATH'";
+    ok(no_rust(&python).args(["-c", which])).unwrap();
+    // The wheel's dependencies from PyPI (or pip's cache), then the wheel as a user
+    // installs it: pip checks its tag and metadata and finds the dependencies installed.
     let t = std::time::Instant::now();
-    let install = ok(Command::new(&python)
-        .args(["-m", "pip", "install", "--quiet", "--no-build-isolation"])
-        .args(["--force-reinstall", "--no-deps"])
-        .arg(root.join("python"))
-        .env("PATH", path_with(&python))
-        .env("CARGO_TARGET_DIR", root.join("target/python")));
-    if let Err(e) = install {
-        panic!("pip install ./python failed: {e}");
+    let deps = ["numpy>=1.21", "scipy>=1.8", "scikit-learn>=1.2"];
+    if let Err(e) = ok(no_rust(&python)
+        .args(["-m", "pip", "install", "--quiet"])
+        .args(deps))
+    {
+        return skip(&format!("cannot install {deps:?} with pip ({e})"));
     }
-    println!("pip install ./python: {:.1} s", t.elapsed().as_secs_f64());
-    let status = Command::new(&python)
-        .args(["-m", "pytest", "-q", "-p", "no:cacheprovider"])
-        .arg(root.join("python/tests"))
-        .env("CSD_BIN", env!("CARGO_BIN_EXE_csd"))
-        .current_dir(root)
-        .status()
-        .expect("pytest starts");
-    assert!(status.success(), "the Python package's pytest suite failed");
+    ok(no_rust(&python)
+        .args(["-m", "pip", "install", "--quiet", "--no-index"])
+        .arg(&wheel))
+    .unwrap_or_else(|e| panic!("pip install of the wheel failed: {e}"));
+    println!(
+        "new venv with the wheel: {:.1} s",
+        t.elapsed().as_secs_f64()
+    );
+    let csd_py = venv.join("bin/csd");
+    let csd_rs = Path::new(env!("CARGO_BIN_EXE_csd"));
+    assert!(csd_py.is_file(), "the wheel installed no csd command");
+
+    let dir = tempfile::tempdir().unwrap();
+    let pipeline = dir.path().join("tiny.toml");
+    std::fs::write(&pipeline, TINY).unwrap();
+    // One build each, on caches of their own; the Rust binary first generates the data.
+    let build = |csd: &Path, name: &str| {
+        let d = dir.path();
+        run(no_rust(csd)
+            .arg("build")
+            .arg(&pipeline)
+            .args(["--json", "--quiet", "--cache"])
+            .arg(d.join(format!("cache-{name}")))
+            .arg("--out")
+            .arg(d.join(format!("out-{name}"))))
+    };
+    let rs = build(csd_rs, "rs");
+    assert_eq!(rs.2, Some(0), "csd build failed: {}", rs.1);
+    let py = build(&csd_py, "py");
+    assert_eq!(py.2, Some(0), "the wheel's csd build failed: {}", py.1);
+    assert!(rs.0.contains("\"shapes\": 15"), "{}", rs.0);
+    assert_eq!(without_timings(&py.0), without_timings(&rs.0));
+    assert_eq!(py.1, rs.1, "stderr");
+
+    // The same bytes and exit status for help, version, a usage error and a bad file.
+    let missing = dir.path().join("missing.toml");
+    let cases: [Vec<OsString>; 5] = [
+        vec!["--help".into()],
+        vec!["build".into(), "--help".into()],
+        vec!["--version".into()],
+        vec!["build".into(), "--no-such-flag".into()],
+        vec!["build".into(), missing.into()],
+    ];
+    for args in &cases {
+        let rs = run(no_rust(csd_rs).args(args));
+        let py = run(no_rust(&csd_py).args(args));
+        assert_eq!(py, rs, "csd {args:?}");
+    }
+    assert_eq!(run(no_rust(csd_rs).args(&cases[3])).2, Some(2));
+    assert_eq!(run(no_rust(csd_rs).args(&cases[4])).2, Some(1));
+
+    // One Python call: csd.build gives the binary's summary (all but the timings).
+    let script = r#"
+import json, sys, csd
+drop = lambda s: {k: v for k, v in s.items() if k not in ("seconds", "shapes_per_second")}
+stages = lambda s: {k: {**v, "seconds": 0} for k, v in s["stages"].items()}
+s = csd.build(sys.argv[1], cache=sys.argv[2])
+ref = json.loads(open(sys.argv[3]).read())
+assert {**drop(s), "stages": stages(s)} == {**drop(ref), "stages": stages(ref)}, (s, ref)
+print("same summary", s["learned"]["accuracy"])
+"#;
+    let out = output(
+        no_rust(&python)
+            .args(["-c", script])
+            .arg(&pipeline)
+            .arg(dir.path().join("cache-python"))
+            .arg(dir.path().join("out-rs/summary.json")),
+    )
+    .unwrap_or_else(|e| panic!("{e}"));
+    println!("{}", String::from_utf8_lossy(&out.stdout).trim());
 }

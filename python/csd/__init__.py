@@ -28,7 +28,6 @@ import scipy.sparse as sp
 
 from . import _csd
 from ._checks import count as _count
-from ._lmnn import LMNN
 
 __all__ = [
     "read_mesh",
@@ -48,6 +47,17 @@ __all__ = [
 ]
 
 __version__ = "0.1.0"
+
+
+def __getattr__(name):
+    # LMNN on first use: scikit-learn takes most of `import csd` (about 1.5 s of 2 s here),
+    # which the `csd` command and the geometry functions do not need.
+    if name == "LMNN":
+        from ._lmnn import LMNN
+
+        globals()["LMNN"] = LMNN
+        return LMNN
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 PathLike = Union[str, "os.PathLike[str]"]
 

@@ -10,6 +10,8 @@
 //!
 //! The pure-Python layer (`python/csd/__init__.py`) validates shapes and dtypes, builds the
 //! scipy.sparse matrices and holds the scikit-learn estimator.
+use std::ffi::OsString;
+use std::io::Write as _;
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex, MutexGuard};
@@ -37,6 +39,11 @@ use pyo3::exceptions::{
     PyFileNotFoundError, PyIndexError, PyOSError, PyRuntimeError, PyValueError,
 };
 use pyo3::prelude::*;
+
+/// The binary's allocator (src/main.rs has why: peak RSS of large builds), for the same
+/// memory use from Python; only Rust's allocations use it.
+#[global_allocator]
+static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
 /// Runs `f` with the GIL released, turning a panic into a `RuntimeError` (never an abort
 /// of the interpreter: the crate is built with `panic = "unwind"`).
@@ -828,6 +835,21 @@ impl Dataset {
     }
 }
 
+/// The `csd` command of the package (`csd._cli`, the wheel's console script): `argv` (the
+/// program name first) parsed and run exactly as the binary does; returns its exit status.
+/// `program` is the script that `csd slurm`'s job scripts call.
+#[pyfunction]
+fn cli(py: Python<'_>, argv: Vec<OsString>, program: PathBuf) -> i32 {
+    py.detach(|| {
+        // A panic: the hook has printed it, and 101 is the binary's status for one.
+        let code =
+            catch_unwind(AssertUnwindSafe(|| csd::cli::run_args(argv, program))).unwrap_or(101);
+        // The binary's exit flushes Rust's line-buffered stdout; Python's does not.
+        let _ = std::io::stdout().flush();
+        code
+    })
+}
+
 /// Panics inside the guard: the tests check it arrives as a `RuntimeError`.
 #[pyfunction]
 fn _panic_for_tests(py: Python<'_>) -> PyResult<()> {
@@ -849,6 +871,7 @@ fn _csd(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(combine, m)?)?;
     m.add_function(wrap_pyfunction!(lmnn_fit, m)?)?;
     m.add_function(wrap_pyfunction!(build, m)?)?;
+    m.add_function(wrap_pyfunction!(cli, m)?)?;
     m.add_function(wrap_pyfunction!(_panic_for_tests, m)?)?;
     m.add_class::<Dataset>()?;
     m.add("DEFAULT_MOLLIFY", csd::spectral::DEFAULT_MOLLIFY_FACTOR)?;

@@ -278,11 +278,29 @@ pub fn worker_pool() -> anyhow::Result<rayon::ThreadPool> {
 
 /// Runs the CLI; returns the process exit code. Errors are printed as one line.
 pub fn run(cli: Cli) -> i32 {
+    run_as(cli, None)
+}
+
+/// `csd ARGS...` run from another program (the Python package's `csd` command): parses
+/// `args` (program name first) as the binary does and runs it; returns the exit status.
+/// `program` is what `csd slurm`'s scripts call (the binary calls itself).
+pub fn run_args(args: Vec<std::ffi::OsString>, program: PathBuf) -> i32 {
+    match Cli::try_parse_from(args) {
+        Ok(cli) => run_as(cli, Some(program)),
+        Err(e) => {
+            // What `Cli::parse` prints (help, version or the usage error) and its status.
+            let _ = e.print();
+            e.exit_code()
+        }
+    }
+}
+
+fn run_as(cli: Cli, program: Option<PathBuf>) -> i32 {
     let r = match cli.command {
         Command::Build(a) => build(a),
         Command::Sweep(a) => sweep(a),
         Command::Query(a) => query(a),
-        Command::Slurm(a) => slurm(a),
+        Command::Slurm(a) => slurm(a, program),
         Command::Spectrum(a) => spectrum(a),
         Command::Render(a) => render(a),
         Command::Cache(a) => cache(a),
@@ -791,7 +809,7 @@ fn query(a: QueryArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
-fn slurm(a: SlurmArgs) -> anyhow::Result<()> {
+fn slurm(a: SlurmArgs, program: Option<PathBuf>) -> anyhow::Result<()> {
     let lp = engine::load(&a.pipeline, &a.sets)?;
     if a.shards == 0 {
         anyhow::bail!("--shards must be >= 1");
@@ -806,8 +824,11 @@ fn slurm(a: SlurmArgs) -> anyhow::Result<()> {
     let cache = cache_dir(&a.cache);
     std::fs::create_dir_all(&cache)
         .map_err(|e| anyhow::anyhow!("{}: cannot create: {e}", cache.display()))?;
-    let exe = std::env::current_exe()
-        .map_err(|e| anyhow::anyhow!("cannot locate the csd binary: {e}"))?;
+    let exe = match program {
+        Some(p) => p,
+        None => std::env::current_exe()
+            .map_err(|e| anyhow::anyhow!("cannot locate the csd binary: {e}"))?,
+    };
     let spec = engine::slurm::SlurmSpec {
         name: lp.pipeline.name.clone(),
         csd: abs(&exe),
