@@ -10,8 +10,8 @@
 //!   prints and exits as it does, and an `import csd` whose build gives the same summary.
 //!
 //! Needs python3 with `venv` and PyPI for maturin, numpy, scipy, scikit-learn, pytest and
-//! trimesh (downloaded once; pip's cache serves the new venv); without them it prints why
-//! and skips.
+//! trimesh (downloaded once into `TARGET/python-wheelhouse`, then installed from there);
+//! without them it prints why and skips.
 use std::ffi::OsString;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
@@ -99,25 +99,59 @@ fn make_venv(dir: &Path, fresh: bool) -> Result<PathBuf, String> {
     Ok(python)
 }
 
-/// The tools venv `TARGET/python-venv` with maturin and the test dependencies.
-fn tools() -> Setup<PathBuf> {
-    static TOOLS: OnceLock<Setup<PathBuf>> = OnceLock::new();
+/// `TARGET/python-wheelhouse`: the wheels of PACKAGES and of their dependencies,
+/// downloaded once (the tests' only use of PyPI); both venvs install from it offline.
+fn wheelhouse(python: &Path) -> Result<PathBuf, String> {
+    let dir = target().0.join("python-wheelhouse");
+    let marker = dir.join("complete");
+    let want = PACKAGES.join("\n");
+    if std::fs::read_to_string(&marker).ok().as_deref() != Some(&*want) {
+        ok(Command::new(python)
+            .args(["-m", "pip", "download", "--quiet", "--dest"])
+            .arg(&dir)
+            .args(PACKAGES))
+        .map_err(|e| format!("cannot download {PACKAGES:?} with pip ({e})"))?;
+        std::fs::write(&marker, &want).map_err(|e| format!("{}: {e}", marker.display()))?;
+    }
+    Ok(dir)
+}
+
+/// `python -m pip install` from the wheelhouse only.
+fn pip_install(python: &Path, wheelhouse: &Path) -> Command {
+    let mut c = Command::new(python);
+    c.args([
+        "-m",
+        "pip",
+        "install",
+        "--quiet",
+        "--no-index",
+        "--find-links",
+    ])
+    .arg(wheelhouse);
+    c
+}
+
+/// The tools venv `TARGET/python-venv` with maturin and the test dependencies, and the
+/// wheelhouse.
+fn tools() -> Setup<(PathBuf, PathBuf)> {
+    static TOOLS: OnceLock<Setup<(PathBuf, PathBuf)>> = OnceLock::new();
     TOOLS
         .get_or_init(|| {
             let python = match make_venv(&target().0.join("python-venv"), false) {
                 Ok(p) => p,
                 Err(why) => return Setup::Skip(why),
             };
+            let wheelhouse = match wheelhouse(&python) {
+                Ok(w) => w,
+                Err(why) => return Setup::Skip(why),
+            };
             let have = "import maturin, numpy, scipy, sklearn, pytest, trimesh";
             if ok(Command::new(&python).args(["-c", have])).is_err() {
-                let install = ok(Command::new(&python)
-                    .args(["-m", "pip", "install", "--quiet"])
-                    .args(PACKAGES));
-                if let Err(e) = install {
-                    return Setup::Skip(format!("cannot install {PACKAGES:?} with pip ({e})"));
+                if let Err(e) = ok(pip_install(&python, &wheelhouse).args(PACKAGES)) {
+                    return Setup::Fail(format!("cannot install {PACKAGES:?}: {e}"));
                 }
             }
-            Setup::Ready(python)
+            Setup::Ready((python, wheelhouse))
         })
         .clone()
 }
@@ -129,7 +163,7 @@ fn wheel() -> Setup<PathBuf> {
     WHEEL
         .get_or_init(|| {
             let python = match tools() {
-                Setup::Ready(p) => p,
+                Setup::Ready((p, _)) => p,
                 Setup::Skip(why) => return Setup::Skip(why),
                 Setup::Fail(e) => return Setup::Fail(e),
             };
@@ -181,7 +215,7 @@ fn ready<T>(s: Setup<T>) -> Option<T> {
 
 #[test]
 fn python_package_passes_its_tests() {
-    let (Some(python), Some(wheel)) = (ready(tools()), ready(wheel())) else {
+    let (Some((python, _)), Some(wheel)) = (ready(tools()), ready(wheel())) else {
         return;
     };
     ok(Command::new(&python)
@@ -268,7 +302,7 @@ fn run(cmd: &mut Command) -> (String, String, Option<i32>) {
 
 #[test]
 fn wheel_installs_and_runs_without_rust() {
-    let Some(wheel) = ready(wheel()) else {
+    let (Some((_, wheelhouse)), Some(wheel)) = (ready(tools()), ready(wheel())) else {
         return;
     };
     let (target, _) = target();
@@ -286,20 +320,13 @@ fn wheel_installs_and_runs_without_rust() {
     let which =
         "import shutil; assert not any(map(shutil.which, ['cargo', 'rustc'])), 'Rust on PATH'";
     ok(no_rust(&python).args(["-c", which])).unwrap();
-    // The wheel's dependencies from PyPI (or pip's cache), then the wheel as a user
-    // installs it: pip checks its tag and metadata and finds the dependencies installed.
+    // The wheel as a user installs it, its dependencies (numpy, scipy, scikit-learn)
+    // found through its metadata in the wheelhouse.
     let t = std::time::Instant::now();
-    let deps = ["numpy>=1.21", "scipy>=1.8", "scikit-learn>=1.2"];
-    if let Err(e) = ok(no_rust(&python)
-        .args(["-m", "pip", "install", "--quiet"])
-        .args(deps))
-    {
-        return skip(&format!("cannot install {deps:?} with pip ({e})"));
-    }
-    ok(no_rust(&python)
-        .args(["-m", "pip", "install", "--quiet", "--no-index"])
-        .arg(&wheel))
-    .unwrap_or_else(|e| panic!("pip install of the wheel failed: {e}"));
+    ok(without_rust(&mut pip_install(&python, &wheelhouse)).arg(&wheel))
+        .unwrap_or_else(|e| panic!("pip install of the wheel failed: {e}"));
+    let have = "import numpy, scipy, sklearn";
+    ok(no_rust(&python).args(["-c", have])).expect("the wheel's dependencies installed");
     println!(
         "new venv with the wheel: {:.1} s",
         t.elapsed().as_secs_f64()
