@@ -176,18 +176,30 @@ fn wheel() -> Setup<PathBuf> {
                 "dev"
             };
             let t = std::time::Instant::now();
-            let built = ok(Command::new(python.with_file_name("maturin"))
-                .args(["build", "--profile", profile_arg, "--interpreter"])
-                .arg(&python)
-                .arg("--out")
-                .arg(&out)
-                .current_dir(root().join("python"))
-                .env("PATH", path_with(python.parent().unwrap()))
-                .env("CARGO_TARGET_DIR", &target));
-            if let Err(e) = built {
-                return Setup::Fail(format!("maturin build failed: {e}"));
-            }
-            println!("maturin build: {:.1} s", t.elapsed().as_secs_f64());
+            let built = output(
+                Command::new(python.with_file_name("maturin"))
+                    .args(["build", "--profile", profile_arg, "--interpreter"])
+                    .arg(&python)
+                    .arg("--out")
+                    .arg(&out)
+                    .current_dir(root().join("python"))
+                    .env("PATH", path_with(python.parent().unwrap()))
+                    .env("CARGO_TARGET_DIR", &target),
+            );
+            let log = match built {
+                Ok(o) => String::from_utf8_lossy(&o.stderr).into_owned(),
+                Err(e) => return Setup::Fail(format!("maturin build failed: {e}")),
+            };
+            // What it compiled: pyo3, numpy and the extension on a first run, never csd's
+            // dependencies (those of `cargo test`).
+            let compiled: Vec<&str> = log
+                .lines()
+                .filter_map(|l| l.trim().strip_prefix("Compiling "))
+                .collect();
+            println!(
+                "maturin build: {:.1} s, compiled {compiled:?}",
+                t.elapsed().as_secs_f64()
+            );
             let wheels: Vec<PathBuf> = std::fs::read_dir(&out)
                 .map(|d| d.flatten().map(|e| e.path()).collect())
                 .unwrap_or_default();
@@ -331,6 +343,18 @@ fn wheel_installs_and_runs_without_rust() {
         "new venv with the wheel: {:.1} s",
         t.elapsed().as_secs_f64()
     );
+    // One abi3 wheel; on Linux x86-64 (glibc) with the manylinux tag of the newest glibc
+    // symbols it links, as auditwheel would give it.
+    let name = wheel.file_name().unwrap().to_string_lossy().into_owned();
+    assert!(name.starts_with("csd-0.1.0-cp39-abi3-"), "{name}");
+    if cfg!(all(
+        target_os = "linux",
+        target_arch = "x86_64",
+        target_env = "gnu"
+    )) {
+        let tag = regex::Regex::new(r"-manylinux_2_[0-9]+_x86_64(\.manylinux[^.]*)*\.whl$");
+        assert!(tag.unwrap().is_match(&name), "{name}");
+    }
     let csd_py = venv.join("bin/csd");
     let csd_rs = Path::new(env!("CARGO_BIN_EXE_csd"));
     assert!(csd_py.is_file(), "the wheel installed no csd command");
