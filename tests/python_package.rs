@@ -104,7 +104,13 @@ fn make_venv(dir: &Path, fresh: bool) -> Result<PathBuf, String> {
 fn wheelhouse(python: &Path) -> Result<PathBuf, String> {
     let dir = target().0.join("python-wheelhouse");
     let marker = dir.join("complete");
-    let want = PACKAGES.join("\n");
+    // Wheels are per interpreter: the marker names the packages and the venv's Python.
+    let version = output(Command::new(python).args(["-c", "import sys; print(sys.version)"]))?;
+    let want = format!(
+        "{}\n{}",
+        PACKAGES.join("\n"),
+        String::from_utf8_lossy(&version.stdout)
+    );
     if std::fs::read_to_string(&marker).ok().as_deref() != Some(&*want) {
         ok(Command::new(python)
             .args(["-m", "pip", "download", "--quiet", "--dest"])

@@ -13,7 +13,3 @@ def main() -> None:
     signal.signal(signal.SIGINT, signal.SIG_DFL)
     program = os.path.abspath(sys.argv[0])  # this script: what `csd slurm` writes into jobs
     sys.exit(_csd.cli(sys.argv, program))
-
-
-if __name__ == "__main__":
-    main()
