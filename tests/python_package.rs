@@ -404,6 +404,27 @@ fn wheel_installs_and_runs_without_rust() {
     assert_eq!(run(no_rust(csd_rs).args(&cases[3])).2, Some(2));
     assert_eq!(run(no_rust(csd_rs).args(&cases[4])).2, Some(1));
 
+    // `csd slurm` writes job scripts that call the command that wrote them.
+    let slurm = |csd: &Path, name: &str| {
+        let script = dir.path().join(format!("slurm-{name}"));
+        let (_, err, code) = run(no_rust(csd)
+            .arg("slurm")
+            .arg(&pipeline)
+            .args(["--shards", "2", "--cache"])
+            .arg(dir.path().join("cache-rs"))
+            .arg("--script")
+            .arg(&script));
+        assert_eq!(code, Some(0), "csd slurm: {err}");
+        std::fs::read_to_string(script.join("shards.sh")).unwrap()
+    };
+    let (jobs_rs, jobs_py) = (slurm(csd_rs, "rs"), slurm(&csd_py, "py"));
+    let own = |p: &Path| format!("CSD='{}'", p.canonicalize().unwrap().display());
+    assert!(jobs_py.contains(&own(&csd_py)), "{jobs_py}");
+    assert_eq!(
+        jobs_py.replace(&own(&csd_py), ""),
+        jobs_rs.replace(&own(csd_rs), "")
+    );
+
     // One Python call: csd.build gives the binary's summary (all but the timings).
     let script = r#"
 import json, sys, csd
