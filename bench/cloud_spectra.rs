@@ -1,8 +1,9 @@
 //! How close a cloud's spectrum is to its source mesh's: for N meshes spread over a folder,
 //! sample an area-uniform cloud, run the point-cloud stage variants and compare λ1..λ30
-//! (after normalising to unit area) with the mesh's (mesh stage + robust Laplacian).
-//! Columns: the reference operator on the raw cloud; the star operator on the raw cloud;
-//! the default stage (cleaning with 1 and 2 denoise passes, then the star operator).
+//! (after normalising to unit area; `EIGS=100` for λ1..λ99) with the mesh's (mesh stage +
+//! robust Laplacian). Columns: the reference operator on the raw cloud; the star operator
+//! on the raw cloud; the cleaning without and with (the default) its denoise pass, then the
+//! star operator.
 //!
 //!     cargo run --release --example cloud_spectra -- DIR [N] [POINTS] [--noisy] [--k K]
 //!     cargo run --release --example cloud_spectra -- --sphere POINTS
@@ -22,12 +23,15 @@ use csd::spectral::{
 };
 use std::time::Instant;
 
-const K: usize = 31;
+/// Eigenpairs per spectrum, the constant pair included.
+fn kk() -> usize {
+    std::env::var("EIGS").map_or(31, |v| v.parse().expect("EIGS: a count"))
+}
 
 fn spectrum(lap: &Laplacian) -> Result<Vec<f64>, String> {
     let area: f64 = lap.mass.iter().sum();
     let p = EigenParams {
-        k: K,
+        k: kk(),
         ..Default::default()
     };
     let e = smallest_eigenpairs(lap, &p).map_err(|e| e.to_string())?;
@@ -64,7 +68,7 @@ fn sphere(n: usize) {
         .collect();
     let want: Vec<f64> = (1..6usize)
         .flat_map(|l| std::iter::repeat_n((l * (l + 1)) as f64, 2 * l + 1))
-        .take(K - 1)
+        .take(kk() - 1)
         .collect();
     let four_pi = 4.0 * std::f64::consts::PI;
     for (name, lap) in [
@@ -150,7 +154,7 @@ fn main() {
             .and_then(|l| spectrum(&l));
         let t_stars = t.elapsed().as_secs_f64();
         errs.push(stars.map_or(f64::NAN, |l| rel_err(&l, &want)));
-        for denoise in [1, 2] {
+        for denoise in [0, 1] {
             let fit: usize = std::env::var("FIT").map_or(nk, |v| v.parse().unwrap());
             let params = CleanParams {
                 neighbours: fit,
@@ -162,17 +166,24 @@ fn main() {
                 .map_err(|e| e.to_string())
                 .and_then(|l| spectrum(&l));
             if let (Ok(l), true) = (&e, std::env::var("VERBOSE").is_ok()) {
+                let a: f64 = star_laplacian(&c, nk).unwrap().mass.iter().sum();
+                let ma: f64 = robust_laplacian(&m, DEFAULT_MOLLIFY_FACTOR)
+                    .unwrap()
+                    .mass
+                    .iter()
+                    .sum();
                 eprintln!(
-                    "  denoise {denoise}: {rep} ({} left) signed {}",
+                    "  denoise {denoise}: {rep} ({} left) area / mesh's {:.4} signed {}",
                     c.len(),
-                    signed(l, &want)
+                    a / ma,
+                    signed(l, &want),
                 );
             }
             errs.push(e.map_or(f64::NAN, |l| rel_err(&l, &want)));
         }
         eprintln!(
             "{}: reference {:.4} ({t_ref:.2} s)  stars {:.4} ({t_stars:.2} s)  \
-             cleaned, denoise 1: {:.4}  denoise 2: {:.4}",
+             cleaned, denoise 0: {:.4}  denoise 1: {:.4}",
             f.file_name().unwrap().to_string_lossy(),
             errs[0],
             errs[1],
@@ -185,5 +196,8 @@ fn main() {
     let meds: Vec<f64> = (0..cols)
         .map(|c| median(rows.iter().map(|r| r.1[c]).collect()))
         .collect();
-    println!("median over shapes of the median relative error of λ1..λ30: {meds:.4?}");
+    println!(
+        "median over shapes of the median relative error of λ1..λ{}: {meds:.4?}",
+        kk() - 1
+    );
 }

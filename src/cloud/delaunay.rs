@@ -28,8 +28,67 @@ impl HasPosition for Projected {
 /// tangent frame, the point first.
 pub fn delaunay_stars(points: &[[f64; 3]], nb: &Neighbourhoods, normals: &[[f64; 3]]) -> Stars {
     Stars::collect(points.len(), |i| {
-        delaunay_star(points, i, nb.of(i), normals[i])
+        delaunay_star(points, i, &sheet_of(nb, i, SHEET_LINKS), normals[i])
     })
+}
+
+/// Links of the sheet rule ([`sheet_of`]): each point's 10 nearest, the cleaning's
+/// [`super::clean::LINK_NEIGHBOURS`].
+pub const SHEET_LINKS: usize = super::clean::LINK_NEIGHBOURS;
+
+/// The neighbours of `i` on its own sheet: those joined to `i` by a path of
+/// `link`-nearest-neighbour links (either direction) that stays inside its neighbourhood.
+///
+/// Where two parts of a surface come close (a hand on a hip, an arm against the torso,
+/// thighs) the k nearest neighbours of a point hold points of both, and their projections
+/// interleave in the tangent plane: the star would join the parts and short-circuit the
+/// surface's geodesics. The 10 nearest of a point reach about 1.8 spacings, the 30 nearest
+/// about 3.1, so a part more than about two spacings away is joined only through points
+/// outside the neighbourhood and is left out; a neighbourhood on one sheet, curved or
+/// wrapping a thin part, is connected and stays whole. (Measured on the humans as clouds:
+/// CSD+LMNN 0.966 → 0.983, no-learning NN 0.81 → 0.83, with [`project`]'s radial distances.)
+pub fn sheet_of(nb: &Neighbourhoods, i: usize, link: usize) -> Vec<u32> {
+    let of = nb.of(i);
+    let link = link.min(nb.k);
+    // Members: i at slot 0, then its neighbours; `sorted` maps an index to its slot.
+    let mut members: Vec<u32> = Vec::with_capacity(of.len() + 1);
+    members.push(i as u32);
+    members.extend_from_slice(of);
+    let mut sorted: Vec<(u32, usize)> = members.iter().enumerate().map(|(s, &m)| (m, s)).collect();
+    sorted.sort_unstable();
+    let slot = |v: u32| {
+        sorted
+            .binary_search_by_key(&v, |e| e.0)
+            .ok()
+            .map(|p| sorted[p].1)
+    };
+    let m = members.len();
+    let mut adj = vec![0u64; m];
+    for (s, &u) in members.iter().enumerate() {
+        for &v in &nb.of(u as usize)[..link] {
+            if let Some(t) = slot(v) {
+                adj[s] |= 1 << t;
+                adj[t] |= 1 << s;
+            }
+        }
+    }
+    let (mut seen, mut front) = (1u64, 1u64);
+    while front != 0 {
+        let mut next = 0u64;
+        let mut f = front;
+        while f != 0 {
+            let s = f.trailing_zeros() as usize;
+            f &= f - 1;
+            next |= adj[s];
+        }
+        front = next & !seen;
+        seen |= next;
+    }
+    of.iter()
+        .enumerate()
+        .filter(|(s, _)| seen >> (s + 1) & 1 == 1)
+        .map(|(_, &v)| v)
+        .collect()
 }
 
 /// The star of point `i` (neighbours `of`, normal `n`) in the Delaunay triangulation of
@@ -43,16 +102,27 @@ pub fn delaunay_star(points: &[[f64; 3]], i: usize, of: &[u32], n: [f64; 3]) -> 
     hull_star(points, i, of, n).unwrap_or_else(|| spade_star(points, i, of, n))
 }
 
-/// The tangent-plane coordinates of point `j` seen from `c` in the basis (`bx`, `by`).
-/// Both star paths use this one expression, so they see bit-identical coordinates.
+/// The tangent-plane position of point `j` seen from `c` in the basis (`bx`, `by`): its
+/// direction projected onto the plane, at its 3D distance from `c` (a first-order
+/// logarithmic map). Plain projection foreshortens neighbours where the surface curves
+/// away, so farther ones than the surface's own ring enter the star (λ1..λ99 of the humans
+/// at 5,000 points: median error 8.2% projected, 7.2% radial). Both star paths use this
+/// one expression, so they see bit-identical coordinates.
 #[inline]
 fn project(points: &[[f64; 3]], c: [f64; 3], bx: [f64; 3], by: [f64; 3], j: u32) -> (f64, f64) {
     let p = points[j as usize];
     let v = [p[0] - c[0], p[1] - c[1], p[2] - c[2]];
-    (
+    let (x, y) = (
         bx[0] * v[0] + bx[1] * v[1] + bx[2] * v[2],
         by[0] * v[0] + by[1] * v[1] + by[2] * v[2],
-    )
+    );
+    let r2 = x * x + y * y;
+    if r2 > 0.0 {
+        let s = ((v[0] * v[0] + v[1] * v[1] + v[2] * v[2]) / r2).sqrt();
+        (x * s, y * s)
+    } else {
+        (x, y)
+    }
 }
 
 /// A projected neighbour for [`hull_star`]: position, squared distance to the centre, a
@@ -400,5 +470,63 @@ mod tests {
         doubled.extend_from_within(..100);
         let (_, _, left) = agree(&doubled, 30);
         assert!(left > 0);
+    }
+
+    /// Two parallel jittered grids (spacing 1) 2.2 apart: a point's 30 nearest hold points
+    /// of the other grid, its 10 nearest (about 1.8 spacings) do not.
+    fn two_sheets() -> (Vec<[f64; 3]>, usize) {
+        let mut s = 11u64;
+        let mut points = Vec::new();
+        for z in [0.0, 2.2] {
+            for a in 0..24 {
+                for b in 0..24 {
+                    let x = a as f64 + 0.3 * (uniform(&mut s) - 0.5) + z * 0.2;
+                    let y = b as f64 + 0.3 * (uniform(&mut s) - 0.5);
+                    points.push([x, y, z + 0.05 * (uniform(&mut s) - 0.5)]);
+                }
+            }
+        }
+        (points, 24 * 24)
+    }
+
+    #[test]
+    fn the_sheet_rule_leaves_out_a_nearby_parallel_sheet() {
+        let (points, per) = two_sheets();
+        let nb = k_nearest(&points, 30).unwrap();
+        let (mut mixed, mut interior) = (0, 0);
+        for (i, &[x, y, _]) in points.iter().enumerate() {
+            if !(5.0..19.0).contains(&x) || !(5.0..19.0).contains(&y) {
+                continue;
+            }
+            interior += 1;
+            let other = |j: &u32| (*j as usize >= per) != (i >= per);
+            mixed += nb.of(i).iter().any(other) as usize;
+            let sheet = sheet_of(&nb, i, SHEET_LINKS);
+            assert!(
+                !sheet.iter().any(other),
+                "point {i} reaches the other sheet"
+            );
+            // Its own sheet's neighbours all stay.
+            let own = nb.of(i).iter().filter(|j| !other(j)).count();
+            assert_eq!(sheet.len(), own, "point {i}");
+        }
+        assert!(mixed * 2 > interior, "the test needs mixed neighbourhoods");
+    }
+
+    #[test]
+    fn neighbours_keep_their_3d_distance_in_the_tangent_plane() {
+        // Points on the unit sphere seen from its north pole: the chord, not its projection.
+        let c = [0.0, 0.0, 1.0];
+        let (bx, by) = tangent_basis([0.0, 0.0, 1.0]);
+        for t in [0.1f64, 0.5, 1.0, 1.5] {
+            let q = [t.sin() * 0.6, t.sin() * 0.8, t.cos()];
+            let (x, y) = project(&[q], c, bx, by, 0);
+            let chord = 2.0 * (t / 2.0).sin();
+            assert!(((x * x + y * y).sqrt() - chord).abs() < 1e-14, "angle {t}");
+            // The direction is the projection's.
+            let dx = bx[0] * q[0] + bx[1] * q[1];
+            let dy = by[0] * q[0] + by[1] * q[1];
+            assert!((x * dy - y * dx).abs() < 1e-14);
+        }
     }
 }

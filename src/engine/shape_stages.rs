@@ -258,7 +258,8 @@ fn laplacian_key_of(db: &dyn Db, settings: Settings, shape: ShapeInput, mesh: Ke
         return Key::derive(
             "laplacian",
             version::LAPLACIAN,
-            &("cloud-stars", cloud.neighbors),
+            // "sheet": stars on each point's own sheet, neighbours at their 3D distances.
+            &("cloud-stars", "sheet", cloud.neighbors),
             &[mesh],
         );
     }

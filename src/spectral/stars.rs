@@ -11,7 +11,8 @@ use sprs::TriMat;
 ///
 /// With `nb` the `neighbours` nearest points, normals by PCA of each point and its
 /// neighbours ([`cloud::local::pca_normals`]), and Sᵢ the triangles at point i of the
-/// Delaunay triangulation of i and its neighbours projected onto i's tangent plane
+/// Delaunay triangulation of i and its neighbours on its own sheet
+/// ([`cloud::delaunay::sheet_of`]) placed in i's tangent plane at their 3D distances
 /// ([`cloud::delaunay::delaunay_stars`]):
 ///
 /// - wᵢⱼ = max(0, ½ Σ cot θ) over the triangles of Sᵢ on the spoke ij, θ the 3D angle
@@ -30,6 +31,15 @@ pub fn star_laplacian(points: &[[f64; 3]], neighbours: usize) -> Result<Laplacia
     let nb = cloud::k_nearest(points, neighbours)?;
     let normals = cloud::local::pca_normals(points, &nb);
     let stars = cloud::delaunay::delaunay_stars(points, &nb, &normals);
+    star_laplacian_on(points, &stars)
+}
+
+/// [`star_laplacian`] on given stars: `stars.of(i)` are the triangles (i, a, b) of point
+/// i's star.
+pub fn star_laplacian_on(
+    points: &[[f64; 3]],
+    stars: &cloud::Stars,
+) -> Result<Laplacian, SpectralError> {
     let n = points.len();
     let spokes: Vec<Vec<(u32, f64)>> = (0..n)
         .into_par_iter()
@@ -267,5 +277,42 @@ mod tests {
         assert!(e.to_string().contains("span no surface"), "{e}");
         let e = star_laplacian(&line[..10], 30).unwrap_err();
         assert!(e.to_string().contains("at least 31"), "{e}");
+    }
+
+    /// Two concentric sphere clouds 0.2 apart (about 3 spacings of the inner one, 2.6 of
+    /// the outer): the 30 nearest of most outer points reach the inner sphere. Stars on the
+    /// points' own sheets keep the spheres almost apart (a few sparse outer points still
+    /// link across: 5% of the weight across that stars on all 30 neighbours put there).
+    #[test]
+    fn close_parallel_sheets_stay_apart() {
+        let mut pts = sphere_cloud(3000, 5);
+        pts.extend(
+            sphere_cloud(3000, 6)
+                .into_iter()
+                .map(|p| p.map(|c| 1.2 * c)),
+        );
+        let nb = cloud::k_nearest(&pts, 30).unwrap();
+        let crossing = (3000..6000)
+            .filter(|&i| nb.of(i).iter().any(|&j| j < 3000))
+            .count();
+        assert!(
+            crossing > 1500,
+            "{crossing}: the test needs mixed neighbourhoods"
+        );
+        let across = |lap: &Laplacian| -> f64 {
+            lap.stiffness
+                .iter()
+                .filter(|(_, (r, c))| *r < 3000 && *c >= 3000)
+                .map(|(v, _)| v.abs())
+                .sum()
+        };
+        let sheets = across(&star_laplacian(&pts, 30).unwrap());
+        let normals = cloud::local::pca_normals(&pts, &nb);
+        let all = cloud::Stars::collect(pts.len(), |i| {
+            cloud::delaunay::delaunay_star(&pts, i, nb.of(i), normals[i])
+        });
+        let unfiltered = across(&star_laplacian_on(&pts, &all).unwrap());
+        eprintln!("weight across: {sheets:.4} on sheets, {unfiltered:.4} on all neighbours");
+        assert!(sheets < 0.1 * unfiltered, "{sheets} vs {unfiltered}");
     }
 }
