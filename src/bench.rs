@@ -49,6 +49,8 @@ pub struct ShapeTiming {
     pub pooled: f64,
     pub iterations: usize,
     pub operator_applications: usize,
+    /// Spectrum slices the solve used (1: one shift; 0: the dense path).
+    pub slices: usize,
     /// Where the eigensolver's iteration spent its time (summed over slices).
     pub eigen_phases: spectral::EigenPhases,
     pub max_residual: f64,
@@ -240,6 +242,7 @@ pub fn bench_shape(path: &Path, opts: &BenchOptions) -> Result<ShapeTiming, Stri
         pooled,
         iterations: pairs.stats.iterations,
         operator_applications: pairs.stats.operator_applications,
+        slices: pairs.stats.slices,
         eigen_phases: pairs.stats.phases,
         max_residual: pairs.stats.max_residual,
         eigenvalues: pairs.values,
@@ -314,6 +317,8 @@ pub fn summarise(timings: &[ShapeTiming]) -> Vec<ClassSummary> {
                     projected_evd: med(&|t| t.eigen_phases.projected_evd),
                     ritz_vectors: med(&|t| t.eigen_phases.ritz_vectors),
                     residual_check: med(&|t| t.eigen_phases.residual_check),
+                    factor_values: med(&|t| t.eigen_phases.factor_values as f64) as usize,
+                    supernodal: g.iter().any(|t| t.eigen_phases.supernodal),
                 },
             }
         })

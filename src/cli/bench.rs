@@ -65,12 +65,21 @@ pub fn run(a: BenchArgs) -> anyhow::Result<()> {
             .map_err(anyhow::Error::msg)?;
         if !a.json {
             eprintln!(
-                "{}: {} vertices, eigen {:.3} s wall, {:.3} s cpu ({} iterations)",
+                "{}: {} vertices, eigen {:.3} s wall, {:.3} s cpu ({} iterations, {} slice{}, \
+                 {} factor of {:.1} values per vertex)",
                 f.display(),
                 t.vertices,
                 t.eigen,
                 t.eigen_cpu.unwrap_or(f64::NAN),
-                t.iterations
+                t.iterations,
+                t.slices,
+                if t.slices == 1 { "" } else { "s" },
+                if t.eigen_phases.supernodal {
+                    "supernodal"
+                } else {
+                    "simplicial"
+                },
+                t.eigen_phases.factor_values as f64 / t.vertices.max(1) as f64
             );
         }
         timings.push(t);

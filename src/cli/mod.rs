@@ -192,11 +192,11 @@ pub struct SpectrumArgs {
     /// Shift of the shift-invert solver.
     #[arg(long, default_value_t = -1e-5)]
     pub shift: f64,
-    /// Spectrum slices solved in parallel (1 = one shift; 0 = chosen from the factor's size,
-    /// the pipeline default). The default 3 cuts the wall time of one mesh on several
-    /// cores; the result does not depend on the thread count and agrees with 1 slice to
-    /// ~1e-13.
-    #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u32).range(0..=8))]
+    /// Spectrum slices solved in parallel (1 = one shift; 0 = chosen from the mesh and its
+    /// factor's size, as the pipeline does). Slices factorise once each, which costs more
+    /// than it saves on large meshes; the result does not depend on the thread count and
+    /// agrees with 1 slice to ~1e-13.
+    #[arg(long, default_value_t = 0, value_parser = clap::value_parser!(u32).range(0..=8))]
     pub slices: u32,
     /// The operator (`laplacian.kind`).
     #[arg(long, default_value = "robust", value_parser = ["robust", "cotan"])]

@@ -1,7 +1,7 @@
 //! The k smallest eigenpairs of A φ = λ B φ (PAPER.md §1): chooses the path (dense for
 //! small n, one shift-invert Lanczos run, or parallel spectrum slices) and states the
 //! bounds on the work, whatever the spectrum. The iteration is in [`super::lanczos`].
-use super::lanczos::{lanczos_on, run_step_bound, Analysis};
+use super::lanczos::{lanczos_on, run_memory, run_step_bound, Analysis};
 use super::problem::{check_laplacian, check_null_space};
 use super::{dense, slicing, Laplacian, SpectralError};
 
@@ -69,10 +69,14 @@ pub fn smallest_eigenpairs(
         return dense::dense_eigenpairs(lap, params.k);
     }
     let an = Analysis::new(lap)?;
-    let slices = match params.slices {
-        0 => auto_slices(n, an.symbolic.len_val(), params.k),
+    let entries = an.symbolic.len_val();
+    let mut slices = match params.slices {
+        0 => auto_slices(n, entries, params.k),
         s => s,
     };
+    if memory_estimate(n, entries, params.k, slices) > MEMORY_CHECK_MIN {
+        slices = fit_memory(n, entries, params.k, slices, available_memory())?;
+    }
     if slices > 1 {
         // Any failure of the slicing (a zero pivot, an inertia count the iteration cannot
         // match) falls back to the single shift, which needs no inertia.
@@ -89,15 +93,99 @@ pub fn smallest_eigenpairs(
 /// size). Measured (`csd bench`, one thread, eigen CPU): 5k humans (10.7 entries per
 /// vertex, k = 100) 135 → 98 ms, the same at 20k (18.4) 737 → 547 ms, demo figures at 7k
 /// (23.3) 221 → 199 ms, but at 30k (34.5) 1.04 → 1.30 s, 2.7k demo figures at k = 60
-/// (17.1) 44.8 → 43.3 ms and 642-vertex blobs at k = 20 (22.6) 5.2 → 7.1 ms.
+/// (17.1) 44.8 → 43.3 ms and 642-vertex blobs at k = 20 (22.6) 5.2 → 7.1 ms. Above
+/// [`AUTO_SLICES_MAX_N`] vertices always 1: the bases' orthogonalisation no longer fits
+/// in cache and each slice's extra factor and solves cost more than its smaller basis
+/// saves (the human subdivided to 80k, 24.7 entries per vertex, k = 100, two threads:
+/// 3 slices 5.58 s CPU and 11.8 s wall, one shift 5.05 s and 10.9 s, on a loaded machine).
 pub fn auto_slices(n: usize, factor_entries: usize, k: usize) -> usize {
-    if (factor_entries as f64) <= AUTO_FILL_PER_PAIR * k as f64 * n as f64 {
+    if n <= AUTO_SLICES_MAX_N && (factor_entries as f64) <= AUTO_FILL_PER_PAIR * k as f64 * n as f64
+    {
         AUTO_SLICES
     } else {
         1
     }
 }
 
+/// Estimates at or below this many bytes are not checked against the available memory
+/// (so the small meshes of a build never read it).
+pub const MEMORY_CHECK_MIN: u64 = 1 << 30;
+
+/// Peak bytes of [`smallest_eigenpairs`] past the symbolic analysis, for n rows, a
+/// Cholesky factor of `factor_entries` values and `slices` (≥ 1) slices, from the bounds
+/// in its documentation: one shift holds one factor (plus its two row-major solve
+/// workspaces of n·b values) and n·(k + 2m + 3b + 8) + (m + b)² values, plus the n·k
+/// result; S slices hold up to 2S − 1 factors at once and their runs' workspaces for
+/// ⌈(2k + 8)/S⌉ pairs each. With k = 100 and a surface mesh's factor (~50–100 values per
+/// vertex) that is ~8.5 kB per vertex for one shift.
+pub fn memory_estimate(n: usize, factor_entries: usize, k: usize, slices: usize) -> u64 {
+    let values = if slices <= 1 {
+        factor_entries + 2 * n * DEFAULT_BLOCK + run_memory(n, k, DEFAULT_BLOCK) + n * k
+    } else {
+        let per = slicing::max_sliced_count(k).div_ceil(slices);
+        (2 * slices - 1) * factor_entries
+            + slices * (2 * n * slicing::SLICE_BLOCK + run_memory(n, per, slicing::SLICE_BLOCK))
+            + n * k
+    };
+    8 * values as u64
+}
+
+/// The slices to use within `available` bytes: `slices` if its estimate fits, else one
+/// shift if that fits, else [`SpectralError::OutOfMemory`] (a refusal before any numeric
+/// factorisation). `None` (unknown memory) keeps `slices`.
+pub(crate) fn fit_memory(
+    n: usize,
+    entries: usize,
+    k: usize,
+    slices: usize,
+    available: Option<u64>,
+) -> Result<usize, SpectralError> {
+    let Some(available) = available else {
+        return Ok(slices);
+    };
+    if memory_estimate(n, entries, k, slices) <= available {
+        return Ok(slices);
+    }
+    let one = memory_estimate(n, entries, k, 1);
+    if one <= available {
+        return Ok(1);
+    }
+    Err(SpectralError::OutOfMemory {
+        n,
+        k,
+        factor_entries: entries,
+        needed_mib: one >> 20,
+        available_mib: available >> 20,
+    })
+}
+
+/// Bytes this process may still allocate, as far as Linux says: the least of the
+/// kernel's MemAvailable, the room left under a cgroup v2 memory.max and the soft
+/// address-space limit (`ulimit -v`). None where none can be read.
+fn available_memory() -> Option<u64> {
+    let read = |p: &str| std::fs::read_to_string(p).ok();
+    let field = |text: &str, key: &str, at: usize| -> Option<u64> {
+        let line = text.lines().find(|l| l.starts_with(key))?;
+        line[key.len()..].split_whitespace().nth(at)?.parse().ok()
+    };
+    let meminfo =
+        read("/proc/meminfo").and_then(|t| field(&t, "MemAvailable:", 0).map(|k| k * 1024));
+    let cgroup = match (
+        read("/sys/fs/cgroup/memory.max"),
+        read("/sys/fs/cgroup/memory.current"),
+    ) {
+        (Some(max), Some(cur)) => match (max.trim().parse::<u64>(), cur.trim().parse::<u64>()) {
+            (Ok(max), Ok(cur)) => Some(max.saturating_sub(cur)),
+            _ => None,
+        },
+        _ => None,
+    };
+    let address = read("/proc/self/limits").and_then(|t| field(&t, "Max address space", 0));
+    [meminfo, cgroup, address].into_iter().flatten().min()
+}
+
+/// Most vertices for which slicing is chosen automatically.
+pub const AUTO_SLICES_MAX_N: usize = 32_768;
 /// Slices used when slicing is chosen automatically.
 pub const AUTO_SLICES: usize = 3;
 /// Factor entries per vertex and wanted pair below which slicing is chosen.

@@ -3,31 +3,34 @@
 //! spectrum, LDLᵀ inside it. The LDLᵀ's pivots give the inertia of K, which by Sylvester's
 //! law of inertia is the number of eigenvalues of A φ = λ B φ below σ.
 //!
-//! The factor is simplicial up to [`SIMPLICIAL_MAX_N`] vertices (faer's supernodal one
-//! solves 1.7× slower at 5k vertices, 1.9× at 30k). faer's simplicial block solve walks
-//! the right-hand sides a column at a time; csd's own solve on a row-major copy of the
-//! block ([`RowMajorSolve`]) updates all c columns per nonzero of L: 392 block-8 solves
-//! of a 5k human take 14 ms instead of 25.
+//! The factor is simplicial up to [`SIMPLICIAL_MAX_N`] vertices, as faer's flop ratio
+//! chooses above. faer's block solves walk the right-hand sides a column at a time
+//! (simplicial) or run dense kernels on every, mostly tiny, supernode; csd's own solve on
+//! a row-major copy of the block ([`RowMajorSolve`]) updates all c columns per nonzero of
+//! L, for both kinds: 392 block-8 solves of a 5k human take 14 ms instead of 25. Large
+//! blocks are solved as two column halves in parallel ([`PAR_SOLVE_MIN_N`]).
 use super::problem::SymCsc;
 use super::SpectralError;
-use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
+use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::linalg::cholesky::ldlt::factor::LdltRegularization;
 use faer::linalg::cholesky::llt::factor::LltRegularization;
+use faer::sparse::linalg::cholesky::supernodal::SymbolicSupernodalCholesky;
 use faer::sparse::linalg::cholesky::{
-    factorize_symbolic_cholesky, CholeskySymbolicParams, LdltRef, LltRef, SymbolicCholesky,
-    SymbolicCholeskyRaw, SymmetricOrdering,
+    factorize_symbolic_cholesky, CholeskySymbolicParams, SymbolicCholesky, SymbolicCholeskyRaw,
+    SymmetricOrdering,
 };
 use faer::sparse::linalg::SupernodalThreshold;
 use faer::sparse::{SparseColMatRef, SymbolicSparseColMatRef};
-use faer::{Conj, MatMut, Par, Side};
+use faer::{Par, Side};
 
 /// Up to this many vertices the factor is simplicial, whatever faer's flop heuristic
-/// says: a shift-invert run does ~50 block solves per factorisation, and the row-major
-/// simplicial solve beats faer's supernodal one by more than the slower factorisation
-/// costs. Measured with `csd bench` at k = 100, one thread: demo humanoids at 30k
-/// vertices (where faer would pick supernodal) 1.30 → 1.04 s per eigen stage, the same
-/// subdivided to 120k 6.73 → 6.35 s (factorisation 0.30 → 0.67 s, solves 2.63 → 1.85 s).
-pub(crate) const SIMPLICIAL_MAX_N: usize = 150_000;
+/// says (the per-shape path of a build on the 5k–7k humans, kept bit for bit); above it
+/// faer's flop ratio chooses. Both kinds are solved by csd's own row-major loops, so a
+/// supernodal factor no longer costs slower solves: on a 41k-vertex scan-like sphere
+/// (`bench/scanlike.py 6`, k = 100) the factorisation takes 0.14 s instead of 0.92 s
+/// and the 51 block solves 1.69 s instead of 1.86 s. (With faer's supernodal solve the
+/// threshold was 150k: 1.7–1.9× slower solves outweighed the faster factorisation.)
+pub(crate) const SIMPLICIAL_MAX_N: usize = 16_384;
 
 /// The lower triangle of A with every diagonal entry present, and the mass: K(σ) for any
 /// σ is this pattern with −σ·m_j added on the diagonal.
@@ -141,15 +144,22 @@ pub(crate) struct ShiftInvert<'s> {
     kind: Kind,
     pub shift: f64,
     pub sqrt_mass: Vec<f64>,
-    stack: MemBuffer,
-    /// For a simplicial factor: its own block solve ([`RowMajorSolve`]).
-    rows: Option<RowMajorSolve>,
+    /// The block solve's workspaces ([`RowMajorSolve`]), one per column half.
+    rows: [RowMajorSolve; 2],
 }
+
+/// From this many rows on, a block solve of c ≥ 2 columns runs as two fixed column
+/// halves under `rayon::join` (two threads where the pool has them). Each column's
+/// arithmetic is the same whichever half or width it is solved in, so the split leaves
+/// every bit of the result as it was; below the threshold (the 5k–7k humans of a build,
+/// which run in parallel across shapes anyway) nothing changes at all.
+pub(crate) const PAR_SOLVE_MIN_N: usize = 16_384;
 
 /// Block solves with a simplicial factor on a row-major copy of the block, so that each
 /// nonzero of L updates a row of c contiguous values (one short SIMD loop) instead of c
 /// strided columns. The fill-reducing permutation and the B^{1/2} scalings are fused
 /// into the copies in and out.
+#[derive(Clone)]
 struct RowMajorSolve {
     /// Row i of the permuted system is row `fwd[i]` of the original.
     fwd: Vec<usize>,
@@ -231,37 +241,24 @@ impl<'s> ShiftInvert<'s> {
         pattern: &ShiftedPattern,
         ncols: usize,
     ) -> Result<Self, SpectralError> {
-        let simplicial = matches!(symbolic.raw(), SymbolicCholeskyRaw::Simplicial(_));
-        // faer's solve (and its scratch) is used for supernodal factors only.
-        let scratch = if simplicial {
-            StackReq::EMPTY
-        } else {
-            symbolic.solve_in_place_scratch::<f64>(ncols, Par::Seq)
-        };
-        let stack = MemBuffer::try_new(scratch).map_err(|_| out_of_memory())?;
         let sqrt_mass: Vec<f64> = pattern.mass.iter().map(|m| m.sqrt()).collect();
         let n = sqrt_mass.len();
-        let rows = match symbolic.raw() {
-            SymbolicCholeskyRaw::Simplicial(_) => {
-                let fwd: Vec<usize> = match symbolic.perm() {
-                    Some(p) => p.arrays().0.to_vec(),
-                    None => (0..n).collect(),
-                };
-                Some(RowMajorSolve {
-                    sqrt_mass: fwd.iter().map(|&i| sqrt_mass[i]).collect(),
-                    fwd,
-                    x: vec![0.0; n * ncols.max(1)],
-                })
-            }
-            SymbolicCholeskyRaw::Supernodal(_) => None,
+        let fwd: Vec<usize> = match symbolic.perm() {
+            Some(p) => p.arrays().0.to_vec(),
+            None => (0..n).collect(),
         };
+        let half = RowMajorSolve {
+            sqrt_mass: fwd.iter().map(|&i| sqrt_mass[i]).collect(),
+            fwd,
+            x: vec![0.0; n * ncols.max(1)],
+        };
+        let rows = [half.clone(), half];
         Ok(ShiftInvert {
             symbolic,
             values,
             kind,
             shift,
             sqrt_mass,
-            stack,
             rows,
         })
     }
@@ -269,47 +266,48 @@ impl<'s> ShiftInvert<'s> {
     /// dst = C src for an n×c column-major block (c ≤ the width given at construction).
     pub fn apply(&mut self, src: &[f64], dst: &mut [f64], c: usize) {
         let n = self.sqrt_mass.len();
-        if let (Some(rows), SymbolicCholeskyRaw::Simplicial(s)) =
-            (self.rows.as_mut(), self.symbolic.raw())
-        {
-            let l = Lower {
+        let unit = self.kind == Kind::Ldlt;
+        let l = match self.symbolic.raw() {
+            SymbolicCholeskyRaw::Simplicial(s) => Factor::Simplicial(Lower {
                 col_ptr: s.col_ptr(),
                 row_idx: s.row_idx(),
                 values: &self.values,
-                unit: self.kind == Kind::Ldlt,
-            };
-            match c {
-                8 => rows.apply::<8>(&l, src, dst),
-                4 => rows.apply::<4>(&l, src, dst),
-                2 => rows.apply::<2>(&l, src, dst),
-                _ => {
-                    for j in 0..c {
-                        rows.apply::<1>(&l, &src[j * n..(j + 1) * n], &mut dst[j * n..(j + 1) * n]);
-                    }
-                }
-            }
-            return;
-        }
-        for j in 0..c {
-            let (s, d) = (&src[j * n..(j + 1) * n], &mut dst[j * n..(j + 1) * n]);
-            for ((d, &s), &w) in d.iter_mut().zip(s).zip(&self.sqrt_mass) {
-                *d = s * w;
-            }
-        }
-        let rhs = MatMut::from_column_major_slice_mut(&mut dst[..n * c], n, c);
-        let stack = MemStack::new(&mut self.stack);
-        match self.kind {
-            Kind::Llt => LltRef::<usize, f64>::new(self.symbolic, &self.values)
-                .solve_in_place_with_conj(Conj::No, rhs, Par::Seq, stack),
-            Kind::Ldlt => LdltRef::<usize, f64>::new(self.symbolic, &self.values)
-                .solve_in_place_with_conj(Conj::No, rhs, Par::Seq, stack),
-        }
-        for j in 0..c {
-            for (d, &w) in dst[j * n..(j + 1) * n].iter_mut().zip(&self.sqrt_mass) {
-                *d *= w;
-            }
+                unit,
+            }),
+            SymbolicCholeskyRaw::Supernodal(s) => Factor::Supernodal(Supernodes {
+                s,
+                values: &self.values,
+                unit,
+            }),
+        };
+        let [r0, r1] = &mut self.rows;
+        if c >= 2 && n >= PAR_SOLVE_MIN_N {
+            let h = c / 2;
+            let (src0, src1) = src[..n * c].split_at(n * h);
+            let (dst0, dst1) = dst[..n * c].split_at_mut(n * h);
+            rayon::join(
+                || r0.solve(&l, src0, dst0, h),
+                || r1.solve(&l, src1, dst1, c - h),
+            );
+        } else {
+            r0.solve(&l, src, dst, c);
         }
     }
+}
+
+/// A factor as the block solve reads it.
+enum Factor<'a> {
+    Simplicial(Lower<'a>),
+    Supernodal(Supernodes<'a>),
+}
+
+/// A supernodal factor: each supernode's columns as one dense column-major block of
+/// (its width + its off-diagonal rows) rows, the diagonal first (LLᵀ) or D on the
+/// diagonal of a unit L (LDLᵀ, `unit`).
+struct Supernodes<'a> {
+    s: &'a SymbolicSupernodalCholesky<usize>,
+    values: &'a [f64],
+    unit: bool,
 }
 
 /// A simplicial factor: L column by column with the diagonal first (LLᵀ), or unit L with
@@ -322,9 +320,24 @@ struct Lower<'a> {
 }
 
 impl RowMajorSolve {
+    /// dst = C src for c columns: the widths the kernels are unrolled for, else one by one.
+    fn solve(&mut self, l: &Factor, src: &[f64], dst: &mut [f64], c: usize) {
+        let n = self.fwd.len();
+        match c {
+            8 => self.apply::<8>(l, src, dst),
+            4 => self.apply::<4>(l, src, dst),
+            2 => self.apply::<2>(l, src, dst),
+            _ => {
+                for j in 0..c {
+                    self.apply::<1>(l, &src[j * n..(j + 1) * n], &mut dst[j * n..(j + 1) * n]);
+                }
+            }
+        }
+    }
+
     /// dst = B^{1/2} K⁻¹ B^{1/2} src for C columns (column-major n×C), K = P Lᵀ… as factorised:
     /// x = P B^{1/2} src; L y = x; (D y for LDLᵀ); Lᵀ z = y; dst = B^{1/2} Pᵀ z.
-    fn apply<const C: usize>(&mut self, l: &Lower, src: &[f64], dst: &mut [f64]) {
+    fn apply<const C: usize>(&mut self, l: &Factor, src: &[f64], dst: &mut [f64]) {
         let n = self.fwd.len();
         let (x, _) = self.x[..n * C].as_chunks_mut::<C>();
         for ((xi, &r), &w) in x.iter_mut().zip(&self.fwd).zip(&self.sqrt_mass) {
@@ -332,48 +345,134 @@ impl RowMajorSolve {
                 *v = src[r + t * n] * w;
             }
         }
-        // Forward: column j of L scatters x_j into the rows below it.
-        for j in 0..n {
-            let (lo, hi) = (l.col_ptr[j], l.col_ptr[j + 1]);
-            let mut xj = x[j];
-            if !l.unit {
-                let d = 1.0 / l.values[lo];
-                xj.iter_mut().for_each(|v| *v *= d);
-                x[j] = xj;
+        match l {
+            Factor::Simplicial(l) => simplicial_solve(l, x),
+            Factor::Supernodal(l) => supernodal_solve(l, x),
+        }
+        for ((xi, &r), &w) in x.iter().zip(&self.fwd).zip(&self.sqrt_mass) {
+            for (t, &v) in xi.iter().enumerate() {
+                dst[r + t * n] = v * w;
             }
-            for (&row, &lv) in l.row_idx[lo + 1..hi].iter().zip(&l.values[lo + 1..hi]) {
+        }
+    }
+}
+
+/// L (D) Lᵀ z = x in place on the rows of x, for a simplicial factor.
+fn simplicial_solve<const C: usize>(l: &Lower, x: &mut [[f64; C]]) {
+    let n = x.len();
+    // Forward: column j of L scatters x_j into the rows below it.
+    for j in 0..n {
+        let (lo, hi) = (l.col_ptr[j], l.col_ptr[j + 1]);
+        let mut xj = x[j];
+        if !l.unit {
+            let d = 1.0 / l.values[lo];
+            xj.iter_mut().for_each(|v| *v *= d);
+            x[j] = xj;
+        }
+        for (&row, &lv) in l.row_idx[lo + 1..hi].iter().zip(&l.values[lo + 1..hi]) {
+            let xr = &mut x[row];
+            for t in 0..C {
+                xr[t] -= lv * xj[t];
+            }
+        }
+    }
+    if l.unit {
+        for (xj, &p) in x.iter_mut().zip(&l.col_ptr[..n]) {
+            let d = 1.0 / l.values[p];
+            xj.iter_mut().for_each(|v| *v *= d);
+        }
+    }
+    // Backward: row j of Lᵀ gathers the solved rows below it.
+    for j in (0..n).rev() {
+        let (lo, hi) = (l.col_ptr[j], l.col_ptr[j + 1]);
+        let mut acc = x[j];
+        for (&row, &lv) in l.row_idx[lo + 1..hi].iter().zip(&l.values[lo + 1..hi]) {
+            let xr = &x[row];
+            for t in 0..C {
+                acc[t] -= lv * xr[t];
+            }
+        }
+        if !l.unit {
+            let d = 1.0 / l.values[lo];
+            acc.iter_mut().for_each(|v| *v *= d);
+        }
+        x[j] = acc;
+    }
+}
+
+/// The same for a supernodal factor: column j of supernode [b, e) has the rows b + j + 1..e
+/// (contiguous) and then the supernode's pattern below them. The same loops as the
+/// simplicial solve, with row indices stored once per supernode: faer's own supernodal
+/// solve, dense kernels on every (mostly tiny) supernode, was 1.7–1.9× slower.
+fn supernodal_solve<const C: usize>(l: &Supernodes, x: &mut [[f64; C]]) {
+    let s = l.s;
+    let ptr = s.col_ptr_for_val();
+    let (begin, end) = (s.supernode_begin(), s.supernode_end());
+    let nsn = begin.len();
+    let block = |sn: usize| {
+        let (b, w) = (begin[sn], end[sn] - begin[sn]);
+        let pattern = s.supernode(sn).pattern();
+        (
+            b,
+            w,
+            w + pattern.len(),
+            pattern,
+            &l.values[ptr[sn]..ptr[sn + 1]],
+        )
+    };
+    for sn in 0..nsn {
+        let (b, w, nrows, pattern, vals) = block(sn);
+        for j in 0..w {
+            let col = &vals[j * nrows..(j + 1) * nrows];
+            let mut xj = x[b + j];
+            if !l.unit {
+                let d = 1.0 / col[j];
+                xj.iter_mut().for_each(|v| *v *= d);
+                x[b + j] = xj;
+            }
+            for (xr, &lv) in x[b + j + 1..b + w].iter_mut().zip(&col[j + 1..w]) {
+                for t in 0..C {
+                    xr[t] -= lv * xj[t];
+                }
+            }
+            for (&row, &lv) in pattern.iter().zip(&col[w..]) {
                 let xr = &mut x[row];
                 for t in 0..C {
                     xr[t] -= lv * xj[t];
                 }
             }
         }
-        if l.unit {
-            for (xj, &p) in x.iter_mut().zip(&l.col_ptr[..n]) {
-                let d = 1.0 / l.values[p];
-                xj.iter_mut().for_each(|v| *v *= d);
+    }
+    if l.unit {
+        for sn in 0..nsn {
+            let (b, w, nrows, _, vals) = block(sn);
+            for j in 0..w {
+                let d = 1.0 / vals[j * nrows + j];
+                x[b + j].iter_mut().for_each(|v| *v *= d);
             }
         }
-        // Backward: row j of Lᵀ gathers the solved rows below it.
-        for j in (0..n).rev() {
-            let (lo, hi) = (l.col_ptr[j], l.col_ptr[j + 1]);
-            let mut acc = x[j];
-            for (&row, &lv) in l.row_idx[lo + 1..hi].iter().zip(&l.values[lo + 1..hi]) {
+    }
+    for sn in (0..nsn).rev() {
+        let (b, w, nrows, pattern, vals) = block(sn);
+        for j in (0..w).rev() {
+            let col = &vals[j * nrows..(j + 1) * nrows];
+            let mut acc = x[b + j];
+            for (xr, &lv) in x[b + j + 1..b + w].iter().zip(&col[j + 1..w]) {
+                for t in 0..C {
+                    acc[t] -= lv * xr[t];
+                }
+            }
+            for (&row, &lv) in pattern.iter().zip(&col[w..]) {
                 let xr = &x[row];
                 for t in 0..C {
                     acc[t] -= lv * xr[t];
                 }
             }
             if !l.unit {
-                let d = 1.0 / l.values[lo];
+                let d = 1.0 / col[j];
                 acc.iter_mut().for_each(|v| *v *= d);
             }
-            x[j] = acc;
-        }
-        for ((xi, &r), &w) in x.iter().zip(&self.fwd).zip(&self.sqrt_mass) {
-            for (t, &v) in xi.iter().enumerate() {
-                dst[r + t * n] = v * w;
-            }
+            x[b + j] = acc;
         }
     }
 }

@@ -395,6 +395,13 @@ pub(crate) struct Analysis<'a> {
 }
 
 impl<'a> Analysis<'a> {
+    pub fn supernodal(&self) -> bool {
+        matches!(
+            self.symbolic.raw(),
+            faer::sparse::linalg::cholesky::SymbolicCholeskyRaw::Supernodal(_)
+        )
+    }
+
     pub fn new(lap: &'a Laplacian) -> Result<Self, SpectralError> {
         let t0 = Instant::now();
         let a = SymCsc::new(lap);
@@ -445,7 +452,11 @@ pub(super) fn lanczos_on(
             max_residual: 0.0,
             factor_seconds,
             slices: 1,
-            phases: run.phases,
+            phases: EigenPhases {
+                factor_values: an.symbolic.len_val(),
+                supernodal: an.supernodal(),
+                ..run.phases
+            },
         },
     ))
 }
@@ -498,6 +509,17 @@ fn run_shape(n: usize, count: usize, block: usize) -> (usize, usize) {
         .min(n - count - b)
         .max(count + b);
     (b, m_max)
+}
+
+/// Values (f64) one [`lanczos_run`] for `count` pairs holds besides its factor:
+/// n·(count + 2m + 3b + 8) + (m + b)² (basis, Ritz vectors, blocks, residual checks and
+/// the projected matrix; see [`smallest_eigenpairs`]).
+pub(super) fn run_memory(n: usize, count: usize, block: usize) -> usize {
+    if n < 2 * count + 4 {
+        return 0;
+    }
+    let (b, m_max) = run_shape(n, count, block);
+    n * (count + 2 * m_max + 3 * b + 8) + (m_max + b) * (m_max + b)
 }
 
 /// The most block steps one [`lanczos_run`] for `count` pairs can take (see

@@ -62,6 +62,20 @@ pub enum SpectralError {
          definite; the shift may be too large (it must lie below the smallest eigenvalue, e.g. -1e-5)"
     )]
     NotPositiveDefinite { shift: f64 },
+    /// The solve would hold more than the memory available ([`eigen::memory_estimate`]),
+    /// checked after the symbolic analysis and before any numeric factorisation.
+    #[error(
+        "the eigensolver needs about {needed_mib} MiB for {n} vertices and k = {k} (the \
+         sparse factor holds {factor_entries} values), but only {available_mib} MiB are \
+         available: lower eigen.k or simplify the mesh"
+    )]
+    OutOfMemory {
+        n: usize,
+        k: usize,
+        factor_entries: usize,
+        needed_mib: u64,
+        available_mib: u64,
+    },
     #[error("sparse cholesky factorisation failed: {0}")]
     Factorization(String),
     #[error(

@@ -124,6 +124,10 @@ pub struct EigenPhases {
     pub ritz_vectors: f64,
     /// Explicit residual tests ‖Aφ − λBφ‖ of the candidates.
     pub residual_check: f64,
+    /// Values of one numeric Cholesky factor (0 on the dense path).
+    pub factor_values: usize,
+    /// Whether the factor is supernodal (else simplicial).
+    pub supernodal: bool,
 }
 
 impl EigenPhases {
@@ -143,6 +147,8 @@ impl EigenPhases {
         self.projected_evd += o.projected_evd;
         self.ritz_vectors += o.ritz_vectors;
         self.residual_check += o.residual_check;
+        self.factor_values = self.factor_values.max(o.factor_values);
+        self.supernodal |= o.supernodal;
     }
 }
 

@@ -191,7 +191,11 @@ pub(crate) fn sliced_on(
     let mut x = Vec::with_capacity(n * k);
     let mut pairs: Vec<(f64, f64)> = Vec::with_capacity(k);
     let (mut iterations, mut applications) = (0, 0);
-    let mut phases = EigenPhases::default();
+    let mut phases = EigenPhases {
+        factor_values: an.symbolic.len_val(),
+        supernodal: an.supernodal(),
+        ..Default::default()
+    };
     for run in runs.iter() {
         let Some(run) = run else { continue };
         iterations += run.iterations;

@@ -1268,3 +1268,93 @@ proptest::proptest! {
         }
     }
 }
+
+#[test]
+fn block_solves_split_in_halves_keep_every_bit() {
+    // Above PAR_SOLVE_MIN_N a block is solved as two column halves (4 + 4, 2 + 1): each
+    // column must come out exactly as when solved alone, for both factor kinds.
+    use faer::sparse::linalg::SupernodalThreshold;
+    let lap = cotangent_laplacian(&bumpy_sphere(6)).unwrap();
+    let n = lap.n();
+    assert!(n >= factor::PAR_SOLVE_MIN_N);
+    let a = problem::SymCsc::new(&lap);
+    let pattern = factor::ShiftedPattern::new(&a, &lap.mass);
+    let src: Vec<f64> = (0..n * 8)
+        .map(|i| ((i * 7919) % 1013) as f64 / 1013.0 - 0.5)
+        .collect();
+    for threshold in [
+        SupernodalThreshold::FORCE_SIMPLICIAL,
+        SupernodalThreshold::FORCE_SUPERNODAL,
+    ] {
+        let sym = pattern.symbolic_with(threshold).unwrap();
+        let (mut ldlt, below) = factor::ShiftInvert::ldlt(&sym, &pattern, 30.0, 8).unwrap();
+        assert!(below > 5, "{below} eigenvalues below 30");
+        let mut llt = factor::ShiftInvert::llt(&sym, &pattern, -0.1, 8).unwrap();
+        for op in [&mut llt, &mut ldlt] {
+            for c in [8usize, 3] {
+                let mut block = vec![0.0; n * c];
+                op.apply(&src[..n * c], &mut block, c);
+                for j in 0..c {
+                    let mut one = vec![0.0; n];
+                    op.apply(&src[j * n..(j + 1) * n], &mut one, 1);
+                    assert!(
+                        one.iter()
+                            .zip(&block[j * n..(j + 1) * n])
+                            .all(|(p, q)| p == q),
+                        "column {j} of a {c}-column solve differs from its own solve"
+                    );
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn large_mesh_path_recovers_the_sphere_spectrum() {
+    // The path above the small-mesh thresholds (faer's choice of factor, halves in
+    // parallel): the unit sphere's l(l+1) pattern, residuals and B-orthonormality.
+    let lap = cotangent_laplacian(&icosphere(6)).unwrap();
+    assert_eq!(lap.n(), 40962);
+    let params = EigenParams::new(49);
+    let e = smallest_eigenpairs(&lap, &params).unwrap();
+    assert_unit_sphere_pattern(&e);
+    check_pairs(&lap, &e, params.tol);
+    let sliced = slicing::sliced_eigenpairs(&lap, &params, 3).unwrap();
+    for (p, q) in e.values.iter().zip(&sliced.values) {
+        assert!(rel_close(*p, *q, 1e-9, 1.0), "one shift {p} vs sliced {q}");
+    }
+}
+
+#[test]
+fn memory_check_refuses_or_falls_back_to_one_shift() {
+    let (n, entries, k) = (1_000_000usize, 80_000_000usize, 100usize);
+    let one = eigen::memory_estimate(n, entries, k, 1);
+    let three = eigen::memory_estimate(n, entries, k, 3);
+    // The one-shift bound: factor, two solve workspaces, basis of 2.5k and more, result.
+    assert!(one >= 8 * (entries + n * (k + 2 * 250)) as u64, "{one}");
+    assert!(three > one, "slices hold several factors: {three} vs {one}");
+    assert!(eigen::memory_estimate(2 * n, entries, k, 1) > one);
+    assert_eq!(eigen::fit_memory(n, entries, k, 3, None), Ok(3));
+    assert_eq!(eigen::fit_memory(n, entries, k, 3, Some(three)), Ok(3));
+    assert_eq!(eigen::fit_memory(n, entries, k, 3, Some(three - 1)), Ok(1));
+    assert_eq!(eigen::fit_memory(n, entries, k, 1, Some(one)), Ok(1));
+    let err = eigen::fit_memory(n, entries, k, 3, Some(one - 1)).unwrap_err();
+    assert!(matches!(
+        err,
+        SpectralError::OutOfMemory {
+            n: 1_000_000,
+            k: 100,
+            ..
+        }
+    ));
+    let line = err.to_string();
+    assert!(!line.contains('\n') && line.contains("MiB"), "{line}");
+}
+
+#[test]
+fn large_meshes_are_never_sliced_automatically() {
+    let n = eigen::AUTO_SLICES_MAX_N;
+    assert_eq!(eigen::auto_slices(n, 10 * n, 100), eigen::AUTO_SLICES);
+    assert_eq!(eigen::auto_slices(n + 1, 10 * (n + 1), 100), 1);
+    assert_eq!(eigen::auto_slices(n, 30 * n, 100), 1);
+}
