@@ -16,7 +16,8 @@ pub const DEFAULT_BLOCK: usize = 8;
 /// `lap.stiffness`, B = diag(`lap.mass`), PAPER.md §1), φ B-orthonormal, λ ascending.
 ///
 /// Method: shift-invert block Lanczos. K = A − σB (σ = `params.shift`) is factorised once
-/// by sparse Cholesky (AMD ordering); Op = K⁻¹B is applied to blocks of [`DEFAULT_BLOCK`] vectors; every
+/// by sparse Cholesky (AMD ordering; above 16k vertices the better of AMD and nested
+/// dissection, simplicial or supernodal as faer's flop ratio says); Op = K⁻¹B is applied to blocks of [`DEFAULT_BLOCK`] vectors; every
 /// new block is B-orthogonalised twice as dense matrix products ("twice is enough"): first
 /// against the blocks the recurrence couples it to, then against the whole basis; Rayleigh–Ritz with a dense symmetric EVD; thick restart keeps the
 /// best Ritz vectors; pairs passing the residual test ‖Aφ − λBφ‖₂ ≤ tol·(|λ| + ‖A‖₁)·‖φ‖_B
@@ -52,6 +53,12 @@ pub const DEFAULT_BLOCK: usize = 8;
 ///   i holds c_i ≤ 2k + 8 eigenvalues (Σ c_i ≤ 2k + 8), with basis m_i = min(max(⌊2.5c_i⌋,
 ///   c_i + 16), n − c_i − 4), at most (c_i + 1)·4 rounds and (r + 4(c_i + 1))·⌊m_i/4⌋ block
 ///   steps of width 4; memory 2S factors plus Σ_i n·(c_i + 2m_i + 20) + (m_i + 4)² values.
+///
+/// Peak memory past the symbolic analysis is [`memory_estimate`] (for k = 100 about
+/// 6 kB per vertex plus 8 bytes per factor value for one shift); where it exceeds 1 GiB
+/// and what Linux reports as available ([`fit_memory`]), the sliced path falls back to
+/// one shift, and if that does not fit either the solve stops with
+/// [`SpectralError::OutOfMemory`] before any numeric factorisation.
 ///
 /// [`max_block_steps`] evaluates the bound on `stats.iterations`.
 ///
@@ -117,7 +124,7 @@ pub const MEMORY_CHECK_MIN: u64 = 1 << 30;
 /// workspaces of n·b values) and n·(k + 2m + 3b + 8) + (m + b)² values, plus the n·k
 /// result; S slices hold up to 2S − 1 factors at once and their runs' workspaces for
 /// ⌈(2k + 8)/S⌉ pairs each. With k = 100 and a surface mesh's factor (~50–100 values per
-/// vertex) that is ~8.5 kB per vertex for one shift.
+/// vertex) that is ~6.5 kB per vertex for one shift.
 pub fn memory_estimate(n: usize, factor_entries: usize, k: usize, slices: usize) -> u64 {
     let values = if slices <= 1 {
         factor_entries + 2 * n * DEFAULT_BLOCK + run_memory(n, k, DEFAULT_BLOCK) + n * k
@@ -160,7 +167,7 @@ pub(crate) fn fit_memory(
 }
 
 /// Bytes this process may still allocate, as far as Linux says: the least of the
-/// kernel's MemAvailable, the room left under a cgroup v2 memory.max and the soft
+/// kernel's MemAvailable, the room left under a cgroup v2 memory.max and under the soft
 /// address-space limit (`ulimit -v`). None where none can be read.
 fn available_memory() -> Option<u64> {
     let read = |p: &str| std::fs::read_to_string(p).ok();
@@ -180,7 +187,11 @@ fn available_memory() -> Option<u64> {
         },
         _ => None,
     };
-    let address = read("/proc/self/limits").and_then(|t| field(&t, "Max address space", 0));
+    // The address-space limit counts what the process has mapped already.
+    let mapped = read("/proc/self/status").and_then(|t| field(&t, "VmSize:", 0).map(|k| k * 1024));
+    let address = read("/proc/self/limits")
+        .and_then(|t| field(&t, "Max address space", 0))
+        .map(|limit| limit.saturating_sub(mapped.unwrap_or(0)));
     [meminfo, cgroup, address].into_iter().flatten().min()
 }
 

@@ -9,11 +9,13 @@
 //! a row-major copy of the block ([`RowMajorSolve`]) updates all c columns per nonzero of
 //! L, for both kinds: 392 block-8 solves of a 5k human take 14 ms instead of 25. Large
 //! blocks are solved as two column halves in parallel ([`PAR_SOLVE_MIN_N`]).
+use super::ordering::nested_dissection;
 use super::problem::SymCsc;
 use super::SpectralError;
 use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::linalg::cholesky::ldlt::factor::LdltRegularization;
 use faer::linalg::cholesky::llt::factor::LltRegularization;
+use faer::perm::PermRef;
 use faer::sparse::linalg::cholesky::supernodal::SymbolicSupernodalCholesky;
 use faer::sparse::linalg::cholesky::{
     factorize_symbolic_cholesky, CholeskySymbolicParams, SymbolicCholesky, SymbolicCholeskyRaw,
@@ -103,24 +105,47 @@ impl<'a> ShiftedPattern<'a> {
     }
 
     /// The symbolic analysis shared by every shift (the pattern does not depend on σ):
-    /// simplicial up to [`SIMPLICIAL_MAX_N`] vertices, above that as faer chooses.
+    /// simplicial on AMD up to [`SIMPLICIAL_MAX_N`] vertices; above that the smaller of
+    /// the factors on AMD and on [`nested_dissection`], simplicial or supernodal as
+    /// faer chooses. The second analysis costs a fraction of one numeric factorisation.
     pub fn symbolic(&self) -> Result<SymbolicCholesky<usize>, SpectralError> {
-        self.symbolic_with(if self.n <= SIMPLICIAL_MAX_N {
-            SupernodalThreshold::FORCE_SIMPLICIAL
+        if self.n <= SIMPLICIAL_MAX_N {
+            return self.symbolic_with(SupernodalThreshold::FORCE_SIMPLICIAL);
+        }
+        let amd = self.symbolic_with(SupernodalThreshold::AUTO)?;
+        let fwd = nested_dissection(self.n, &self.colptr, &self.rowidx);
+        let mut inv = vec![0usize; self.n];
+        for (i, &v) in fwd.iter().enumerate() {
+            inv[v] = i;
+        }
+        let nd = self.symbolic_ordered(
+            SupernodalThreshold::AUTO,
+            SymmetricOrdering::Custom(PermRef::new_checked(&fwd, &inv, self.n)),
+        )?;
+        Ok(if nd.len_val() < amd.len_val() {
+            nd
         } else {
-            SupernodalThreshold::AUTO
+            amd
         })
     }
 
-    /// The symbolic analysis with faer's supernodal threshold given.
+    /// The symbolic analysis on AMD with faer's supernodal threshold given.
     pub fn symbolic_with(
         &self,
         threshold: SupernodalThreshold,
     ) -> Result<SymbolicCholesky<usize>, SpectralError> {
+        self.symbolic_ordered(threshold, SymmetricOrdering::Amd)
+    }
+
+    fn symbolic_ordered(
+        &self,
+        threshold: SupernodalThreshold,
+        ordering: SymmetricOrdering<'_, usize>,
+    ) -> Result<SymbolicCholesky<usize>, SpectralError> {
         factorize_symbolic_cholesky(
             self.structure(),
             Side::Lower,
-            SymmetricOrdering::Amd,
+            ordering,
             CholeskySymbolicParams {
                 supernodal_flop_ratio_threshold: threshold,
                 ..Default::default()
@@ -148,12 +173,16 @@ pub(crate) struct ShiftInvert<'s> {
     rows: [RowMajorSolve; 2],
 }
 
-/// From this many rows on, a block solve of c ≥ 2 columns runs as two fixed column
-/// halves under `rayon::join` (two threads where the pool has them). Each column's
-/// arithmetic is the same whichever half or width it is solved in, so the split leaves
-/// every bit of the result as it was; below the threshold (the 5k–7k humans of a build,
-/// which run in parallel across shapes anyway) nothing changes at all.
+/// From this many rows on, a block solve of at least [`PAR_SOLVE_MIN_C`] columns runs as
+/// two fixed column halves under `rayon::join` (two threads where the pool has them).
+/// Each column's arithmetic is the same whichever half or width it is solved in, so the
+/// split leaves every bit of the result as it was; below the threshold (the 5k–7k humans
+/// of a build, which run in parallel across shapes anyway) nothing changes at all.
 pub(crate) const PAR_SOLVE_MIN_N: usize = 16_384;
+/// Narrowest block split in halves: each half reads the whole factor, so halves of
+/// fewer than 4 columns cost more memory traffic than the second thread saves (the
+/// slices' 4-wide blocks, which run in parallel across slices anyway, stay whole).
+pub(crate) const PAR_SOLVE_MIN_C: usize = 8;
 
 /// Block solves with a simplicial factor on a row-major copy of the block, so that each
 /// nonzero of L updates a row of c contiguous values (one short SIMD loop) instead of c
@@ -281,7 +310,7 @@ impl<'s> ShiftInvert<'s> {
             }),
         };
         let [r0, r1] = &mut self.rows;
-        if c >= 2 && n >= PAR_SOLVE_MIN_N {
+        if c >= PAR_SOLVE_MIN_C && n >= PAR_SOLVE_MIN_N {
             let h = c / 2;
             let (src0, src1) = src[..n * c].split_at(n * h);
             let (dst0, dst1) = dst[..n * c].split_at_mut(n * h);

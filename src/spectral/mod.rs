@@ -9,6 +9,7 @@ pub mod eigen;
 mod factor;
 pub(crate) mod lanczos;
 pub mod laplacian;
+mod ordering;
 pub(crate) mod problem;
 mod robust;
 pub mod slicing;

@@ -1271,7 +1271,7 @@ proptest::proptest! {
 
 #[test]
 fn block_solves_split_in_halves_keep_every_bit() {
-    // Above PAR_SOLVE_MIN_N a block is solved as two column halves (4 + 4, 2 + 1): each
+    // Above PAR_SOLVE_MIN_N a block is solved as two column halves (4 + 4, 6 + 6): each
     // column must come out exactly as when solved alone, for both factor kinds.
     use faer::sparse::linalg::SupernodalThreshold;
     let lap = cotangent_laplacian(&bumpy_sphere(6)).unwrap();
@@ -1279,7 +1279,7 @@ fn block_solves_split_in_halves_keep_every_bit() {
     assert!(n >= factor::PAR_SOLVE_MIN_N);
     let a = problem::SymCsc::new(&lap);
     let pattern = factor::ShiftedPattern::new(&a, &lap.mass);
-    let src: Vec<f64> = (0..n * 8)
+    let src: Vec<f64> = (0..n * 12)
         .map(|i| ((i * 7919) % 1013) as f64 / 1013.0 - 0.5)
         .collect();
     for threshold in [
@@ -1287,11 +1287,11 @@ fn block_solves_split_in_halves_keep_every_bit() {
         SupernodalThreshold::FORCE_SUPERNODAL,
     ] {
         let sym = pattern.symbolic_with(threshold).unwrap();
-        let (mut ldlt, below) = factor::ShiftInvert::ldlt(&sym, &pattern, 30.0, 8).unwrap();
+        let (mut ldlt, below) = factor::ShiftInvert::ldlt(&sym, &pattern, 30.0, 12).unwrap();
         assert!(below > 5, "{below} eigenvalues below 30");
-        let mut llt = factor::ShiftInvert::llt(&sym, &pattern, -0.1, 8).unwrap();
+        let mut llt = factor::ShiftInvert::llt(&sym, &pattern, -0.1, 12).unwrap();
         for op in [&mut llt, &mut ldlt] {
-            for c in [8usize, 3] {
+            for c in [8usize, 12, 3] {
                 let mut block = vec![0.0; n * c];
                 op.apply(&src[..n * c], &mut block, c);
                 for j in 0..c {
