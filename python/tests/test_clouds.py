@@ -112,11 +112,13 @@ def test_prepare_points_drops_a_far_outlier_and_merges_a_duplicate():
 def test_prepare_points_then_eigenpairs_equal_csd_spectrum(tmp_path, csd_bin):
     P = sphere_cloud(1200, seed=3) * [1.0, 0.8, 0.6]  # an ellipsoid: distinct eigenvalues
     path = write_xyz(tmp_path / "e.xyz", P)
-    cli = json.loads(run_cli(csd_bin, "spectrum", path, "--k", 12, "--json").stdout)
+    cli = json.loads(
+        run_cli(csd_bin, "spectrum", path, "--k", 12, "--slices", 3, "--json").stdout
+    )
     assert cli["faces"] == 0
     Q, _ = csd.prepare_points(csd.read_mesh(path)[0])
     assert cli["vertices"] == len(Q)
-    evals, _ = csd.eigenpairs(Q, k=12, slices=3)  # csd spectrum's 3 slices
+    evals, _ = csd.eigenpairs(Q, k=12, slices=3)  # the same path as the CLI's --slices 3
     np.testing.assert_array_equal(evals, np.array(cli["eigenvalues"]))
 
 
