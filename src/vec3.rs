@@ -38,6 +38,34 @@ pub fn unit(a: V3) -> V3 {
     [a[0] / l, a[1] / l, a[2] / l]
 }
 
+/// [`unit`], or `a` itself where |a| is 0 (a degenerate face's normal stays as it is).
+pub fn unit_or_self(a: V3) -> V3 {
+    let l = norm(a);
+    if l > 0.0 {
+        [a[0] / l, a[1] / l, a[2] / l]
+    } else {
+        a
+    }
+}
+
+/// `a · (1/|a|)`: one division and three products, so a coordinate can differ from
+/// [`unit`]'s in the last bit (the robust Laplacian's frames were computed this way); NaN
+/// for the zero vector.
+pub fn unit_recip(a: V3) -> V3 {
+    scale(a, 1.0 / norm(a))
+}
+
+/// `a · (1/|a|)` as [`unit_recip`], or the zero vector where |a| is not positive (hole
+/// filling's normals).
+pub fn unit_or_zero(a: V3) -> V3 {
+    let l = norm(a);
+    if l > 0.0 {
+        scale(a, 1.0 / l)
+    } else {
+        [0.0; 3]
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -51,5 +79,19 @@ mod tests {
         assert_eq!(cross([1.0, 0.0, 0.0], [0.0, 1.0, 0.0]), [0.0, 0.0, 1.0]);
         assert!((norm(unit([3.0, 4.0, 12.0])) - 1.0).abs() < 1e-15);
         assert_eq!(add(sub(a, b), b), a);
+    }
+
+    #[test]
+    fn zero_vectors_follow_each_unit_rule() {
+        let tiny = [1e-200, 0.0, 0.0];
+        assert_eq!(norm(tiny), 0.0);
+        assert!(unit(tiny)[0].is_infinite() || unit(tiny)[0].is_nan());
+        assert_eq!(unit_or_self(tiny), tiny);
+        assert_eq!(unit_or_zero(tiny), [0.0; 3]);
+        assert!(unit_recip([0.0; 3]).iter().all(|x| x.is_nan()));
+        let a = [0.3, -1.7, 2.9];
+        assert_eq!(unit_or_self(a), unit(a));
+        assert_eq!(unit_or_zero(a), unit_recip(a));
+        assert_eq!(unit_recip(a), scale(a, 1.0 / norm(a)));
     }
 }

@@ -96,6 +96,7 @@
 use super::implicit::Implicit;
 use super::repair::{triangle_area, ZERO_AREA_REL};
 use super::Mesh;
+use crate::vec3::{add, cross, dot, norm, scale, sub, unit_or_zero, V3};
 use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::linalg::cholesky::llt::factor::LltRegularization;
 use faer::sparse::linalg::cholesky::{
@@ -287,41 +288,6 @@ impl fmt::Display for HoleReport {
     }
 }
 
-// ---------------------------------------------------------------------------------------
-// Small vector helpers.
-
-type V3 = [f64; 3];
-
-fn sub(a: V3, b: V3) -> V3 {
-    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
-}
-fn add(a: V3, b: V3) -> V3 {
-    [a[0] + b[0], a[1] + b[1], a[2] + b[2]]
-}
-fn mul(a: V3, s: f64) -> V3 {
-    [a[0] * s, a[1] * s, a[2] * s]
-}
-fn dot(a: V3, b: V3) -> f64 {
-    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
-}
-fn cross(a: V3, b: V3) -> V3 {
-    [
-        a[1] * b[2] - a[2] * b[1],
-        a[2] * b[0] - a[0] * b[2],
-        a[0] * b[1] - a[1] * b[0],
-    ]
-}
-fn norm(a: V3) -> f64 {
-    dot(a, a).sqrt()
-}
-fn unit(a: V3) -> V3 {
-    let n = norm(a);
-    if n > 0.0 {
-        mul(a, 1.0 / n)
-    } else {
-        [0.0; 3]
-    }
-}
 /// Angle between two unit vectors, accurate near 0 and π.
 fn angle(a: V3, b: V3) -> f64 {
     norm(cross(a, b)).atan2(dot(a, b))
@@ -702,7 +668,7 @@ fn triangulate(
                     continue;
                 }
                 let nrm = normal(p[i], p[j], p[k]);
-                let nu = unit(nrm);
+                let nu = unit_or_zero(nrm);
                 let left = if j == i + 1 {
                     outer[i]
                 } else {
@@ -816,7 +782,7 @@ impl Patch<'_> {
     fn maybe_split(&mut self, f: usize) -> bool {
         let [a, b, c] = self.faces[f];
         let (pa, pb, pc) = (self.pos[a], self.pos[b], self.pos[c]);
-        let mut cen = mul(add(add(pa, pb), pc), 1.0 / 3.0);
+        let mut cen = scale(add(add(pa, pb), pc), 1.0 / 3.0);
         let sc = (self.sigma[a] + self.sigma[b] + self.sigma[c]) / 3.0;
         let wants = [a, b, c].iter().all(|&v| {
             let d = DENSITY * norm(sub(cen, self.pos[v]));
@@ -830,7 +796,7 @@ impl Patch<'_> {
             // new faces keep its orientation.
             match s.ray_hit(
                 cen,
-                unit(normal(pa, pb, pc)),
+                unit_or_zero(normal(pa, pb, pc)),
                 RAY_REACH * longest_sq(pa, pb, pc).sqrt(),
             ) {
                 Some(q) => cen = q,
@@ -873,7 +839,10 @@ impl Patch<'_> {
             return false;
         }
         // f1 = (a, b, c), f2 = (b, a, d) become (c, a, d) and (d, b, c).
-        let up = add(unit(normal(pa, pb, pc)), unit(normal(pb, pa, pd)));
+        let up = add(
+            unit_or_zero(normal(pa, pb, pc)),
+            unit_or_zero(normal(pb, pa, pd)),
+        );
         let (n1, n2) = (normal(pc, pa, pd), normal(pd, pb, pc));
         if dot(n1, up) <= 0.0 || dot(n2, up) <= 0.0 || !proper(pc, pa, pd) || !proper(pd, pb, pc) {
             return false;
@@ -883,7 +852,7 @@ impl Patch<'_> {
         // midpoint may not lie farther from the surface, beyond 1% of the edge. Checked
         // last: each distance is a sum over the fit's nodes.
         if let Some(s) = self.surface {
-            let mid = |x: V3, y: V3| mul(add(x, y), 0.5);
+            let mid = |x: V3, y: V3| scale(add(x, y), 0.5);
             let slack = FLIP_SLACK * norm(sub(pa, pb));
             if s.distance(mid(pc, pd)) > s.distance(mid(pa, pb)) + slack {
                 return false;
@@ -950,10 +919,10 @@ fn circumsphere(a: V3, b: V3, c: V3) -> Option<(V3, f64)> {
         return None;
     }
     let t = add(
-        mul(cross(n, ab), dot(ac, ac)),
-        mul(cross(ac, n), dot(ab, ab)),
+        scale(cross(n, ab), dot(ac, ac)),
+        scale(cross(ac, n), dot(ab, ab)),
     );
-    let off = mul(t, 0.5 / nn);
+    let off = scale(t, 0.5 / nn);
     Some((add(a, off), norm(off)))
 }
 
@@ -1052,7 +1021,7 @@ fn fair(
             if k >= nv {
                 free_coef.push((k - nv, c));
             } else {
-                fixed = add(fixed, mul(mesh.vertices[k], c));
+                fixed = add(fixed, scale(mesh.vertices[k], c));
             }
         };
         let wsum: f64 = l.iter().map(|x| x.1).sum();
@@ -1064,7 +1033,7 @@ fn fair(
         for c in free_coef.iter_mut() {
             c.1 *= sr;
         }
-        fixed = mul(fixed, sr);
+        fixed = scale(fixed, sr);
         for &(i, ci) in &free_coef {
             for d in 0..3 {
                 rhs[d * nfree + i] -= ci * fixed[d];
@@ -1285,9 +1254,9 @@ fn fill_loop(
         .map(|j| {
             let i = edge_of[j];
             let [a, b, c] = mesh.faces[lp.faces[i]].map(pos);
-            let nrm = unit(normal(a, b, c));
+            let nrm = unit_or_zero(normal(a, b, c));
             if lp.flipped[i] == along {
-                mul(nrm, -1.0)
+                scale(nrm, -1.0)
             } else {
                 nrm
             }
@@ -1313,7 +1282,7 @@ fn fill_loop(
     let cap = m + 8 * m * m + 64;
     // A patch stays near its loop: no new vertex farther from the loop's centroid than
     // twice the farthest loop vertex.
-    let centre = mul(p.iter().fold([0.0; 3], |a, &b| add(a, b)), 1.0 / m as f64);
+    let centre = scale(p.iter().fold([0.0; 3], |a, &b| add(a, b)), 1.0 / m as f64);
     let radius = p.iter().map(|&q| norm(sub(q, centre))).fold(0.0, f64::max);
     let within = |q: &[V3]| q[m..].iter().all(|&x| norm(sub(x, centre)) <= 2.0 * radius);
     // Step 4: refinement on the surface fitted around the loop, kept if every split went
@@ -1390,7 +1359,7 @@ fn fill_loop(
                 if v < m {
                     Some(patch.pos[v])
                 } else {
-                    s.ray_hit(patch.pos[v], unit(vn[v]), radius)
+                    s.ray_hit(patch.pos[v], unit_or_zero(vn[v]), radius)
                 }
             })
             .collect();
@@ -1411,9 +1380,9 @@ fn fill_loop(
 fn faces_surface(s: &Implicit, pos: &[V3], faces: &[[usize; 3]], m: usize) -> bool {
     faces.iter().filter(|t| t.iter().any(|&v| v >= m)).all(|t| {
         let [a, b, c] = t.map(|v| pos[v]);
-        let cen = mul(add(add(a, b), c), 1.0 / 3.0);
+        let cen = scale(add(add(a, b), c), 1.0 / 3.0);
         s.normal(cen)
-            .is_some_and(|g| dot(unit(normal(a, b, c)), g) > FACING_MIN)
+            .is_some_and(|g| dot(unit_or_zero(normal(a, b, c)), g) > FACING_MIN)
     })
 }
 
@@ -1491,7 +1460,7 @@ fn fit_surface(
                 let [a, b, c] = mesh.faces[h.face].map(|k| mesh.vertices[k as usize]);
                 add(acc, normal(a, b, c))
             });
-            unit(n)
+            unit_or_zero(n)
         })
         .collect();
     if normals.iter().any(|n| norm(*n) == 0.0) {
@@ -1563,7 +1532,7 @@ mod tests {
 
     fn centroid(m: &Mesh, f: &[u32; 3]) -> V3 {
         let [a, b, c] = f.map(|k| m.vertices[k as usize]);
-        mul(add(add(a, b), c), 1.0 / 3.0)
+        scale(add(add(a, b), c), 1.0 / 3.0)
     }
 
     /// The icosphere with the faces whose centroid has z > h removed (a cap).
@@ -1764,7 +1733,7 @@ mod tests {
                 let [a, b, c] = f.map(|k| out.vertices[k as usize]);
                 let mut out_dir = centroid(&out, f);
                 out_dir[2] = 0.0;
-                let cos = dot(unit(normal(a, b, c)), unit(out_dir));
+                let cos = dot(unit_or_zero(normal(a, b, c)), unit_or_zero(out_dir));
                 assert!(cos > 0.8, "{frac}: face normal · radial = {cos}");
             }
             let (a0, a1) = (surface_area(&tube_with_disc_cut(0.0)), surface_area(&out));
@@ -1910,8 +1879,8 @@ mod tests {
         for v in &mut m.vertices {
             *v = [v[0] * 1.3, v[1], v[2] * 0.7];
         }
-        let c = unit([0.3, 0.5, 0.8]);
-        let holed = without_faces(&m, |f| dot(unit(centroid(&m, f)), c) > 0.93);
+        let c = unit_or_zero([0.3, 0.5, 0.8]);
+        let holed = without_faces(&m, |f| dot(unit_or_zero(centroid(&m, f)), c) > 0.93);
         let (a, ra) = fill_holes(&holed, 200);
         assert_eq!(ra.filled.len(), 1);
         let (s, co) = (0.7f64.sin(), 0.7f64.cos());

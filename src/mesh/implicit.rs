@@ -13,18 +13,10 @@
 //!
 //! Coordinates are centred on the points' centroid and divided by their radius before the
 //! fit, so the dense system's conditioning does not depend on the mesh's unit.
+use crate::vec3::{dot, sub, V3};
 use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::linalg::lu::partial_pivoting::{factor, solve};
 use faer::{Mat, Par};
-
-type V3 = [f64; 3];
-
-fn sub(a: V3, b: V3) -> V3 {
-    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
-}
-fn dot(a: V3, b: V3) -> f64 {
-    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
-}
 
 /// The interpolant f, in the fit's normalised coordinates.
 pub(super) struct Implicit {

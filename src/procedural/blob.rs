@@ -7,6 +7,7 @@
 use super::primitives::icosphere;
 use super::random::{signed_unit, unit};
 use crate::mesh::Mesh;
+use crate::vec3;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
@@ -26,11 +27,6 @@ fn random_direction(rng: &mut ChaCha8Rng) -> [f64; 3] {
     }
 }
 
-fn normalise(v: [f64; 3]) -> [f64; 3] {
-    let n = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
-    v.map(|x| x / n)
-}
-
 /// Instance `instance` of class `class` from the streams of `seed`: r(p) = 1 + Σⱼ hⱼ
 /// exp((p·dⱼ − 1)/w²) on the unit sphere (w = 0.35), dⱼ and hⱼ ∈ [0.15, 0.6) per class,
 /// jittered per instance by `noise` (directions by up to `noise` radians-ish, heights by
@@ -47,7 +43,7 @@ pub fn blob_shape(seed: u64, class: usize, instance: usize, noise: f64) -> Mesh 
         .into_iter()
         .map(|(d, h)| {
             let j = random_direction(&mut irng);
-            let d = normalise([0, 1, 2].map(|i| d[i] + noise * j[i]));
+            let d = vec3::unit([0, 1, 2].map(|i| d[i] + noise * j[i]));
             (d, h * (1.0 + noise * (unit(&mut irng) - 0.5)))
         })
         .collect();

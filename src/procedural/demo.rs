@@ -21,8 +21,9 @@ use super::random::{
     apply, below, chain, mat_mul, random_rotation, rot, signed_unit, stream_seed, unit, X_AXIS,
     Y_AXIS, Z_AXIS,
 };
-use super::sdf::{add, scale, ConeUnion, RoundCone, V3};
+use super::sdf::{ConeUnion, RoundCone};
 use crate::mesh::{write_obj, Mesh};
+use crate::vec3::{add, scale, V3};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
@@ -724,7 +725,7 @@ mod tests {
     use super::*;
     use crate::mesh::{parse_cla, parse_mesh, MeshFormat};
     use crate::procedural::isosurface::{signed_volume, surface_area, topology, IsoError};
-    use crate::procedural::sdf::{cross, norm, sub};
+    use crate::vec3::{cross, norm, sub};
     use std::collections::BTreeMap;
 
     /// Each directed edge is used by exactly one face and its reverse by exactly one

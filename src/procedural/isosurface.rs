@@ -4,9 +4,10 @@
 //! f64, weld and clean, then verify that the result is a closed genus-0 2-manifold.
 //! Everything here is sequential and uses only correctly rounded operations, so the output
 //! is bit-identical on every machine.
-use super::sdf::{add, cross, dot, norm, scale, sub, ConeUnion, V3};
+use super::sdf::ConeUnion;
 use crate::disjoint_sets::DisjointSets;
 use crate::mesh::Mesh;
+use crate::vec3::{add, cross, dot, norm, scale, sub, V3};
 use fast_surface_nets::ndshape::{RuntimeShape, Shape};
 use fast_surface_nets::{surface_nets, SurfaceNetsBuffer};
 

@@ -3,6 +3,7 @@
 //! boundary, Neumann eigenvalues π²(m²+n²)), plus rigid translation and disjoint union.
 //! All indices are 0-based.
 use crate::mesh::Mesh;
+use crate::vec3::unit;
 use std::collections::HashMap;
 
 /// Largest subdivision level [`icosphere`] builds (10·4¹² + 2 ≈ 168M vertices is already
@@ -29,7 +30,7 @@ pub fn icosphere(subdivisions: u32) -> Mesh {
         [-t, 0.0, -1.0],
         [-t, 0.0, 1.0],
     ];
-    let mut vertices: Vec<[f64; 3]> = raw.iter().map(|&p| normalize(p)).collect();
+    let mut vertices: Vec<[f64; 3]> = raw.iter().map(|&p| unit(p)).collect();
     let mut faces: Vec<[u32; 3]> = vec![
         [0, 11, 5],
         [0, 5, 1],
@@ -62,7 +63,7 @@ pub fn icosphere(subdivisions: u32) -> Mesh {
                 let key = (i.min(j), i.max(j));
                 *midpoint.entry(key).or_insert_with(|| {
                     let (p, q) = (vertices[i as usize], vertices[j as usize]);
-                    vertices.push(normalize([p[0] + q[0], p[1] + q[1], p[2] + q[2]]));
+                    vertices.push(unit([p[0] + q[0], p[1] + q[1], p[2] + q[2]]));
                     (vertices.len() - 1) as u32
                 })
             };
@@ -132,11 +133,6 @@ pub fn disjoint_union(parts: &[Mesh]) -> Option<Mesh> {
         }
     }
     Some(Mesh { vertices, faces })
-}
-
-fn normalize(p: [f64; 3]) -> [f64; 3] {
-    let r = (p[0] * p[0] + p[1] * p[1] + p[2] * p[2]).sqrt();
-    [p[0] / r, p[1] / r, p[2] / r]
 }
 
 #[cfg(test)]

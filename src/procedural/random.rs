@@ -1,7 +1,7 @@
 //! Deterministic numbers and rotations shared by the procedural datasets: seed mixing,
 //! uniform draws from the top bits of a ChaCha8 stream, a portable sin/cos, and 3×3
 //! rotations. Everything is bit-identical on every platform (no libm transcendentals).
-use super::sdf::V3;
+use crate::vec3::V3;
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 

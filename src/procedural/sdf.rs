@@ -3,36 +3,7 @@
 //! outside, and 1-Lipschitz (|f(p) − f(q)| ≤ |p − q|), which the grid sampler relies on to
 //! skip blocks that are provably far from the surface.
 
-/// A point or vector in 3D.
-pub(crate) type V3 = [f64; 3];
-
-pub(crate) fn add(a: V3, b: V3) -> V3 {
-    [a[0] + b[0], a[1] + b[1], a[2] + b[2]]
-}
-
-pub(crate) fn sub(a: V3, b: V3) -> V3 {
-    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
-}
-
-pub(crate) fn scale(a: V3, s: f64) -> V3 {
-    [a[0] * s, a[1] * s, a[2] * s]
-}
-
-pub(crate) fn dot(a: V3, b: V3) -> f64 {
-    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
-}
-
-pub(crate) fn cross(a: V3, b: V3) -> V3 {
-    [
-        a[1] * b[2] - a[2] * b[1],
-        a[2] * b[0] - a[0] * b[2],
-        a[0] * b[1] - a[1] * b[0],
-    ]
-}
-
-pub(crate) fn norm(a: V3) -> f64 {
-    dot(a, a).sqrt()
-}
+use crate::vec3::{add, dot, norm, scale, sub, V3};
 
 /// The solid swept by a sphere whose radius varies linearly from `ra` at `a` to `rb` at `b`:
 /// the convex hull of the two end spheres.

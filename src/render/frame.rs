@@ -21,6 +21,7 @@
 pub use crate::linalg::symmetric_eigen3;
 use crate::mesh::repair::triangle_area;
 use crate::mesh::Mesh;
+use crate::vec3::{cross, dot, sub, unit_or_self};
 
 /// Origin and orthonormal right-handed axes (`axes[k]` is e_{k+1}), variances descending.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -28,18 +29,6 @@ pub struct Frame {
     pub origin: [f64; 3],
     pub axes: [[f64; 3]; 3],
     pub variances: [f64; 3],
-}
-
-/// The 3-vector helpers shared with the demo's signed distance fields.
-pub(crate) use crate::procedural::sdf::{cross, dot, sub};
-
-pub(crate) fn normalize(a: [f64; 3]) -> [f64; 3] {
-    let n = dot(a, a).sqrt();
-    if n > 0.0 {
-        [a[0] / n, a[1] / n, a[2] / n]
-    } else {
-        a
-    }
 }
 
 fn corners(m: &Mesh, f: &[u32; 3]) -> [[f64; 3]; 3] {
@@ -147,10 +136,10 @@ pub fn cloud_frame(points: &[[f64; 3]]) -> Option<Frame> {
 fn signed_frame(mu: [f64; 3], c: [[f64; 3]; 3], third: impl Fn([f64; 3]) -> f64) -> Frame {
     let (variances, e) = symmetric_eigen3(c);
     let signed = |v: [f64; 3]| if third(v) < 0.0 { v.map(|x| -x) } else { v };
-    let e1 = normalize(signed(e[0]));
-    let e3 = normalize(signed(e[2]));
+    let e1 = unit_or_self(signed(e[0]));
+    let e3 = unit_or_self(signed(e[2]));
     // Re-orthogonalise e3 against e1 (Jacobi vectors are orthogonal to round-off).
-    let e3 = normalize(sub(e3, e1.map(|x| x * dot(e1, e3))));
+    let e3 = unit_or_self(sub(e3, e1.map(|x| x * dot(e1, e3))));
     let e2 = cross(e3, e1);
     Frame {
         origin: mu,

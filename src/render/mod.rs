@@ -22,7 +22,8 @@ pub mod frame;
 pub mod raster;
 pub mod splat;
 
-use frame::{canonical_frame, dot, sub};
+use crate::vec3::{dot, sub};
+use frame::canonical_frame;
 use serde::{Deserialize, Serialize};
 
 /// Share of the image left blank on each side.

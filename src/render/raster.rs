@@ -1,8 +1,8 @@
 //! Software rasteriser: orthographic projection, z-buffer at pixel centres, flat Lambert
 //! shading and an outline. Sequential f64 arithmetic, so the pixels are a pure function of
 //! the mesh and the view.
-use super::frame::{cross, dot, normalize, sub};
 use super::GreyImage;
+use crate::vec3::{cross, dot, sub, unit_or_self};
 
 /// Grey level of the background (never produced by shading, so the silhouette is exactly
 /// the set of pixels that are not this value).
@@ -23,7 +23,7 @@ pub const CREASE_DEPTH_PX: f64 = 4.0;
 
 /// Lambert intensity of a unit normal facing the viewer: a + (1 − a)·max(0, n·l̂).
 pub fn lambert(n: [f64; 3]) -> f64 {
-    AMBIENT + (1.0 - AMBIENT) * dot(n, normalize(LIGHT)).max(0.0)
+    AMBIENT + (1.0 - AMBIENT) * dot(n, unit_or_self(LIGHT)).max(0.0)
 }
 
 /// Grey level of intensity `i` (see [`SHADE_BLACK`]).
@@ -107,7 +107,7 @@ pub(super) fn pixel_to(v: f64, size: usize) -> usize {
 fn facing_normal(t: [[f64; 3]; 3]) -> [f64; 3] {
     // Screen y points down: flip it back to view coordinates.
     let v = t.map(|p| [p[0], -p[1], p[2]]);
-    let n = normalize(cross(sub(v[1], v[0]), sub(v[2], v[0])));
+    let n = unit_or_self(cross(sub(v[1], v[0]), sub(v[2], v[0])));
     if n[2] < 0.0 {
         n.map(|x| -x)
     } else {

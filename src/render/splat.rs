@@ -17,12 +17,12 @@
 //! a sphere below ~20k). Without a spacing (one point, or all at one position) or when the
 //! cloud projects to one spot, the radius is the cap. Splats lie in their tangent planes,
 //! so those at the rim are seen edge-on and the silhouette does not grow by the radius.
-use super::frame::dot;
 use super::raster::{
     lambert, outlined, pixel_from, pixel_to, shade_level, BACKGROUND, CREASE_DEPTH_PX, OUTLINE,
 };
 use super::GreyImage;
 use crate::linalg::symmetric_eigen3;
+use crate::vec3::dot;
 use kiddo::{ImmutableKdTree, SquaredEuclidean};
 use std::num::NonZero;
 

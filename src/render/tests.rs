@@ -4,7 +4,7 @@ use super::*;
 use crate::mesh::repair::triangle_area;
 use crate::mesh::Mesh;
 use crate::procedural::primitives::icosphere;
-use frame::{cross, normalize};
+use crate::vec3::{cross, dot, sub, unit_or_self};
 
 /// A convex ellipsoid with semi-axes 3, 2, 1.2.
 fn ellipsoid() -> Mesh {
@@ -31,11 +31,11 @@ fn lopsided() -> Mesh {
 
 /// Rotation about a unit axis by `angle` (Rodrigues), applied to every vertex, then a shift.
 fn moved(m: &Mesh, axis: [f64; 3], angle: f64, shift: [f64; 3]) -> Mesh {
-    let k = normalize(axis);
+    let k = unit_or_self(axis);
     let (s, c) = angle.sin_cos();
     let rot = |v: [f64; 3]| {
         let kv = cross(k, v);
-        let kd = frame::dot(k, v);
+        let kd = dot(k, v);
         [0, 1, 2].map(|i| v[i] * c + kv[i] * s + k[i] * kd * (1.0 - c) + shift[i])
     };
     Mesh {
@@ -51,8 +51,8 @@ fn convex_shadow_area(m: &Mesh, d: [f64; 3]) -> f64 {
         .iter()
         .map(|f| {
             let t = f.map(|i| m.vertices[i as usize]);
-            let n = normalize(cross(frame::sub(t[1], t[0]), frame::sub(t[2], t[0])));
-            triangle_area(t[0], t[1], t[2]) * frame::dot(n, d).abs()
+            let n = unit_or_self(cross(sub(t[1], t[0]), sub(t[2], t[0])));
+            triangle_area(t[0], t[1], t[2]) * dot(n, d).abs()
         })
         .sum::<f64>()
         / 2.0
@@ -116,7 +116,7 @@ fn a_sphere_is_a_disc_shaded_away_from_the_light() {
                 let n = [dx / r, -dy / r, (1.0 - (d / r).powi(2)).sqrt()];
                 errors += (v as f64 - shade_level(lambert(n)) as f64).abs();
                 count += 1;
-                let ndl = frame::dot(n, normalize(raster::LIGHT));
+                let ndl = dot(n, unit_or_self(raster::LIGHT));
                 let b = (((ndl + 1.0) / 2.0 * 5.0) as usize).min(4);
                 bins[b].0 += v as f64;
                 bins[b].1 += 1;
@@ -144,7 +144,7 @@ fn a_sphere_is_a_disc_shaded_away_from_the_light() {
         .filter(|(_, &v)| v != BACKGROUND)
         .max_by_key(|(i, &v)| (v, std::cmp::Reverse(*i)))
         .unwrap();
-    let l = normalize(raster::LIGHT);
+    let l = unit_or_self(raster::LIGHT);
     let at = [c[0] + r * l[0], c[1] - r * l[1]];
     let (bx, by) = ((best % 128) as f64 + 0.5, (best / 128) as f64 + 0.5);
     assert!(((bx - at[0]).powi(2) + (by - at[1]).powi(2)).sqrt() < 0.15 * r);
@@ -391,7 +391,7 @@ fn a_dense_sphere_cloud_is_a_closed_disc_shaded_like_the_mesh() {
                 let n = [dx / r, -dy / r, (1.0 - (d / r).powi(2)).sqrt()];
                 errors += (v as f64 - shade_level(lambert(n)) as f64).abs();
                 count += 1;
-                let ndl = frame::dot(n, normalize(raster::LIGHT));
+                let ndl = dot(n, unit_or_self(raster::LIGHT));
                 let b = (((ndl + 1.0) / 2.0 * 5.0) as usize).min(4);
                 bins[b].0 += v as f64;
                 bins[b].1 += 1;
@@ -433,7 +433,7 @@ fn a_cloud_gets_the_frame_of_the_surface_it_was_sampled_from() {
     let g2 = frame::cloud_frame(&sample_surface(&m, 50_000, 3)).unwrap();
     assert_eq!(g, g2);
     for k in 0..3 {
-        let cos = frame::dot(f.axes[k], g.axes[k]);
+        let cos = dot(f.axes[k], g.axes[k]);
         eprintln!(
             "axis {k}: cos {cos:.5}, variance {} vs {}",
             f.variances[k], g.variances[k]

@@ -1,6 +1,7 @@
 //! Cotangent Laplace–Beltrami operator with lumped mass (PAPER.md §1).
 use super::SpectralError;
 use crate::mesh::Mesh;
+use crate::vec3::{cross, dot, norm, sub};
 use serde::{Deserialize, Serialize};
 use sprs::CsMat;
 
@@ -142,24 +143,4 @@ pub(super) fn assemble(
     let stiffness = CsMat::try_new_csc((n, n), indptr, indices, data)
         .map_err(|(_, _, _, e)| SpectralError::MalformedLaplacian(e.to_string()))?;
     Ok(Laplacian { stiffness, mass })
-}
-
-pub(super) fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
-}
-
-pub(super) fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
-    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
-}
-
-pub(super) fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    [
-        a[1] * b[2] - a[2] * b[1],
-        a[2] * b[0] - a[0] * b[2],
-        a[0] * b[1] - a[1] * b[0],
-    ]
-}
-
-pub(super) fn norm(a: [f64; 3]) -> f64 {
-    dot(a, a).sqrt()
 }

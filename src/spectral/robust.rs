@@ -1,9 +1,10 @@
 //! The robust ("tufted") Laplacian of Sharp & Crane, "A Laplacian for Nonmanifold Triangle
 //! Meshes" (SGP 2020), as computed by geometry-central's `buildTuftedLaplacian` and the PyPI
 //! package `robust-laplacian` (`mesh_laplacian(verts, faces, mollify_factor)`).
-use super::laplacian::{assemble, cross, dot, norm, sub};
+use super::laplacian::assemble;
 use super::{Laplacian, SpectralError};
 use crate::mesh::Mesh;
+use crate::vec3::{cross, dot, norm, sub, unit_recip};
 use std::collections::VecDeque;
 
 /// Default relative mollification factor of [`robust_laplacian`] (the paper's and
@@ -278,7 +279,7 @@ impl TuftedCover {
             radial.clear();
             for &x in fronts {
                 let opp = faces[x / 3][(x % 3 + 2) % 3];
-                let u = normalize(sub(positions[opp], p_tail));
+                let u = unit_recip(sub(positions[opp], p_tail));
                 radial.push((dot(by, u).atan2(dot(bx, u)), x));
             }
             // Decreasing angle. Equal angles (copies of one triangle, as in the union of a
@@ -524,24 +525,19 @@ fn layout_triangle_vertex(pa: [f64; 2], pb: [f64; 2], lbc: f64, lca: f64) -> [f6
 
 /// Right-handed orthonormal frame (b_x, b_y) with b_x × b_y = v/‖v‖.
 fn tangent_basis(v: [f64; 3]) -> ([f64; 3], [f64; 3]) {
-    let u = normalize(v);
+    let u = unit_recip(v);
     let test = if dot([1.0, 0.0, 0.0], u).abs() > 0.9 {
         [0.0, 1.0, 0.0]
     } else {
         [1.0, 0.0, 0.0]
     };
-    let bx = normalize(cross(test, u));
-    let by = normalize(cross(u, bx));
+    let bx = unit_recip(cross(test, u));
+    let by = unit_recip(cross(u, bx));
     (bx, by)
 }
 
 fn norm2(a: [f64; 2]) -> f64 {
     (a[0] * a[0] + a[1] * a[1]).sqrt()
-}
-
-fn normalize(a: [f64; 3]) -> [f64; 3] {
-    let r = 1.0 / norm(a);
-    [a[0] * r, a[1] * r, a[2] * r]
 }
 
 /// Sharp & Crane's point-cloud Laplacian (SGP 2020, §5.7), as
