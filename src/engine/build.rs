@@ -1,18 +1,19 @@
-//! The build driver: sets the salsa inputs from a pipeline, runs the per-shape chains in
-//! parallel, then the dataset stages, and assembles the [`Summary`].
-use super::config::{Descriptor, LearnMethod, LoadedPipeline, Pipeline, PointStore, ScaleCfg};
+//! The build driver: the [`Engine`], the per-shape chains in parallel, then the dataset
+//! stages of every view, and the [`Summary`]; `--shard` builds. The salsa inputs a build
+//! sets are in `inputs`; queries, gc's reachability and thumbnails have files of their own.
+use super::config::{Descriptor, LearnMethod, LoadedPipeline, Pipeline, ScaleCfg};
 use super::dataset::{self, ResolvedDataset};
 use super::key::Key;
 use super::log::Observer;
 use super::queries::{
-    self as q, ChainPart, Computed, Database, DatabaseArtifact, DatasetInput, Db, ImportInput,
-    LmnnArtifact, SearchArtifact, Settings, ShapeInput, ShapeKeys, SplitId, StageError, View,
+    self as q, ChainPart, Computed, Database, DatasetInput, Db, ImportInput, SearchArtifact,
+    Settings, ShapeInput, SplitId, StageError, View,
 };
-use super::query_index::{self, DatasetStamps, FileStamp, QueryBasis, QueryIndex};
+use super::query_index::DatasetStamps;
 use super::store::Store;
 use super::summary::{
-    AblationRow, DatasetPaths, EmCeiling, Learned, MeanStd, Skipped, SplitChoice, StageCount,
-    Stages, Summary,
+    AblationRow, ClassSplit, DatasetPaths, EmCeiling, Learned, MeanStd, Skipped, SplitChoice,
+    StageCount, Stages, Summary,
 };
 use rayon::prelude::*;
 use salsa::Setter;
@@ -92,44 +93,22 @@ pub struct ShardSummary {
     pub notes: Vec<String>,
 }
 
-/// One ranked database shape of a query.
-#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
-pub struct QueryHit {
-    /// Index of the shape in the dataset (model-id order); not part of the JSON output.
-    #[serde(skip)]
-    pub index: usize,
-    pub shape: String,
-    pub class: String,
-    pub distance: f64,
-}
-
-/// `csd query` output (DESIGN.md).
-#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
-pub struct QueryResult {
-    pub query: String,
-    pub predicted: String,
-    pub results: Vec<QueryHit>,
-}
-
-/// A query's stored database and first-split model.
-type StoredBasis = (Arc<DatabaseArtifact>, Option<Arc<LmnnArtifact>>);
-
 /// A long-lived engine: one salsa database and store, reused across builds of a sweep.
 pub struct Engine {
-    db: Database,
+    pub(super) db: Database,
     /// The last build's dataset, restricted to the shapes that were kept.
-    last: Option<ResolvedDataset>,
+    pub(super) last: Option<ResolvedDataset>,
     /// Every mesh file seen, by path (hashed: 100,000 paths are looked up per query).
-    shapes: HashMap<PathBuf, ShapeInput>,
-    imports: BTreeMap<(Descriptor, PathBuf), ImportInput>,
-    settings: Option<Settings>,
-    dataset: Option<DatasetInput>,
-    pool: rayon::ThreadPool,
-    observer: Arc<dyn Observer>,
+    pub(super) shapes: HashMap<PathBuf, ShapeInput>,
+    pub(super) imports: BTreeMap<(Descriptor, PathBuf), ImportInput>,
+    pub(super) settings: Option<Settings>,
+    pub(super) dataset: Option<DatasetInput>,
+    pub(super) pool: rayon::ThreadPool,
+    pub(super) observer: Arc<dyn Observer>,
     /// Procedural datasets already written by this engine (a sweep writes each once).
-    generated: Vec<(PathBuf, super::config::GenerateCfg)>,
+    pub(super) generated: Vec<(PathBuf, super::config::GenerateCfg)>,
     /// The stamps of the files the last `prepare` read, taken before reading them.
-    stamps: DatasetStamps,
+    pub(super) stamps: DatasetStamps,
 }
 
 impl Engine {
@@ -174,280 +153,6 @@ impl Engine {
 
     pub fn db(&self) -> &Database {
         &self.db
-    }
-
-    /// Writes the procedural dataset if the pipeline asks for it (idempotent).
-    pub fn generate_if_asked(&mut self, p: &Pipeline) -> Result<(), BuildError> {
-        let Some(g) = &p.dataset.generate else {
-            return Ok(());
-        };
-        let dir = p
-            .dataset
-            .meshes
-            .clone()
-            .ok_or_else(|| BuildError::Dataset("dataset.meshes is missing".into()))?;
-        if self.generated.iter().any(|(d, c)| *d == dir && c == g) {
-            return Ok(());
-        }
-        let cla = dir.join("demo.cla");
-        if p.dataset.labels.as_deref() != Some(cla.as_path()) {
-            return Err(BuildError::Dataset(format!(
-                "dataset.labels must be {} for a generated dataset (it is where the .cla is written)",
-                cla.display()
-            )));
-        }
-        let spec = crate::procedural::demo::DemoSpec {
-            classes: g.classes,
-            per_class: g.per_class,
-            resolution: g.resolution,
-            seed: g.seed,
-            twin_spread: g.twin_spread,
-            kind: g.kind,
-            ..crate::procedural::demo::DemoSpec::default()
-        };
-        self.pool
-            .install(|| crate::procedural::demo::write_demo(&dir, &spec))
-            .map_err(|e| {
-                BuildError::Dataset(format!(
-                    "{}: cannot write the demo dataset: {e}",
-                    dir.display()
-                ))
-            })?;
-        self.generated.push((dir, g.clone()));
-        Ok(())
-    }
-
-    /// Checks the split protocol against the class sizes and logs its notes.
-    fn protocol_notes(
-        &self,
-        p: &Pipeline,
-        ds: &ResolvedDataset,
-        origin: &str,
-    ) -> Result<(), BuildError> {
-        for n in dataset::check_protocol(p, ds, origin).map_err(BuildError::Dataset)? {
-            self.db.ctx().log.note(n.clone());
-            self.observer.note(&n);
-        }
-        Ok(())
-    }
-
-    /// Resolves the dataset and hashes its files; sets the salsa inputs.
-    fn prepare(
-        &mut self,
-        p: &Pipeline,
-        origin: &str,
-    ) -> Result<(ResolvedDataset, Settings, Vec<ShapeInput>), BuildError> {
-        if p.dataset.descriptors.is_some() {
-            let ds = dataset::resolve_labels_only(p).map_err(BuildError::Dataset)?;
-            self.protocol_notes(p, &ds, origin)?;
-            let settings = self.sync_settings(p);
-            return Ok((ds, settings, Vec::new()));
-        }
-        self.generate_if_asked(p)?;
-        let ds = dataset::resolve(p).map_err(BuildError::Dataset)?;
-        self.protocol_notes(p, &ds, origin)?;
-        // Each file's stamp is taken before its bytes are read (`query_index`).
-        let taken_ns = query_index::now_ns();
-        let cannot = |f: &Path, e: std::io::Error| format!("{}: cannot read: {e}", f.display());
-        let hashes: Vec<Result<(FileStamp, Key, bool), String>> = self.pool.install(|| {
-            ds.files
-                .par_iter()
-                .map(|f| {
-                    let stamp = FileStamp::of(f).map_err(|e| cannot(f, e))?;
-                    let bytes = std::fs::read(f).map_err(|e| cannot(f, e))?;
-                    Ok((stamp, Key::of_bytes(&bytes), is_cloud(f, &bytes)))
-                })
-                .collect()
-        });
-        let mut stamps = Vec::with_capacity(ds.files.len() + 2);
-        for extra in [Path::new(&ds.labels_file), ds.meshes_dir.as_path()] {
-            if let Ok(s) = FileStamp::of(extra) {
-                stamps.push((extra.to_path_buf(), s));
-            }
-        }
-        let mut shapes = Vec::with_capacity(ds.files.len());
-        for (f, h) in ds.files.iter().zip(hashes) {
-            let (stamp, h, cloud) = h.map_err(BuildError::Dataset)?;
-            stamps.push((f.clone(), stamp));
-            shapes.push(self.shape_for(f, h, cloud));
-        }
-        self.stamps = DatasetStamps {
-            files: stamps,
-            taken_ns,
-        };
-        let settings = self.sync_settings(p);
-        Ok((ds, settings, shapes))
-    }
-
-    /// Reads and checks the precomputed descriptor files (`dataset.descriptors`): each must
-    /// have one row per labelled model, and a fixed `learn.outdim` must not exceed the
-    /// combined dimension. Returns their salsa inputs (keyed by content), in name order.
-    fn prepare_imports(
-        &mut self,
-        p: &Pipeline,
-        ds: &ResolvedDataset,
-        origin: &str,
-    ) -> Result<Vec<ImportInput>, BuildError> {
-        let Some(files) = &p.dataset.descriptors else {
-            return Ok(Vec::new());
-        };
-        let labels_file = p.dataset.labels.clone().unwrap_or_default();
-        let mut out = Vec::new();
-        let mut dims = BTreeMap::new();
-        for (&d, path) in files {
-            let bytes = std::fs::read(path).map_err(|e| {
-                BuildError::Dataset(format!("{}: cannot read: {e}", path.display()))
-            })?;
-            let m = super::import::parse_bytes(
-                &bytes,
-                &path.display().to_string(),
-                ds.labels.len(),
-                &labels_file.display().to_string(),
-            )
-            .map_err(BuildError::Dataset)?;
-            dims.insert(d, m.cols);
-            let h = Key::of_bytes(&bytes);
-            let input = match self.imports.get(&(d, path.clone())) {
-                Some(&i) => {
-                    if i.content(&self.db) != h {
-                        i.set_content(&mut self.db).to(h);
-                    }
-                    if *i.labels_file(&self.db) != labels_file {
-                        i.set_labels_file(&mut self.db).to(labels_file.clone());
-                    }
-                    i
-                }
-                None => {
-                    let i = ImportInput::new(&self.db, d, path.clone(), h, labels_file.clone());
-                    self.imports.insert((d, path.clone()), i);
-                    i
-                }
-            };
-            out.push(input);
-        }
-        let combined: usize = p.pooling.combine.iter().filter_map(|d| dims.get(d)).sum();
-        if p.learn.method == LearnMethod::Lmnn {
-            if let Some(outdim) = p.learn.outdim.fixed() {
-                if outdim > combined {
-                    return Err(BuildError::Dataset(format!(
-                        "{origin}: learn.outdim = {outdim} exceeds the dimension {combined} of the imported descriptors"
-                    )));
-                }
-            }
-        }
-        Ok(out)
-    }
-
-    fn sync_settings(&mut self, p: &Pipeline) -> Settings {
-        let d = &p.descriptors;
-        // Per-shape descriptors: the combination, plus WKS and siHKS for the ablation.
-        let mut wanted = p.pooling.combine.clone();
-        if p.learn.ablation {
-            for x in [Descriptor::Wks, Descriptor::Sihks] {
-                if !wanted.contains(&x) {
-                    wanted.push(x);
-                }
-            }
-        }
-        let Some(s) = self.settings else {
-            let s = Settings::new(
-                &self.db,
-                fixed_scale(p).unwrap_or(1.0),
-                p.mesh.clone(),
-                p.cloud.clone(),
-                p.laplacian.clone(),
-                p.eigen.clone(),
-                d.wks.clone(),
-                d.sihks.clone(),
-                d.hks.clone(),
-                wanted,
-                p.cache.point_descriptors,
-            );
-            self.settings = Some(s);
-            return s;
-        };
-        let db = &mut self.db;
-        // "auto" is resolved once the eigenpairs exist (`run_chains`).
-        if let Some(f) = fixed_scale(p) {
-            if s.scale(db) != f {
-                s.set_scale(db).to(f);
-            }
-        }
-        if *s.mesh(db) != p.mesh {
-            s.set_mesh(db).to(p.mesh.clone());
-        }
-        if *s.cloud(db) != p.cloud {
-            s.set_cloud(db).to(p.cloud.clone());
-        }
-        if *s.laplacian(db) != p.laplacian {
-            s.set_laplacian(db).to(p.laplacian.clone());
-        }
-        if *s.eigen(db) != p.eigen {
-            s.set_eigen(db).to(p.eigen.clone());
-        }
-        if *s.wks(db) != d.wks {
-            s.set_wks(db).to(d.wks.clone());
-        }
-        if *s.sihks(db) != d.sihks {
-            s.set_sihks(db).to(d.sihks.clone());
-        }
-        if *s.hks(db) != d.hks {
-            s.set_hks(db).to(d.hks.clone());
-        }
-        if *s.descriptors(db) != wanted {
-            s.set_descriptors(db).to(wanted);
-        }
-        if s.points(db) != p.cache.point_descriptors {
-            s.set_points(db).to(p.cache.point_descriptors);
-        }
-        s
-    }
-
-    fn sync_dataset(
-        &mut self,
-        p: &Pipeline,
-        settings: Settings,
-        shapes: Vec<ShapeInput>,
-        labels: Vec<usize>,
-        imported: Vec<ImportInput>,
-    ) -> DatasetInput {
-        let Some(d) = self.dataset else {
-            let d = DatasetInput::new(
-                &self.db,
-                settings,
-                shapes,
-                labels,
-                p.learn.clone(),
-                p.eval.clone(),
-                p.pooling.combine.clone(),
-                imported,
-            );
-            self.dataset = Some(d);
-            return d;
-        };
-        let db = &mut self.db;
-        if d.settings(db) != settings {
-            d.set_settings(db).to(settings);
-        }
-        if *d.shapes(db) != shapes {
-            d.set_shapes(db).to(shapes);
-        }
-        if *d.labels(db) != labels {
-            d.set_labels(db).to(labels);
-        }
-        if *d.learn(db) != p.learn {
-            d.set_learn(db).to(p.learn.clone());
-        }
-        if *d.eval(db) != p.eval {
-            d.set_eval(db).to(p.eval.clone());
-        }
-        if *d.combine(db) != p.pooling.combine {
-            d.set_combine(db).to(p.pooling.combine.clone());
-        }
-        if *d.imported(db) != imported {
-            d.set_imported(db).to(imported);
-        }
-        d
     }
 
     /// Runs the per-shape chains; returns what each shape computed or its error, in shape
@@ -571,7 +276,8 @@ impl Engine {
         out
     }
 
-    /// One full build of a pipeline.
+    /// One full build of a pipeline: the per-shape chains, the shapes kept, the dataset
+    /// stages of every view, the summary.
     pub fn build(
         &mut self,
         lp: &LoadedPipeline,
@@ -587,60 +293,114 @@ impl Engine {
         let results = self.run_chains(p, settings, &shapes, false, opts.keep_going);
         let shape_seconds = t_shapes.elapsed().as_secs_f64();
 
-        // Dataset-level keys the build needs (per-shape ones are counted from `chain`).
-        let mut needed: BTreeMap<&'static str, BTreeSet<Key>> = BTreeMap::new();
-        let mut skipped = Vec::new();
-        let mut good_shapes = Vec::new();
-        let mut chain = Vec::new();
-        let mut good = Vec::new();
-        let mut good_labels = Vec::new();
+        let mut kept = self.keep_shapes(p, &origin, opts.keep_going, &ds, &shapes, results)?;
+        let imported = self.prepare_imports(p, &ds, &origin)?;
+        let found = Found {
+            unlabelled: ds.unlabelled,
+            meshes_dir: ds.meshes_dir.clone(),
+            labels_file: ds.labels_file.clone(),
+        };
+        let (dsi, class_split) = self.set_dataset(p, settings, ds, &mut kept, imported);
+        let ev = self.evaluate(p, dsi)?;
+        let stages = self.count_stages(settings, &kept.shapes, &kept.chain, &ev.needed);
+        Ok(Summary {
+            pipeline: p.name.clone(),
+            shapes: kept.labels.len(),
+            clouds: self.clouds(&kept.shapes),
+            classes: kept.labels.iter().collect::<BTreeSet<_>>().len(),
+            dataset: dataset_paths(p, &found),
+            stages,
+            baseline: ev.baselines[0].metrics.clone(),
+            learned: learned(p, &ev.outcomes[0]),
+            notes: self.notes(&found, &kept.shapes),
+            seconds: t0.elapsed().as_secs_f64(),
+            shapes_per_second: per_second(shapes.len(), shape_seconds),
+            overrides: lp
+                .overrides
+                .iter()
+                .map(|(k, v)| format!("{k}={v}"))
+                .collect(),
+            skipped: kept.skipped,
+            scale: settings.scale(&self.db),
+            class_split,
+            em_ceiling: em_ceiling(&kept.labels, &ev.outcomes[0]),
+            ablation: p.learn.ablation.then(|| ablation(&ev)),
+        })
+    }
+
+    /// The shapes whose chains succeeded. A failure stops the build, unless `keep_going`
+    /// skips the failing shapes (noted) and the protocol still holds without them; a cache
+    /// failure always stops it.
+    fn keep_shapes(
+        &self,
+        p: &Pipeline,
+        origin: &str,
+        keep_going: bool,
+        ds: &ResolvedDataset,
+        shapes: &[ShapeInput],
+        results: Vec<Result<Computed, StageError>>,
+    ) -> Result<Kept, BuildError> {
+        let mut kept = Kept::default();
         let mut failures = Vec::new();
         for (i, r) in results.into_iter().enumerate() {
             match r {
                 Ok(c) => {
-                    chain.push(c);
-                    good.push(i);
-                    good_shapes.push(shapes[i]);
-                    good_labels.push(ds.labels[i]);
+                    kept.chain.push(c);
+                    kept.index.push(i);
+                    kept.shapes.push(shapes[i]);
+                    kept.labels.push(ds.labels[i]);
                 }
                 Err(e) => failures.push(e),
             }
         }
-        if !failures.is_empty() {
-            if !opts.keep_going || failures.iter().any(is_cache_failure) {
-                return Err(shapes_error(failures));
-            }
-            for e in &failures {
-                self.observer.note(&format!("skipped {e}"));
-                skipped.push(Skipped {
-                    shape: e.origin.clone(),
-                    stage: e.stage.to_string(),
-                    error: e.message.clone(),
-                });
-            }
-            let kept = ResolvedDataset {
-                labels: good_labels.clone(),
-                files: good_shapes
-                    .iter()
-                    .map(|s| s.path(&self.db).clone())
-                    .collect(),
-                ..ds.clone()
-            };
-            dataset::check_protocol(p, &kept, &origin).map_err(|e| {
-                BuildError::Dataset(format!(
-                    "after skipping {} failing shapes: {e}",
-                    failures.len()
-                ))
-            })?;
+        if failures.is_empty() {
+            return Ok(kept);
         }
+        if !keep_going || failures.iter().any(is_cache_failure) {
+            return Err(shapes_error(failures));
+        }
+        for e in &failures {
+            self.observer.note(&format!("skipped {e}"));
+            kept.skipped.push(Skipped {
+                shape: e.origin.clone(),
+                stage: e.stage.to_string(),
+                error: e.message.clone(),
+            });
+        }
+        let rest = ResolvedDataset {
+            labels: kept.labels.clone(),
+            files: kept
+                .shapes
+                .iter()
+                .map(|s| s.path(&self.db).clone())
+                .collect(),
+            ..ds.clone()
+        };
+        dataset::check_protocol(p, &rest, origin).map_err(|e| {
+            BuildError::Dataset(format!(
+                "after skipping {} failing shapes: {e}",
+                failures.len()
+            ))
+        })?;
+        Ok(kept)
+    }
 
-        let imported = self.prepare_imports(p, &ds, &origin)?;
-        let (unlabelled, meshes_dir, labels_file) =
-            (ds.unlabelled, ds.meshes_dir.clone(), ds.labels_file.clone());
+    /// Sets the dataset input to the kept shapes (importing descriptors: every labelled
+    /// model, whose labels replace `kept.labels`) and records their dataset as the last
+    /// build's; returns the input and the per-class split table.
+    fn set_dataset(
+        &mut self,
+        p: &Pipeline,
+        settings: Settings,
+        ds: ResolvedDataset,
+        kept: &mut Kept,
+        imported: Vec<ImportInput>,
+    ) -> (DatasetInput, Vec<ClassSplit>) {
         // Moved, not copied, when every shape is kept (imports: every labelled model).
-        let kept = if !imported.is_empty() || good.len() == ds.files.len() {
+        let last = if !imported.is_empty() || kept.index.len() == ds.files.len() {
             ds
         } else {
+            let good = &kept.index;
             ResolvedDataset {
                 files: good.iter().map(|&i| ds.files[i].clone()).collect(),
                 model_ids: good.iter().map(|&i| ds.model_ids[i]).collect(),
@@ -651,24 +411,29 @@ impl Engine {
                 unlabelled: ds.unlabelled,
             }
         };
-        let good_labels = if imported.is_empty() {
-            good_labels
-        } else {
-            kept.labels.clone()
-        };
-        let class_split = dataset::class_splits(p, &kept.class_names, &good_labels);
-        self.last = Some(kept);
+        if !imported.is_empty() {
+            kept.labels = last.labels.clone();
+        }
+        let class_split = dataset::class_splits(p, &last.class_names, &kept.labels);
+        self.last = Some(last);
         let dsi = self.sync_dataset(
             p,
             settings,
-            good_shapes.clone(),
-            good_labels.clone(),
+            kept.shapes.clone(),
+            kept.labels.clone(),
             imported,
         );
+        (dsi, class_split)
+    }
+
+    /// The dataset stages of every view: its baseline on all shapes, then its splits (LMNN
+    /// and metrics on each test part), on the build's workers.
+    fn evaluate(&self, p: &Pipeline, dsi: DatasetInput) -> Result<Evaluated, BuildError> {
         let stage = BuildError::Stage;
         let splits = p.eval.splits as u32;
         let views = dataset_views(p);
         let db = self.db.clone();
+        let mut needed: BTreeMap<&'static str, BTreeSet<Key>> = BTreeMap::new();
         for &imp in dsi.imported(&db) {
             let id = q::DescriptorId::new(&db, imp.descriptor(&db));
             needed
@@ -685,10 +450,29 @@ impl Engine {
         }
         self.observer
             .stage_started("metrics", (splits as u64 + 1) * views.len() as u64);
-        // Baselines (all shapes, no learning) of every combination, on the build's workers
-        // (`--jobs`; their allocator heaps are warm from the per-shape chains).
+        let baselines = self.baselines(dsi, &views, &mut needed)?;
+        let outcomes = self.split_outcomes(dsi, &views, splits, &mut needed)?;
+        for s in ["lmnn", "metrics"] {
+            self.observer.stage_finished(s);
+        }
+        Ok(Evaluated {
+            views,
+            baselines,
+            outcomes,
+            needed,
+        })
+    }
+
+    /// Baselines (all shapes, no learning) of every view, on the build's workers (`--jobs`;
+    /// their allocator heaps are warm from the per-shape chains).
+    fn baselines(
+        &self,
+        dsi: DatasetInput,
+        views: &[(Vec<Descriptor>, bool)],
+        needed: &mut BTreeMap<&'static str, BTreeSet<Key>>,
+    ) -> Result<Vec<Arc<q::MetricsArtifact>>, BuildError> {
         let mut baselines = Vec::new();
-        let (base_db, base_views) = (db.clone(), views.clone());
+        let (base_db, base_views) = (self.db.clone(), views.to_vec());
         let evaluated: Result<Vec<_>, StageError> = self.pool.install(move || {
             base_views
                 .iter()
@@ -701,16 +485,26 @@ impl Engine {
                 })
                 .collect()
         });
-        for (metrics, key) in evaluated.map_err(stage)? {
+        for (metrics, key) in evaluated.map_err(BuildError::Stage)? {
             baselines.push(metrics);
             needed.entry("metrics").or_default().insert(key);
         }
-        let baseline = baselines[0].clone();
+        Ok(baselines)
+    }
+
+    /// Every (view, split) evaluation in parallel; per view, its splits in order.
+    fn split_outcomes(
+        &self,
+        dsi: DatasetInput,
+        views: &[(Vec<Descriptor>, bool)],
+        splits: u32,
+        needed: &mut BTreeMap<&'static str, BTreeSet<Key>>,
+    ) -> Result<Vec<Vec<SplitOutcome>>, BuildError> {
         let tasks: Vec<(usize, u32)> = (0..views.len())
             .flat_map(|v| (0..splits).map(move |s| (v, s)))
             .collect();
-        let worker_db = db.clone();
-        let task_views = views.clone();
+        let worker_db = self.db.clone();
+        let task_views = views.to_vec();
         let per_task: Vec<Result<SplitOutcome, StageError>> = self.pool.install(move || {
             tasks
                 .into_par_iter()
@@ -722,107 +516,37 @@ impl Engine {
         });
         let mut outcomes: Vec<Vec<SplitOutcome>> = vec![Vec::new(); views.len()];
         for (i, r) in per_task.into_iter().enumerate() {
-            let o = r.map_err(stage)?;
-            o.add_keys(&mut needed);
+            let o = r.map_err(BuildError::Stage)?;
+            o.add_keys(needed);
             outcomes[i / splits as usize].push(o);
         }
-        for s in ["lmnn", "metrics"] {
-            self.observer.stage_finished(s);
-        }
+        Ok(outcomes)
+    }
 
-        let stages = self.count_stages(settings, &good_shapes, &chain, &needed);
-        let method = match p.learn.method {
-            LearnMethod::Lmnn => "lmnn",
-            LearnMethod::None => "none",
-        };
-        let mut learned = Learned::from_splits(method, &runs_of(&outcomes[0]));
-        learned.search = choices(&outcomes[0]);
-        let ablation = p.learn.ablation.then(|| {
-            views
-                .iter()
-                .zip(&outcomes)
-                .zip(&baselines)
-                .skip(1)
-                .map(|(((combine, lmnn), o), b)| {
-                    let l = Learned::from_splits("", &runs_of(o));
-                    AblationRow {
-                        descriptor: view_name(combine),
-                        learning: if *lmnn { "lmnn" } else { "none" }.to_string(),
-                        accuracy: l.accuracy,
-                        nn: l.nn,
-                        ft: l.ft,
-                        st: l.st,
-                        em: l.em,
-                        dcg: l.dcg,
-                        map: l.map,
-                        all_shapes_nn: b.metrics.nn,
-                        search: choices(o),
-                    }
-                })
-                .collect()
-        });
+    /// How many of `shapes` are point clouds.
+    fn clouds(&self, shapes: &[ShapeInput]) -> usize {
+        shapes.iter().filter(|s| s.cloud(&self.db)).count()
+    }
+
+    /// The build's notes: the log's, then the files not in the labels and the mix of
+    /// meshes and clouds.
+    fn notes(&self, found: &Found, shapes: &[ShapeInput]) -> Vec<String> {
         let mut notes = self.db.ctx().log.notes();
-        if unlabelled > 0 {
+        if found.unlabelled > 0 {
             notes.push(format!(
                 "{}: {} mesh files are not in the labels and were ignored",
-                meshes_dir.display(),
-                unlabelled
+                found.meshes_dir.display(),
+                found.unlabelled
             ));
         }
-        let classes = good_labels.iter().collect::<BTreeSet<_>>().len();
-        let clouds = good_shapes.iter().filter(|s| s.cloud(&self.db)).count();
+        let clouds = self.clouds(shapes);
         if clouds > 0 {
             notes.push(format!(
                 "dataset: {} meshes and {clouds} point clouds",
-                good_shapes.len() - clouds
+                shapes.len() - clouds
             ));
         }
-        Ok(Summary {
-            pipeline: p.name.clone(),
-            shapes: good_labels.len(),
-            clouds,
-            classes,
-            dataset: DatasetPaths {
-                meshes: if p.dataset.descriptors.is_some() {
-                    String::new()
-                } else {
-                    absolute(&meshes_dir)
-                },
-                labels: p
-                    .dataset
-                    .labels
-                    .as_deref()
-                    .map(absolute)
-                    .unwrap_or(labels_file),
-                descriptors: p
-                    .dataset
-                    .descriptors
-                    .iter()
-                    .flatten()
-                    .map(|(d, f)| (d.name().to_string(), absolute(f)))
-                    .collect(),
-            },
-            stages,
-            baseline: baseline.metrics.clone(),
-            learned,
-            seconds: t0.elapsed().as_secs_f64(),
-            shapes_per_second: if shape_seconds > 0.0 {
-                shapes.len() as f64 / shape_seconds
-            } else {
-                0.0
-            },
-            overrides: lp
-                .overrides
-                .iter()
-                .map(|(k, v)| format!("{k}={v}"))
-                .collect(),
-            skipped,
-            notes,
-            scale: settings.scale(&self.db),
-            class_split,
-            em_ceiling: em_ceiling(&good_labels, &outcomes[0]),
-            ablation,
-        })
+        notes
     }
 
     /// `--shard I/N`: the per-shape chains of this shard's shapes only; no dataset stages.
@@ -874,11 +598,7 @@ impl Engine {
             dataset_shapes: shapes.len(),
             stages: self.count_stages(settings, &done, &chain, &BTreeMap::new()),
             seconds: t0.elapsed().as_secs_f64(),
-            shapes_per_second: if shape_seconds > 0.0 {
-                mine.len() as f64 / shape_seconds
-            } else {
-                0.0
-            },
+            shapes_per_second: per_second(mine.len(), shape_seconds),
             skipped,
             notes: self.db.ctx().log.notes(),
         })
@@ -952,450 +672,11 @@ impl Engine {
         }
         stages
     }
-
-    /// `csd query`: builds the pipeline (a warm build computes nothing), sends the mesh
-    /// through the same cached per-shape chain, maps it with the first split's LMNN model
-    /// (the identity without learning) and ranks every dataset shape by distance. When no
-    /// dataset file changed since the last query's build (its [`QueryIndex`]), the build is
-    /// skipped: the dataset's content keys and the keys of the database and model come
-    /// from the index, and those artifacts are loaded verified.
-    pub fn query(
-        &mut self,
-        lp: &LoadedPipeline,
-        opts: &BuildOptions,
-        mesh: &Path,
-        top: usize,
-    ) -> Result<QueryResult, BuildError> {
-        if lp.pipeline.dataset.descriptors.is_some() {
-            return Err(BuildError::Dataset(format!(
-                "{}: csd query needs a pipeline that starts from meshes; this one imports precomputed descriptors (dataset.descriptors)",
-                lp.file.display()
-            )));
-        }
-        if let Some(basis) = self.open_index(&lp.pipeline) {
-            if let Some(stored) = self.load_basis(&basis) {
-                return self.answer(lp, &basis, stored, mesh, top);
-            }
-        }
-        self.build(lp, opts)?;
-        let basis = self.query_basis(&lp.pipeline)?;
-        let stored = self.load_basis(&basis).ok_or_else(|| {
-            BuildError::Dataset("the query database could not be stored; check the cache".into())
-        })?;
-        self.write_index(&lp.pipeline, &basis);
-        self.answer(lp, &basis, stored, mesh, top)
-    }
-
-    /// The keys a query reads after a build, its database and model computed if absent.
-    fn query_basis(&self, p: &Pipeline) -> Result<QueryBasis, BuildError> {
-        let stage = BuildError::Stage;
-        let Some(dsi) = self.dataset else {
-            return Err(BuildError::Dataset("no dataset was built".into()));
-        };
-        let db = &self.db;
-        q::load_database(db, dsi).map_err(stage)?;
-        let lmnn = match p.learn.method {
-            LearnMethod::Lmnn => {
-                q::load_lmnn(db, dsi, 0).map_err(stage)?;
-                Some(q::lmnn_key(db, dsi, SplitId::new(db, 0)).map_err(stage)?)
-            }
-            LearnMethod::None => None,
-        };
-        // A searched knn: the choice of the first split, whose model maps the query.
-        let knn = match p.eval.knn.fixed() {
-            Some(k) => k,
-            None => q::load_search(db, dsi, q::main_view(db, dsi), 0)
-                .map_err(stage)?
-                .map(|a| a.best().knn)
-                .unwrap_or(1),
-        };
-        Ok(QueryBasis {
-            database: q::database_key(db, dsi).map_err(stage)?,
-            lmnn,
-            knn,
-        })
-    }
-
-    /// The stored database and model of `basis`; `None` if either is missing or corrupt.
-    fn load_basis(&self, basis: &QueryBasis) -> Option<StoredBasis> {
-        let store = &self.db.ctx().store;
-        let database = store
-            .get::<DatabaseArtifact>("database", &basis.database)
-            .ok()??;
-        let lmnn = match &basis.lmnn {
-            Some(k) => Some(store.get::<LmnnArtifact>("lmnn", k).ok()??),
-            None => None,
-        };
-        Some((database, lmnn))
-    }
-
-    /// Sets the dataset inputs from the pipeline's query index if every file it was read
-    /// from is unchanged, and returns what the query reads; `None` (nothing set) otherwise.
-    fn open_index(&mut self, p: &Pipeline) -> Option<QueryBasis> {
-        let key = query_index::index_key(p);
-        let store = &self.db.ctx().store;
-        let ix = match store.get::<QueryIndex>("index", &key) {
-            Ok(Some(ix)) => ix,
-            Ok(None) => return None,
-            Err(_) => {
-                store.remove("index", &key);
-                return None;
-            }
-        };
-        if ix.contents.len() != ix.dataset.files.len()
-            || ix.clouds.len() != ix.dataset.files.len()
-            || !self.pool.install(|| ix.stamps.still_hold())
-        {
-            return None;
-        }
-        let settings = self.sync_settings(p);
-        if fixed_scale(p).is_none() && settings.scale(&self.db) != ix.scale {
-            settings.set_scale(&mut self.db).to(ix.scale);
-        }
-        let shapes: Vec<ShapeInput> = ix
-            .dataset
-            .files
-            .iter()
-            .zip(&ix.contents)
-            .zip(&ix.clouds)
-            .map(|((f, &h), &cloud)| self.shape_for(f, h, cloud))
-            .collect();
-        self.sync_dataset(p, settings, shapes, ix.dataset.labels.clone(), Vec::new());
-        self.observer.note(&format!(
-            "query index: none of the {} dataset files changed since the last query's build; \
-             not read again",
-            ix.stamps.files.len()
-        ));
-        self.last = Some(ix.dataset.clone());
-        Some(ix.basis.clone())
-    }
-
-    /// Records the last build's dataset as the pipeline's query index (best effort: a
-    /// failure only means the next query builds again).
-    fn write_index(&self, p: &Pipeline, basis: &QueryBasis) {
-        let (Some(settings), Some(dsi), Some(ds)) = (self.settings, self.dataset, &self.last)
-        else {
-            return;
-        };
-        let db = &self.db;
-        let ix = QueryIndex {
-            dataset: ds.clone(),
-            contents: dsi.shapes(db).iter().map(|s| s.content(db)).collect(),
-            clouds: dsi.shapes(db).iter().map(|s| s.cloud(db)).collect(),
-            stamps: self.stamps.clone(),
-            scale: settings.scale(db),
-            basis: basis.clone(),
-        };
-        if let Err(e) = db.ctx().store.put("index", &query_index::index_key(p), &ix) {
-            self.observer.note(&format!(
-                "query index not written ({e}); the next query builds again"
-            ));
-        }
-    }
-
-    /// A query against the dataset inputs already set (by a build or the index).
-    fn answer(
-        &mut self,
-        lp: &LoadedPipeline,
-        basis: &QueryBasis,
-        (base, lmnn): StoredBasis,
-        mesh: &Path,
-        top: usize,
-    ) -> Result<QueryResult, BuildError> {
-        let stage = BuildError::Stage;
-        let shape = self.shape_input(mesh)?;
-        let (Some(settings), Some(ds)) = (self.settings, self.last.clone()) else {
-            return Err(BuildError::Dataset("no dataset was built".into()));
-        };
-        // On a pool thread, so the shape's fixed two-way splits can use a second core.
-        let db = self.db.clone();
-        self.pool
-            .install(move || q::ensure_shape(&db, settings, shape, ChainPart::All))
-            .map_err(stage)?;
-        let db = &self.db;
-        let x = q::shape_descriptor(db, settings, shape, &lp.pipeline.pooling.combine)
-            .map_err(stage)?;
-        let xq = crate::linalg::Matrix {
-            rows: 1,
-            cols: x.len(),
-            data: x,
-        };
-        let z = &base.z;
-        let zq = match &lmnn {
-            Some(a) => a.model.transform(&xq),
-            None => xq,
-        };
-        if z.rows != ds.labels.len() || z.cols != zq.cols {
-            return Err(BuildError::Dataset(
-                "the stored query database does not match the dataset; run csd cache gc".into(),
-            ));
-        }
-        // The `top` nearest by partial selection, then sorted (distance, then index).
-        let order = |a: &(f64, usize), b: &(f64, usize)| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1));
-        let mut hits: Vec<(f64, usize)> = (0..z.rows)
-            .map(|i| (crate::linalg::direct_distance(z.row(i), zq.row(0)), i))
-            .collect();
-        if top > 0 && top < hits.len() {
-            hits.select_nth_unstable_by(top - 1, order);
-            hits.truncate(top);
-        }
-        hits.sort_by(order);
-        let knn = basis.knn;
-        let predicted = crate::learn::knn_classify(z, &ds.labels, &zq, knn).map_err(|e| {
-            BuildError::Stage(StageError {
-                origin: mesh.display().to_string(),
-                stage: "metrics",
-                message: e.to_string(),
-            })
-        })?;
-        let name = |i: usize| {
-            ds.files[i]
-                .file_stem()
-                .map(|s| s.to_string_lossy().to_string())
-                .unwrap_or_default()
-        };
-        Ok(QueryResult {
-            query: mesh.display().to_string(),
-            predicted: predicted
-                .first()
-                .map(|&c| ds.class_names[c].clone())
-                .unwrap_or_default(),
-            results: hits
-                .iter()
-                .take(top)
-                .map(|&(d, i)| QueryHit {
-                    index: i,
-                    shape: name(i),
-                    class: ds.class_names[ds.labels[i]].clone(),
-                    distance: d,
-                })
-                .collect(),
-        })
-    }
-
-    /// Every artifact (stage, key) the pipeline reaches, derived without computing anything
-    /// (needs an engine made with [`Engine::dry`]).
-    pub fn reachable(
-        &mut self,
-        lp: &LoadedPipeline,
-    ) -> Result<BTreeSet<(String, Key)>, BuildError> {
-        let p = &lp.pipeline;
-        let origin = lp.file.display().to_string();
-        let (ds, settings, shapes) = self.prepare(p, &origin)?;
-        let mut needed: BTreeMap<&'static str, BTreeSet<Key>> = BTreeMap::new();
-        let mut good = Vec::new();
-        let mut labels = Vec::new();
-        for (i, r) in self
-            .run_chains(p, settings, &shapes, false, true)
-            .into_iter()
-            .enumerate()
-        {
-            if r.is_ok() {
-                let keys = q::shape_keys(&self.db, settings, shapes[i]);
-                add_shape_keys(&mut needed, &keys, p.cache.point_descriptors);
-                // The report's thumbnail, if one was drawn, stays with its shape.
-                let view = crate::render::ViewParams::THUMBNAIL;
-                needed
-                    .entry("thumbnail")
-                    .or_default()
-                    .insert(q::thumbnail_key(&self.db, settings, shapes[i], &view));
-                good.push(shapes[i]);
-                labels.push(ds.labels[i]);
-            }
-        }
-        if fixed_scale(p).is_none() && p.dataset.descriptors.is_none() {
-            let key = q::auto_scale_key(&self.db, settings, &good);
-            needed.entry("scale").or_default().insert(key);
-        }
-        let (labels, imported) = if p.dataset.descriptors.is_some() {
-            (ds.labels.clone(), self.prepare_imports(p, &ds, &origin)?)
-        } else {
-            (labels, Vec::new())
-        };
-        let dsi = self.sync_dataset(p, settings, good, labels, imported);
-        let db = &self.db;
-        let stage = BuildError::Stage;
-        for &imp in dsi.imported(db) {
-            let id = q::DescriptorId::new(db, imp.descriptor(db));
-            needed
-                .entry("pooled")
-                .or_default()
-                .insert(q::pooled_matrix_key(db, dsi, id).map_err(stage)?);
-        }
-        for (combine, lmnn) in dataset_views(p) {
-            let view = View::new(db, combine, lmnn);
-            needed
-                .entry("metrics")
-                .or_default()
-                .insert(q::view_baseline_key(db, dsi, view).map_err(stage)?);
-            for s in 0..p.eval.splits as u32 {
-                let id = SplitId::new(db, s);
-                needed
-                    .entry("metrics")
-                    .or_default()
-                    .insert(q::view_split_metrics_key(db, dsi, view, id).map_err(stage)?);
-                if lmnn {
-                    needed
-                        .entry("lmnn")
-                        .or_default()
-                        .insert(q::view_lmnn_key(db, dsi, view, id).map_err(stage)?);
-                }
-                if let Some(k) = q::search_key(db, dsi, view, id).map_err(stage)? {
-                    needed.entry("search").or_default().insert(k);
-                    // Trial keys depend on earlier trials' scores: known only from a stored
-                    // search, whose trials are then live too.
-                    if let Ok(Some(a)) = db.ctx().store.get::<SearchArtifact>("search", &k) {
-                        for t in &a.trials {
-                            needed.entry("trial").or_default().insert(t.key);
-                        }
-                    }
-                }
-            }
-        }
-        if p.dataset.descriptors.is_none() {
-            // What `csd query` stores: its database and the pipeline's query index.
-            needed
-                .entry("database")
-                .or_default()
-                .insert(q::database_key(db, dsi).map_err(stage)?);
-            needed
-                .entry("index")
-                .or_default()
-                .insert(query_index::index_key(p));
-        }
-        Ok(needed
-            .into_iter()
-            .flat_map(|(s, ks)| ks.into_iter().map(move |k| (s.to_string(), k)))
-            .collect())
-    }
-
-    /// The last build's dataset (shapes kept, in model-id order).
-    pub fn last_dataset(&self) -> Option<&ResolvedDataset> {
-        self.last.as_ref()
-    }
-
-    /// The descriptor matrix of the last build's dataset (for queries and reports).
-    pub fn descriptor_matrix(&self) -> Option<Result<q::DescriptorMatrix, StageError>> {
-        self.dataset.map(|d| q::descriptor_matrix(&self.db, d))
-    }
-
-    pub fn dataset_input(&self) -> Option<DatasetInput> {
-        self.dataset
-    }
-
-    pub fn settings(&self) -> Option<Settings> {
-        self.settings
-    }
-
-    /// Registers a single extra mesh file (a query shape) and returns its input.
-    pub fn shape_input(&mut self, path: &Path) -> Result<ShapeInput, BuildError> {
-        let bytes = std::fs::read(path)
-            .map_err(|e| BuildError::Dataset(format!("{}: cannot read: {e}", path.display())))?;
-        Ok(self.shape_for(path, Key::of_bytes(&bytes), is_cloud(path, &bytes)))
-    }
-
-    /// The salsa input of mesh file `path` with content key `h` (updated if it changed).
-    fn shape_for(&mut self, path: &Path, h: Key, cloud: bool) -> ShapeInput {
-        match self.shapes.get(path) {
-            Some(&s) => {
-                if s.content(&self.db) != h {
-                    s.set_content(&mut self.db).to(h);
-                }
-                if s.cloud(&self.db) != cloud {
-                    s.set_cloud(&mut self.db).to(cloud);
-                }
-                s
-            }
-            None => {
-                let s = ShapeInput::new(&self.db, path.to_path_buf(), h, cloud);
-                self.shapes.insert(path.to_path_buf(), s);
-                s
-            }
-        }
-    }
-
-    /// Thumbnails (PNG bytes) of the last build's shapes `which` (indices in model-id
-    /// order), drawn in parallel where not cached, and what that took as a stage count.
-    pub fn thumbnails(
-        &self,
-        which: &[usize],
-        view: &crate::render::ViewParams,
-    ) -> Result<(Vec<Arc<q::ThumbnailArtifact>>, StageCount), BuildError> {
-        let (Some(settings), Some(dsi)) = (self.settings, self.dataset) else {
-            return Err(BuildError::Dataset("no dataset was built".into()));
-        };
-        let shapes = dsi.shapes(&self.db);
-        let picked: Vec<ShapeInput> = which
-            .iter()
-            .map(|&i| {
-                shapes.get(i).copied().ok_or_else(|| {
-                    BuildError::Dataset(format!("shape {i} is not in the last build"))
-                })
-            })
-            .collect::<Result<_, _>>()?;
-        let reused = picked
-            .iter()
-            .filter(|&&s| {
-                let key = q::thumbnail_key(&self.db, settings, s, view);
-                self.db.ctx().store.contains("thumbnail", &key)
-            })
-            .count();
-        let seconds_before = self.thumbnail_seconds();
-        self.observer
-            .stage_started("thumbnail", picked.len() as u64);
-        let db = self.db.clone();
-        let view = *view;
-        let drawn: Result<Vec<_>, StageError> = self.pool.install(move || {
-            picked
-                .par_iter()
-                .map_with(db, |db, &s| {
-                    let t = q::load_thumbnail(db, settings, s, &view);
-                    db.ctx().observer.stage_progress("thumbnail");
-                    t
-                })
-                .collect()
-        });
-        self.observer.stage_finished("thumbnail");
-        let drawn = drawn.map_err(BuildError::Stage)?;
-        let count = StageCount {
-            computed: drawn.len() - reused,
-            reused,
-            seconds: self.thumbnail_seconds() - seconds_before,
-        };
-        Ok((drawn, count))
-    }
-
-    /// The thumbnail of one mesh file (a query shape), through the same cached mesh stage.
-    pub fn file_thumbnail(
-        &mut self,
-        path: &Path,
-        view: &crate::render::ViewParams,
-    ) -> Result<Vec<u8>, BuildError> {
-        let Some(settings) = self.settings else {
-            return Err(BuildError::Dataset("no dataset was built".into()));
-        };
-        let shape = self.shape_input(path)?;
-        let t = q::load_thumbnail(&self.db, settings, shape, view).map_err(BuildError::Stage)?;
-        Ok(t.png.clone())
-    }
-
-    fn thumbnail_seconds(&self) -> f64 {
-        self.db
-            .ctx()
-            .log
-            .stages()
-            .get("thumbnail")
-            .map_or(0.0, |l| l.seconds)
-    }
-
-    pub fn descriptors_of(&self, p: &Pipeline) -> Vec<Descriptor> {
-        p.pooling.combine.clone()
-    }
 }
 
 /// The dataset views a build evaluates: the pipeline's own first, then (with
 /// `learn.ablation`) WKS, siHKS and CSD, each without and with LMNN, as in Table 3.
-fn dataset_views(p: &Pipeline) -> Vec<(Vec<Descriptor>, bool)> {
+pub(super) fn dataset_views(p: &Pipeline) -> Vec<(Vec<Descriptor>, bool)> {
     let mut v = vec![(
         p.pooling.combine.clone(),
         p.learn.method == LearnMethod::Lmnn,
@@ -1535,26 +816,103 @@ fn choices(o: &[SplitOutcome]) -> Vec<SplitChoice> {
         .collect()
 }
 
-/// The stored artifacts of a shape's chain: point descriptors only in the form
-/// `cache.point_descriptors` persists (so gc reclaims the others).
-fn add_shape_keys(
-    needed: &mut BTreeMap<&'static str, BTreeSet<Key>>,
-    k: &ShapeKeys,
-    points: PointStore,
-) {
-    needed.entry("mesh").or_default().insert(k.mesh);
-    needed.entry("laplacian").or_default().insert(k.laplacian);
-    needed.entry("eigen").or_default().insert(k.eigen);
-    for (d, key) in &k.point {
-        let stored = match points {
-            PointStore::None => continue,
-            PointStore::F32 => q::point_f32_key(*key),
-            PointStore::F64 => *key,
-        };
-        needed.entry(q::point_stage(*d)).or_default().insert(stored);
+/// The shapes a build kept, in dataset order.
+#[derive(Default)]
+struct Kept {
+    /// Their indices in the dataset.
+    index: Vec<usize>,
+    shapes: Vec<ShapeInput>,
+    labels: Vec<usize>,
+    /// What each one's chain computed.
+    chain: Vec<Computed>,
+    /// The failing shapes `--keep-going` skipped.
+    skipped: Vec<Skipped>,
+}
+
+/// What the resolved dataset said beyond its kept shapes, for the summary.
+struct Found {
+    unlabelled: usize,
+    meshes_dir: PathBuf,
+    labels_file: String,
+}
+
+/// The dataset stages' results, per view (the pipeline's own first): its baseline and its
+/// splits' outcomes; and the dataset-level keys they needed (per-shape ones are counted
+/// from the chains).
+struct Evaluated {
+    views: Vec<(Vec<Descriptor>, bool)>,
+    baselines: Vec<Arc<q::MetricsArtifact>>,
+    outcomes: Vec<Vec<SplitOutcome>>,
+    needed: BTreeMap<&'static str, BTreeSet<Key>>,
+}
+
+/// The summary's `learned` block: the pipeline's own view over its splits.
+fn learned(p: &Pipeline, own: &[SplitOutcome]) -> Learned {
+    let method = match p.learn.method {
+        LearnMethod::Lmnn => "lmnn",
+        LearnMethod::None => "none",
+    };
+    let mut learned = Learned::from_splits(method, &runs_of(own));
+    learned.search = choices(own);
+    learned
+}
+
+/// The ablation table: every view but the pipeline's own.
+fn ablation(ev: &Evaluated) -> Vec<AblationRow> {
+    ev.views
+        .iter()
+        .zip(&ev.outcomes)
+        .zip(&ev.baselines)
+        .skip(1)
+        .map(|(((combine, lmnn), o), b)| {
+            let l = Learned::from_splits("", &runs_of(o));
+            AblationRow {
+                descriptor: view_name(combine),
+                learning: if *lmnn { "lmnn" } else { "none" }.to_string(),
+                accuracy: l.accuracy,
+                nn: l.nn,
+                ft: l.ft,
+                st: l.st,
+                em: l.em,
+                dcg: l.dcg,
+                map: l.map,
+                all_shapes_nn: b.metrics.nn,
+                search: choices(o),
+            }
+        })
+        .collect()
+}
+
+/// The summary's dataset paths, absolute (no mesh folder when descriptors are imported).
+fn dataset_paths(p: &Pipeline, found: &Found) -> DatasetPaths {
+    DatasetPaths {
+        meshes: if p.dataset.descriptors.is_some() {
+            String::new()
+        } else {
+            absolute(&found.meshes_dir)
+        },
+        labels: p
+            .dataset
+            .labels
+            .as_deref()
+            .map(absolute)
+            .unwrap_or_else(|| found.labels_file.clone()),
+        descriptors: p
+            .dataset
+            .descriptors
+            .iter()
+            .flatten()
+            .map(|(d, f)| (d.name().to_string(), absolute(f)))
+            .collect(),
     }
-    for (_, key) in &k.pooled {
-        needed.entry("pooled").or_default().insert(*key);
+}
+
+/// `n` shapes in `seconds` (0 when no time passed).
+fn per_second(n: usize, seconds: f64) -> f64 {
+    if seconds > 0.0 {
+        n as f64 / seconds
+    } else {
+        0.0
     }
 }
 
@@ -1563,6 +921,14 @@ fn absolute(p: &Path) -> String {
         .unwrap_or_else(|_| p.to_path_buf())
         .display()
         .to_string()
+}
+
+/// `dataset.scale` when it is a number; `None` for "auto".
+pub(super) fn fixed_scale(p: &Pipeline) -> Option<f64> {
+    match p.dataset.scale {
+        ScaleCfg::Factor(f) => Some(f),
+        ScaleCfg::Auto => None,
+    }
 }
 
 /// A failure of the cache itself (full disk, unwritable folder), not of a shape: `--keep-going`
@@ -1581,19 +947,4 @@ fn shapes_error(mut failures: Vec<StageError>) -> BuildError {
         (n, None) => format!(" (and {n} more failing shapes; --keep-going skips them)"),
     };
     BuildError::Shapes { first, more }
-}
-
-/// `dataset.scale` when it is a number; `None` for "auto".
-fn fixed_scale(p: &Pipeline) -> Option<f64> {
-    match p.dataset.scale {
-        ScaleCfg::Factor(f) => Some(f),
-        ScaleCfg::Auto => None,
-    }
-}
-
-/// Whether the dataset file `path` (bytes read) is a point cloud: its format declares no
-/// faces (`mesh::probe`). An unknown extension counts as a mesh; the mesh stage reports it.
-fn is_cloud(path: &Path, bytes: &[u8]) -> bool {
-    crate::mesh::MeshFormat::from_path(path)
-        .is_some_and(|f| !crate::mesh::probe::declares_faces(bytes, f))
 }
