@@ -247,6 +247,9 @@ struct SourceFile {
     /// File stem inside its module (`obj`; `mod` for the facade; the module itself for a
     /// one-file module).
     stem: String,
+    /// The module the file is (`["mesh", "obj"]`; `["mesh", "holes"]` for
+    /// src/mesh/holes/mod.rs; `["vec3"]` for src/vec3.rs).
+    module: Vec<String>,
     text: String,
 }
 
@@ -293,13 +296,18 @@ fn sources(src: &Path) -> Vec<SourceFile> {
                 .components()
                 .map(|c| c.as_os_str().to_string_lossy().into_owned())
                 .collect();
-            assert!(
-                parts.len() <= 2,
-                "{rel:?}: nested module folders are not handled"
-            );
             let top = parts[0].clone();
             let stem = parts.last().unwrap().clone();
-            SourceFile { top, stem, text }
+            let mut module = parts;
+            if stem == "mod" {
+                module.pop();
+            }
+            SourceFile {
+                top,
+                stem,
+                module,
+                text,
+            }
         })
         .collect()
 }
@@ -326,10 +334,8 @@ fn imports_follow_the_layer_order_of_architecture_md() {
     for f in sources(&root().join("src")) {
         let mine = layers.layer[&f.top];
         let mut used: BTreeSet<String> = segments_after(&f.text, "crate::").into_iter().collect();
-        if f.stem == "mod" || f.stem == f.top {
-            // In a facade or a one-file module, `super::` is the crate root.
-            used.extend(segments_after(&f.text, "super::"));
-        }
+        // As many `super::` as the module is deep reach the crate root.
+        used.extend(segments_after(&f.text, &"super::".repeat(f.module.len())));
         for u in used {
             let Some(&theirs) = layers.layer.get(&u) else {
                 continue; // an item of the crate root, not a module
@@ -354,28 +360,35 @@ fn imports_follow_the_layer_order_of_architecture_md() {
 #[test]
 fn files_inside_a_module_import_each_other_without_a_circle() {
     let files = sources(&root().join("src"));
-    let mut by_module: BTreeMap<String, BTreeMap<String, BTreeSet<String>>> = BTreeMap::new();
+    // Per folder module (`mesh`, `mesh::holes`): its files and sub-folders as nodes.
+    let mut by_module: BTreeMap<Vec<String>, BTreeMap<String, BTreeSet<String>>> = BTreeMap::new();
     for f in &files {
-        by_module
-            .entry(f.top.clone())
-            .or_default()
-            .insert(f.stem.clone(), BTreeSet::new());
+        for depth in 1..f.module.len() {
+            by_module
+                .entry(f.module[..depth].to_vec())
+                .or_default()
+                .insert(f.module[depth].clone(), BTreeSet::new());
+        }
     }
     for f in &files {
-        if f.stem == "mod" || f.stem == f.top {
-            continue;
+        // In each enclosing folder the file belongs to the node of its own file or
+        // sub-folder; a folder's facade (its mod.rs) is excepted in that folder itself.
+        for depth in 1..f.module.len() {
+            let folder = &f.module[..depth];
+            let node = &f.module[depth];
+            let ups = f.module.len() - depth;
+            let mut used = segments_after(&f.text, &"super::".repeat(ups));
+            used.extend(segments_after(
+                &f.text,
+                &format!("crate::{}::", folder.join("::")),
+            ));
+            let graph = by_module.get_mut(folder).unwrap();
+            let edges: Vec<String> = used
+                .into_iter()
+                .filter(|u| u != "mod" && u != node && graph.contains_key(u))
+                .collect();
+            graph.get_mut(node).unwrap().extend(edges);
         }
-        let siblings: BTreeSet<String> = by_module[&f.top].keys().cloned().collect();
-        let mut used = segments_after(&f.text, "super::");
-        used.extend(segments_after(&f.text, &format!("crate::{}::", f.top)));
-        let edges: BTreeSet<String> = used
-            .into_iter()
-            .filter(|u| u != "mod" && *u != f.stem && siblings.contains(u))
-            .collect();
-        by_module
-            .get_mut(&f.top)
-            .unwrap()
-            .insert(f.stem.clone(), edges);
     }
     let mut circles = Vec::new();
     for (module, graph) in &by_module {
@@ -411,6 +424,7 @@ fn files_inside_a_module_import_each_other_without_a_circle() {
                 visit(n, graph, &mut colour, &mut Vec::new(), &mut found);
             }
         }
+        let module = module.join("::");
         circles.extend(found.into_iter().map(|c| format!("{module}: {c}")));
     }
     assert!(
@@ -451,4 +465,10 @@ fn the_checks_see_what_they_check() {
         .any(|f| f.top == "spectral" && f.stem == "eigen"));
     let eigen = real.iter().find(|f| f.stem == "eigen").unwrap();
     assert!(segments_after(&eigen.text, "super::").contains(&"lanczos".to_string()));
+    // A nested folder: mesh::holes::refinement reaches its sibling `loops` by `super::`.
+    let refinement = real
+        .iter()
+        .find(|f| f.module == ["mesh", "holes", "refinement"])
+        .unwrap();
+    assert!(segments_after(&refinement.text, "super::").contains(&"loops".to_string()));
 }

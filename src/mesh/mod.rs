@@ -11,7 +11,6 @@ pub mod decimate;
 mod error;
 pub mod format;
 pub mod holes;
-mod implicit;
 pub mod labels;
 mod obj;
 mod off;
