@@ -21,6 +21,7 @@ pub mod spectrum;
 pub mod store;
 pub mod summary;
 mod thumbnails;
+mod validate;
 pub mod version;
 
 pub use build::{BuildError, BuildOptions, Engine};
