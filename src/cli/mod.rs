@@ -95,8 +95,10 @@ pub struct SweepArgs {
     /// Fixed overrides applied to every run.
     #[arg(long = "set", value_name = "KEY=VALUE")]
     pub sets: Vec<String>,
+    /// Print the sweep's JSON (every run's summary) on stdout instead of the table.
     #[arg(long)]
     pub json: bool,
+    /// Skip shapes that fail (reported) instead of stopping at the first, in every run.
     #[arg(long)]
     pub keep_going: bool,
     /// Output folder for sweep.json (default: out/NAME-sweep).
@@ -156,6 +158,7 @@ pub struct SlurmArgs {
     /// Number of shards (array tasks).
     #[arg(long)]
     pub shards: u64,
+    /// Slurm partition of every job (#SBATCH --partition; default: the cluster's).
     #[arg(long)]
     pub partition: Option<String>,
     /// Time limit per job, Slurm syntax (e.g. 01:00:00).
@@ -176,6 +179,7 @@ pub struct SlurmArgs {
     /// Submit with sbatch (array, then the final job with --dependency=afterok).
     #[arg(long)]
     pub submit: bool,
+    /// Override a pipeline key in every job (repeatable).
     #[arg(long = "set", value_name = "KEY=VALUE")]
     pub sets: Vec<String>,
 }
@@ -227,6 +231,7 @@ pub struct SpectrumArgs {
 pub struct CacheArgs {
     #[command(subcommand)]
     pub action: CacheAction,
+    /// Cache folder (default: $CSD_CACHE, else ./cache).
     #[arg(long, global = true)]
     pub cache: Option<PathBuf>,
 }

@@ -13,6 +13,19 @@ use salsa::Setter;
 use std::collections::BTreeMap;
 use std::path::Path;
 
+/// For each `field: setter = value` of salsa input `input`, sets the field where its value
+/// differs (setting an equal value would still invalidate every query that reads it).
+macro_rules! set_changed {
+    ($db:expr, $input:expr, $($field:ident: $set:ident = $value:expr),+ $(,)?) => {
+        $({
+            let value = $value;
+            if *$input.$field($db) != value {
+                $input.$set($db).to(value);
+            }
+        })+
+    };
+}
+
 impl Engine {
     /// Writes the procedural dataset if the pipeline asks for it (idempotent).
     pub fn generate_if_asked(&mut self, p: &Pipeline) -> Result<(), BuildError> {
@@ -211,30 +224,18 @@ impl Engine {
                 s.set_scale(db).to(f);
             }
         }
-        if *s.mesh(db) != p.mesh {
-            s.set_mesh(db).to(p.mesh.clone());
-        }
-        if *s.cloud(db) != p.cloud {
-            s.set_cloud(db).to(p.cloud.clone());
-        }
-        if *s.laplacian(db) != p.laplacian {
-            s.set_laplacian(db).to(p.laplacian.clone());
-        }
-        if *s.eigen(db) != p.eigen {
-            s.set_eigen(db).to(p.eigen.clone());
-        }
-        if *s.wks(db) != d.wks {
-            s.set_wks(db).to(d.wks.clone());
-        }
-        if *s.sihks(db) != d.sihks {
-            s.set_sihks(db).to(d.sihks.clone());
-        }
-        if *s.hks(db) != d.hks {
-            s.set_hks(db).to(d.hks.clone());
-        }
-        if *s.descriptors(db) != wanted {
-            s.set_descriptors(db).to(wanted);
-        }
+        set_changed!(
+            db,
+            s,
+            mesh: set_mesh = p.mesh.clone(),
+            cloud: set_cloud = p.cloud.clone(),
+            laplacian: set_laplacian = p.laplacian.clone(),
+            eigen: set_eigen = p.eigen.clone(),
+            wks: set_wks = d.wks.clone(),
+            sihks: set_sihks = d.sihks.clone(),
+            hks: set_hks = d.hks.clone(),
+            descriptors: set_descriptors = wanted,
+        );
         if s.points(db) != p.cache.point_descriptors {
             s.set_points(db).to(p.cache.point_descriptors);
         }
@@ -267,24 +268,16 @@ impl Engine {
         if d.settings(db) != settings {
             d.set_settings(db).to(settings);
         }
-        if *d.shapes(db) != shapes {
-            d.set_shapes(db).to(shapes);
-        }
-        if *d.labels(db) != labels {
-            d.set_labels(db).to(labels);
-        }
-        if *d.learn(db) != p.learn {
-            d.set_learn(db).to(p.learn.clone());
-        }
-        if *d.eval(db) != p.eval {
-            d.set_eval(db).to(p.eval.clone());
-        }
-        if *d.combine(db) != p.pooling.combine {
-            d.set_combine(db).to(p.pooling.combine.clone());
-        }
-        if *d.imported(db) != imported {
-            d.set_imported(db).to(imported);
-        }
+        set_changed!(
+            db,
+            d,
+            shapes: set_shapes = shapes,
+            labels: set_labels = labels,
+            learn: set_learn = p.learn.clone(),
+            eval: set_eval = p.eval.clone(),
+            combine: set_combine = p.pooling.combine.clone(),
+            imported: set_imported = imported,
+        );
         d
     }
 

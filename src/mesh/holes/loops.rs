@@ -1,5 +1,6 @@
 //! Step 1: the boundary loops, traced on the faces' half-edges (module doc of `holes`).
 use super::super::Mesh;
+use super::after;
 use std::collections::HashMap;
 
 /// One directed half-edge of a face: `from → to` in face `face`; `count` faces share the
@@ -94,17 +95,6 @@ impl Topology {
             .halves
             .partition_point(|h| (h.from, h.to) <= (from, to));
         &self.halves[lo..hi]
-    }
-}
-
-/// The vertex after `v` in face `f` (`v` must be a corner).
-pub(super) fn after(f: &[u32; 3], v: u32) -> u32 {
-    if f[0] == v {
-        f[1]
-    } else if f[1] == v {
-        f[2]
-    } else {
-        f[0]
     }
 }
 

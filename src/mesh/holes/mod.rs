@@ -204,6 +204,16 @@ fn longest_sq(a: V3, b: V3, c: V3) -> f64 {
     let d = |p: V3, q: V3| dot(sub(p, q), sub(p, q));
     d(a, b).max(d(b, c)).max(d(c, a))
 }
+/// The vertex after `v` in face `f` (`v` must be a corner).
+fn after<T: Copy + PartialEq>(f: &[T; 3], v: T) -> T {
+    if f[0] == v {
+        f[1]
+    } else if f[1] == v {
+        f[2]
+    } else {
+        f[0]
+    }
+}
 /// Not (numerically) degenerate: area above [`SLIVER`] times the longest edge squared.
 fn proper(a: V3, b: V3, c: V3) -> bool {
     let area = 0.5 * norm(normal(a, b, c));

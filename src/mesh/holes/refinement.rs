@@ -5,8 +5,8 @@ use super::super::Mesh;
 use super::implicit::Implicit;
 use super::loops::Topology;
 use super::{
-    longest_sq, normal, proper, DENSITY, FACING_MIN, FIT_LOOP_POINTS, FIT_RING_POINTS, FLIP_SLACK,
-    MAX_REFINE_PASSES, MAX_RELAX_PASSES, RAY_REACH,
+    after, longest_sq, normal, proper, DENSITY, FACING_MIN, FIT_LOOP_POINTS, FIT_RING_POINTS,
+    FLIP_SLACK, MAX_REFINE_PASSES, MAX_RELAX_PASSES, RAY_REACH,
 };
 use crate::vec3::{add, cross, dot, norm, scale, sub, unit_or_zero, V3};
 use std::collections::HashMap;
@@ -116,8 +116,8 @@ impl Patch<'_> {
         else {
             return false;
         };
-        let c = after_usize(&self.faces[f1], b);
-        let d = after_usize(&self.faces[f2], a);
+        let c = after(&self.faces[f1], b);
+        let d = after(&self.faces[f2], a);
         if c == d || self.has_edge(c, d) {
             return false;
         }
@@ -188,16 +188,6 @@ impl Patch<'_> {
             }
             self.relax_all();
         }
-    }
-}
-
-pub(super) fn after_usize(f: &[usize; 3], v: usize) -> usize {
-    if f[0] == v {
-        f[1]
-    } else if f[1] == v {
-        f[2]
-    } else {
-        f[0]
     }
 }
 
