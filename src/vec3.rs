@@ -27,6 +27,12 @@ pub fn cross(a: V3, b: V3) -> V3 {
     ]
 }
 
+/// `|a − b|²`.
+pub fn dist2(a: V3, b: V3) -> f64 {
+    let d = sub(a, b);
+    dot(d, d)
+}
+
 pub fn norm(a: V3) -> f64 {
     dot(a, a).sqrt()
 }

@@ -9,6 +9,7 @@
 //! every interior point.
 use super::knn::Neighbourhoods;
 use super::local::{tangent_basis, Stars};
+use crate::vec3::{dot, sub};
 use spade::{DelaunayTriangulation, HasPosition, Point2, Triangulation};
 
 /// A projected neighbour: its position in the tangent plane and its index in the cloud.
@@ -110,15 +111,11 @@ pub fn delaunay_star(points: &[[f64; 3]], i: usize, of: &[u32], n: [f64; 3]) -> 
 /// one expression, so they see bit-identical coordinates.
 #[inline]
 fn project(points: &[[f64; 3]], c: [f64; 3], bx: [f64; 3], by: [f64; 3], j: u32) -> (f64, f64) {
-    let p = points[j as usize];
-    let v = [p[0] - c[0], p[1] - c[1], p[2] - c[2]];
-    let (x, y) = (
-        bx[0] * v[0] + bx[1] * v[1] + bx[2] * v[2],
-        by[0] * v[0] + by[1] * v[1] + by[2] * v[2],
-    );
+    let v = sub(points[j as usize], c);
+    let (x, y) = (dot(bx, v), dot(by, v));
     let r2 = x * x + y * y;
     if r2 > 0.0 {
-        let s = ((v[0] * v[0] + v[1] * v[1] + v[2] * v[2]) / r2).sqrt();
+        let s = (dot(v, v) / r2).sqrt();
         (x * s, y * s)
     } else {
         (x, y)

@@ -138,7 +138,7 @@ mod tests {
         for i in 0..pts.len() {
             let mut all: Vec<(f64, usize)> = (0..pts.len())
                 .filter(|&j| j != i)
-                .map(|j| (super::super::dist2(pts[i], pts[j]), j))
+                .map(|j| (crate::vec3::dist2(pts[i], pts[j]), j))
                 .collect();
             all.sort_by(|a, b| a.0.total_cmp(&b.0));
             let want: Vec<u32> = all[..7].iter().map(|&(_, j)| j as u32).collect();

@@ -37,12 +37,6 @@ pub enum CloudError {
     Invalid(String),
 }
 
-/// `|a − b|²`.
-pub(crate) fn dist2(a: [f64; 3], b: [f64; 3]) -> f64 {
-    let d = [a[0] - b[0], a[1] - b[1], a[2] - b[2]];
-    d[0] * d[0] + d[1] * d[1] + d[2] * d[2]
-}
-
 /// The axis-aligned bounding box (min, max) of `points` (±∞ for none).
 pub fn bounding_box(points: &[[f64; 3]]) -> ([f64; 3], [f64; 3]) {
     let mut lo = [f64::INFINITY; 3];
@@ -62,7 +56,7 @@ pub fn diagonal(points: &[[f64; 3]]) -> f64 {
         return 0.0;
     }
     let (lo, hi) = bounding_box(points);
-    dist2(lo, hi).sqrt()
+    crate::vec3::dist2(lo, hi).sqrt()
 }
 
 /// Rejects a non-finite coordinate (the first one, by index).

@@ -100,7 +100,7 @@ mod tests {
         let var: f64 = p
             .iter()
             .zip(&q)
-            .map(|(a, b)| crate::cloud::dist2(*a, *b))
+            .map(|(a, b)| crate::vec3::dist2(*a, *b))
             .sum::<f64>()
             / (3.0 * p.len() as f64);
         let sd = var.sqrt() / diag;
