@@ -259,27 +259,13 @@ fn python_package_passes_its_tests() {
     assert!(status.success(), "the Python package's pytest suite failed");
 }
 
-/// The tiny generated pipeline of python/tests/conftest.py (15 shapes, k = 24).
-const TINY: &str = r#"name = "tiny"
-[dataset]
-meshes = "data"
-labels = "data/demo.cla"
-[dataset.generate]
-classes = 3
-per_class = 5
-resolution = 32
-seed = 5
-[eigen]
-k = 24
-[learn]
-k = 2
-outdim = 12
-max_iter = 30
-[eval]
-train_ratio = 0.5
-splits = 2
-knn = 1
-"#;
+/// The README's demo pipeline (`pipelines/demo.toml`, 60 generated shapes), its data
+/// folder moved beside the copy.
+fn demo_pipeline() -> String {
+    let demo = std::fs::read_to_string(root().join("pipelines/demo.toml")).unwrap();
+    assert!(demo.contains("\"../data/demo"), "pipelines/demo.toml moved its data");
+    demo.replace("\"../data/demo", "\"data")
+}
 
 /// A JSON summary with the values of its timing keys (`seconds`, `shapes_per_second`:
 /// the only fields that legitimately differ between two builds) replaced by 0.
@@ -366,8 +352,8 @@ fn wheel_installs_and_runs_without_rust() {
     assert!(csd_py.is_file(), "the wheel installed no csd command");
 
     let dir = tempfile::tempdir().unwrap();
-    let pipeline = dir.path().join("tiny.toml");
-    std::fs::write(&pipeline, TINY).unwrap();
+    let pipeline = dir.path().join("demo.toml");
+    std::fs::write(&pipeline, demo_pipeline()).unwrap();
     // One build each, on caches of their own; the Rust binary first generates the data.
     let build = |csd: &Path, name: &str| {
         let d = dir.path();
@@ -383,7 +369,7 @@ fn wheel_installs_and_runs_without_rust() {
     assert_eq!(rs.2, Some(0), "csd build failed: {}", rs.1);
     let py = build(&csd_py, "py");
     assert_eq!(py.2, Some(0), "the wheel's csd build failed: {}", py.1);
-    assert!(rs.0.contains("\"shapes\": 15"), "{}", rs.0);
+    assert!(rs.0.contains("\"shapes\": 60"), "{}", rs.0);
     assert_eq!(without_timings(&py.0), without_timings(&rs.0));
     assert_eq!(py.1, rs.1, "stderr");
 
