@@ -335,7 +335,8 @@ pub struct EigenCfg {
     /// Relative residual tolerance of the eigensolver (see `spectral::eigen`).
     pub tol: f64,
     /// Spectrum slices solved in parallel per mesh (1 = one shift; 0 = chosen per mesh
-    /// from the Cholesky factor's size, `spectral::eigen::auto_slices`; see
+    /// from the Cholesky factor's size, never above 32,768 vertices,
+    /// `spectral::eigen::auto_slices`; see
     /// `spectral::slicing`). Part of the eigen key: the bits differ (to ~1e-13).
     pub slices: usize,
 }
