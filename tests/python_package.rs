@@ -263,7 +263,10 @@ fn python_package_passes_its_tests() {
 /// folder moved beside the copy.
 fn demo_pipeline() -> String {
     let demo = std::fs::read_to_string(root().join("pipelines/demo.toml")).unwrap();
-    assert!(demo.contains("\"../data/demo"), "pipelines/demo.toml moved its data");
+    assert!(
+        demo.contains("\"../data/demo"),
+        "pipelines/demo.toml moved its data"
+    );
     demo.replace("\"../data/demo", "\"data")
 }
 
