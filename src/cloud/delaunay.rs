@@ -63,32 +63,33 @@ pub fn sheet_of(nb: &Neighbourhoods, i: usize, link: usize) -> Vec<u32> {
             .ok()
             .map(|p| sorted[p].1)
     };
+    // Links among the members as a dense m × m matrix (m ≤ cloud.neighbors + 1), then a
+    // search from slot 0.
     let m = members.len();
-    let mut adj = vec![0u64; m];
+    let mut adj = vec![false; m * m];
     for (s, &u) in members.iter().enumerate() {
         for &v in &nb.of(u as usize)[..link] {
             if let Some(t) = slot(v) {
-                adj[s] |= 1 << t;
-                adj[t] |= 1 << s;
+                adj[s * m + t] = true;
+                adj[t * m + s] = true;
             }
         }
     }
-    let (mut seen, mut front) = (1u64, 1u64);
-    while front != 0 {
-        let mut next = 0u64;
-        let mut f = front;
-        while f != 0 {
-            let s = f.trailing_zeros() as usize;
-            f &= f - 1;
-            next |= adj[s];
+    let mut seen = vec![false; m];
+    seen[0] = true;
+    let mut stack = vec![0usize];
+    while let Some(s) = stack.pop() {
+        for t in 0..m {
+            if adj[s * m + t] && !seen[t] {
+                seen[t] = true;
+                stack.push(t);
+            }
         }
-        front = next & !seen;
-        seen |= next;
     }
     of.iter()
-        .enumerate()
-        .filter(|(s, _)| seen >> (s + 1) & 1 == 1)
-        .map(|(_, &v)| v)
+        .zip(&seen[1..])
+        .filter(|(_, &reached)| reached)
+        .map(|(&v, _)| v)
         .collect()
 }
 
@@ -508,6 +509,20 @@ mod tests {
             assert_eq!(sheet.len(), own, "point {i}");
         }
         assert!(mixed * 2 > interior, "the test needs mixed neighbourhoods");
+    }
+
+    /// More neighbours than a machine word has bits (`cloud.neighbors` goes to 128): one
+    /// sheet stays whole, two stay apart.
+    #[test]
+    fn the_sheet_rule_takes_any_neighbourhood_size() {
+        let (points, per) = two_sheets();
+        let nb = k_nearest(&points, 128).unwrap();
+        let i = 12 * 24 + 12;
+        let own = nb.of(i).iter().filter(|&&j| (j as usize) < per).count();
+        assert!(own < 128, "the test needs mixed neighbourhoods");
+        let sheet = sheet_of(&nb, i, SHEET_LINKS);
+        assert_eq!(sheet.len(), own);
+        assert!(sheet.iter().all(|&j| (j as usize) < per));
     }
 
     #[test]
