@@ -1,6 +1,6 @@
 //! What a raw cloud needs before its operator: duplicate points merged, outlier clusters
 //! dropped, noise projected onto a fitted surface.
-use super::knn::{k_nearest, Neighbourhoods};
+use super::knn::{k_nearest, restrict, Neighbourhoods};
 use super::local::{pca_normal_of, pca_plane, tangent_basis};
 use super::{check_finite, diagonal, CloudError};
 use crate::disjoint_sets::DisjointSets;
@@ -108,34 +108,48 @@ pub fn clean_cloud(
         points_in: points.len(),
         ..Default::default()
     };
-    let pts = merge_duplicates(points);
+    let k = params.neighbours.max(LINK_NEIGHBOURS);
+    let needed = k + 1;
+    // One neighbour query serves the merge (the rows' prefixes within the tolerance), the
+    // cluster rule and the off-surface rule (prefixes again) and the first projection
+    // pass; where points go, only the rows that held one are queried again.
+    let (mut pts, mut nb) = if points.len() > k {
+        let all = k_nearest(points, k)?;
+        let keep = merge_keep(points, &all);
+        let pts: Vec<[f64; 3]> = keep.iter().map(|&i| points[i]).collect();
+        let nb = if keep.len() == points.len() {
+            all
+        } else {
+            restrict(&all, &keep, &pts)?
+        };
+        (pts, Some(nb))
+    } else {
+        (merge_duplicates(points), None)
+    };
     report.merged = points.len() - pts.len();
-    let needed = params.neighbours.max(LINK_NEIGHBOURS) + 1;
-    if pts.len() < needed {
-        return Err(CloudError::TooFewPoints {
+    let too_few = |pts: &[[f64; 3]]| {
+        (pts.len() < needed).then_some(CloudError::TooFewPoints {
             points: pts.len(),
             needed,
-        });
+        })
+    };
+    if let Some(e) = too_few(&pts) {
+        return Err(e);
     }
-    // One neighbour query serves the cluster rule and the off-surface rule (a prefix of
-    // each row) and, when no point is dropped, the first projection pass.
-    let mut pts = pts;
-    let mut nb = None;
+    let mut all = match nb.take() {
+        Some(nb) => nb,
+        None => k_nearest(&pts, k)?,
+    };
     if params.largest_cluster {
-        let k = params.neighbours.max(LINK_NEIGHBOURS);
-        let mut all = k_nearest(&pts, k)?;
         let (keep, clusters) = largest_cluster(&all);
         if clusters > 1 {
             report.dropped_clusters = clusters - 1;
             report.dropped_points = pts.len() - keep.len();
             pts = keep.iter().map(|&i| pts[i]).collect();
-            if pts.len() < needed {
-                return Err(CloudError::TooFewPoints {
-                    points: pts.len(),
-                    needed,
-                });
+            if let Some(e) = too_few(&pts) {
+                return Err(e);
             }
-            all = k_nearest(&pts, k)?;
+            all = restrict(&all, &keep, &pts)?;
         }
         let off = off_surface(&pts, &all);
         if !off.is_empty() {
@@ -144,22 +158,15 @@ pub fn clean_cloud(
             for &i in &off {
                 drop[i] = true;
             }
-            pts = pts
-                .iter()
-                .zip(&drop)
-                .filter(|(_, &d)| !d)
-                .map(|(p, _)| *p)
-                .collect();
-            if pts.len() < needed {
-                return Err(CloudError::TooFewPoints {
-                    points: pts.len(),
-                    needed,
-                });
+            let keep: Vec<usize> = (0..pts.len()).filter(|&i| !drop[i]).collect();
+            pts = keep.iter().map(|&i| pts[i]).collect();
+            if let Some(e) = too_few(&pts) {
+                return Err(e);
             }
-        } else if all.k == params.neighbours {
-            nb = Some(all);
+            all = restrict(&all, &keep, &pts)?;
         }
     }
+    let mut nb = (all.k == params.neighbours).then_some(all);
     for _ in 0..params.denoise {
         let nb = match nb.take() {
             Some(nb) => nb,
@@ -172,12 +179,21 @@ pub fn clean_cloud(
 
 /// Step 1 of [`clean_cloud`].
 pub fn merge_duplicates(points: &[[f64; 3]]) -> Vec<[f64; 3]> {
-    let n = points.len();
-    let tol = MERGE_TOL_REL * diagonal(points);
-    let k = 8.min(n.saturating_sub(1));
+    let k = 8.min(points.len().saturating_sub(1));
     let Ok(nb) = k_nearest(points, k) else {
         return points.to_vec();
     };
+    merge_keep(points, &nb)
+        .into_iter()
+        .map(|i| points[i])
+        .collect()
+}
+
+/// The points that stay after step 1 (ascending), given each point's nearest neighbours:
+/// a point within the tolerance of an earlier one merges into it.
+fn merge_keep(points: &[[f64; 3]], nb: &Neighbourhoods) -> Vec<usize> {
+    let n = points.len();
+    let tol = MERGE_TOL_REL * diagonal(points);
     let mut rep: Vec<u32> = (0..n as u32).collect();
     for i in 0..n {
         for (&j, &d) in nb.of(i).iter().zip(nb.dist_of(i)) {
@@ -190,10 +206,7 @@ pub fn merge_duplicates(points: &[[f64; 3]]) -> Vec<[f64; 3]> {
             }
         }
     }
-    (0..n)
-        .filter(|&i| rep[i] as usize == i)
-        .map(|i| points[i])
-        .collect()
+    (0..n).filter(|&i| rep[i] as usize == i).collect()
 }
 
 /// Step 2 of [`clean_cloud`]: the indices of the largest linked cluster, ascending, and the

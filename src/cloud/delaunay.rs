@@ -28,9 +28,14 @@ impl HasPosition for Projected {
 /// The Delaunay star of every point (see the module doc), counter-clockwise in each point's
 /// tangent frame, the point first.
 pub fn delaunay_stars(points: &[[f64; 3]], nb: &Neighbourhoods, normals: &[[f64; 3]]) -> Stars {
-    Stars::collect(points.len(), |i| {
-        delaunay_star(points, i, &sheet_of(nb, i, SHEET_LINKS), normals[i])
-    })
+    Stars::collect_with(
+        points.len(),
+        || SheetScratch::new(points.len()),
+        |scratch, i| {
+            let sheet = scratch.sheet(nb, i, SHEET_LINKS);
+            delaunay_star(points, i, sheet, normals[i])
+        },
+    )
 }
 
 /// Links of the sheet rule ([`sheet_of`]): each point's 10 nearest, the cleaning's
@@ -49,48 +54,90 @@ pub const SHEET_LINKS: usize = super::clean::LINK_NEIGHBOURS;
 /// wrapping a thin part, is connected and stays whole. (Measured on the humans as clouds:
 /// CSD+LMNN 0.966 → 0.983, no-learning NN 0.81 → 0.83, with [`project`]'s radial distances.)
 pub fn sheet_of(nb: &Neighbourhoods, i: usize, link: usize) -> Vec<u32> {
-    let of = nb.of(i);
-    let link = link.min(nb.k);
-    // Members: i at slot 0, then its neighbours; `sorted` maps an index to its slot.
-    let mut members: Vec<u32> = Vec::with_capacity(of.len() + 1);
-    members.push(i as u32);
-    members.extend_from_slice(of);
-    let mut sorted: Vec<(u32, usize)> = members.iter().enumerate().map(|(s, &m)| (m, s)).collect();
-    sorted.sort_unstable();
-    let slot = |v: u32| {
-        sorted
-            .binary_search_by_key(&v, |e| e.0)
-            .ok()
-            .map(|p| sorted[p].1)
-    };
-    // Links among the members as a dense m × m matrix (m ≤ cloud.neighbors + 1), then a
-    // search from slot 0.
-    let m = members.len();
-    let mut adj = vec![false; m * m];
-    for (s, &u) in members.iter().enumerate() {
-        for &v in &nb.of(u as usize)[..link] {
-            if let Some(t) = slot(v) {
-                adj[s * m + t] = true;
-                adj[t * m + s] = true;
-            }
+    SheetScratch::new(nb.len()).sheet(nb, i, link).to_vec()
+}
+
+/// Working memory of the sheet rule, reused from point to point on one thread: `slot`
+/// maps a cloud index to its place among the current point's members (u32::MAX: not a
+/// member), so a link is found in O(1); links are rows of a bit matrix.
+pub struct SheetScratch {
+    slot: Vec<u32>,
+    members: Vec<u32>,
+    adj: Vec<u64>,
+    reached: Vec<u64>,
+    stack: Vec<u32>,
+    out: Vec<u32>,
+}
+
+impl SheetScratch {
+    /// Scratch for a cloud of `n` points.
+    pub fn new(n: usize) -> Self {
+        SheetScratch {
+            slot: vec![u32::MAX; n],
+            members: Vec::new(),
+            adj: Vec::new(),
+            reached: Vec::new(),
+            stack: Vec::new(),
+            out: Vec::new(),
         }
     }
-    let mut seen = vec![false; m];
-    seen[0] = true;
-    let mut stack = vec![0usize];
-    while let Some(s) = stack.pop() {
-        for t in 0..m {
-            if adj[s * m + t] && !seen[t] {
-                seen[t] = true;
-                stack.push(t);
+
+    /// [`sheet_of`] in this scratch: the neighbours of `i` on its sheet, in `nb`'s order.
+    pub fn sheet(&mut self, nb: &Neighbourhoods, i: usize, link: usize) -> &[u32] {
+        let of = nb.of(i);
+        let link = link.min(nb.k);
+        // Members: i at slot 0, then its neighbours.
+        self.members.clear();
+        self.members.push(i as u32);
+        self.members.extend_from_slice(of);
+        let m = self.members.len();
+        for (s, &u) in self.members.iter().enumerate() {
+            self.slot[u as usize] = s as u32;
+        }
+        let words = m.div_ceil(64);
+        self.adj.clear();
+        self.adj.resize(m * words, 0);
+        let (slot, adj) = (&self.slot[..], &mut self.adj[..]);
+        for (s, &u) in self.members.iter().enumerate() {
+            let (row, bit) = (s * words, 1u64 << (s % 64));
+            for &v in &nb.of(u as usize)[..link] {
+                let t = slot[v as usize] as usize;
+                if t < m {
+                    adj[row + t / 64] |= 1 << (t % 64);
+                    adj[t * words + s / 64] |= bit;
+                }
             }
         }
+        // A search from slot 0 over the rows of the bit matrix.
+        self.reached.clear();
+        self.reached.resize(words, 0);
+        self.reached[0] = 1;
+        self.stack.clear();
+        self.stack.push(0);
+        while let Some(s) = self.stack.pop() {
+            let row = &self.adj[s as usize * words..(s as usize + 1) * words];
+            for (w, (&links, seen)) in row.iter().zip(self.reached.iter_mut()).enumerate() {
+                let mut new = links & !*seen;
+                *seen |= new;
+                while new != 0 {
+                    self.stack.push((w * 64) as u32 + new.trailing_zeros());
+                    new &= new - 1;
+                }
+            }
+        }
+        for &u in &self.members {
+            self.slot[u as usize] = u32::MAX;
+        }
+        self.out.clear();
+        let reached = &self.reached;
+        self.out.extend(
+            of.iter()
+                .enumerate()
+                .filter(|&(s, _)| reached[(s + 1) / 64] >> ((s + 1) % 64) & 1 == 1)
+                .map(|(_, &v)| v),
+        );
+        &self.out
     }
-    of.iter()
-        .zip(&seen[1..])
-        .filter(|(_, &reached)| reached)
-        .map(|(&v, _)| v)
-        .collect()
 }
 
 /// The star of point `i` (neighbours `of`, normal `n`) in the Delaunay triangulation of
@@ -485,6 +532,67 @@ mod tests {
             }
         }
         (points, 24 * 24)
+    }
+
+    /// The sheet rule as first written: a dense boolean link matrix and a plain search.
+    fn sheet_by_matrix(nb: &Neighbourhoods, i: usize, link: usize) -> Vec<u32> {
+        let of = nb.of(i);
+        let mut members = vec![i as u32];
+        members.extend_from_slice(of);
+        let m = members.len();
+        let slot = |v: u32| members.iter().position(|&u| u == v);
+        let mut adj = vec![false; m * m];
+        for (s, &u) in members.iter().enumerate() {
+            for &v in &nb.of(u as usize)[..link.min(nb.k)] {
+                if let Some(t) = slot(v) {
+                    adj[s * m + t] = true;
+                    adj[t * m + s] = true;
+                }
+            }
+        }
+        let mut seen = vec![false; m];
+        seen[0] = true;
+        let mut stack = vec![0];
+        while let Some(s) = stack.pop() {
+            for t in 0..m {
+                if adj[s * m + t] && !seen[t] {
+                    seen[t] = true;
+                    stack.push(t);
+                }
+            }
+        }
+        of.iter()
+            .zip(&seen[1..])
+            .filter(|(_, &r)| r)
+            .map(|(&v, _)| v)
+            .collect()
+    }
+
+    /// The bit-matrix search with reused scratch gives the plain search's sheets, point
+    /// after point, for neighbourhoods below, at and above a machine word.
+    #[test]
+    fn the_sheet_rule_matches_a_plain_search() {
+        let (mut points, _) = two_sheets();
+        points.extend(
+            sphere(400, 3)
+                .iter()
+                .map(|p| [p[0] * 6.0 + 12.0, p[1] * 6.0 + 12.0, p[2] * 3.0 + 1.1]),
+        );
+        for k in [16, 30, 63, 64, 100] {
+            let nb = k_nearest(&points, k).unwrap();
+            let mut scratch = SheetScratch::new(points.len());
+            let mut partial = 0;
+            for i in 0..points.len() {
+                let want = sheet_by_matrix(&nb, i, SHEET_LINKS);
+                partial += (want.len() < k) as usize;
+                assert_eq!(
+                    scratch.sheet(&nb, i, SHEET_LINKS),
+                    &want[..],
+                    "k {k}, point {i}"
+                );
+            }
+            assert!(partial > 0, "k {k}: the test needs split neighbourhoods");
+        }
     }
 
     #[test]

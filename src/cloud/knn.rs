@@ -36,6 +36,27 @@ const CHUNK: usize = 512;
 /// The k nearest neighbours of every point, the point itself excluded (as geometry-central's
 /// `NearestNeighborFinder::kNearestNeighbors`). Needs more than k points, all finite.
 pub fn k_nearest(points: &[[f64; 3]], k: usize) -> Result<Neighbourhoods, CloudError> {
+    // Queries in Morton order: neighbouring queries walk the same tree nodes (about 1.5×
+    // faster than file order on a shuffled scan); rows are written back by index.
+    let order = morton_order(points);
+    let sorted = k_nearest_of(points, k, &order)?;
+    let n = points.len();
+    let mut index = vec![0u32; n * k];
+    let mut dist = vec![0.0f64; n * k];
+    for (r, &i) in order.iter().enumerate() {
+        index[i * k..(i + 1) * k].copy_from_slice(&sorted.index[r * k..(r + 1) * k]);
+        dist[i * k..(i + 1) * k].copy_from_slice(&sorted.dist[r * k..(r + 1) * k]);
+    }
+    Ok(Neighbourhoods { k, index, dist })
+}
+
+/// The k nearest neighbours of the points `queries` (indices into `points`), row r for
+/// `queries[r]`.
+fn k_nearest_of(
+    points: &[[f64; 3]],
+    k: usize,
+    queries: &[usize],
+) -> Result<Neighbourhoods, CloudError> {
     let n = points.len();
     if k == 0 || n <= k {
         return Err(CloudError::TooFewPoints {
@@ -46,10 +67,7 @@ pub fn k_nearest(points: &[[f64; 3]], k: usize) -> Result<Neighbourhoods, CloudE
     super::check_finite(points)?;
     let tree: ImmutableKdTree<f64, 3> = ImmutableKdTree::new_from_slice(points);
     let want = NonZero::new(k + 1).expect("k + 1 > 0");
-    // Queries in Morton order: neighbouring queries walk the same tree nodes (about 1.5×
-    // faster than file order on a shuffled scan); rows are written back by index.
-    let order = morton_order(points);
-    let rows: Vec<(Vec<u32>, Vec<f64>)> = order
+    let rows: Vec<(Vec<u32>, Vec<f64>)> = queries
         .par_chunks(CHUNK)
         .map(|chunk| {
             let mut idx = Vec::with_capacity(chunk.len() * k);
@@ -73,12 +91,48 @@ pub fn k_nearest(points: &[[f64; 3]], k: usize) -> Result<Neighbourhoods, CloudE
             (idx, dst)
         })
         .collect();
-    let mut index = vec![0u32; n * k];
-    let mut dist = vec![0.0f64; n * k];
-    for (chunk, (idx, dst)) in order.chunks(CHUNK).zip(rows) {
-        for (r, &i) in chunk.iter().enumerate() {
-            index[i * k..(i + 1) * k].copy_from_slice(&idx[r * k..(r + 1) * k]);
-            dist[i * k..(i + 1) * k].copy_from_slice(&dst[r * k..(r + 1) * k]);
+    let (mut index, mut dist) = (Vec::with_capacity(queries.len() * k), Vec::new());
+    dist.reserve(queries.len() * k);
+    for (idx, dst) in rows {
+        index.extend_from_slice(&idx);
+        dist.extend_from_slice(&dst);
+    }
+    Ok(Neighbourhoods { k, index, dist })
+}
+
+/// The neighbourhoods among the points `keep` (ascending indices into the cloud of `nb`;
+/// `kept` their positions, in that order), numbered as in `kept`. A row none of whose
+/// neighbours was dropped is already the answer (the k nearest of all points are the k
+/// nearest of any subset that holds them), renumbered; the other rows are queried again.
+pub fn restrict(
+    nb: &Neighbourhoods,
+    keep: &[usize],
+    kept: &[[f64; 3]],
+) -> Result<Neighbourhoods, CloudError> {
+    let k = nb.k;
+    let mut renumber = vec![u32::MAX; nb.len()];
+    for (new, &old) in keep.iter().enumerate() {
+        renumber[old] = new as u32;
+    }
+    let mut index = Vec::with_capacity(keep.len() * k);
+    let mut dist = Vec::with_capacity(keep.len() * k);
+    let mut lost = Vec::new();
+    for (new, &old) in keep.iter().enumerate() {
+        let row = nb.of(old);
+        if row.iter().all(|&j| renumber[j as usize] != u32::MAX) {
+            index.extend(row.iter().map(|&j| renumber[j as usize]));
+            dist.extend_from_slice(nb.dist_of(old));
+        } else {
+            index.extend(std::iter::repeat_n(0, k));
+            dist.extend(std::iter::repeat_n(0.0, k));
+            lost.push(new);
+        }
+    }
+    if !lost.is_empty() {
+        let again = k_nearest_of(kept, k, &lost)?;
+        for (r, &i) in lost.iter().enumerate() {
+            index[i * k..(i + 1) * k].copy_from_slice(&again.index[r * k..(r + 1) * k]);
+            dist[i * k..(i + 1) * k].copy_from_slice(&again.dist[r * k..(r + 1) * k]);
         }
     }
     Ok(Neighbourhoods { k, index, dist })
@@ -143,6 +197,29 @@ mod tests {
             all.sort_by(|a, b| a.0.total_cmp(&b.0));
             let want: Vec<u32> = all[..7].iter().map(|&(_, j)| j as u32).collect();
             assert_eq!(nb.of(i), &want[..], "point {i}");
+        }
+    }
+
+    /// Dropping points and renumbering the rows that kept all their neighbours, with the
+    /// others queried again, gives a fresh query's neighbourhoods.
+    #[test]
+    fn restricting_to_a_subset_matches_a_fresh_query() {
+        let pts: Vec<[f64; 3]> = (0..2000)
+            .map(|i| {
+                let t = i as f64;
+                [
+                    (t * 0.731).sin(),
+                    (t * 1.377).cos(),
+                    (t * 0.419).sin() * 0.5,
+                ]
+            })
+            .collect();
+        let nb = k_nearest(&pts, 12).unwrap();
+        for every in [2, 7, 1999] {
+            let keep: Vec<usize> = (0..pts.len()).filter(|i| i % every != 3).collect();
+            let kept: Vec<[f64; 3]> = keep.iter().map(|&i| pts[i]).collect();
+            let fresh = k_nearest(&kept, 12).unwrap();
+            assert_eq!(restrict(&nb, &keep, &kept).unwrap(), fresh, "every {every}");
         }
     }
 

@@ -121,7 +121,21 @@ impl Stars {
 
     /// The stars `star(i)` of points 0..n, computed in parallel, stored in index order.
     pub fn collect(n: usize, star: impl Fn(usize) -> Vec<[u32; 3]> + Sync + Send) -> Stars {
-        let per: Vec<Vec<[u32; 3]>> = (0..n).into_par_iter().with_min_len(64).map(star).collect();
+        Self::collect_with(n, || (), |_, i| star(i))
+    }
+
+    /// [`Stars::collect`] with per-task scratch made by `init` (the result does not depend
+    /// on how the points are split into tasks).
+    pub fn collect_with<S>(
+        n: usize,
+        init: impl Fn() -> S + Sync + Send,
+        star: impl Fn(&mut S, usize) -> Vec<[u32; 3]> + Sync + Send,
+    ) -> Stars {
+        let per: Vec<Vec<[u32; 3]>> = (0..n)
+            .into_par_iter()
+            .with_min_len(64)
+            .map_init(init, star)
+            .collect();
         let mut offsets = Vec::with_capacity(n + 1);
         offsets.push(0);
         let mut tris = Vec::with_capacity(per.iter().map(Vec::len).sum());
