@@ -319,6 +319,8 @@ pub fn summarise(timings: &[ShapeTiming]) -> Vec<ClassSummary> {
                     residual_check: med(&|t| t.eigen_phases.residual_check),
                     factor_values: med(&|t| t.eigen_phases.factor_values as f64) as usize,
                     supernodal: g.iter().any(|t| t.eigen_phases.supernodal),
+                    cycles: med(&|t| t.eigen_phases.cycles as f64) as usize,
+                    early_exits: med(&|t| t.eigen_phases.early_exits as f64) as usize,
                 },
             }
         })

@@ -65,13 +65,16 @@ pub fn run(a: BenchArgs) -> anyhow::Result<()> {
             .map_err(anyhow::Error::msg)?;
         if !a.json {
             eprintln!(
-                "{}: {} vertices, eigen {:.3} s wall, {:.3} s cpu ({} iterations, {} slice{}, \
-                 {} factor of {:.1} values per vertex)",
+                "{}: {} vertices, eigen {:.3} s wall, {:.3} s cpu ({} iterations in {} cycle{}, \
+                 {} ended early, {} slice{}, {} factor of {:.1} values per vertex)",
                 f.display(),
                 t.vertices,
                 t.eigen,
                 t.eigen_cpu.unwrap_or(f64::NAN),
                 t.iterations,
+                t.eigen_phases.cycles,
+                if t.eigen_phases.cycles == 1 { "" } else { "s" },
+                t.eigen_phases.early_exits,
                 t.slices,
                 if t.slices == 1 { "" } else { "s" },
                 if t.eigen_phases.supernodal {

@@ -1,6 +1,7 @@
 //! The k smallest eigenpairs of A φ = λ B φ (PAPER.md §1): chooses the path (dense for
 //! small n, one shift-invert Lanczos run, or parallel spectrum slices) and states the
 //! bounds on the work, whatever the spectrum. The iteration is in [`super::lanczos`].
+pub use super::lanczos::EARLY_EXIT_MIN_N;
 use super::lanczos::{lanczos_on, run_memory, run_step_bound, Analysis};
 use super::problem::{check_laplacian, check_null_space};
 use super::{dense, slicing, Laplacian, SpectralError};
@@ -21,7 +22,11 @@ pub const DEFAULT_BLOCK: usize = 8;
 /// new block is B-orthogonalised twice as dense matrix products ("twice is enough"): first
 /// against the blocks the recurrence couples it to, then against the whole basis; Rayleigh–Ritz with a dense symmetric EVD; thick restart keeps the
 /// best Ritz vectors; pairs passing the residual test ‖Aφ − λBφ‖₂ ≤ tol·(|λ| + ‖A‖₁)·‖φ‖_B
-/// (‖A‖₁ = max absolute column sum) are locked. An eigenvalue of multiplicity ≥ the block
+/// (‖A‖₁ = max absolute column sum) are locked. From [`EARLY_EXIT_MIN_N`] rows on, a cycle
+/// ends as soon as the Lanczos relation shows every wanted Ritz pair below half the
+/// tolerance (exact residuals of all Ritz pairs from b sparse products and a b×b Gram
+/// matrix), instead of always filling the basis; the explicit test still decides, and one
+/// estimate it contradicts switches the run back to full cycles. An eigenvalue of multiplicity ≥ the block
 /// width triggers another pass from a fresh random block, deflated against the locked
 /// vectors, so all copies are found (at most ⌈k/b⌉ + 2 such passes: see the bounds below). The start block is a fixed-seed ChaCha8 stream: results
 /// are deterministic. Small problems (n < 200 or n ≤ 2k + 32) use the dense path

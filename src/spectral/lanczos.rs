@@ -593,9 +593,11 @@ pub(crate) fn lanczos_run(
     let mut arrow_end = 0usize; // active columns kept at the last restart (0 at a fresh start)
     let mut cycle = 0usize;
     let mut empty_rounds = 0usize;
+    let mut early = EarlyExit::new(n, k, target.exact);
 
     loop {
         let nl = locked.len();
+        early.new_cycle();
         clock = Instant::now();
         // Expand: apply C to the pending block, orthogonalise, append the next block.
         while ma + b <= m_max {
@@ -635,7 +637,30 @@ pub(crate) fn lanczos_run(
             let dst = (nl + ma + b) * n;
             v[dst..dst + b * n].copy_from_slice(&wbuf);
             ma += b;
+            lap_time(&mut clock, &mut phases.orthogonalise);
+            if early.armed(round, nl, ma, m_max, b)
+                && early.converged(
+                    a,
+                    mass,
+                    &op.sqrt_mass,
+                    shift,
+                    norm_a,
+                    params.tol,
+                    (&h, ld, ma, b),
+                    &v[(nl + ma) * n..(nl + ma + b) * n],
+                    k - nl,
+                    (&mut wbuf, &mut xbuf[..n]),
+                )?
+            {
+                early.taken = true;
+                phases.early_exits += 1;
+            }
+            lap_time(&mut clock, &mut phases.projected_evd);
+            if early.taken {
+                break;
+            }
         }
+        phases.cycles += 1;
 
         // Rayleigh–Ritz on the complete active part, Ritz values descending.
         let evd = ProjectedEvd::compute(&h, ld, ma)?;
@@ -791,6 +816,12 @@ pub(crate) fn lanczos_run(
         if round == 0 && members.len() >= k {
             round_over = true;
         }
+        if early.taken && members.len() < k {
+            // The estimate promised more than the explicit test found: full cycles from
+            // here on, so a misleading estimate costs one restart at most.
+            early.enabled = false;
+        }
+        early.taken = false;
         let mut done = false;
         let mut new_round = false;
         if target.exact {
@@ -915,6 +946,181 @@ pub(crate) fn lanczos_run(
         ma = nk;
         arrow_end = nk;
     }
+}
+
+/// From this many rows on, a one-shift run checks after every block step (once the
+/// active basis holds [`EARLY_MIN_FACTOR`] times the missing pairs) whether all wanted Ritz
+/// pairs already meet the tolerance, and if so ends the cycle there instead of filling the
+/// basis to m_max. Below it (the per-shape path of a build on the 5k–7k humans) cycles
+/// always run to the full basis, bit for bit as before.
+pub const EARLY_EXIT_MIN_N: usize = 16_384;
+/// Active basis, in multiples of the pairs still missing, before the early test starts.
+const EARLY_MIN_FACTOR: f64 = 1.5;
+/// The estimate must be below this fraction of the tolerance (it uses λ = σ + 1/θ, the
+/// explicit test the Rayleigh quotient).
+const EARLY_SAFETY: f64 = 0.5;
+
+/// The early convergence test of a one-shift run (see [`EARLY_EXIT_MIN_N`]).
+///
+/// With V the active basis, H = VᵀCV and P the pending block, the block Lanczos relation
+/// C V = V H + P R Eᵀ (R the last coupling, E the last b columns of the identity) gives, for
+/// a Ritz pair H y = θ y, x = V y: C x − θ x = P s with s = R·(last b entries of y). With
+/// φ = B^{-1/2} x and K = A − σB this is exactly (A − λ̃B) φ = −(1/θ)·K B^{-1/2} P s,
+/// λ̃ = σ + 1/θ, so every Ritz pair's residual follows from U = K B^{-1/2} P (b sparse
+/// products) and the b×b Gram matrix G = UᵀU: ‖(A − λ̃B)φ‖ = √(sᵀGs)/|θ|, with ‖φ‖_B = 1.
+/// The cost per test is one dense EVD of H and O(nnz(A)·b + n·b²); the explicit test of
+/// the Ritz vectors still decides what is locked.
+struct EarlyExit {
+    enabled: bool,
+    /// The current cycle ended early (cleared after its residual test).
+    taken: bool,
+    k: usize,
+    /// This cycle's last test: active columns and the worst estimate / tol.
+    last: Option<(usize, f64)>,
+    /// No test before the active basis holds this many columns.
+    next_ma: usize,
+}
+
+impl EarlyExit {
+    fn new(n: usize, k: usize, exact: bool) -> Self {
+        let forced = EARLY_EXIT_OVERRIDE.with(|c| c.get());
+        let on = match forced {
+            Some(on) => on,
+            None => n >= EARLY_EXIT_MIN_N,
+        };
+        EarlyExit {
+            enabled: on && !exact,
+            taken: false,
+            k,
+            last: None,
+            next_ma: 0,
+        }
+    }
+
+    fn new_cycle(&mut self) {
+        self.last = None;
+        self.next_ma = 0;
+    }
+
+    /// Whether to test after the step that made `ma` active columns.
+    fn armed(&self, round: usize, nl: usize, ma: usize, m_max: usize, b: usize) -> bool {
+        let missing = self.k.saturating_sub(nl);
+        self.enabled
+            && round == 0
+            && missing > 0
+            && ma + b <= m_max
+            && ma >= self.next_ma
+            && ma as f64 >= EARLY_MIN_FACTOR * missing as f64
+            && ma >= missing + b
+    }
+
+    /// Schedules the next test from the worst ratio estimate/tol `worst` at `ma` columns:
+    /// residuals fall about geometrically per step, so with the rate seen since this
+    /// cycle's previous test the next one comes at ~70% of the predicted steps (two
+    /// steps on when no rate is known yet).
+    fn schedule(&mut self, ma: usize, b: usize, worst: f64) {
+        let steps = match self.last {
+            Some((ma0, w0)) if worst < w0 && ma > ma0 && worst.is_finite() => {
+                let per_step = (worst / w0).ln() / ((ma - ma0) / b) as f64;
+                let need = (EARLY_SAFETY / worst).ln() / per_step;
+                ((0.7 * need) as usize).clamp(1, 64)
+            }
+            _ => 2,
+        };
+        self.last = Some((ma, worst));
+        self.next_ma = ma + steps * b;
+    }
+
+    /// True if the `want` Ritz pairs of largest |θ| all have an estimated scaled residual
+    /// below EARLY_SAFETY·tol. `proj` is (H, its leading dimension, ma, b); `pending` the
+    /// n×b pending block; `work` an n×b and an n scratch.
+    #[allow(clippy::too_many_arguments)]
+    fn converged(
+        &mut self,
+        a: &SymCsc,
+        mass: &[f64],
+        sqrt_mass: &[f64],
+        shift: f64,
+        norm_a: f64,
+        tol: f64,
+        proj: (&[f64], usize, usize, usize),
+        pending: &[f64],
+        want: usize,
+        work: (&mut [f64], &mut [f64]),
+    ) -> Result<bool, SpectralError> {
+        let (h, ld, ma, b) = proj;
+        let n = a.n;
+        let evd = ProjectedEvd::compute(h, ld, ma)?;
+        let order = evd.descending();
+        let (u, phi) = work;
+        for p in 0..b {
+            let col = &pending[p * n..(p + 1) * n];
+            for ((f, &x), &w) in phi.iter_mut().zip(col).zip(sqrt_mass) {
+                *f = x / w;
+            }
+            let up = &mut u[p * n..(p + 1) * n];
+            a.mul(phi, up);
+            for ((y, &f), &m) in up.iter_mut().zip(phi.iter()).zip(mass) {
+                *y -= shift * m * f;
+            }
+        }
+        let mut g = vec![0.0f64; b * b];
+        for p in 0..b {
+            for q in 0..=p {
+                let d = dot(&u[p * n..(p + 1) * n], &u[q * n..(q + 1) * n]);
+                g[p + q * b] = d;
+                g[q + p * b] = d;
+            }
+        }
+        let mut s = vec![0.0f64; b];
+        let mut worst = 0.0f64;
+        for &i in order.iter().take(want.min(ma)) {
+            let theta = evd.values[i];
+            if theta == 0.0 {
+                worst = f64::INFINITY;
+                break;
+            }
+            let y = &evd.vectors[i * ma..(i + 1) * ma];
+            for (p, sp) in s.iter_mut().enumerate() {
+                *sp = (0..b)
+                    .map(|q| h[(ma + p) + (ma - b + q) * ld] * y[ma - b + q])
+                    .sum();
+            }
+            let mut sgs = 0.0;
+            for p in 0..b {
+                for q in 0..b {
+                    sgs += s[p] * g[p + q * b] * s[q];
+                }
+            }
+            let lambda = shift + 1.0 / theta;
+            let est = sgs.max(0.0).sqrt() / (theta.abs() * (lambda.abs() + norm_a));
+            if est.is_nan() {
+                worst = f64::INFINITY;
+                break;
+            }
+            worst = worst.max(est / tol);
+        }
+        if worst <= EARLY_SAFETY {
+            return Ok(true);
+        }
+        self.schedule(ma, b, worst);
+        Ok(false)
+    }
+}
+
+thread_local! {
+    /// Tests force the early test on (or off) whatever n is.
+    static EARLY_EXIT_OVERRIDE: std::cell::Cell<Option<bool>> = const { std::cell::Cell::new(None) };
+}
+
+/// Runs `f` with the early convergence test forced on or off (tests only: the solver
+/// path then does not depend on n).
+#[cfg(test)]
+pub(crate) fn with_early_exit<R>(on: bool, f: impl FnOnce() -> R) -> R {
+    EARLY_EXIT_OVERRIDE.with(|c| c.set(Some(on)));
+    let r = f();
+    EARLY_EXIT_OVERRIDE.with(|c| c.set(None));
+    r
 }
 
 /// Candidates whose residual is tested together (one pass over A for all of them; a

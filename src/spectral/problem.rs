@@ -128,6 +128,10 @@ pub struct EigenPhases {
     pub factor_values: usize,
     /// Whether the factor is supernodal (else simplicial).
     pub supernodal: bool,
+    /// Restart cycles (Rayleigh–Ritz with an explicit residual test), summed over slices.
+    pub cycles: usize,
+    /// Cycles ended early because the wanted pairs' estimated residuals met the tolerance.
+    pub early_exits: usize,
 }
 
 impl EigenPhases {
@@ -149,6 +153,8 @@ impl EigenPhases {
         self.residual_check += o.residual_check;
         self.factor_values = self.factor_values.max(o.factor_values);
         self.supernodal |= o.supernodal;
+        self.cycles += o.cycles;
+        self.early_exits += o.early_exits;
     }
 }
 

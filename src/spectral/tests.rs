@@ -1358,3 +1358,81 @@ fn large_meshes_are_never_sliced_automatically() {
     assert_eq!(eigen::auto_slices(n + 1, 10 * (n + 1), 100), 1);
     assert_eq!(eigen::auto_slices(n, 30 * n, 100), 1);
 }
+
+// ------------------------------------------------- early end of a restart cycle ------
+
+#[test]
+fn early_cycle_end_matches_dense_path_with_fewer_steps() {
+    // The early test is forced on below its size threshold: same eigenvalues as the dense
+    // path to 1e-10, every pair verified, and fewer block steps than full cycles.
+    let lap = cotangent_laplacian(&bumpy_sphere(3)).unwrap();
+    let params = EigenParams::new(40);
+    let early = lanczos::with_early_exit(true, || lanczos_eigenpairs(&lap, &params, 8)).unwrap();
+    let full = lanczos::with_early_exit(false, || lanczos_eigenpairs(&lap, &params, 8)).unwrap();
+    let de = dense_eigenpairs(&lap, 40).unwrap();
+    assert!(
+        early.stats.phases.early_exits >= 1,
+        "{:?}",
+        early.stats.phases
+    );
+    assert_eq!(full.stats.phases.early_exits, 0);
+    assert!(
+        early.stats.iterations < full.stats.iterations,
+        "early {} full {}",
+        early.stats.iterations,
+        full.stats.iterations
+    );
+    let scale = de.values[1];
+    for j in 0..40 {
+        assert!(
+            rel_close(early.values[j], de.values[j], 1e-10, scale),
+            "λ{j}: early {} dense {}",
+            early.values[j],
+            de.values[j]
+        );
+    }
+    check_pairs(&lap, &early, params.tol);
+}
+
+#[test]
+fn early_cycle_end_keeps_every_multiplicity() {
+    // The unit sphere's l(l+1) groups are wider than a block of 4: copies the first
+    // Krylov space cannot hold come from the deflated rounds, which an early end of the
+    // first round's cycles must not cut short.
+    let lap = cotangent_laplacian(&icosphere(3)).unwrap();
+    let params = EigenParams::new(36);
+    let early = lanczos::with_early_exit(true, || lanczos_eigenpairs(&lap, &params, 4)).unwrap();
+    let de = dense_eigenpairs(&lap, 36).unwrap();
+    assert!(
+        early.stats.phases.early_exits >= 1,
+        "{:?}",
+        early.stats.phases
+    );
+    let scale = de.values[1];
+    for j in 0..36 {
+        assert!(
+            rel_close(early.values[j], de.values[j], 1e-10, scale),
+            "λ{j}: early {} dense {}",
+            early.values[j],
+            de.values[j]
+        );
+    }
+    check_pairs(&lap, &early, params.tol);
+}
+
+#[test]
+fn small_meshes_keep_full_cycles_bit_for_bit() {
+    // Below EARLY_EXIT_MIN_N (the 5k–7k meshes of a build) the default path is the one
+    // with full cycles, to the last bit.
+    let lap = cotangent_laplacian(&bumpy_sphere(4)).unwrap();
+    assert!(lap.n() < lanczos::EARLY_EXIT_MIN_N);
+    let params = EigenParams {
+        slices: 1,
+        ..EigenParams::new(30)
+    };
+    let auto = smallest_eigenpairs(&lap, &params).unwrap();
+    let full = lanczos::with_early_exit(false, || smallest_eigenpairs(&lap, &params)).unwrap();
+    assert_eq!(auto.stats.phases.early_exits, 0);
+    assert_eq!(auto.values, full.values);
+    assert_eq!(auto.vectors, full.vectors);
+}
