@@ -8,6 +8,10 @@
 //! So B-orthogonalisation of φ is plain orthogonalisation of x. The largest eigenvalues θ of
 //! C give λ = σ + 1/θ; the returned λ is the Rayleigh quotient φᵀAφ / φᵀBφ of the final
 //! vector, which is accurate to the square of the vector error.
+//!
+//! Above [`EARLY_EXIT_MIN_N`] rows a restart cycle may end before the basis is full, when
+//! the Lanczos relation shows every wanted Ritz pair converged (`EarlyExit`): the
+//! second cycle of a k = 100 run then takes ~12 block steps instead of 20.
 use super::factor::{ShiftInvert, ShiftedPattern};
 use super::problem::{effective_shift, EigenParams, EigenPhases, EigenStats, Eigenpairs, SymCsc};
 use super::{dense, Laplacian, SpectralError};
