@@ -1,6 +1,6 @@
 //! Time the point-cloud stage and its operator, part by part (median over the files).
-//! Run with `RAYON_NUM_THREADS=1` for one core, as `bench/robust_cloud_time.py` runs the
-//! reference:
+//! Run with `RAYON_NUM_THREADS=1` for one core, as `bench/robust_cloud_time.py` times the
+//! reference (robust-laplacian in Python):
 //!
 //!     RAYON_NUM_THREADS=1 cargo run --release --example cloud_stage -- FILES...
 //!
