@@ -217,6 +217,14 @@ pub(crate) fn sliced_on(
     let max_sqrt_mass = sqrt_mass.iter().copied().fold(0.0, f64::max);
     if !lowdin_step(&mut x, n, &mut pairs, norm_a, max_sqrt_mass, params.tol) {
         let fixed = rayleigh_ritz(a, mass, sqrt_mass, norm_a, &mut x, n)?;
+        // The Ritz vectors of the union mix slices; where that leaves a pair above the
+        // tolerance, the caller's one-shift run answers instead.
+        if let Some(p) = fixed.iter().find(|p| !(p.1 <= params.tol)) {
+            return Err(SpectralError::Factorization(format!(
+                "a Rayleigh–Ritz across slices left a residual of {:e}",
+                p.1
+            )));
+        }
         pairs = fixed;
     }
     let mut order: Vec<usize> = (0..pairs.len()).collect();
