@@ -1,5 +1,5 @@
 //! Algorithm versions: bump one when its stage's output changes for the same inputs.
-pub const MESH: u32 = 3;
+pub const MESH: u32 = 4;
 /// The point-cloud stage (stored under the `mesh` stage: a cleaned cloud is a mesh without
 /// faces).
 pub const CLOUD: u32 = 2;

@@ -93,6 +93,16 @@
 //! figures of `examples/holes_measure.rs` (human meshes, patches of 0.5–10% of the faces
 //! cut out and refilled), quoted on the constant. Loops above [`MAX_EDGES_LIMIT`] are never
 //! filled.
+//!
+//! A second rule, independent of resolution: a loop whose least-area triangulation (a
+//! lower bound of any fill's area) covers more than [`MAX_CAP_SHARE`] (15%) of the
+//! mesh's area is an opening by design and stays open ([`HoleReport::openings`]). At the
+//! humans' resolution the loop length alone closed a hemispherical bowl's rim (cap 50% of
+//! the surface), both rims of a lid's gap (~20%) and a bunny-like base (~10%): all under
+//! 300 edges. The scan holes of the messy humans (1–4% of the area each) are far below
+//! 15%; the second rule closes the base and leaves the bowl and the lid's gap open (test
+//! `openings_by_design_stay_open`). Planarity was not used: a scan hole on a flat patch is
+//! as planar as a cut.
 mod fairing;
 mod implicit;
 mod loops;
@@ -190,6 +200,9 @@ const FIT_REACH: f64 = 2.0;
 const FACING_MIN: f64 = 0.5;
 /// Surface refinement: how far (× the longest edge) a split may move onto the surface.
 const RAY_REACH: f64 = 2.0;
+/// A loop whose least-area cap covers more than this share of the mesh's area is an
+/// opening by design, left open whatever its length (module doc, `max_edges`).
+pub const MAX_CAP_SHARE: f64 = 0.15;
 /// Relative area difference below which two candidates tie.
 const AREA_TIE: f64 = 1e-10;
 
@@ -227,11 +240,17 @@ fn proper(a: V3, b: V3, c: V3) -> bool {
 /// out-of-range or repeated index are kept but ignored for the topology, and loops that
 /// cannot be filled cleanly are left as they are and counted in the report.
 pub fn fill_holes(mesh: &Mesh, max_edges: usize) -> (Mesh, HoleReport) {
-    fill_holes_with(mesh, max_edges, true)
+    fill_holes_with(mesh, max_edges, MAX_CAP_SHARE, true)
 }
 
-/// [`fill_holes`], with the surface fit (steps 4 and 6) or without it (fairing only).
-fn fill_holes_with(mesh: &Mesh, max_edges: usize, surface_fit: bool) -> (Mesh, HoleReport) {
+/// [`fill_holes`], with the largest cap share `max_share` (module doc, `max_edges`), with
+/// the surface fit (steps 4 and 6) or without it (fairing only).
+fn fill_holes_with(
+    mesh: &Mesh,
+    max_edges: usize,
+    max_share: f64,
+    surface_fit: bool,
+) -> (Mesh, HoleReport) {
     let max_edges = max_edges.min(MAX_EDGES_LIMIT);
     let topo = Topology::new(mesh);
     let (loops, untraced) = trace_loops(mesh, &topo);
@@ -258,6 +277,16 @@ fn fill_holes_with(mesh: &Mesh, max_edges: usize, surface_fit: bool) -> (Mesh, H
     }
     let diag2: f64 = (0..3).map(|d| (hi[d] - lo[d]).powi(2)).sum();
     let min_area = ZERO_AREA_REL * diag2;
+    let max_cap = max_share
+        * mesh
+            .faces
+            .iter()
+            .filter(|f| valid_face(f, n))
+            .map(|f| {
+                let [a, b, c] = f.map(|k| mesh.vertices[k as usize]);
+                triangle_area(a, b, c)
+            })
+            .sum::<f64>();
 
     let mut out = mesh.clone();
     for lp in loops {
@@ -266,8 +295,13 @@ fn fill_holes_with(mesh: &Mesh, max_edges: usize, surface_fit: bool) -> (Mesh, H
             report.open.push(m);
             continue;
         }
-        match fill_loop(mesh, &topo, lp, out.vertices.len(), min_area, surface_fit) {
-            Some(Filled {
+        let limits = Limits {
+            min_area,
+            max_cap,
+            surface_fit,
+        };
+        match fill_loop(mesh, &topo, lp, out.vertices.len(), &limits) {
+            Fill::Done(Filled {
                 vertices,
                 faces,
                 reoriented,
@@ -281,10 +315,28 @@ fn fill_holes_with(mesh: &Mesh, max_edges: usize, surface_fit: bool) -> (Mesh, H
                 out.vertices.extend(vertices);
                 out.faces.extend(faces);
             }
-            None => report.skipped.push(m),
+            Fill::Opening => report.openings.push(m),
+            Fill::Skipped => report.skipped.push(m),
         }
     }
     (out, report)
+}
+
+/// What [`fill_loop`] may not exceed or go below.
+struct Limits {
+    /// Least face area (repair's zero-area threshold).
+    min_area: f64,
+    /// Largest area of the least-area cap over the loop (else an opening by design).
+    max_cap: f64,
+    /// Whether to fit a surface (steps 4 and 6).
+    surface_fit: bool,
+}
+
+enum Fill {
+    Done(Filled),
+    /// Left open: the cap would cover more than [`MAX_CAP_SHARE`] of the surface.
+    Opening,
+    Skipped,
 }
 
 struct Filled {
@@ -295,7 +347,49 @@ struct Filled {
 }
 
 /// Fills one loop; new vertices are numbered from `first_new`.
-fn fill_loop(
+fn fill_loop(mesh: &Mesh, topo: &Topology, lp: Loop, first_new: usize, limits: &Limits) -> Fill {
+    let (min_area, surface_fit) = (limits.min_area, limits.surface_fit);
+    // A three-edge loop is never an opening (and may be a lone triangle's own boundary).
+    if lp.verts.len() > 3 {
+        if let Some(cap) = least_cap(mesh, &lp) {
+            if cap > limits.max_cap {
+                return Fill::Opening;
+            }
+        }
+    }
+    match fill_loop_inner(mesh, topo, lp, first_new, min_area, surface_fit) {
+        Some(f) => Fill::Done(f),
+        None => Fill::Skipped,
+    }
+}
+
+/// The area of the least-area triangulation of the loop's polygon (O(m³) dynamic
+/// program; a lower bound of any fill's area), `None` if a coordinate is not finite.
+fn least_cap(mesh: &Mesh, lp: &Loop) -> Option<f64> {
+    let p: Vec<V3> = lp
+        .verts
+        .iter()
+        .map(|&v| mesh.vertices[v as usize])
+        .collect();
+    if p.iter().flatten().any(|x| !x.is_finite()) {
+        return None;
+    }
+    let m = p.len();
+    // best[i][k]: least area of the polygon p[i..=k], k ≥ i + 1.
+    let mut best = vec![0.0f64; m * m];
+    for len in 2..m {
+        for i in 0..m - len {
+            let k = i + len;
+            best[i * m + k] = (i + 1..k)
+                .map(|j| best[i * m + j] + best[j * m + k] + triangle_area(p[i], p[j], p[k]))
+                .fold(f64::INFINITY, f64::min);
+        }
+    }
+    Some(best[m - 1])
+}
+
+/// [`fill_loop`] past the opening check.
+fn fill_loop_inner(
     mesh: &Mesh,
     topo: &Topology,
     lp: Loop,

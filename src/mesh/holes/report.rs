@@ -11,6 +11,10 @@ pub struct HoleReport {
     pub filled: Vec<usize>,
     /// Edge counts of the loops left open because they have more than `max_edges` edges.
     pub open: Vec<usize>,
+    /// Edge counts of the loops left open because the least-area patch over them would
+    /// cover more than [`MAX_CAP_SHARE`](super::MAX_CAP_SHARE) of the mesh's area: an
+    /// opening by design (a bowl's rim, a lid's gap), not a scan hole.
+    pub openings: Vec<usize>,
     /// Edge counts of the loops traced but not filled: a vertex repeated along the loop, a
     /// tie of orientations, a triangle that would duplicate a face, non-finite coordinates,
     /// or no triangulation without degenerate triangles.
@@ -74,6 +78,14 @@ impl fmt::Display for HoleReport {
                 "left {} of {} edges open",
                 plural(self.open.len(), "boundary", "boundaries"),
                 list(&self.open)
+            ));
+        }
+        if !self.openings.is_empty() {
+            parts.push(format!(
+                "left {} of {} edges open (a cap over {:.0}% of the surface)",
+                plural(self.openings.len(), "opening", "openings"),
+                list(&self.openings),
+                100.0 * super::MAX_CAP_SHARE
             ));
         }
         if !self.skipped.is_empty() {

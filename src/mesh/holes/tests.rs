@@ -209,7 +209,9 @@ fn hole_wrapping_a_tube_is_refilled_round() {
     let cuts = [0.2, 0.4, 0.6].map(|f| (f, tube_with_disc_cut(f * std::f64::consts::PI * 0.3)));
     let shares = [0.1, 0.2].map(|a| (a, tube_with_area_cut(a)));
     for (frac, holed) in cuts.into_iter().chain(shares) {
-        let (out, report) = fill_holes(&holed, DEFAULT_MAX_EDGES);
+        // The tube alone is a limb without its body: the widest cut's least cap is above
+        // MAX_CAP_SHARE of it (an opening by the second rule), lifted here.
+        let (out, report) = fill_holes_with(&holed, DEFAULT_MAX_EDGES, f64::INFINITY, true);
         assert_eq!(report.filled.len(), 1, "{frac}: {report}");
         assert_eq!(report.on_surface, 1, "{frac}: {report}");
         assert!(closed_and_oriented(&out), "{frac}");
@@ -220,7 +222,7 @@ fn hole_wrapping_a_tube_is_refilled_round() {
             .collect();
         let worst = dev.iter().copied().fold(0.0, f64::max);
         let mean = dev.iter().sum::<f64>() / dev.len() as f64;
-        let (faired, _) = fill_holes_with(&holed, DEFAULT_MAX_EDGES, false);
+        let (faired, _) = fill_holes_with(&holed, DEFAULT_MAX_EDGES, f64::INFINITY, false);
         let faired_worst = faired.vertices[holed.vertices.len()..]
             .iter()
             .map(|v| (v[0].hypot(v[1]) / 0.3 - 1.0).abs())
@@ -263,8 +265,9 @@ fn large_cap_is_left_open() {
         report.to_string(),
         format!("left 1 boundary of {m} edges open")
     );
-    // The same loop under a larger limit is filled.
-    let (out, report) = fill_holes(&holed, m);
+    // The same loop under a larger limit is filled (its cap is a third of the surface:
+    // an opening by the second rule, lifted here).
+    let (out, report) = fill_holes_with(&holed, m, f64::INFINITY, true);
     assert_eq!(report.filled, vec![m]);
     assert!(closed_and_oriented(&out));
 }
@@ -302,7 +305,7 @@ fn two_holes() {
 fn faired_patch_follows_the_sphere() {
     // A cap of about 16% of the sphere's height: the loop is a circle at z ≈ 0.8.
     let holed = sphere_with_cap(4, 0.8);
-    let (out, report) = fill_holes_with(&holed, 200, false);
+    let (out, report) = fill_holes_with(&holed, 200, f64::INFINITY, false);
     assert_eq!(report.filled.len(), 1, "{report}");
     assert_eq!(report.on_surface, 0, "{report}");
     assert!(closed_and_oriented(&out));
@@ -349,14 +352,15 @@ fn fitted_patch_follows_the_sphere() {
     };
     for (h, tol) in [(0.8, 0.002), (0.3, 0.04)] {
         let holed = sphere_with_cap(4, h);
-        let (out, report) = fill_holes(&holed, 300);
+        // The larger cap is more than MAX_CAP_SHARE of the surface: lifted here.
+        let (out, report) = fill_holes_with(&holed, 300, f64::INFINITY, true);
         assert_eq!((report.filled.len(), report.on_surface), (1, 1), "{report}");
         assert!(closed_and_oriented(&out));
         let max = worst(&out, holed.vertices.len());
         let (a0, a1) = (surface_area(&icosphere(4)), surface_area(&out));
         assert!(max < tol, "cap at {h}: radius deviation {max}");
         assert!((a1 - a0).abs() / a0 < tol, "cap at {h}: area {a1} vs {a0}");
-        let (faired, report) = fill_holes_with(&holed, 300, false);
+        let (faired, report) = fill_holes_with(&holed, 300, f64::INFINITY, false);
         assert_eq!(report.on_surface, 0);
         let before = worst(&faired, holed.vertices.len());
         eprintln!("cap at {h}: radius deviation {max:.4} fitted, {before:.4} faired");
@@ -369,7 +373,7 @@ fn fitted_patch_follows_the_sphere() {
 
 #[test]
 fn deterministic() {
-    let holed = sphere_with_cap(3, 0.6);
+    let holed = sphere_with_cap(3, 0.75);
     let (a, ra) = fill_holes(&holed, 200);
     let (b, rb) = fill_holes(&holed, 200);
     assert_eq!(ra, rb);
@@ -647,4 +651,61 @@ fn messy_inputs_do_not_panic() {
     let rim = holed.faces[0][0];
     holed.vertices[rim as usize] = [f64::NAN, 0.0, 0.0];
     let _ = fill_holes(&holed, DEFAULT_MAX_EDGES);
+}
+
+/// An icosphere of radius 1 (10,242 vertices, the resolution of the humans) without the
+/// faces whose centroid's z lies in `cut`.
+fn sphere_without(cut: impl Fn(f64) -> bool) -> Mesh {
+    let m = icosphere(5);
+    without_faces(&m, |f| cut(centroid(&m, f)[2]))
+}
+
+#[test]
+fn openings_by_design_stay_open() {
+    // Each: (mesh, rim loops, the least cap's share of the surface). All rims are under
+    // DEFAULT_MAX_EDGES, so the loop length alone would close them all.
+    let bowl = sphere_without(|z| z > 0.0); // an open hemispherical shell: cap 50%
+    let lid = sphere_without(|z| (0.5..0.6).contains(&z)); // a lid's gap: two rims, ~20%
+    let base = sphere_without(|z| z < -0.8); // a bunny-like base opening: ~10%
+    for (name, mesh, open) in [("bowl", &bowl, 1), ("lid", &lid, 2), ("base", &base, 0)] {
+        let (out, report) = fill_holes(mesh, DEFAULT_MAX_EDGES);
+        assert!(report.open.is_empty(), "{name}: {report}");
+        assert!(report.loops >= 1 && report.loops <= 2, "{name}: {report}");
+        assert!(report.openings.iter().all(|&m| m <= DEFAULT_MAX_EDGES));
+        assert_eq!(report.openings.len(), open, "{name}: {report}");
+        assert_eq!(report.filled.len(), report.loops - open, "{name}: {report}");
+        if open == report.loops {
+            assert_eq!(&out, mesh);
+            assert!(report
+                .to_string()
+                .contains("open (a cap over 15% of the surface)"));
+        }
+        // Without the second rule every one of them is closed.
+        let (_, all) = fill_holes_with(mesh, DEFAULT_MAX_EDGES, f64::INFINITY, true);
+        assert_eq!(all.filled.len(), report.loops, "{name}: {all}");
+    }
+}
+
+#[test]
+fn least_cap_is_the_flat_disc() {
+    // A planar regular 40-gon: its least-area triangulation is the polygon's own area.
+    let m = 40;
+    let verts: Vec<V3> = (0..m)
+        .map(|i| {
+            let t = std::f64::consts::TAU * i as f64 / m as f64;
+            [t.cos(), t.sin(), 0.3]
+        })
+        .collect();
+    let lp = Loop {
+        verts: (0..m as u32).collect(),
+        faces: vec![0; m],
+        flipped: vec![false; m],
+    };
+    let mesh = Mesh {
+        vertices: verts,
+        faces: Vec::new(),
+    };
+    let want = 0.5 * m as f64 * (std::f64::consts::TAU / m as f64).sin();
+    let got = least_cap(&mesh, &lp).unwrap();
+    assert!((got - want).abs() < 1e-12, "{got} vs {want}");
 }
