@@ -219,7 +219,7 @@ pub(crate) fn sliced_on(
         let fixed = rayleigh_ritz(a, mass, sqrt_mass, norm_a, &mut x, n)?;
         // The Ritz vectors of the union mix slices; where that leaves a pair above the
         // tolerance, the caller's one-shift run answers instead.
-        if let Some(p) = fixed.iter().find(|p| !(p.1 <= params.tol)) {
+        if let Some(p) = fixed.iter().find(|p| p.1.is_nan() || p.1 > params.tol) {
             return Err(SpectralError::Factorization(format!(
                 "a Rayleigh–Ritz across slices left a residual of {:e}",
                 p.1
