@@ -14,58 +14,13 @@ use std::collections::{BinaryHeap, HashMap};
 use std::path::PathBuf;
 use std::time::Instant;
 
-type V3 = [f64; 3];
-fn sub(a: V3, b: V3) -> V3 {
-    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
-}
-fn dot(a: V3, b: V3) -> f64 {
-    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
-}
-fn norm(a: V3) -> f64 {
-    dot(a, a).sqrt()
-}
+#[path = "shared/triangle.rs"]
+mod triangle;
+use csd::vec3::{norm, sub, V3};
 
-/// Distance from p to triangle abc (Ericson, Real-Time Collision Detection 5.1.5).
+/// Distance from p to triangle abc.
 fn point_triangle(p: V3, a: V3, b: V3, c: V3) -> f64 {
-    let (ab, ac, ap) = (sub(b, a), sub(c, a), sub(p, a));
-    let (d1, d2) = (dot(ab, ap), dot(ac, ap));
-    if d1 <= 0.0 && d2 <= 0.0 {
-        return norm(ap);
-    }
-    let bp = sub(p, b);
-    let (d3, d4) = (dot(ab, bp), dot(ac, bp));
-    if d3 >= 0.0 && d4 <= d3 {
-        return norm(bp);
-    }
-    let vc = d1 * d4 - d3 * d2;
-    if vc <= 0.0 && d1 >= 0.0 && d3 <= 0.0 {
-        let v = d1 / (d1 - d3);
-        return norm(sub(ap, [ab[0] * v, ab[1] * v, ab[2] * v]));
-    }
-    let cp = sub(p, c);
-    let (d5, d6) = (dot(ab, cp), dot(ac, cp));
-    if d6 >= 0.0 && d5 <= d6 {
-        return norm(cp);
-    }
-    let vb = d5 * d2 - d1 * d6;
-    if vb <= 0.0 && d2 >= 0.0 && d6 <= 0.0 {
-        let w = d2 / (d2 - d6);
-        return norm(sub(ap, [ac[0] * w, ac[1] * w, ac[2] * w]));
-    }
-    let va = d3 * d6 - d5 * d4;
-    if va <= 0.0 && (d4 - d3) >= 0.0 && (d5 - d6) >= 0.0 {
-        let w = (d4 - d3) / ((d4 - d3) + (d5 - d6));
-        let bc = sub(c, b);
-        return norm(sub(bp, [bc[0] * w, bc[1] * w, bc[2] * w]));
-    }
-    let denom = 1.0 / (va + vb + vc);
-    let (v, w) = (vb * denom, vc * denom);
-    let q = [
-        a[0] + ab[0] * v + ac[0] * w,
-        a[1] + ab[1] * v + ac[1] * w,
-        a[2] + ab[2] * v + ac[2] * w,
-    ];
-    norm(sub(p, q))
+    norm(sub(p, triangle::closest_on_triangle(p, a, b, c)))
 }
 
 fn centroid(m: &Mesh, f: usize) -> V3 {

@@ -110,44 +110,31 @@ pub fn clean_cloud(
     };
     let k = params.neighbours.max(LINK_NEIGHBOURS);
     let needed = k + 1;
+    let too_few = |points: usize| CloudError::TooFewPoints { points, needed };
+    if points.len() < needed {
+        return Err(too_few(merge_duplicates(points).len()));
+    }
     // One neighbour query serves the merge (the rows' prefixes within the tolerance), the
     // cluster rule and the off-surface rule (prefixes again) and the first projection
     // pass; where points go, only the rows that held one are queried again.
-    let (mut pts, mut nb) = if points.len() > k {
-        let all = k_nearest(points, k)?;
-        let keep = merge_keep(points, &all);
-        let pts: Vec<[f64; 3]> = keep.iter().map(|&i| points[i]).collect();
-        let nb = if keep.len() == points.len() {
-            all
-        } else {
-            restrict(&all, &keep, &pts)?
-        };
-        (pts, Some(nb))
-    } else {
-        (merge_duplicates(points), None)
-    };
+    let mut all = k_nearest(points, k)?;
+    let keep = merge_keep(points, &all);
+    let mut pts: Vec<[f64; 3]> = keep.iter().map(|&i| points[i]).collect();
     report.merged = points.len() - pts.len();
-    let too_few = |pts: &[[f64; 3]]| {
-        (pts.len() < needed).then_some(CloudError::TooFewPoints {
-            points: pts.len(),
-            needed,
-        })
-    };
-    if let Some(e) = too_few(&pts) {
-        return Err(e);
+    if pts.len() < needed {
+        return Err(too_few(pts.len()));
     }
-    let mut all = match nb.take() {
-        Some(nb) => nb,
-        None => k_nearest(&pts, k)?,
-    };
+    if report.merged > 0 {
+        all = restrict(&all, &keep, &pts)?;
+    }
     if params.largest_cluster {
         let (keep, clusters) = largest_cluster(&all);
         if clusters > 1 {
             report.dropped_clusters = clusters - 1;
             report.dropped_points = pts.len() - keep.len();
             pts = keep.iter().map(|&i| pts[i]).collect();
-            if let Some(e) = too_few(&pts) {
-                return Err(e);
+            if pts.len() < needed {
+                return Err(too_few(pts.len()));
             }
             all = restrict(&all, &keep, &pts)?;
         }
@@ -160,8 +147,8 @@ pub fn clean_cloud(
             }
             let keep: Vec<usize> = (0..pts.len()).filter(|&i| !drop[i]).collect();
             pts = keep.iter().map(|&i| pts[i]).collect();
-            if let Some(e) = too_few(&pts) {
-                return Err(e);
+            if pts.len() < needed {
+                return Err(too_few(pts.len()));
             }
             all = restrict(&all, &keep, &pts)?;
         }

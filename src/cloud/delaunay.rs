@@ -53,6 +53,8 @@ pub const SHEET_LINKS: usize = super::clean::LINK_NEIGHBOURS;
 /// outside the neighbourhood and is left out; a neighbourhood on one sheet, curved or
 /// wrapping a thin part, is connected and stays whole. (Measured on the humans as clouds:
 /// CSD+LMNN 0.966 → 0.983, no-learning NN 0.81 → 0.83, with [`project`]'s radial distances.)
+///
+/// Each call allocates a [`SheetScratch`] of the cloud's size; for many points reuse one.
 pub fn sheet_of(nb: &Neighbourhoods, i: usize, link: usize) -> Vec<u32> {
     SheetScratch::new(nb.len()).sheet(nb, i, link).to_vec()
 }

@@ -36,27 +36,24 @@ const CHUNK: usize = 512;
 /// The k nearest neighbours of every point, the point itself excluded (as geometry-central's
 /// `NearestNeighborFinder::kNearestNeighbors`). Needs more than k points, all finite.
 pub fn k_nearest(points: &[[f64; 3]], k: usize) -> Result<Neighbourhoods, CloudError> {
-    // Queries in Morton order: neighbouring queries walk the same tree nodes (about 1.5×
-    // faster than file order on a shuffled scan); rows are written back by index.
-    let order = morton_order(points);
-    let sorted = k_nearest_of(points, k, &order)?;
     let n = points.len();
     let mut index = vec![0u32; n * k];
     let mut dist = vec![0.0f64; n * k];
-    for (r, &i) in order.iter().enumerate() {
-        index[i * k..(i + 1) * k].copy_from_slice(&sorted.index[r * k..(r + 1) * k]);
-        dist[i * k..(i + 1) * k].copy_from_slice(&sorted.dist[r * k..(r + 1) * k]);
-    }
+    // Queries in Morton order: neighbouring queries walk the same tree nodes (about 1.5×
+    // faster than file order on a shuffled scan).
+    fill_rows(points, k, &morton_order(points), &mut index, &mut dist)?;
     Ok(Neighbourhoods { k, index, dist })
 }
 
-/// The k nearest neighbours of the points `queries` (indices into `points`), row r for
-/// `queries[r]`.
-fn k_nearest_of(
+/// Writes the k nearest neighbours of each point `queries[r]` (an index into `points`)
+/// into its own row of `index` and `dist`.
+fn fill_rows(
     points: &[[f64; 3]],
     k: usize,
     queries: &[usize],
-) -> Result<Neighbourhoods, CloudError> {
+    index: &mut [u32],
+    dist: &mut [f64],
+) -> Result<(), CloudError> {
     let n = points.len();
     if k == 0 || n <= k {
         return Err(CloudError::TooFewPoints {
@@ -91,13 +88,13 @@ fn k_nearest_of(
             (idx, dst)
         })
         .collect();
-    let (mut index, mut dist) = (Vec::with_capacity(queries.len() * k), Vec::new());
-    dist.reserve(queries.len() * k);
-    for (idx, dst) in rows {
-        index.extend_from_slice(&idx);
-        dist.extend_from_slice(&dst);
+    for (chunk, (idx, dst)) in queries.chunks(CHUNK).zip(rows) {
+        for (r, &i) in chunk.iter().enumerate() {
+            index[i * k..(i + 1) * k].copy_from_slice(&idx[r * k..(r + 1) * k]);
+            dist[i * k..(i + 1) * k].copy_from_slice(&dst[r * k..(r + 1) * k]);
+        }
     }
-    Ok(Neighbourhoods { k, index, dist })
+    Ok(())
 }
 
 /// The neighbourhoods among the points `keep` (ascending indices into the cloud of `nb`;
@@ -129,11 +126,7 @@ pub fn restrict(
         }
     }
     if !lost.is_empty() {
-        let again = k_nearest_of(kept, k, &lost)?;
-        for (r, &i) in lost.iter().enumerate() {
-            index[i * k..(i + 1) * k].copy_from_slice(&again.index[r * k..(r + 1) * k]);
-            dist[i * k..(i + 1) * k].copy_from_slice(&again.dist[r * k..(r + 1) * k]);
-        }
+        fill_rows(kept, k, &lost, &mut index, &mut dist)?;
     }
     Ok(Neighbourhoods { k, index, dist })
 }
@@ -176,9 +169,9 @@ fn morton_order(points: &[[f64; 3]]) -> Vec<usize> {
 mod tests {
     use super::*;
 
-    #[test]
-    fn matches_a_brute_force_scan() {
-        let pts: Vec<[f64; 3]> = (0..300)
+    /// `n` distinct points along a closed space curve (no distance ties).
+    fn curve_points(n: usize) -> Vec<[f64; 3]> {
+        (0..n)
             .map(|i| {
                 let t = i as f64;
                 [
@@ -187,7 +180,12 @@ mod tests {
                     (t * 0.419).sin() * 0.5,
                 ]
             })
-            .collect();
+            .collect()
+    }
+
+    #[test]
+    fn matches_a_brute_force_scan() {
+        let pts = curve_points(300);
         let nb = k_nearest(&pts, 7).unwrap();
         for i in 0..pts.len() {
             let mut all: Vec<(f64, usize)> = (0..pts.len())
@@ -204,16 +202,7 @@ mod tests {
     /// others queried again, gives a fresh query's neighbourhoods.
     #[test]
     fn restricting_to_a_subset_matches_a_fresh_query() {
-        let pts: Vec<[f64; 3]> = (0..2000)
-            .map(|i| {
-                let t = i as f64;
-                [
-                    (t * 0.731).sin(),
-                    (t * 1.377).cos(),
-                    (t * 0.419).sin() * 0.5,
-                ]
-            })
-            .collect();
+        let pts = curve_points(2000);
         let nb = k_nearest(&pts, 12).unwrap();
         for every in [2, 7, 1999] {
             let keep: Vec<usize> = (0..pts.len()).filter(|i| i % every != 3).collect();

@@ -93,6 +93,20 @@ fn rel_close(a: f64, b: f64, tol: f64, floor: f64) -> bool {
     (a - b).abs() <= tol * a.abs().max(b.abs()).max(floor)
 }
 
+/// The first `count` eigenvalues of `got` equal the dense path's to 1e-10, relative to
+/// max(|λ|, λ₁).
+fn assert_matches_dense(got: &Eigenpairs, dense: &Eigenpairs, count: usize, what: &str) {
+    let scale = dense.values[1];
+    for j in 0..count {
+        assert!(
+            rel_close(got.values[j], dense.values[j], 1e-10, scale),
+            "λ{j}: {what} {} dense {}",
+            got.values[j],
+            dense.values[j]
+        );
+    }
+}
+
 // ---------------------------------------------------------------- Laplacian ---------
 
 #[test]
@@ -377,15 +391,7 @@ fn lanczos_matches_dense_path() {
     let de = dense_eigenpairs(&lap, 20).unwrap();
     assert!(lz.stats.iterations > 0, "the Lanczos path must run");
     assert_eq!(de.stats.iterations, 0);
-    let scale = de.values[1];
-    for j in 0..20 {
-        assert!(
-            rel_close(lz.values[j], de.values[j], 1e-10, scale),
-            "λ{j}: lanczos {} dense {}",
-            lz.values[j],
-            de.values[j]
-        );
-    }
+    assert_matches_dense(&lz, &de, 20, "lanczos");
     check_pairs(&lap, &lz, params.tol);
     check_pairs(&lap, &de, params.tol);
     // The dispatcher takes the dense path here and agrees too.
@@ -832,14 +838,7 @@ fn sliced_matches_dense_path() {
     let de = dense_eigenpairs(&lap, k).unwrap();
     for slices in [2, 4] {
         let e = slicing::sliced_eigenpairs(&lap, &EigenParams::new(k), slices).unwrap();
-        for j in 0..k {
-            assert!(
-                rel_close(e.values[j], de.values[j], 1e-10, de.values[1]),
-                "{slices} slices, λ{j}: sliced {} dense {}",
-                e.values[j],
-                de.values[j]
-            );
-        }
+        assert_matches_dense(&e, &de, k, &format!("{slices} slices"));
         check_pairs(&lap, &e, EigenParams::DEFAULT_TOL);
     }
 }
@@ -1382,15 +1381,7 @@ fn early_cycle_end_matches_dense_path_with_fewer_steps() {
         early.stats.iterations,
         full.stats.iterations
     );
-    let scale = de.values[1];
-    for j in 0..40 {
-        assert!(
-            rel_close(early.values[j], de.values[j], 1e-10, scale),
-            "λ{j}: early {} dense {}",
-            early.values[j],
-            de.values[j]
-        );
-    }
+    assert_matches_dense(&early, &de, 40, "early");
     check_pairs(&lap, &early, params.tol);
 }
 
@@ -1408,15 +1399,7 @@ fn early_cycle_end_keeps_every_multiplicity() {
         "{:?}",
         early.stats.phases
     );
-    let scale = de.values[1];
-    for j in 0..36 {
-        assert!(
-            rel_close(early.values[j], de.values[j], 1e-10, scale),
-            "λ{j}: early {} dense {}",
-            early.values[j],
-            de.values[j]
-        );
-    }
+    assert_matches_dense(&early, &de, 36, "early");
     check_pairs(&lap, &early, params.tol);
 }
 

@@ -15,11 +15,8 @@ fn closed_and_oriented(m: &Mesh) -> bool {
     unique && d.iter().all(|&(a, b)| d.binary_search(&(b, a)).is_ok())
 }
 
-/// V − E + F over the vertices faces use.
-fn euler(m: &Mesh) -> i64 {
-    let mut used: Vec<u32> = m.faces.iter().flatten().copied().collect();
-    used.sort_unstable();
-    used.dedup();
+/// Every face's edges, undirected (low, high) and sorted, an edge once per face.
+fn sorted_edges(m: &Mesh) -> Vec<(u32, u32)> {
     let mut e: Vec<(u32, u32)> = m
         .faces
         .iter()
@@ -27,6 +24,15 @@ fn euler(m: &Mesh) -> i64 {
         .map(|(a, b)| (a.min(b), a.max(b)))
         .collect();
     e.sort_unstable();
+    e
+}
+
+/// V − E + F over the vertices faces use.
+fn euler(m: &Mesh) -> i64 {
+    let mut used: Vec<u32> = m.faces.iter().flatten().copied().collect();
+    used.sort_unstable();
+    used.dedup();
+    let mut e = sorted_edges(m);
     e.dedup();
     used.len() as i64 - e.len() as i64 + m.faces.len() as i64
 }
@@ -460,14 +466,10 @@ fn holes_touching_at_a_vertex() {
 
 /// Undirected edges with exactly one face.
 fn boundary_edges(m: &Mesh) -> usize {
-    let mut e: Vec<(u32, u32)> = m
-        .faces
-        .iter()
-        .flat_map(|f| [(f[0], f[1]), (f[1], f[2]), (f[2], f[0])])
-        .map(|(a, b)| (a.min(b), a.max(b)))
-        .collect();
-    e.sort_unstable();
-    e.chunk_by(|a, b| a == b).filter(|r| r.len() == 1).count()
+    sorted_edges(m)
+        .chunk_by(|a, b| a == b)
+        .filter(|r| r.len() == 1)
+        .count()
 }
 
 #[test]
@@ -628,13 +630,7 @@ fn messy_inputs_do_not_panic() {
         let (out, report) = fill_holes(&m, 60);
         assert_prefix(&m, &out);
         filled_any += report.filled.len();
-        let mut e: Vec<(u32, u32)> = out
-            .faces
-            .iter()
-            .flat_map(|f| [(f[0], f[1]), (f[1], f[2]), (f[2], f[0])])
-            .map(|(a, b)| (a.min(b), a.max(b)))
-            .collect();
-        e.sort_unstable();
+        let e = sorted_edges(&out);
         for f in &out.faces[m.faces.len()..] {
             let [a, b, c] = f.map(|k| out.vertices[k as usize]);
             assert!(proper(a, b, c), "case {case}");
