@@ -4,11 +4,14 @@
 //! surface in units of the clean mesh's mean edge length h.
 //!
 //! `cargo run --release --example holes_saddles -- HOLES_DIR CLEAN_DIR [FIRST] [COUNT]`
-//! (`HOLES_FILL_ONLY=1`: only the fill's report per shape.)
+//! (`HOLES_FILL_ONLY=1`: only the fill's report per shape. `ORACLE_OUT=DIR`: instead, write
+//! each filled mesh with its new vertices moved to their closest points on the clean surface,
+//! an oracle fill no method can have, to DIR/NNNN.obj, and copy the holes set's .cla files.)
 use csd::engine::config::MeshCfg;
 use csd::engine::queries::{laplacian_of, prepare_mesh, unit_area_eigenpairs};
 use csd::mesh::holes::{fill_holes, DEFAULT_MAX_EDGES};
 use csd::mesh::repair::surface_area;
+use csd::mesh::write::write_obj;
 use csd::mesh::{read_mesh, repair, Mesh};
 use csd::spectral::EigenParams;
 use std::path::Path;
@@ -49,6 +52,16 @@ fn main() {
     let clean = Path::new(&args[2]);
     let first: usize = args.get(3).map_or(0, |s| s.parse().unwrap());
     let count: usize = args.get(4).map_or(30, |s| s.parse().unwrap());
+    let oracle = std::env::var_os("ORACLE_OUT").map(std::path::PathBuf::from);
+    if let Some(dir) = &oracle {
+        std::fs::create_dir_all(dir).expect("ORACLE_OUT");
+        for e in std::fs::read_dir(holes).expect("holes dir") {
+            let p = e.unwrap().path();
+            if p.extension().is_some_and(|x| x == "cla") {
+                std::fs::copy(&p, dir.join(p.file_name().unwrap())).expect("copy .cla");
+            }
+        }
+    }
     let (mut all_h, mut all_s, mut means, mut worsts, mut devs) =
         (0, 0, Vec::new(), Vec::new(), Vec::new());
     for i in first..first + count {
@@ -57,7 +70,19 @@ fn main() {
         let c = read_mesh(&clean.join(&name)).expect("clean mesh");
         let h = mean_edge(&c);
         let n0 = m.vertices.len();
-        let (f, rep) = fill_holes(&m, DEFAULT_MAX_EDGES);
+        let (mut f, rep) = fill_holes(&m, DEFAULT_MAX_EDGES);
+        if let Some(dir) = &oracle {
+            for k in n0..f.vertices.len() {
+                f.vertices[k] = closest(&c, f.vertices[k]);
+            }
+            let mut w = std::io::BufWriter::new(std::fs::File::create(dir.join(&name)).unwrap());
+            write_obj(&f, &mut w).expect("write oracle mesh");
+            println!(
+                "{name}: {rep}, {} new vertices moved",
+                f.vertices.len() - n0
+            );
+            continue;
+        }
         let d: Vec<f64> = f.vertices[n0..]
             .iter()
             .map(|&p| norm(sub(closest(&c, p), p)) / h)
@@ -96,6 +121,9 @@ fn main() {
             rep.filled.len(),
             d.len()
         );
+    }
+    if means.is_empty() {
+        return; // HOLES_FILL_ONLY or ORACLE_OUT: no summary
     }
     let avg = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
     let mut sorted = worsts.clone();
