@@ -12,14 +12,18 @@
 //! operator with 30 and 12 neighbours and the star operator with 30. `NOISE` and `OUTLIERS`
 //! in the environment override `--noisy`'s 0.002 and 0.01; `FIT` sets the cleaning's
 //! neighbourhood apart from `--k`; `VERBOSE` prints the cleaning report and signed errors.
+//! `NORMAL_K=Q`: the star operators' normals from Q neighbours instead of
+//! `spectral::NORMAL_NEIGHBOURS`. `ORACLE_MASS=1`: the raw-cloud star column with each
+//! point's mass replaced by the area of the source mesh nearest to it (Monte Carlo, 2·10⁶
+//! samples), which no cloud can have: what the stiffness alone is worth.
 use csd::cloud::{self, CleanParams};
 use csd::engine::config::MeshCfg;
 use csd::engine::queries::prepare_mesh;
 use csd::mesh;
 use csd::procedural::scan::{sample_surface, scan_noise};
 use csd::spectral::{
-    point_cloud_laplacian, robust_laplacian, smallest_eigenpairs, star_laplacian, EigenParams,
-    Laplacian, DEFAULT_MOLLIFY_FACTOR,
+    point_cloud_laplacian, robust_laplacian, smallest_eigenpairs, star_laplacian,
+    star_laplacian_on, EigenParams, Laplacian, DEFAULT_MOLLIFY_FACTOR,
 };
 use std::time::Instant;
 
@@ -36,6 +40,38 @@ fn spectrum(lap: &Laplacian) -> Result<Vec<f64>, String> {
     };
     let e = smallest_eigenpairs(lap, &p).map_err(|e| e.to_string())?;
     Ok(e.values.iter().skip(1).map(|l| l * area).collect())
+}
+
+/// The star operator, its normals from `NORMAL_K` neighbours where that is set.
+fn stars_of(pts: &[[f64; 3]], nk: usize) -> Result<Laplacian, String> {
+    let Ok(q) = std::env::var("NORMAL_K") else {
+        return star_laplacian(pts, nk).map_err(|e| e.to_string());
+    };
+    let q: usize = q.parse().expect("NORMAL_K: a count");
+    let nb = cloud::k_nearest(pts, nk).map_err(|e| e.to_string())?;
+    let normals: Vec<[f64; 3]> = (0..pts.len())
+        .map(|i| cloud::local::pca_normal_of(pts, i, &nb.of(i)[..q.min(nk)]))
+        .collect();
+    let stars = cloud::delaunay::delaunay_stars(pts, &nb, &normals);
+    star_laplacian_on(pts, &stars).map_err(|e| e.to_string())
+}
+
+/// Each point's share of the mesh's area: the part of 2·10⁶ area-uniform samples of `m`
+/// nearest to it (a restricted Voronoi cell).
+fn oracle_mass(m: &mesh::Mesh, pts: &[[f64; 3]]) -> Vec<f64> {
+    use kiddo::{ImmutableKdTree, SquaredEuclidean};
+    let tree: ImmutableKdTree<f64, 3> = ImmutableKdTree::new_from_slice(pts);
+    let samples = sample_surface(m, 2_000_000, 99);
+    let mut count = vec![0usize; pts.len()];
+    for q in &samples {
+        count[tree.nearest_one::<SquaredEuclidean>(q).item as usize] += 1;
+    }
+    let area = csd::mesh::repair::surface_area(m);
+    let total = samples.len() as f64;
+    count
+        .iter()
+        .map(|&c| area * (c as f64 + 0.5) / total)
+        .collect()
 }
 
 fn median(mut v: Vec<f64>) -> f64 {
@@ -149,8 +185,13 @@ fn main() {
         }
         errs.push(reference.map_or(f64::NAN, |(l, _)| rel_err(&l, &want)));
         let t = Instant::now();
-        let stars = star_laplacian(&pts, nk)
-            .map_err(|e| e.to_string())
+        let stars = stars_of(&pts, nk)
+            .map(|mut lap| {
+                if std::env::var_os("ORACLE_MASS").is_some() {
+                    lap.mass = oracle_mass(&m, &pts);
+                }
+                lap
+            })
             .and_then(|l| spectrum(&l));
         let t_stars = t.elapsed().as_secs_f64();
         errs.push(stars.map_or(f64::NAN, |l| rel_err(&l, &want)));
@@ -162,11 +203,9 @@ fn main() {
                 denoise,
             };
             let (c, rep) = cloud::clean_cloud(&pts, &params).unwrap();
-            let e = star_laplacian(&c, nk)
-                .map_err(|e| e.to_string())
-                .and_then(|l| spectrum(&l));
+            let e = stars_of(&c, nk).and_then(|l| spectrum(&l));
             if let (Ok(l), true) = (&e, std::env::var("VERBOSE").is_ok()) {
-                let a: f64 = star_laplacian(&c, nk).unwrap().mass.iter().sum();
+                let a: f64 = stars_of(&c, nk).unwrap().mass.iter().sum();
                 let ma: f64 = robust_laplacian(&m, DEFAULT_MOLLIFY_FACTOR)
                     .unwrap()
                     .mass

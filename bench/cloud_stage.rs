@@ -74,7 +74,7 @@ fn main() {
         let nb = cloud::k_nearest(&c, 30).unwrap();
         t[1].push(s.elapsed().as_secs_f64());
         let s = Clock::now();
-        let normals = cloud::local::pca_normals(&c, &nb);
+        let normals = csd::spectral::star_normals(&c, &nb);
         t[2].push(s.elapsed().as_secs_f64());
         let s = Clock::now();
         let stars = cloud::delaunay::delaunay_stars(&c, &nb, &normals);

@@ -258,8 +258,14 @@ fn laplacian_key_of(db: &dyn Db, settings: Settings, shape: ShapeInput, mesh: Ke
         return Key::derive(
             "laplacian",
             version::LAPLACIAN,
-            // "sheet": stars on each point's own sheet, neighbours at their 3D distances.
-            &("cloud-stars", "sheet", cloud.neighbors),
+            // "sheet": stars on each point's own sheet, neighbours at their 3D distances;
+            // then the neighbours of their normals.
+            &(
+                "cloud-stars",
+                "sheet",
+                cloud.neighbors,
+                spectral::NORMAL_NEIGHBOURS,
+            ),
             &[mesh],
         );
     }

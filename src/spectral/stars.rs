@@ -10,7 +10,7 @@ use sprs::TriMat;
 /// The star Laplacian of a cloud (finite points, more than `neighbours`).
 ///
 /// With `nb` the `neighbours` nearest points, normals by PCA of each point and its
-/// neighbours ([`cloud::local::pca_normals`]), and Sᵢ the triangles at point i of the
+/// [`NORMAL_NEIGHBOURS`] nearest ([`star_normals`]), and Sᵢ the triangles at point i of the
 /// Delaunay triangulation of i and its neighbours on its own sheet
 /// ([`cloud::delaunay::sheet_of`]) placed in i's tangent plane at their 3D distances
 /// ([`cloud::delaunay::delaunay_stars`]):
@@ -29,9 +29,31 @@ use sprs::TriMat;
 /// semi-definite by construction.
 pub fn star_laplacian(points: &[[f64; 3]], neighbours: usize) -> Result<Laplacian, SpectralError> {
     let nb = cloud::k_nearest(points, neighbours)?;
-    let normals = cloud::local::pca_normals(points, &nb);
+    let normals = star_normals(points, &nb);
     let stars = cloud::delaunay::delaunay_stars(points, &nb, &normals);
     star_laplacian_on(points, &stars)
+}
+
+/// Neighbours of the PCA normal that orients each star: the nearest 16 of the 30.
+///
+/// A plane through 30 neighbours tilts wherever the surface bends within them: on a wrist,
+/// a finger or a heel, where a body sampled at 5,000 points is two or three spacings
+/// across, it lies 40–50° off the surface, and the star projected onto it collapses. With
+/// 16 the spectra of the humans as clouds come closer to their meshes' (λ1..λ30 at 5,000
+/// points, median error 3.2% → 2.6% clean, 2.4% → 2.2% noisy), and so do the builds'
+/// no-learning NN (0.88 → 0.90 clean, 0.83 → 0.84 noisy; bench/README.md). Fewer (6–12)
+/// is as good on clean clouds but follows the noise.
+pub const NORMAL_NEIGHBOURS: usize = 16;
+
+/// The normals of [`star_laplacian`]: PCA of each point and its [`NORMAL_NEIGHBOURS`]
+/// nearest (all of `nb` where it holds fewer), about their centroid.
+pub fn star_normals(points: &[[f64; 3]], nb: &cloud::Neighbourhoods) -> Vec<[f64; 3]> {
+    let q = NORMAL_NEIGHBOURS.min(nb.k);
+    (0..points.len())
+        .into_par_iter()
+        .with_min_len(256)
+        .map(|i| cloud::local::pca_normal_of(points, i, &nb.of(i)[..q]))
+        .collect()
 }
 
 /// [`star_laplacian`] on given stars: `stars.of(i)` are the triangles (i, a, b) of point
@@ -307,12 +329,50 @@ mod tests {
                 .sum()
         };
         let sheets = across(&star_laplacian(&pts, 30).unwrap());
-        let normals = cloud::local::pca_normals(&pts, &nb);
+        let normals = star_normals(&pts, &nb);
         let all = cloud::Stars::collect(pts.len(), |i| {
             cloud::delaunay::delaunay_star(&pts, i, nb.of(i), normals[i])
         });
         let unfiltered = across(&star_laplacian_on(&pts, &all).unwrap());
         eprintln!("weight across: {sheets:.4} on sheets, {unfiltered:.4} on all neighbours");
         assert!(sheets < 0.1 * unfiltered, "{sheets} vs {unfiltered}");
+    }
+
+    /// Near a fold (two planes at a right angle, one point per unit area) a plane through
+    /// 30 neighbours takes points of the other side and tilts towards the bisector; the
+    /// star's normals (16 neighbours) stay closer to their own plane's.
+    #[test]
+    fn star_normals_tilt_less_at_a_fold() {
+        let mut state = 0x9e37_79b9_7f4a_7c15u64;
+        let mut uniform = || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let pts: Vec<[f64; 3]> = (0..400)
+            .flat_map(|_| {
+                let (u, v, w, t) = (uniform(), uniform(), uniform(), uniform());
+                [
+                    [10.0 * u, 20.0 * v - 10.0, 0.0],
+                    [0.0, 20.0 * t - 10.0, 10.0 * w],
+                ]
+            })
+            .collect();
+        let nb = cloud::k_nearest(&pts, 30).unwrap();
+        // Points of the floor z = 0 one to two and a half spacings from the fold.
+        let median_tilt = |normals: &[[f64; 3]]| {
+            let mut t: Vec<f64> = (0..pts.len())
+                .filter(|&i| pts[i][2] == 0.0 && (1.0..2.5).contains(&pts[i][0]))
+                .filter(|&i| pts[i][1].abs() < 7.0)
+                .map(|i| normals[i][2].abs().min(1.0).acos().to_degrees())
+                .collect();
+            t.sort_by(f64::total_cmp);
+            t[t.len() / 2]
+        };
+        let ours = median_tilt(&star_normals(&pts, &nb));
+        let all = median_tilt(&cloud::local::pca_normals(&pts, &nb));
+        eprintln!("median tilt: {ours:.2}° from {NORMAL_NEIGHBOURS}, {all:.2}° from 30");
+        assert!(ours < 0.5 * all && all > 1.0, "{ours} vs {all}");
     }
 }
