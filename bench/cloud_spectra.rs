@@ -49,9 +49,7 @@ fn stars_of(pts: &[[f64; 3]], nk: usize) -> Result<Laplacian, String> {
     };
     let q: usize = q.parse().expect("NORMAL_K: a count");
     let nb = cloud::k_nearest(pts, nk).map_err(|e| e.to_string())?;
-    let normals: Vec<[f64; 3]> = (0..pts.len())
-        .map(|i| cloud::local::pca_normal_of(pts, i, &nb.of(i)[..q.min(nk)]))
-        .collect();
+    let normals = cloud::local::pca_normals_of_nearest(pts, &nb, q.min(nk));
     let stars = cloud::delaunay::delaunay_stars(pts, &nb, &normals);
     star_laplacian_on(pts, &stars).map_err(|e| e.to_string())
 }

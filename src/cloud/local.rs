@@ -81,10 +81,15 @@ where
 /// origin by |p|/(k + 1), which on a body in metres is the size of the neighbourhood
 /// itself and tilts the normal. The sign is arbitrary.
 pub fn pca_normals(points: &[[f64; 3]], nb: &Neighbourhoods) -> Vec<[f64; 3]> {
+    pca_normals_of_nearest(points, nb, nb.k)
+}
+
+/// [`pca_normals`] from each point's `q` nearest only (`q` ≤ `nb.k`).
+pub fn pca_normals_of_nearest(points: &[[f64; 3]], nb: &Neighbourhoods, q: usize) -> Vec<[f64; 3]> {
     (0..points.len())
         .into_par_iter()
         .with_min_len(256)
-        .map(|i| pca_normal_of(points, i, nb.of(i)))
+        .map(|i| pca_normal_of(points, i, &nb.of(i)[..q]))
         .collect()
 }
 

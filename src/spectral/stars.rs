@@ -48,12 +48,7 @@ pub const NORMAL_NEIGHBOURS: usize = 16;
 /// The normals of [`star_laplacian`]: PCA of each point and its [`NORMAL_NEIGHBOURS`]
 /// nearest (all of `nb` where it holds fewer), about their centroid.
 pub fn star_normals(points: &[[f64; 3]], nb: &cloud::Neighbourhoods) -> Vec<[f64; 3]> {
-    let q = NORMAL_NEIGHBOURS.min(nb.k);
-    (0..points.len())
-        .into_par_iter()
-        .with_min_len(256)
-        .map(|i| cloud::local::pca_normal_of(points, i, &nb.of(i)[..q]))
-        .collect()
+    cloud::local::pca_normals_of_nearest(points, nb, NORMAL_NEIGHBOURS.min(nb.k))
 }
 
 /// [`star_laplacian`] on given stars: `stars.of(i)` are the triangles (i, a, b) of point

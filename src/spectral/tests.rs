@@ -1360,20 +1360,30 @@ fn large_meshes_are_never_sliced_automatically() {
 
 // ------------------------------------------------- early end of a restart cycle ------
 
-#[test]
-fn early_cycle_end_matches_dense_path_with_fewer_steps() {
-    // The early test is forced on below its size threshold: same eigenvalues as the dense
-    // path to 1e-10, every pair verified, and fewer block steps than full cycles.
-    let lap = cotangent_laplacian(&bumpy_sphere(3)).unwrap();
-    let params = EigenParams::new(40);
-    let early = lanczos::with_early_exit(true, || lanczos_eigenpairs(&lap, &params, 8)).unwrap();
-    let full = lanczos::with_early_exit(false, || lanczos_eigenpairs(&lap, &params, 8)).unwrap();
-    let de = dense_eigenpairs(&lap, 40).unwrap();
+/// A Lanczos run with the early test forced on: at least one cycle ended early, the dense
+/// path's eigenvalues to 1e-10, every pair verified.
+fn early_run_matches_dense(lap: &Laplacian, k: usize, block: usize) -> Eigenpairs {
+    let params = EigenParams::new(k);
+    let early = lanczos::with_early_exit(true, || lanczos_eigenpairs(lap, &params, block)).unwrap();
     assert!(
         early.stats.phases.early_exits >= 1,
         "{:?}",
         early.stats.phases
     );
+    assert_matches_dense(&early, &dense_eigenpairs(lap, k).unwrap(), k, "early");
+    check_pairs(lap, &early, params.tol);
+    early
+}
+
+#[test]
+fn early_cycle_end_matches_dense_path_with_fewer_steps() {
+    // The early test is forced on below its size threshold, and takes fewer block steps
+    // than full cycles.
+    let lap = cotangent_laplacian(&bumpy_sphere(3)).unwrap();
+    let early = early_run_matches_dense(&lap, 40, 8);
+    let full =
+        lanczos::with_early_exit(false, || lanczos_eigenpairs(&lap, &EigenParams::new(40), 8))
+            .unwrap();
     assert_eq!(full.stats.phases.early_exits, 0);
     assert!(
         early.stats.iterations < full.stats.iterations,
@@ -1381,8 +1391,6 @@ fn early_cycle_end_matches_dense_path_with_fewer_steps() {
         early.stats.iterations,
         full.stats.iterations
     );
-    assert_matches_dense(&early, &de, 40, "early");
-    check_pairs(&lap, &early, params.tol);
 }
 
 #[test]
@@ -1390,17 +1398,7 @@ fn early_cycle_end_keeps_every_multiplicity() {
     // The unit sphere's l(l+1) groups are wider than a block of 4: copies the first
     // Krylov space cannot hold come from the deflated rounds, which an early end of the
     // first round's cycles must not cut short.
-    let lap = cotangent_laplacian(&icosphere(3)).unwrap();
-    let params = EigenParams::new(36);
-    let early = lanczos::with_early_exit(true, || lanczos_eigenpairs(&lap, &params, 4)).unwrap();
-    let de = dense_eigenpairs(&lap, 36).unwrap();
-    assert!(
-        early.stats.phases.early_exits >= 1,
-        "{:?}",
-        early.stats.phases
-    );
-    assert_matches_dense(&early, &de, 36, "early");
-    check_pairs(&lap, &early, params.tol);
+    early_run_matches_dense(&cotangent_laplacian(&icosphere(3)).unwrap(), 36, 4);
 }
 
 #[test]

@@ -118,7 +118,7 @@ use loops::{trace_loops, valid_face, Loop, Topology};
 use refinement::{faces_surface, fit_surface, Patch};
 pub use report::HoleReport;
 use std::collections::HashMap;
-use triangulation::triangulate;
+use triangulation::{least_area, triangulate};
 /// Default largest hole, in boundary edges, that [`fill_holes`] closes (`mesh.fill_holes`).
 ///
 /// Measured with `examples/holes_measure.rs` on 16 of the humans (5002 vertices, 10 000
@@ -363,8 +363,8 @@ fn fill_loop(mesh: &Mesh, topo: &Topology, lp: Loop, first_new: usize, limits: &
     }
 }
 
-/// The area of the least-area triangulation of the loop's polygon (O(m³) dynamic
-/// program; a lower bound of any fill's area), `None` if a coordinate is not finite.
+/// The area of the least-area triangulation of the loop's polygon (a lower bound of any
+/// fill's area), `None` if a coordinate is not finite.
 fn least_cap(mesh: &Mesh, lp: &Loop) -> Option<f64> {
     let p: Vec<V3> = lp
         .verts
@@ -374,18 +374,7 @@ fn least_cap(mesh: &Mesh, lp: &Loop) -> Option<f64> {
     if p.iter().flatten().any(|x| !x.is_finite()) {
         return None;
     }
-    let m = p.len();
-    // best[i][k]: least area of the polygon p[i..=k], k ≥ i + 1.
-    let mut best = vec![0.0f64; m * m];
-    for len in 2..m {
-        for i in 0..m - len {
-            let k = i + len;
-            best[i * m + k] = (i + 1..k)
-                .map(|j| best[i * m + j] + best[j * m + k] + triangle_area(p[i], p[j], p[k]))
-                .fold(f64::INFINITY, f64::min);
-        }
-    }
-    Some(best[m - 1])
+    Some(least_area(&p))
 }
 
 /// [`fill_loop`] past the opening check.

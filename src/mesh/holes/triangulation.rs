@@ -1,6 +1,6 @@
 //! Step 2: the minimal-area triangulation of a loop, Liepa's dynamic program over the
 //! dihedral angles and areas (module doc of `holes`).
-use super::{angle, normal, proper, ANGLE_TIE, AREA_TIE};
+use super::{angle, normal, proper, triangle_area, ANGLE_TIE, AREA_TIE};
 use crate::vec3::{norm, unit_or_zero, V3};
 
 #[derive(Clone, Copy, Debug)]
@@ -115,4 +115,21 @@ pub(super) fn triangulate(
     }
     tris.sort_unstable();
     Some(tris)
+}
+
+/// The least area of any triangulation of the polygon `p` without new vertices (O(m³)
+/// dynamic program over area alone; the openings rule's lower bound of a fill's area).
+pub(super) fn least_area(p: &[V3]) -> f64 {
+    let m = p.len();
+    // best[i·m + k]: least area of the polygon p[i..=k], k ≥ i + 1.
+    let mut best = vec![0.0f64; m * m];
+    for len in 2..m {
+        for i in 0..m - len {
+            let k = i + len;
+            best[i * m + k] = (i + 1..k)
+                .map(|j| best[i * m + j] + best[j * m + k] + triangle_area(p[i], p[j], p[k]))
+                .fold(f64::INFINITY, f64::min);
+        }
+    }
+    best[m - 1]
 }
