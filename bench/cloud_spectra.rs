@@ -13,7 +13,9 @@
 //! in the environment override `--noisy`'s 0.002 and 0.01; `FIT` sets the cleaning's
 //! neighbourhood apart from `--k`; `VERBOSE` prints the cleaning report and signed errors.
 //! `NORMAL_K=Q`: the star operators' normals from Q neighbours instead of
-//! `spectral::NORMAL_NEIGHBOURS`. `ORACLE_MASS=1`: the raw-cloud star column with each
+//! `spectral::NORMAL_NEIGHBOURS`. `MASS=cells`: the tangent-plane cells as the mass (`cloud.operator =
+//! "cells"`); `MASS_DIAG=1` prints the mass's sum and its ratio to the oracle
+//! mass below. `ORACLE_MASS=1`: the raw-cloud star column with each
 //! point's mass replaced by the area of the source mesh nearest to it (Monte Carlo, 2·10⁶
 //! samples), which no cloud can have: what the stiffness alone is worth.
 use csd::cloud::{self, CleanParams};
@@ -70,6 +72,17 @@ fn oracle_mass(m: &mesh::Mesh, pts: &[[f64; 3]]) -> Vec<f64> {
         .iter()
         .map(|&c| area * (c as f64 + 0.5) / total)
         .collect()
+}
+
+/// `MASS=cells`: each point's restricted Voronoi cell on its tangent plane as its mass (the
+/// operator `cloud.operator = "cells"`), instead of the stars' own mass.
+fn with_mass(pts: &[[f64; 3]], nk: usize, mut lap: Laplacian) -> Laplacian {
+    if std::env::var("MASS").is_ok_and(|v| v == "cells") {
+        let nb = cloud::k_nearest(pts, nk).unwrap();
+        let normals = csd::spectral::star_normals(pts, &nb);
+        lap.mass = cloud::cells::cell_areas(pts, &nb, &normals);
+    }
+    lap
 }
 
 fn median(mut v: Vec<f64>) -> f64 {
@@ -158,6 +171,9 @@ fn main() {
     files.sort();
     let step = (files.len() / count).max(1);
     let mut rows: Vec<(String, Vec<f64>)> = Vec::new();
+    // The default stage's signed errors per shape: their spread across shapes is what
+    // tells shapes apart less well (a bias common to all shapes does not).
+    let mut signs: Vec<Vec<f64>> = Vec::new();
     for (s, f) in files.iter().step_by(step).take(count).enumerate() {
         let raw = mesh::read_mesh(f).unwrap();
         let m = prepare_mesh(raw, &MeshCfg::default(), "m", &mut Vec::new()).unwrap();
@@ -188,7 +204,21 @@ fn main() {
                 if std::env::var_os("ORACLE_MASS").is_some() {
                     lap.mass = oracle_mass(&m, &pts);
                 }
-                lap
+                if std::env::var_os("MASS_DIAG").is_some() {
+                    let o = oracle_mass(&m, &pts);
+                    let area = csd::mesh::repair::surface_area(&m);
+                    let mass = with_mass(&pts, nk, lap.clone()).mass;
+                    let mut q: Vec<f64> = mass.iter().zip(&o).map(|(a, b)| a / b).collect();
+                    q.sort_by(f64::total_cmp);
+                    let pc = [0.01, 0.05, 0.1, 0.5, 0.9, 0.95, 0.99]
+                        .map(|f| format!("{:.3}", q[(f * q.len() as f64) as usize]))
+                        .join(" ");
+                    eprintln!(
+                        "  mass sum / area {:.4}; mass / oracle at 1 5 10 50 90 95 99%: {pc}",
+                        mass.iter().sum::<f64>() / area,
+                    );
+                }
+                with_mass(&pts, nk, lap)
             })
             .and_then(|l| spectrum(&l));
         let t_stars = t.elapsed().as_secs_f64();
@@ -201,7 +231,9 @@ fn main() {
                 denoise,
             };
             let (c, rep) = cloud::clean_cloud(&pts, &params).unwrap();
-            let e = stars_of(&c, nk).and_then(|l| spectrum(&l));
+            let e = stars_of(&c, nk)
+                .map(|l| with_mass(&c, nk, l))
+                .and_then(|l| spectrum(&l));
             if let (Ok(l), true) = (&e, std::env::var("VERBOSE").is_ok()) {
                 let a: f64 = stars_of(&c, nk).unwrap().mass.iter().sum();
                 let ma: f64 = robust_laplacian(&m, DEFAULT_MOLLIFY_FACTOR)
@@ -215,6 +247,11 @@ fn main() {
                     a / ma,
                     signed(l, &want),
                 );
+            }
+            if denoise == 1 {
+                if let Ok(l) = &e {
+                    signs.push(l.iter().zip(&want).map(|(a, b)| a / b - 1.0).collect());
+                }
             }
             errs.push(e.map_or(f64::NAN, |l| rel_err(&l, &want)));
         }
@@ -237,4 +274,29 @@ fn main() {
         "median over shapes of the median relative error of λ1..λ{}: {meds:.4?}",
         kk() - 1
     );
+    if signs.len() > 1 {
+        let spread: Vec<f64> = (0..signs[0].len())
+            .map(|i| {
+                let v: Vec<f64> = signs.iter().map(|s| s[i]).collect();
+                let mean = v.iter().sum::<f64>() / v.len() as f64;
+                (v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (v.len() - 1) as f64).sqrt()
+            })
+            .collect();
+        println!(
+            "default stage: median over λ of the spread (std) of the signed error across shapes: {:.4}",
+            median(spread)
+        );
+        let bias: Vec<String> = (0..signs[0].len().min(12))
+            .map(|i| {
+                format!(
+                    "{:+.3}",
+                    signs.iter().map(|s| s[i]).sum::<f64>() / signs.len() as f64
+                )
+            })
+            .collect();
+        println!(
+            "default stage: mean signed error of λ1..λ12: {}",
+            bias.join(" ")
+        );
+    }
 }

@@ -115,6 +115,16 @@ fn clouds_and_mixed_folders_build_with_the_defaults() {
         let again = json(&csd(&build_args(&p, &cache, &out_dir)));
         assert_eq!(stage(&again, "mesh"), (0, 18), "{name}");
         assert_eq!(again["baseline"], s["baseline"], "{name}");
+        if name == "clouds" {
+            // The cells' mass: the cleaned clouds are reused, every Laplacian is new.
+            let mut args = build_args(&p, &cache, &out_dir);
+            args.extend(["--set", "cloud.operator=\"cells\""]);
+            let cells = json(&csd(&args));
+            assert_eq!(stage(&cells, "mesh"), (0, 18));
+            assert_eq!(stage(&cells, "laplacian"), (18, 0));
+            assert_ne!(cells["baseline"], s["baseline"]);
+            assert!(cells["baseline"]["nn"].as_f64().unwrap() >= 0.75);
+        }
     }
 }
 

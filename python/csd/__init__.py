@@ -185,6 +185,8 @@ def laplacian(
     ``operator="stars"`` (the default) takes each point's Delaunay star among its
     ``neighbors`` nearest points in its tangent plane and the cotangent weights of its
     spokes, averaged over a spoke's two ends (``kind`` and ``mollify`` are not used);
+    ``operator="cells"`` keeps those weights and gives each point the area of its
+    restricted Voronoi cell on its tangent plane as mass (spectra closer to the surface's);
     ``operator="reference"`` is Sharp & Crane's point-cloud Laplacian as robust-laplacian
     1.1 builds it (``kind="cotan"``: the cotangent Laplacian of the same union of stars).
     ``neighbors`` and ``operator`` are not used for a mesh.

@@ -296,9 +296,10 @@ fn cloud_operator(neighbors: usize, operator: &str) -> PyResult<CloudCfg> {
     cfg.operator = match operator {
         "stars" => CloudOperator::Stars,
         "reference" => CloudOperator::Reference,
+        "cells" => CloudOperator::Cells,
         o => {
             return Err(value_error(format!(
-                "operator must be \"stars\" or \"reference\", got {o:?}"
+                "operator must be \"stars\", \"cells\" or \"reference\", got {o:?}"
             )))
         }
     };

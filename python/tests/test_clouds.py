@@ -68,6 +68,11 @@ def test_neighbors_sets_the_cloud_operator_and_not_a_meshs():
     cot, _ = csd.laplacian(P, kind="cotan", operator="reference")
     assert abs(ref - L30).max() > 1e-3 and abs(cot - ref).max() > 0
     np.testing.assert_allclose(np.asarray(cot.sum(axis=1)).ravel(), 0, atol=1e-10)
+    # "cells": the stars' stiffness, another mass that still adds up to the sphere's area.
+    cells, mass = csd.laplacian(P, operator="cells")
+    assert abs(cells - L30).max() == 0
+    assert abs(mass - csd.laplacian(P)[1]).max() > 1e-6
+    assert abs(mass.diagonal().sum() / (4 * np.pi) - 1) < 0.03
     with pytest.raises(ValueError, match="operator must be"):
         csd.laplacian(P, operator="robust")
 

@@ -218,9 +218,10 @@ pub struct SpectrumArgs {
     /// Point clouds: passes of the noise projection (`cloud.denoise`; 0: none).
     #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(0..=10))]
     pub denoise: u32,
-    /// Point clouds: the operator (`cloud.operator`): each point's Delaunay star, or Sharp &
+    /// Point clouds: the operator (`cloud.operator`): each point's Delaunay star, the stars
+    /// with tangent-plane Voronoi cells as mass (spectra closest to the surface's), or Sharp &
     /// Crane's as robust-laplacian 1.1 builds it.
-    #[arg(long = "cloud-operator", default_value = "stars", value_parser = ["stars", "reference"])]
+    #[arg(long = "cloud-operator", default_value = "stars", value_parser = ["stars", "cells", "reference"])]
     pub cloud_operator: String,
     /// Print the eigenvalues and the mesh's counts as one JSON object.
     #[arg(long)]
@@ -457,6 +458,7 @@ fn spectrum(a: SpectrumArgs) -> anyhow::Result<()> {
         denoise: a.denoise as usize,
         operator: match a.cloud_operator.as_str() {
             "reference" => crate::engine::config::CloudOperator::Reference,
+            "cells" => crate::engine::config::CloudOperator::Cells,
             _ => crate::engine::config::CloudOperator::Stars,
         },
         ..Default::default()

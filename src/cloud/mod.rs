@@ -6,8 +6,10 @@
 //! - [`local`]: per point a normal (PCA of its neighbours, with the reference's sign from
 //!   `svd`) and the *star* of its local Delaunay triangulation in the tangent plane,
 //!   Sharp & Crane 2020 §5.7, as robust-laplacian 1.1 sweeps it;
+//! - [`cells`]: each point's restricted Voronoi cell on its tangent plane (its mass);
 //! - [`clean`]: duplicate points merged, outlier clusters dropped, noise projected away;
 //! - [`surface`]: the union of the stars (the reference operator's triangles).
+pub mod cells;
 pub mod clean;
 pub mod delaunay;
 pub mod knn;

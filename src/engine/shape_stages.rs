@@ -254,6 +254,20 @@ pub fn load_thumbnail(
 
 fn laplacian_key_of(db: &dyn Db, settings: Settings, shape: ShapeInput, mesh: Key) -> Key {
     let cloud = settings.cloud(db);
+    if shape.cloud(db) && cloud.operator == CloudOperator::Cells {
+        return Key::derive(
+            "laplacian",
+            version::LAPLACIAN,
+            &(
+                "cloud-stars",
+                "sheet",
+                cloud.neighbors,
+                spectral::NORMAL_NEIGHBOURS,
+                ("cells", crate::cloud::cells::CELL_RADIUS),
+            ),
+            &[mesh],
+        );
+    }
     if shape.cloud(db) && cloud.operator == CloudOperator::Stars {
         return Key::derive(
             "laplacian",
@@ -324,8 +338,12 @@ pub fn laplacian_of(
     cloud: &CloudCfg,
 ) -> Result<Laplacian, spectral::SpectralError> {
     if m.faces.is_empty() {
-        if cloud.operator == CloudOperator::Stars {
-            return spectral::star_laplacian(&m.vertices, cloud.neighbors);
+        match cloud.operator {
+            CloudOperator::Stars => return spectral::star_laplacian(&m.vertices, cloud.neighbors),
+            CloudOperator::Cells => {
+                return spectral::star_laplacian_cells(&m.vertices, cloud.neighbors)
+            }
+            CloudOperator::Reference => {}
         }
         return match c.kind {
             LaplacianKind::Robust => {

@@ -20,7 +20,9 @@ pub use laplacian::{cotangent_laplacian, Laplacian};
 pub use robust::{
     cloud_cotangent_laplacian, point_cloud_laplacian, robust_laplacian, DEFAULT_MOLLIFY_FACTOR,
 };
-pub use stars::{star_laplacian, star_laplacian_on, star_normals, NORMAL_NEIGHBOURS};
+pub use stars::{
+    star_laplacian, star_laplacian_cells, star_laplacian_on, star_normals, NORMAL_NEIGHBOURS,
+};
 
 /// Errors of the spectral layer. Vertex and triangle indices are 0-based.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]

@@ -19,7 +19,8 @@ use sprs::TriMat;
 ///   opposite the spoke (the cotangent formula, PAPER.md eq. 1, on i's own ring);
 /// - Aᵢⱼ = −½ (wᵢⱼ + wⱼᵢ) for i ≠ j, Aᵢᵢ = −Σⱼ Aᵢⱼ;
 /// - Bᵢᵢ = Σ |t| / 9 over the triangles t ∋ i of all stars (each surface triangle is in
-///   the stars of its three corners, and gives a third of its area to each).
+///   the stars of its three corners, and gives a third of its area to each); see
+///   [`star_laplacian_cells`] for a mass closer to the surface's.
 ///
 /// On a mesh whose every vertex ring is its neighbours' Delaunay ring this is the
 /// cotangent Laplacian. Unlike Sharp & Crane's operator it takes no intrinsic Delaunay
@@ -32,6 +33,36 @@ pub fn star_laplacian(points: &[[f64; 3]], neighbours: usize) -> Result<Laplacia
     let normals = star_normals(points, &nb);
     let stars = cloud::delaunay::delaunay_stars(points, &nb, &normals);
     star_laplacian_on(points, &stars)
+}
+
+/// [`star_laplacian`]'s stiffness with each point's mass the area of its restricted Voronoi
+/// cell on its tangent plane ([`cloud::cells::cell_areas`]), `cloud.operator = "cells"`.
+///
+/// The stars' mass comes out short where a body is a few spacings thick: the stars of such
+/// points lose triangles to the other side. On the humans as clouds of 5,000 points it sums
+/// to 0.967 of the meshes' areas, a tenth of the points 10–45% short, and λ1..λ30 are 2.6%
+/// (median) off the meshes' after the default cleaning, λ3 25% high at 4,000 points; with
+/// the cells 1.3%, at most 5% on any of λ1..λ12, and half the spread across shapes. Yet
+/// the builds on those clouds classify worse with the cells (no-learning NN 0.90 → 0.86,
+/// CSD + LMNN 0.987 → 0.983; noisy clouds 0.84 → 0.82 and 0.984 → 0.968): the short
+/// mass weighs down the thin parts (hands, feet), whose eigenfunctions a cloud this
+/// sparse resolves worst. So the stars' mass stays the default, and this operator is for
+/// spectra (bench/README.md, "Stop 27").
+pub fn star_laplacian_cells(
+    points: &[[f64; 3]],
+    neighbours: usize,
+) -> Result<Laplacian, SpectralError> {
+    let nb = cloud::k_nearest(points, neighbours)?;
+    let normals = star_normals(points, &nb);
+    let stars = cloud::delaunay::delaunay_stars(points, &nb, &normals);
+    let mut lap = star_laplacian_on(points, &stars)?;
+    lap.mass = cloud::cells::cell_areas(points, &nb, &normals);
+    // The stars' checks (no surface, a point in no star) hold; a cell is positive unless
+    // its point coincides with a neighbour, which the cleaning merges.
+    if let Some(vertex) = lap.mass.iter().position(|m| !(m.is_finite() && *m > 0.0)) {
+        return Err(SpectralError::IsolatedVertex { vertex });
+    }
+    Ok(lap)
 }
 
 /// Neighbours of the PCA normal that orients each star: the nearest 16 of the 30.
@@ -197,6 +228,34 @@ mod tests {
             r[1] < 2.0 * 0.97,
             "the reference was expected 3%+ low: {r:?}"
         );
+    }
+
+    /// The cells' version on the same cloud: at unit area as a build takes them (λ·A/4π),
+    /// within 1% for l = 1 and 1.5% for l = 2; the cells add up to the sphere's area within
+    /// 3% (a random cloud's gaps lose a little to the clipping disc); the stiffness is the
+    /// stars'.
+    #[test]
+    fn cell_mass_keeps_the_spheres_spectrum() {
+        let pts = sphere_cloud(4000, 3);
+        let lap = star_laplacian_cells(&pts, 30).unwrap();
+        let area: f64 = lap.mass.iter().sum();
+        let sphere = 4.0 * std::f64::consts::PI;
+        assert!((area / sphere - 1.0).abs() < 0.03, "{area}");
+        let l: Vec<f64> = eigenvalues(&lap, 9)
+            .iter()
+            .map(|x| x * area / sphere)
+            .collect();
+        assert!(l[0].abs() < 1e-8, "{l:?}");
+        for (i, &x) in l.iter().enumerate().skip(1) {
+            let (want, tol) = if i <= 3 { (2.0, 0.01) } else { (6.0, 0.015) };
+            assert!(
+                (x / want - 1.0).abs() < tol,
+                "λ{i} = {x}, want {want}: {l:?}"
+            );
+        }
+        let stars = star_laplacian(&pts, 30).unwrap();
+        assert_eq!(stars.stiffness, lap.stiffness);
+        assert!(stars.mass != lap.mass);
     }
 
     /// Moving the cloud changes nothing: normals, stars and weights only see differences.
