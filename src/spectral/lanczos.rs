@@ -1,7 +1,6 @@
 //! The k smallest eigenpairs of the generalised problem A φ = λ B φ (PAPER.md §1) by block
 //! shift-invert Lanczos with thick restarts and locking, on faer's sparse Cholesky factor of
-//! K = A − σB (AMD ordering, simplicial or supernodal as faer's symbolic analysis chooses,
-//! `Par::Seq`).
+//! K = A − σB (see [`super::factor`]).
 //!
 //! Working coordinates: with B diagonal, x = B^{1/2} φ turns the B-inner product into the
 //! Euclidean one, and Op = K⁻¹B (B-self-adjoint) into the symmetric C = B^{1/2} K⁻¹ B^{1/2}.
@@ -11,7 +10,8 @@
 //!
 //! Above [`EARLY_EXIT_MIN_N`] rows a restart cycle may end before the basis is full, when
 //! the Lanczos relation shows every wanted Ritz pair converged (`EarlyExit`): the
-//! second cycle of a k = 100 run then takes ~12 block steps instead of 20.
+//! second cycle of a k = 100 run then takes ~12 block steps instead of 20. From
+//! [`RITZ_IN_PLACE_MIN_N`] rows the kept Ritz vectors are written over the basis.
 use super::factor::{ShiftInvert, ShiftedPattern};
 use super::problem::{effective_shift, EigenParams, EigenPhases, EigenStats, Eigenpairs, SymCsc};
 use super::{dense, Laplacian, SpectralError};
@@ -515,15 +515,24 @@ fn run_shape(n: usize, count: usize, block: usize) -> (usize, usize) {
     (b, m_max)
 }
 
-/// Values (f64) one [`lanczos_run`] for `count` pairs holds besides its factor:
-/// n·(count + 2m + 3b + 8) + (m + b)² (basis, Ritz vectors, blocks, residual checks and
-/// the projected matrix; see [`smallest_eigenpairs`]).
+/// Values (f64) one [`lanczos_run`] for `count` pairs holds besides its factor (basis,
+/// Ritz vectors, blocks, residual checks and the projected matrix; see
+/// [`smallest_eigenpairs`]): below [`RITZ_IN_PLACE_MIN_N`] rows n·(count + 2m + 3b + 8) +
+/// (m + b)² (an n × m buffer of Ritz vectors); from it n·(2·count + m + 3b + 8) + (m + b)²
+/// (a buffer for the candidates only, [`ritz_in_place`]). A later round (run only after
+/// finding an eigenvalue of multiplicity ≥ b) may test more than `count` candidates and
+/// grow that buffer by n values per extra one, to at most n·m.
 pub(super) fn run_memory(n: usize, count: usize, block: usize) -> usize {
     if n < 2 * count + 4 {
         return 0;
     }
     let (b, m_max) = run_shape(n, count, block);
-    n * (count + 2 * m_max + 3 * b + 8) + (m_max + b) * (m_max + b)
+    let columns = if n >= RITZ_IN_PLACE_MIN_N {
+        2 * count + m_max + 3 * b + 8
+    } else {
+        count + 2 * m_max + 3 * b + 8
+    };
+    n * columns + (m_max + b) * (m_max + b)
 }
 
 /// The most block steps one [`lanczos_run`] for `count` pairs can take (see
@@ -573,7 +582,10 @@ pub(crate) fn lanczos_run(
     let mut v = vec![0.0f64; n * cap];
     let mut h = vec![0.0f64; ld * ld];
     let mut wbuf = vec![0.0f64; n * b];
-    let mut xbuf = vec![0.0f64; n * m_max];
+    // From RITZ_IN_PLACE_MIN_N rows the kept Ritz vectors beyond the candidates are
+    // written over the basis itself, so only the candidates need a buffer of their own.
+    let in_place = n >= RITZ_IN_PLACE_MIN_N;
+    let mut xbuf = vec![0.0f64; n * if in_place { k } else { m_max }];
     let mut pending = vec![0.0f64; n * b];
     let mut rblk = vec![0.0f64; b * b];
     let mut ortho = Ortho::new(n, cap, b, seed);
@@ -715,9 +727,13 @@ pub(crate) fn lanczos_run(
         }
         // The candidates first; the other kept vectors only if the iteration goes on.
         let nc = ncand.min(keep);
+        if xbuf.len() < n * nc {
+            // A later round may test more candidates than the count (see `run_memory`).
+            xbuf.resize(n * nc, 0.0);
+        }
         ritz_vectors(&v[nl * n..(nl + ma) * n], n, ma, &ysel, 0..nc, &mut xbuf);
         lap_time(&mut clock, &mut phases.ritz_vectors);
-        let x = &mut xbuf[..n * keep];
+        let x = &mut xbuf[..n * nc];
 
         // Explicit residual test of the candidates.
         let mut fresh: Vec<(usize, LockedPair)> = Vec::new();
@@ -871,12 +887,12 @@ pub(crate) fn lanczos_run(
             });
         }
         cycle += 1;
-        if !done && !new_round {
+        let goes_on = !done && !new_round;
+        if goes_on && !in_place {
             clock = Instant::now();
             ritz_vectors(&v[nl * n..(nl + ma) * n], n, ma, &ysel, nc..keep, &mut xbuf);
             lap_time(&mut clock, &mut phases.ritz_vectors);
         }
-        let x = &xbuf[..n * keep];
 
         // Rewrite the basis: locked (old compacted, then new), kept Ritz vectors, pending.
         pending.copy_from_slice(&v[(nl + ma) * n..(nl + ma + b) * n]);
@@ -891,6 +907,21 @@ pub(crate) fn lanczos_run(
                 col += 1;
             }
         }
+        let nl_new = col
+            + members
+                .iter()
+                .filter(|(src, _)| matches!(src, Source::New(_)))
+                .count();
+        if goes_on && in_place {
+            // The kept non-candidates go straight to their columns: after the new locked
+            // pairs and the kept (failed) candidates, in order. Written over the old active
+            // basis, which nothing reads afterwards (the pending block is copied out).
+            clock = Instant::now();
+            let dst = nl_new + (nc - fresh.len());
+            ritz_in_place(&mut v, n, nl, ma, &ysel, nc..keep, dst);
+            lap_time(&mut clock, &mut phases.ritz_vectors);
+        }
+        let x = &xbuf[..n * if in_place { nc } else { keep }];
         for (src, p) in &members {
             if let Source::New(j) = *src {
                 v[col * n..(col + 1) * n].copy_from_slice(&x[j * n..(j + 1) * n]);
@@ -898,7 +929,7 @@ pub(crate) fn lanczos_run(
                 col += 1;
             }
         }
-        let nl_new = col;
+        debug_assert_eq!(col, nl_new);
 
         if done {
             v.truncate(nl_new * n);
@@ -933,6 +964,9 @@ pub(crate) fn lanczos_run(
         let kept: Vec<usize> = (0..keep).filter(|&j| !is_fresh[j]).collect();
         let nk = kept.len();
         for (c, &j) in kept.iter().enumerate() {
+            if in_place && j >= nc {
+                continue; // already at its column (ritz_in_place)
+            }
             let dst = (nl_new + c) * n;
             v[dst..dst + n].copy_from_slice(&x[j * n..(j + 1) * n]);
         }
@@ -1223,6 +1257,75 @@ fn ritz_vectors(
         MatRef::from_column_major_slice(&y[cols.start * ma..cols.end * ma], ma, c),
         1.0,
     );
+}
+
+/// From this many rows on, a restart writes the kept Ritz vectors that are not candidates
+/// over the basis ([`ritz_in_place`]) instead of into an n × m_max buffer: the candidates
+/// (at most the count in the first round) keep a buffer of their own. Below it (the
+/// per-shape path of a build on the 5k–7k humans) every bit stays as it was.
+pub const RITZ_IN_PLACE_MIN_N: usize = 16_384;
+/// Rows of the basis per block of [`ritz_in_place`].
+const RITZ_ROWS: usize = 128;
+
+/// Columns `cols` of X = V·Y written over `v` itself: V is the n×ma block of columns
+/// `src..src + ma` of `v` (column-major, n rows), Y ma×· column-major, and X's columns
+/// go to columns `dst..` of `v`. Each block of [`RITZ_ROWS`] rows of V is multiplied into
+/// a small buffer and copied back to the same rows: a row of X depends only on the same
+/// row of V, so the destination may overlap V. Two fixed row halves under `rayon::join`
+/// (as [`matmul_row_halves`]), so the bits do not depend on the thread count.
+fn ritz_in_place(
+    v: &mut [f64],
+    n: usize,
+    src: usize,
+    ma: usize,
+    y: &[f64],
+    cols: std::ops::Range<usize>,
+    dst: usize,
+) {
+    let c = cols.len();
+    if c == 0 {
+        return;
+    }
+    let lo = src.min(dst);
+    let hi = (src + ma).max(dst + c);
+    let all = MatMut::from_column_major_slice_mut(&mut v[lo * n..hi * n], n, hi - lo);
+    let ym = MatRef::from_column_major_slice(&y[cols.start * ma..cols.end * ma], ma, c);
+    let run = |mut part: MatMut<'_, f64>| {
+        let rows = part.nrows();
+        let mut tmp = vec![0.0f64; RITZ_ROWS.min(rows) * c];
+        let mut r0 = 0;
+        while r0 < rows {
+            let len = RITZ_ROWS.min(rows - r0);
+            let chunk = part.as_mut().subrows_mut(r0, len);
+            let mut t = MatMut::from_column_major_slice_mut(&mut tmp[..len * c], len, c);
+            faer::linalg::matmul::matmul(
+                t.as_mut(),
+                Accum::Replace,
+                chunk.as_ref().subcols(src - lo, ma),
+                ym,
+                1.0,
+                Par::Seq,
+            );
+            chunk.subcols_mut(dst - lo, c).copy_from(t.as_ref());
+            r0 += len;
+        }
+    };
+    let (top, bot) = all.split_at_row_mut(n / 2);
+    rayon::join(|| run(top), || run(bot));
+}
+
+/// [`ritz_in_place`] of the first `c` columns of Y (tests).
+#[cfg(test)]
+pub(crate) fn ritz_in_place_for_tests(
+    v: &mut [f64],
+    n: usize,
+    src: usize,
+    ma: usize,
+    y: &[f64],
+    c: usize,
+    dst: usize,
+) {
+    ritz_in_place(v, n, src, ma, y, 0..c, dst);
 }
 
 /// Sorts the locked pairs by λ (ascending; ties by basis order), keeps the first k and maps

@@ -1329,8 +1329,16 @@ fn memory_check_refuses_or_falls_back_to_one_shift() {
     let (n, entries, k) = (1_000_000usize, 80_000_000usize, 100usize);
     let one = eigen::memory_estimate(n, entries, k, 1);
     let three = eigen::memory_estimate(n, entries, k, 3);
-    // The one-shift bound: factor, two solve workspaces, basis of 2.5k and more, result.
-    assert!(one >= 8 * (entries + n * (k + 2 * 250)) as u64, "{one}");
+    // The one-shift bound: factor, two solve workspaces, basis of 2.5k and more, the
+    // candidates' Ritz vectors (the other kept ones are written over the basis), result.
+    assert!(
+        one >= 8 * (entries + n * (2 * k + 250) + n * k) as u64,
+        "{one}"
+    );
+    // Below RITZ_IN_PLACE_MIN_N rows all kept Ritz vectors have a buffer of their own.
+    let small = lanczos::RITZ_IN_PLACE_MIN_N - 1;
+    let below = eigen::memory_estimate(small, 80 * small, k, 1);
+    assert!(below >= 8 * (80 * small + small * (k + 2 * 250) + small * k) as u64);
     assert!(three > one, "slices hold several factors: {three} vs {one}");
     assert!(eigen::memory_estimate(2 * n, entries, k, 1) > one);
     assert_eq!(eigen::fit_memory(n, entries, k, 3, None), Ok(3));
@@ -1416,4 +1424,43 @@ fn small_meshes_keep_full_cycles_bit_for_bit() {
     assert_eq!(auto.stats.phases.early_exits, 0);
     assert_eq!(auto.values, full.values);
     assert_eq!(auto.vectors, full.vectors);
+}
+
+// ------------------------------------------------------ large-mesh path: Ritz ------
+
+#[test]
+fn ritz_vectors_in_place_match_the_buffered_product() {
+    // X = V·Y written over the basis (destination below, on and above V's own columns)
+    // equals the product into a separate buffer, to rounding, and the columns outside the
+    // destination are left as they were.
+    let (n, ma, c) = (1000usize, 37usize, 23usize);
+    let fill = |i: usize| ((i * 7919 + 13) % 1009) as f64 / 1009.0 - 0.5;
+    let y: Vec<f64> = (0..ma * c).map(|i| fill(3 * i + 1)).collect();
+    for (src, dst) in [(10usize, 4usize), (10, 10), (10, 30), (5, 0)] {
+        let cols = src.max(dst) + ma.max(c) + 2;
+        let mut v: Vec<f64> = (0..n * cols).map(fill).collect();
+        let before = v.clone();
+        let mut want = vec![0.0; n * c];
+        faer::linalg::matmul::matmul(
+            faer::MatMut::from_column_major_slice_mut(&mut want, n, c),
+            faer::Accum::Replace,
+            faer::MatRef::from_column_major_slice(&before[src * n..(src + ma) * n], n, ma),
+            faer::MatRef::from_column_major_slice(&y, ma, c),
+            1.0,
+            faer::Par::Seq,
+        );
+        lanczos::ritz_in_place_for_tests(&mut v, n, src, ma, &y, c, dst);
+        for j in 0..cols {
+            let got = &v[j * n..(j + 1) * n];
+            if (dst..dst + c).contains(&j) {
+                let w = &want[(j - dst) * n..(j - dst + 1) * n];
+                assert!(
+                    got.iter().zip(w).all(|(p, q)| (p - q).abs() <= 1e-13),
+                    "column {j} (src {src}, dst {dst})"
+                );
+            } else if !(src..src + ma).contains(&j) {
+                assert_eq!(got, &before[j * n..(j + 1) * n], "column {j} untouched");
+            }
+        }
+    }
 }
