@@ -1,6 +1,7 @@
 //! The k smallest eigenpairs of A φ = λ B φ (PAPER.md §1): chooses the path (dense for
 //! small n, one shift-invert Lanczos run, or parallel spectrum slices) and states the
 //! bounds on the work, whatever the spectrum. The iteration is in [`super::lanczos`].
+use super::factor::ShiftInvert;
 pub use super::lanczos::EARLY_EXIT_MIN_N;
 use super::lanczos::{lanczos_on, run_memory, run_step_bound, Analysis};
 use super::problem::{check_laplacian, check_null_space};
@@ -34,8 +35,12 @@ pub const DEFAULT_BLOCK: usize = 8;
 /// choosing slices) the spectrum is cut into slices solved in parallel, with inertia
 /// counts proving completeness
 /// ([`slicing::sliced_eigenpairs`]); should slicing fail (a zero pivot, a count the
-/// iteration cannot match), one shift is used instead. The path depends only on the
-/// input and the parameters, so a given input always gets the same bits.
+/// iteration cannot match), one shift is used instead. From [`ONE_SHIFT_PROOF_MIN_N`]
+/// rows the one-shift result is proven complete by inertia as well ([`prove_one_shift`]:
+/// one more LDLᵀ just above λ_k must count exactly the k returned eigenvalues below it);
+/// should the proof fail, [`PROOF_FALLBACK_SLICES`] slices with exact counts answer, or
+/// their error's cause, the mismatch, is returned. The path depends only on the input
+/// and the parameters, so a given input always gets the same bits.
 ///
 /// Bounds, whatever the spectrum (multiplicities in the thousands, clusters wider than the
 /// block, a null space of any size). With r = `params.max_restarts`, b = [`DEFAULT_BLOCK`]
@@ -99,7 +104,96 @@ pub fn smallest_eigenpairs(
             return Ok(pairs);
         }
     }
-    lanczos_on(&an, lap, params, DEFAULT_BLOCK)
+    let (mut pairs, next) = lanczos_on(&an, lap, params, DEFAULT_BLOCK)?;
+    if n >= ONE_SHIFT_PROOF_MIN_N {
+        let t0 = std::time::Instant::now();
+        let proof = prove_one_shift(&an, &pairs.values, next);
+        pairs.stats.factor_seconds += t0.elapsed().as_secs_f64();
+        if let Err(err) = proof {
+            // Some eigenvalue below the returned ones was missed: the slices' exact counts
+            // find every one, or the mismatch is the answer.
+            return slicing::sliced_on(&an, lap, params, PROOF_FALLBACK_SLICES).map_err(|_| err);
+        }
+    }
+    Ok(pairs)
+}
+
+/// From this many rows on, the one-shift result is proven complete by Sylvester's law of
+/// inertia ([`prove_one_shift`]), as the slices' results are.
+pub const ONE_SHIFT_PROOF_MIN_N: usize = super::lanczos::EARLY_EXIT_MIN_N;
+/// Slices of the fallback when the one-shift proof fails.
+const PROOF_FALLBACK_SLICES: usize = 2;
+/// Relative width of the group of returned eigenvalues tied with the largest one.
+const TIE_TOL: f64 = 1e-6;
+
+/// Eigenvalues of A φ = λ B φ below σ: the negative pivots of the LDLᵀ of A − σB, with σ
+/// nudged by a relative 1e-6 (up to twice; `up` or down, away from the returned values)
+/// where a pivot is zero (σ on an eigenvalue to rounding). Returns (the σ used, the count).
+fn count_below(an: &Analysis, sigma: f64, up: bool) -> Result<(f64, usize), SpectralError> {
+    let mut s = sigma;
+    let mut last = None;
+    for _ in 0..3 {
+        match ShiftInvert::ldlt(&an.symbolic, &an.pattern, s, 1) {
+            Ok((_, count)) => return Ok((s, count)),
+            Err(e) => last = Some(e),
+        }
+        let step = s.abs().max(f64::MIN_POSITIVE) * 1e-6;
+        s += if up { step } else { -step };
+    }
+    Err(last.expect("three tries"))
+}
+
+/// Proves that the ascending `values` (each verified by its residual) are the k smallest
+/// eigenvalues: the inertia of A − σ'B at σ' between λ_k and `next` (the run's estimate
+/// of the next eigenvalue; λ_k·(1 + 10⁻⁶) without one) must count exactly k eigenvalues
+/// below σ'. A larger count is accepted only where the count at σ_lo = (the group of
+/// returned values within [`TIE_TOL`] of λ_k, less 10⁻⁶ relative) equals the returned
+/// values below σ_lo: then every eigenvalue below σ_lo is returned and the extra ones tie
+/// with λ_k (a multiplicity the k pairs cut) or lie above it. Anything else is
+/// [`SpectralError::InertiaMismatch`]. Costs one numeric LDLᵀ (two where λ_k is tied).
+pub(crate) fn prove_one_shift(
+    an: &Analysis,
+    values: &[f64],
+    next: Option<f64>,
+) -> Result<(), SpectralError> {
+    let k = values.len();
+    let Some(&top) = values.last() else {
+        return Ok(());
+    };
+    let nudge = top.abs().max(f64::MIN_POSITIVE) * TIE_TOL;
+    let above = match next {
+        Some(next) if next > top + nudge => 0.5 * (top + next),
+        _ => top + nudge,
+    };
+    let (upper, count) = count_below(an, above, true)?;
+    if count == k {
+        return Ok(());
+    }
+    if count > k {
+        let group = values
+            .iter()
+            .copied()
+            .find(|&v| v >= top - nudge)
+            .unwrap_or(top);
+        let lower = group - group.abs().max(f64::MIN_POSITIVE) * TIE_TOL;
+        let (lower, below) = count_below(an, lower, false)?;
+        let returned = values.iter().filter(|&&v| v < lower).count();
+        if below == returned {
+            return Ok(());
+        }
+        return Err(SpectralError::InertiaMismatch {
+            lower: f64::NEG_INFINITY,
+            upper: lower,
+            count: below,
+            found: returned,
+        });
+    }
+    Err(SpectralError::InertiaMismatch {
+        lower: f64::NEG_INFINITY,
+        upper,
+        count,
+        found: k,
+    })
 }
 
 /// Slices chosen for `slices = 0`: [`AUTO_SLICES`] when the Cholesky factor holds at most

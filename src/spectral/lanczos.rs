@@ -385,7 +385,7 @@ pub(crate) fn lanczos_eigenpairs(
     if n < 2 * params.k + 4 {
         return dense::dense_eigenpairs(lap, params.k);
     }
-    lanczos_on(&Analysis::new(lap)?, lap, params, block)
+    lanczos_on(&Analysis::new(lap)?, lap, params, block).map(|(pairs, _)| pairs)
 }
 
 /// The sparse analysis every shift of one Laplacian shares: the stiffness view, the
@@ -420,13 +420,14 @@ impl<'a> Analysis<'a> {
     }
 }
 
-/// One shift below the spectrum on a shared analysis (n ≥ 2k + 4, parameters valid).
+/// One shift below the spectrum on a shared analysis (n ≥ 2k + 4, parameters valid): the
+/// pairs and the run's estimate of the next eigenvalue above them ([`Run::next`]).
 pub(super) fn lanczos_on(
     an: &Analysis,
     lap: &Laplacian,
     params: &EigenParams,
     block: usize,
-) -> Result<Eigenpairs, SpectralError> {
+) -> Result<(Eigenpairs, Option<f64>), SpectralError> {
     let n = lap.n();
     let k = params.k;
     let a = &an.a;
@@ -444,7 +445,7 @@ pub(super) fn lanczos_on(
         exact: false,
     };
     let run = lanczos_run(a, mass, norm_a, &mut op, target, params, block, SEED)?;
-    Ok(finish(
+    let pairs = finish(
         &run.x,
         n,
         k,
@@ -462,7 +463,8 @@ pub(super) fn lanczos_on(
                 ..run.phases
             },
         },
-    ))
+    );
+    Ok((pairs, run.next))
 }
 
 /// What one Lanczos run looks for: the `count` eigenvalues nearest the operator's shift
@@ -487,6 +489,9 @@ pub(crate) struct Run {
     pub iterations: usize,
     pub applications: usize,
     pub phases: EigenPhases,
+    /// The smallest Ritz value of the last Rayleigh–Ritz above the largest locked λ that
+    /// was not locked (an estimate of the next eigenvalue; None if there is none).
+    pub next: Option<f64>,
 }
 
 /// Fresh deflated rounds allowed in a row that lock nothing before an exact-count run
@@ -933,12 +938,28 @@ pub(crate) fn lanczos_run(
 
         if done {
             v.truncate(nl_new * n);
+            let top = locked
+                .iter()
+                .map(|p| p.lambda)
+                .fold(f64::NEG_INFINITY, f64::max);
+            let mut taken = vec![false; ma];
+            for (src, _) in &members {
+                if let Source::New(j) = *src {
+                    taken[j] = true;
+                }
+            }
+            let next = (0..ma)
+                .filter(|&j| !taken[j] && theta[j] > 0.0)
+                .map(|j| shift + 1.0 / theta[j])
+                .filter(|&l| l > top)
+                .reduce(f64::min);
             return Ok(Run {
                 locked,
                 x: v,
                 iterations,
                 applications,
                 phases,
+                next,
             });
         }
         h.fill(0.0);

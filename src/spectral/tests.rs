@@ -1426,7 +1426,7 @@ fn small_meshes_keep_full_cycles_bit_for_bit() {
     assert_eq!(auto.vectors, full.vectors);
 }
 
-// ------------------------------------------------------ large-mesh path: Ritz ------
+// ------------------------------------------------- large-mesh path: Ritz, proof ------
 
 #[test]
 fn ritz_vectors_in_place_match_the_buffered_product() {
@@ -1463,4 +1463,51 @@ fn ritz_vectors_in_place_match_the_buffered_product() {
             }
         }
     }
+}
+
+/// The eigenvalues of `lap` by the dense path and a shared analysis for counts.
+fn proof_fixture(mesh: &Mesh, k: usize) -> (Laplacian, Vec<f64>) {
+    let lap = cotangent_laplacian(mesh).unwrap();
+    let values = dense_eigenpairs(&lap, k).unwrap().values;
+    (lap, values)
+}
+
+#[test]
+fn one_shift_proof_accepts_complete_results_and_catches_a_missed_eigenvalue() {
+    // No ties: the k smallest pass with or without an estimate of the next eigenvalue;
+    // dropping any one of them (the next one takes its place) fails.
+    let (lap, values) = proof_fixture(&bumpy_sphere(3), 31);
+    let an = lanczos::Analysis::new(&lap).unwrap();
+    let k = 30;
+    eigen::prove_one_shift(&an, &values[..k], Some(values[k])).unwrap();
+    eigen::prove_one_shift(&an, &values[..k], None).unwrap();
+    for missing in [0usize, 1, 17, k - 1] {
+        let mut v: Vec<f64> = values[..=k].to_vec();
+        v.remove(missing);
+        let err = eigen::prove_one_shift(&an, &v, None).unwrap_err();
+        assert!(
+            matches!(err, SpectralError::InertiaMismatch { .. }),
+            "missing λ{missing}: {err:?}"
+        );
+    }
+}
+
+#[test]
+fn one_shift_proof_accepts_a_multiplicity_cut_by_k() {
+    // The unit sphere's l = 7 group holds λ49..λ63 (split by the icosahedral symmetry into
+    // exactly repeated sub-groups): k = 50 takes one copy of λ49's, which is a complete
+    // result (the count above λ_k is more than 50, the count below its group 49);
+    // without a copy of the l = 6 group it is not.
+    let (lap, values) = proof_fixture(&icosphere(3), 64);
+    let an = lanczos::Analysis::new(&lap).unwrap();
+    assert!(values[50] - values[49] < 1e-9 * values[49], "{values:?}");
+    assert!(values[48] < 0.9 * values[49]);
+    eigen::prove_one_shift(&an, &values[..50], Some(values[50])).unwrap();
+    eigen::prove_one_shift(&an, &values[..50], None).unwrap();
+    let mut v: Vec<f64> = values[..51].to_vec();
+    v.remove(40);
+    assert!(matches!(
+        eigen::prove_one_shift(&an, &v, None),
+        Err(SpectralError::InertiaMismatch { .. })
+    ));
 }
