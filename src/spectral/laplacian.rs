@@ -102,20 +102,41 @@ pub(super) fn assemble(
     mut triplets: Vec<(usize, usize, f64)>,
     mass: Vec<f64>,
 ) -> Result<Laplacian, SpectralError> {
-    triplets.sort_by_key(|&(c, r, _)| (c, r));
+    // The triplets in the order of a stable sort by (column, row), duplicates in their
+    // given order (the order their sums below run in): bucketed by column (stable), then
+    // each column's few entries sorted by row (stable). The same order as one stable sort
+    // of all of them, in O(n + T) instead of O(T log T).
+    triplets.retain(|&(c, _, _)| c < n);
+    let mut first = vec![0usize; n + 1];
+    for &(c, _, _) in &triplets {
+        first[c + 1] += 1;
+    }
+    for c in 0..n {
+        first[c + 1] += first[c];
+    }
+    let mut fill = first.clone();
+    let mut by_col = vec![(0usize, 0.0f64); triplets.len()];
+    for &(c, r, v) in &triplets {
+        by_col[fill[c]] = (r, v);
+        fill[c] += 1;
+    }
+    drop(triplets);
+    drop(fill);
     let mut indptr = Vec::with_capacity(n + 1);
-    let mut indices = Vec::with_capacity(triplets.len() / 2 + n);
-    let mut data = Vec::with_capacity(triplets.len() / 2 + n);
+    let mut indices = Vec::with_capacity(by_col.len() / 2 + n);
+    let mut data = Vec::with_capacity(by_col.len() / 2 + n);
     indptr.push(0usize);
-    let mut t = 0usize;
     for col in 0..n {
         // Merge this column's off-diagonals, then insert the diagonal in row order.
+        let entries = &mut by_col[first[col]..first[col + 1]];
+        entries.sort_by_key(|&(r, _)| r);
         let start = indices.len();
-        while t < triplets.len() && triplets[t].0 == col {
-            let (_, row, mut v) = triplets[t];
+        let mut t = 0usize;
+        while t < entries.len() {
+            let (row, mut v) = entries[t];
             t += 1;
-            while t < triplets.len() && triplets[t].0 == col && triplets[t].1 == row {
-                v += triplets[t].2;
+            while t < entries.len() && entries[t].0 == row {
+                v += entries[t].1;
                 t += 1;
             }
             indices.push(row);

@@ -5,6 +5,7 @@ use super::laplacian::assemble;
 use super::{Laplacian, SpectralError};
 use crate::mesh::Mesh;
 use crate::vec3::{cross, dot, norm, sub, unit_recip};
+use rayon::prelude::*;
 use std::collections::VecDeque;
 
 /// Default relative mollification factor of [`robust_laplacian`] (the paper's and
@@ -179,13 +180,32 @@ impl TuftedCover {
 
         // Distinct edges, numbered by first occurrence (face order, then corner order); the
         // front halfedges of each edge in increasing halfedge order.
-        let mut keyed: Vec<(usize, usize, usize)> = (0..nh)
-            .map(|h| {
+        // Sorted by (a, b, h), with distinct keys (h is), so any method gives this one
+        // order: bucketed by a (counting), then each bucket's few entries sorted.
+        let nv = positions.len();
+        let mut first = vec![0usize; nv + 1];
+        for f in faces {
+            for k in 0..3 {
+                first[f[k].min(f[(k + 1) % 3]) + 1] += 1;
+            }
+        }
+        for v in 0..nv {
+            first[v + 1] += first[v];
+        }
+        let mut keyed = vec![(0usize, 0usize, 0usize); nh];
+        {
+            let mut fill = first.clone();
+            for h in 0..nh {
                 let (a, b) = (faces[h / 3][h % 3], faces[h / 3][(h % 3 + 1) % 3]);
-                (a.min(b), a.max(b), h)
-            })
-            .collect();
-        keyed.sort_unstable();
+                let (lo, hi) = (a.min(b), a.max(b));
+                keyed[fill[lo]] = (lo, hi, h);
+                fill[lo] += 1;
+            }
+        }
+        for v in 0..nv {
+            keyed[first[v]..first[v + 1]].sort_unstable();
+        }
+        drop(first);
         let mut groups: Vec<(usize, usize)> = Vec::new(); // (start, end) in `keyed`
         let mut s = 0;
         while s < keyed.len() {
@@ -196,7 +216,19 @@ impl TuftedCover {
             groups.push((s, e));
             s = e;
         }
-        groups.sort_unstable_by_key(|&(s, _)| keyed[s].2);
+        // By first halfedge (distinct): placed by that index.
+        {
+            let mut at = vec![usize::MAX; nh];
+            for (g, &(s, _)) in groups.iter().enumerate() {
+                at[keyed[s].2] = g;
+            }
+            let old = std::mem::take(&mut groups);
+            groups = at
+                .into_iter()
+                .filter(|&g| g != usize::MAX)
+                .map(|g| old[g])
+                .collect();
+        }
         let n_orig_edges = groups.len();
         let edge_fronts: Vec<Vec<usize>> = groups
             .iter()
@@ -209,7 +241,8 @@ impl TuftedCover {
 
         // Lengths from positions, along each edge's first halfedge.
         let mut len: Vec<f64> = edge_fronts
-            .iter()
+            .par_iter()
+            .with_min_len(PAR_MIN_LEN)
             .map(|hs| norm(sub(positions[tip_of(hs[0])], positions[tail_of(hs[0])])))
             .collect();
         let mut front_edge = vec![0usize; nh];
@@ -386,16 +419,21 @@ impl TuftedCover {
         norm2([p1[0] - p3[0], p1[1] - p3[1]])
     }
 
+    /// Whether edge e fails the Delaunay test (reads only e's two faces and their edges'
+    /// lengths). A NaN weight (a zero-area triangle without mollification) does not fail.
+    fn fails_delaunay(&self, e: usize) -> bool {
+        let ha1 = self.edge_he[e];
+        let weight = self.half_cot(ha1) + self.half_cot(self.twin[ha1]);
+        weight < -DELAUNAY_EPS
+    }
+
     /// Flips edge e if it is not Delaunay and can be flipped; true if it was.
     fn flip_if_not_delaunay(&mut self, e: usize) -> bool {
-        let ha1 = self.edge_he[e];
-        let hb1 = self.twin[ha1];
-        let weight = self.half_cot(ha1) + self.half_cot(hb1);
-        // A NaN weight (a zero-area triangle without mollification) does not flip.
-        let should_flip = weight < -DELAUNAY_EPS;
-        if !should_flip {
+        if !self.fails_delaunay(e) {
             return false;
         }
+        let ha1 = self.edge_he[e];
+        let hb1 = self.twin[ha1];
         let new_len = self.flipped_length(ha1);
         if !new_len.is_finite() {
             return false;
@@ -433,11 +471,28 @@ impl TuftedCover {
         let mut queue: VecDeque<usize> = (0..ne).collect();
         let mut in_queue = vec![true; ne];
         let mut flips = 0usize;
+        // The test of every edge on the cover as built, in parallel: it stays the answer
+        // (the same arithmetic on the same values) while no flip has touched either face
+        // of the edge, so the queue skips those edges without testing them again.
+        let fails: Vec<bool> = (0..ne)
+            .into_par_iter()
+            .with_min_len(PAR_MIN_LEN)
+            .map(|e| self.fails_delaunay(e))
+            .collect();
+        let mut touched = vec![false; self.face_he.len()];
         while let Some(e) = queue.pop_front() {
             in_queue[e] = false;
+            let ha1 = self.edge_he[e];
+            let (fa, fb) = (self.face[ha1], self.face[self.twin[ha1]]);
+            if !fails[e] && !touched[fa] && !touched[fb] {
+                continue;
+            }
             if !self.flip_if_not_delaunay(e) {
                 continue;
             }
+            // A flip rewrites its two faces (they keep their ids) and e's length.
+            touched[fa] = true;
+            touched[fb] = true;
             flips += 1;
             if flips > cap {
                 return Err(SpectralError::DelaunayFlipLimit {
@@ -463,23 +518,36 @@ impl TuftedCover {
     /// Halved cotangent stiffness and lumped mass of the (flipped) cover.
     fn assemble(&self, n: usize) -> Result<Laplacian, SpectralError> {
         let ne = self.len.len();
+        // Each edge's weight and each face's area are computed on their own (in
+        // parallel); the sums over them run in edge and face order as before.
+        let weights: Vec<Option<(usize, usize, f64)>> = (0..ne)
+            .into_par_iter()
+            .with_min_len(PAR_MIN_LEN)
+            .map(|e| {
+                let he = self.edge_he[e];
+                let tail = self.vert[he];
+                let head = self.vert[self.next[he]];
+                // A self-edge adds w to the diagonal twice and −w twice.
+                (tail != head).then(|| {
+                    let weight = self.half_cot(he) + self.half_cot(self.twin[he]);
+                    (tail, head, -0.5 * weight)
+                })
+            })
+            .collect();
         let mut triplets: Vec<(usize, usize, f64)> = Vec::with_capacity(2 * ne);
-        for e in 0..ne {
-            let he = self.edge_he[e];
-            let tail = self.vert[he];
-            let head = self.vert[self.next[he]];
-            if tail == head {
-                continue; // a self-edge adds w to the diagonal twice and −w twice
-            }
-            let weight = self.half_cot(he) + self.half_cot(self.twin[he]);
-            let w = -0.5 * weight;
+        for &(tail, head, w) in weights.iter().flatten() {
             triplets.push((head, tail, w));
             triplets.push((tail, head, w));
         }
+        drop(weights);
         let nfc = self.face_he.len();
+        let areas: Vec<f64> = (0..nfc)
+            .into_par_iter()
+            .with_min_len(PAR_MIN_LEN)
+            .map(|f| self.area(f))
+            .collect();
         let mut mass = vec![0.0f64; n];
-        for f in 0..nfc {
-            let a = self.area(f);
+        for (f, &a) in areas.iter().enumerate() {
             let h0 = self.face_he[f];
             let h1 = self.next[h0];
             let h2 = self.next[h1];
@@ -500,6 +568,10 @@ impl TuftedCover {
         Ok(lap)
     }
 }
+
+/// Fewest items per rayon task in the cover's parallel loops (each item's value is
+/// computed on its own, so the split never changes a bit).
+const PAR_MIN_LEN: usize = 4096;
 
 /// Heron's formula, clamped at zero (NaN also gives zero).
 fn triangle_area(a: f64, b: f64, c: f64) -> f64 {
