@@ -445,12 +445,15 @@ pub(super) fn lanczos_on(
         exact: false,
     };
     let run = lanczos_run(a, mass, norm_a, &mut op, target, params, block, SEED)?;
+    // The factor is not needed past the run: freed before the result is assembled.
+    let sqrt_mass = std::mem::take(&mut op.sqrt_mass);
+    drop(op);
     let pairs = finish(
-        &run.x,
+        run.x,
         n,
         k,
         &run.locked,
-        &op.sqrt_mass,
+        &sqrt_mass,
         EigenStats {
             iterations: run.iterations,
             operator_applications: run.applications,
@@ -523,17 +526,15 @@ fn run_shape(n: usize, count: usize, block: usize) -> (usize, usize) {
 /// Values (f64) one [`lanczos_run`] for `count` pairs holds besides its factor (basis,
 /// Ritz vectors, blocks, residual checks and the projected matrix; see
 /// [`smallest_eigenpairs`]): below [`RITZ_IN_PLACE_MIN_N`] rows n·(count + 2m + 3b + 8) +
-/// (m + b)² (an n × m buffer of Ritz vectors); from it n·(2·count + m + 3b + 8) + (m + b)²
-/// (a buffer for the candidates only, [`ritz_in_place`]). A later round (run only after
-/// finding an eigenvalue of multiplicity ≥ b) may test more than `count` candidates and
-/// grow that buffer by n values per extra one, to at most n·m.
+/// (m + b)² (an n × m buffer of Ritz vectors); from it n·(count + m + 3b + 10) + (m + b)²
+/// (the Ritz vectors written over the basis, [`ritz_in_place`]).
 pub(super) fn run_memory(n: usize, count: usize, block: usize) -> usize {
     if n < 2 * count + 4 {
         return 0;
     }
     let (b, m_max) = run_shape(n, count, block);
     let columns = if n >= RITZ_IN_PLACE_MIN_N {
-        2 * count + m_max + 3 * b + 8
+        count + m_max + 3 * b + 10
     } else {
         count + 2 * m_max + 3 * b + 8
     };
@@ -587,10 +588,14 @@ pub(crate) fn lanczos_run(
     let mut v = vec![0.0f64; n * cap];
     let mut h = vec![0.0f64; ld * ld];
     let mut wbuf = vec![0.0f64; n * b];
-    // From RITZ_IN_PLACE_MIN_N rows the kept Ritz vectors beyond the candidates are
-    // written over the basis itself, so only the candidates need a buffer of their own.
+    // From RITZ_IN_PLACE_MIN_N rows the kept Ritz vectors are written over the basis
+    // itself: no buffer for them.
     let in_place = n >= RITZ_IN_PLACE_MIN_N;
-    let mut xbuf = vec![0.0f64; n * if in_place { k } else { m_max }];
+    let mut xbuf = vec![0.0f64; if in_place { 0 } else { n * m_max }];
+    // One column for the early test's products and one that breaks cycles when the
+    // in-place Ritz vectors move to their columns.
+    let mut column = vec![0.0f64; n];
+    let mut spare = vec![0.0f64; if in_place { n } else { 0 }];
     let mut pending = vec![0.0f64; n * b];
     let mut rblk = vec![0.0f64; b * b];
     let mut ortho = Ortho::new(n, cap, b, seed);
@@ -670,7 +675,7 @@ pub(crate) fn lanczos_run(
                     (&h, ld, ma, b),
                     &v[(nl + ma) * n..(nl + ma + b) * n],
                     k - nl,
-                    (&mut wbuf, &mut xbuf[..n]),
+                    (&mut wbuf, &mut column),
                 )?
             {
                 early.taken = true;
@@ -730,15 +735,21 @@ pub(crate) fn lanczos_run(
         for (c, &i) in order[..keep].iter().enumerate() {
             ysel[c * ma..(c + 1) * ma].copy_from_slice(&evd.vectors[i * ma..(i + 1) * ma]);
         }
-        // The candidates first; the other kept vectors only if the iteration goes on.
+        // Below RITZ_IN_PLACE_MIN_N rows the candidates first, into a buffer, and the other
+        // kept vectors only if the iteration goes on; from it all kept vectors at once,
+        // over the active basis (its first `keep` columns).
         let nc = ncand.min(keep);
-        if xbuf.len() < n * nc {
-            // A later round may test more candidates than the count (see `run_memory`).
-            xbuf.resize(n * nc, 0.0);
+        if in_place {
+            ritz_in_place(&mut v, n, nl, ma, &ysel, 0..keep, nl);
+        } else {
+            ritz_vectors(&v[nl * n..(nl + ma) * n], n, ma, &ysel, 0..nc, &mut xbuf);
         }
-        ritz_vectors(&v[nl * n..(nl + ma) * n], n, ma, &ysel, 0..nc, &mut xbuf);
         lap_time(&mut clock, &mut phases.ritz_vectors);
-        let x = &mut xbuf[..n * nc];
+        let x: &[f64] = if in_place {
+            &v[nl * n..(nl + keep) * n]
+        } else {
+            &xbuf[..n * nc]
+        };
 
         // Explicit residual test of the candidates.
         let mut fresh: Vec<(usize, LockedPair)> = Vec::new();
@@ -917,21 +928,38 @@ pub(crate) fn lanczos_run(
                 .iter()
                 .filter(|(src, _)| matches!(src, Source::New(_)))
                 .count();
-        if goes_on && in_place {
-            // The kept non-candidates go straight to their columns: after the new locked
-            // pairs and the kept (failed) candidates, in order. Written over the old active
-            // basis, which nothing reads afterwards (the pending block is copied out).
-            clock = Instant::now();
-            let dst = nl_new + (nc - fresh.len());
-            ritz_in_place(&mut v, n, nl, ma, &ysel, nc..keep, dst);
-            lap_time(&mut clock, &mut phases.ritz_vectors);
-        }
-        let x = &xbuf[..n * if in_place { nc } else { keep }];
-        for (src, p) in &members {
-            if let Source::New(j) = *src {
-                v[col * n..(col + 1) * n].copy_from_slice(&x[j * n..(j + 1) * n]);
-                locked.push(*p);
-                col += 1;
+        // Kept active: the first `keep` Ritz vectors that were not locked, in order.
+        let is_fresh: Vec<bool> = {
+            let mut f = vec![false; keep];
+            for &(j, _) in &fresh {
+                f[j] = true;
+            }
+            f
+        };
+        let kept: Vec<usize> = (0..keep).filter(|&j| !is_fresh[j]).collect();
+        if in_place {
+            // Ritz vector j is column nl + j: the new locked pairs and (if the iteration
+            // goes on) the kept vectors move to their columns.
+            let mut moves: Vec<(usize, usize)> = Vec::with_capacity(keep);
+            for (src, p) in &members {
+                if let Source::New(j) = *src {
+                    moves.push((nl + j, col));
+                    locked.push(*p);
+                    col += 1;
+                }
+            }
+            if goes_on {
+                moves.extend(kept.iter().enumerate().map(|(c, &j)| (nl + j, nl_new + c)));
+            }
+            move_columns(&mut v, n, &moves, &mut spare);
+        } else {
+            let x = &xbuf[..n * keep];
+            for (src, p) in &members {
+                if let Source::New(j) = *src {
+                    v[col * n..(col + 1) * n].copy_from_slice(&x[j * n..(j + 1) * n]);
+                    locked.push(*p);
+                    col += 1;
+                }
             }
         }
         debug_assert_eq!(col, nl_new);
@@ -973,23 +1001,14 @@ pub(crate) fn lanczos_run(
             continue;
         }
 
-        // Thick restart: the first `keep` Ritz vectors that were not locked stay active,
-        // H = diag(θ) plus the pending block's coupling S = R_last · Y_last.
-        let is_fresh: Vec<bool> = {
-            let mut f = vec![false; keep];
-            for &(j, _) in &fresh {
-                f[j] = true;
-            }
-            f
-        };
-        let kept: Vec<usize> = (0..keep).filter(|&j| !is_fresh[j]).collect();
+        // Thick restart: the kept Ritz vectors stay active, H = diag(θ) plus the pending
+        // block's coupling S = R_last · Y_last.
         let nk = kept.len();
-        for (c, &j) in kept.iter().enumerate() {
-            if in_place && j >= nc {
-                continue; // already at its column (ritz_in_place)
+        if !in_place {
+            for (c, &j) in kept.iter().enumerate() {
+                let dst = (nl_new + c) * n;
+                v[dst..dst + n].copy_from_slice(&xbuf[j * n..(j + 1) * n]);
             }
-            let dst = (nl_new + c) * n;
-            v[dst..dst + n].copy_from_slice(&x[j * n..(j + 1) * n]);
         }
         let pdst = (nl_new + nk) * n;
         v[pdst..pdst + b * n].copy_from_slice(&pending);
@@ -1280,10 +1299,10 @@ fn ritz_vectors(
     );
 }
 
-/// From this many rows on, a restart writes the kept Ritz vectors that are not candidates
-/// over the basis ([`ritz_in_place`]) instead of into an n × m_max buffer: the candidates
-/// (at most the count in the first round) keep a buffer of their own. Below it (the
-/// per-shape path of a build on the 5k–7k humans) every bit stays as it was.
+/// From this many rows on, a restart writes the kept Ritz vectors over the basis
+/// ([`ritz_in_place`], then [`move_columns`]) instead of into an n × m_max buffer; all of
+/// them at once, so the last cycle also computes the kept vectors it does not need. Below
+/// it (the per-shape path of a build on the 5k–7k humans) every bit stays as it was.
 pub const RITZ_IN_PLACE_MIN_N: usize = 16_384;
 /// Rows of the basis per block of [`ritz_in_place`].
 const RITZ_ROWS: usize = 128;
@@ -1335,6 +1354,70 @@ fn ritz_in_place(
     rayon::join(|| run(top), || run(bot));
 }
 
+/// Moves columns of `v` (n rows each): column `dst` gets what column `src` held, for every
+/// (src, dst) of `moves` (distinct sources, distinct destinations), as if every source
+/// were read first; other columns keep their values, except sources that are no
+/// destination, which become unspecified. A move runs once no pending move reads its
+/// destination; a cycle of moves parks one source in `spare` (n values).
+fn move_columns(v: &mut [f64], n: usize, moves: &[(usize, usize)], spare: &mut [f64]) {
+    const NONE: usize = usize::MAX;
+    let cols = moves.iter().map(|&(s, d)| s.max(d) + 1).max().unwrap_or(0);
+    // reader[c]: the pending move that reads column c.
+    let mut reader = vec![NONE; cols];
+    // A pending move's source column, or None once done or parked.
+    let mut src: Vec<Option<usize>> = moves.iter().map(|&(s, d)| (s != d).then_some(s)).collect();
+    let mut parked: Option<usize> = None;
+    let mut left = 0usize;
+    for (i, s) in src.iter().enumerate() {
+        if let Some(s) = *s {
+            reader[s] = i;
+            left += 1;
+        }
+    }
+    while left > 0 {
+        let mut progressed = false;
+        for (i, &(_, d)) in moves.iter().enumerate() {
+            if (src[i].is_none() && parked != Some(i)) || reader[d] != NONE {
+                continue;
+            }
+            match src[i].take() {
+                Some(s) => {
+                    v.copy_within(s * n..(s + 1) * n, d * n);
+                    reader[s] = NONE;
+                }
+                None => {
+                    v[d * n..(d + 1) * n].copy_from_slice(&spare[..n]);
+                    parked = None;
+                }
+            }
+            left -= 1;
+            progressed = true;
+        }
+        if !progressed {
+            // Only cycles are left: park one source and unwind its cycle.
+            debug_assert!(parked.is_none());
+            let i = (0..moves.len())
+                .find(|&i| src[i].is_some())
+                .expect("a pending move");
+            let s = src[i].take().expect("pending");
+            spare[..n].copy_from_slice(&v[s * n..(s + 1) * n]);
+            reader[s] = NONE;
+            parked = Some(i);
+        }
+    }
+}
+
+/// [`move_columns`] (tests).
+#[cfg(test)]
+pub(crate) fn move_columns_for_tests(
+    v: &mut [f64],
+    n: usize,
+    moves: &[(usize, usize)],
+    spare: &mut [f64],
+) {
+    move_columns(v, n, moves, spare);
+}
+
 /// [`ritz_in_place`] of the first `c` columns of Y (tests).
 #[cfg(test)]
 pub(crate) fn ritz_in_place_for_tests(
@@ -1350,9 +1433,12 @@ pub(crate) fn ritz_in_place_for_tests(
 }
 
 /// Sorts the locked pairs by λ (ascending; ties by basis order), keeps the first k and maps
-/// them back to φ = B^{-1/2} x.
+/// them back to φ = B^{-1/2} x. From [`RITZ_IN_PLACE_MIN_N`] rows in place: the basis `v`
+/// becomes the result (its columns moved into order and scaled, the same divisions), so
+/// the n·k result is not allocated beside the basis, at the end of the run where the
+/// process peaks; the vector keeps the basis' allocation while the result lives.
 fn finish(
-    v: &[f64],
+    mut v: Vec<f64>,
     n: usize,
     k: usize,
     locked: &[LockedPair],
@@ -1368,17 +1454,32 @@ fn finish(
     });
     idx.truncate(k);
     let mut values = Vec::with_capacity(idx.len());
-    let mut vectors = Vec::with_capacity(idx.len() * n);
     for &i in &idx {
         values.push(locked[i].lambda);
         stats.max_residual = stats.max_residual.max(locked[i].residual);
-        vectors.extend(
-            v[i * n..(i + 1) * n]
-                .iter()
-                .zip(sqrt_mass)
-                .map(|(x, w)| x / w),
-        );
     }
+    let vectors = if n >= RITZ_IN_PLACE_MIN_N {
+        let moves: Vec<(usize, usize)> = idx.iter().enumerate().map(|(c, &i)| (i, c)).collect();
+        move_columns(&mut v, n, &moves, &mut vec![0.0; n]);
+        v.truncate(idx.len() * n);
+        for col in v.chunks_exact_mut(n) {
+            for (x, w) in col.iter_mut().zip(sqrt_mass) {
+                *x /= w;
+            }
+        }
+        v
+    } else {
+        let mut vectors = Vec::with_capacity(idx.len() * n);
+        for &i in &idx {
+            vectors.extend(
+                v[i * n..(i + 1) * n]
+                    .iter()
+                    .zip(sqrt_mass)
+                    .map(|(x, w)| x / w),
+            );
+        }
+        vectors
+    };
     Eigenpairs {
         values,
         n,

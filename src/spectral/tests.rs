@@ -1329,12 +1329,9 @@ fn memory_check_refuses_or_falls_back_to_one_shift() {
     let (n, entries, k) = (1_000_000usize, 80_000_000usize, 100usize);
     let one = eigen::memory_estimate(n, entries, k, 1);
     let three = eigen::memory_estimate(n, entries, k, 3);
-    // The one-shift bound: factor, two solve workspaces, basis of 2.5k and more, the
-    // candidates' Ritz vectors (the other kept ones are written over the basis), result.
-    assert!(
-        one >= 8 * (entries + n * (2 * k + 250) + n * k) as u64,
-        "{one}"
-    );
+    // The one-shift bound: factor, two solve workspaces, basis of 2.5k and more (the Ritz
+    // vectors are written over it), result.
+    assert!(one >= 8 * (entries + n * (k + 250) + n * k) as u64, "{one}");
     // Below RITZ_IN_PLACE_MIN_N rows all kept Ritz vectors have a buffer of their own.
     let small = lanczos::RITZ_IN_PLACE_MIN_N - 1;
     let below = eigen::memory_estimate(small, 80 * small, k, 1);
@@ -1460,6 +1457,47 @@ fn ritz_vectors_in_place_match_the_buffered_product() {
                 );
             } else if !(src..src + ma).contains(&j) {
                 assert_eq!(got, &before[j * n..(j + 1) * n], "column {j} untouched");
+            }
+        }
+    }
+}
+
+#[test]
+fn column_moves_match_reading_every_source_first() {
+    // Chains, cycles, moves up and down and fixed points, as the restart's in-place Ritz
+    // vectors need: every destination gets its source's old values, other columns stay.
+    use rand::{Rng, SeedableRng};
+    let n = 5usize;
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+    let mut below = |m: usize| (rng.next_u64() % m as u64) as usize;
+    for trial in 0..300 {
+        let cols = 2 + trial % 40;
+        let count = below(cols + 1);
+        let mut srcs: Vec<usize> = (0..cols).collect();
+        let mut dsts: Vec<usize> = (0..cols).collect();
+        for i in (1..cols).rev() {
+            srcs.swap(i, below(i + 1));
+            dsts.swap(i, below(i + 1));
+        }
+        let moves: Vec<(usize, usize)> = srcs[..count]
+            .iter()
+            .copied()
+            .zip(dsts[..count].iter().copied())
+            .collect();
+        let before: Vec<f64> = (0..n * cols).map(|i| i as f64).collect();
+        let mut v = before.clone();
+        let mut spare = vec![0.0; n];
+        lanczos::move_columns_for_tests(&mut v, n, &moves, &mut spare);
+        for c in 0..cols {
+            let got = &v[c * n..(c + 1) * n];
+            if let Some(&(s, _)) = moves.iter().find(|m| m.1 == c) {
+                assert_eq!(got, &before[s * n..(s + 1) * n], "trial {trial}: {moves:?}");
+            } else if !moves.iter().any(|m| m.0 == c) {
+                assert_eq!(
+                    got,
+                    &before[c * n..(c + 1) * n],
+                    "trial {trial}: column {c}"
+                );
             }
         }
     }
