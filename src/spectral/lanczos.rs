@@ -1,7 +1,6 @@
 //! The k smallest eigenpairs of the generalised problem A φ = λ B φ (PAPER.md §1) by block
 //! shift-invert Lanczos with thick restarts and locking, on faer's sparse Cholesky factor of
-//! K = A − σB (AMD ordering, simplicial or supernodal as faer's symbolic analysis chooses,
-//! `Par::Seq`).
+//! K = A − σB (see [`super::factor`]).
 //!
 //! Working coordinates: with B diagonal, x = B^{1/2} φ turns the B-inner product into the
 //! Euclidean one, and Op = K⁻¹B (B-self-adjoint) into the symmetric C = B^{1/2} K⁻¹ B^{1/2}.
@@ -11,7 +10,8 @@
 //!
 //! Above [`EARLY_EXIT_MIN_N`] rows a restart cycle may end before the basis is full, when
 //! the Lanczos relation shows every wanted Ritz pair converged (`EarlyExit`): the
-//! second cycle of a k = 100 run then takes ~12 block steps instead of 20.
+//! second cycle of a k = 100 run then takes ~12 block steps instead of 20. From
+//! [`RITZ_IN_PLACE_MIN_N`] rows the kept Ritz vectors are written over the basis.
 use super::factor::{ShiftInvert, ShiftedPattern};
 use super::problem::{effective_shift, EigenParams, EigenPhases, EigenStats, Eigenpairs, SymCsc};
 use super::{dense, Laplacian, SpectralError};
@@ -385,7 +385,7 @@ pub(crate) fn lanczos_eigenpairs(
     if n < 2 * params.k + 4 {
         return dense::dense_eigenpairs(lap, params.k);
     }
-    lanczos_on(&Analysis::new(lap)?, lap, params, block)
+    lanczos_on(&Analysis::new(lap)?, lap, params, block).map(|(pairs, _)| pairs)
 }
 
 /// The sparse analysis every shift of one Laplacian shares: the stiffness view, the
@@ -420,13 +420,14 @@ impl<'a> Analysis<'a> {
     }
 }
 
-/// One shift below the spectrum on a shared analysis (n ≥ 2k + 4, parameters valid).
+/// One shift below the spectrum on a shared analysis (n ≥ 2k + 4, parameters valid): the
+/// pairs and the run's estimate of the next eigenvalue above them ([`Run::next`]).
 pub(super) fn lanczos_on(
     an: &Analysis,
     lap: &Laplacian,
     params: &EigenParams,
     block: usize,
-) -> Result<Eigenpairs, SpectralError> {
+) -> Result<(Eigenpairs, Option<f64>), SpectralError> {
     let n = lap.n();
     let k = params.k;
     let a = &an.a;
@@ -444,12 +445,15 @@ pub(super) fn lanczos_on(
         exact: false,
     };
     let run = lanczos_run(a, mass, norm_a, &mut op, target, params, block, SEED)?;
-    Ok(finish(
-        &run.x,
+    // The factor is not needed past the run: freed before the result is assembled.
+    let sqrt_mass = std::mem::take(&mut op.sqrt_mass);
+    drop(op);
+    let pairs = finish(
+        run.x,
         n,
         k,
         &run.locked,
-        &op.sqrt_mass,
+        &sqrt_mass,
         EigenStats {
             iterations: run.iterations,
             operator_applications: run.applications,
@@ -462,7 +466,8 @@ pub(super) fn lanczos_on(
                 ..run.phases
             },
         },
-    ))
+    );
+    Ok((pairs, run.next))
 }
 
 /// What one Lanczos run looks for: the `count` eigenvalues nearest the operator's shift
@@ -487,6 +492,9 @@ pub(crate) struct Run {
     pub iterations: usize,
     pub applications: usize,
     pub phases: EigenPhases,
+    /// The smallest Ritz value of the last Rayleigh–Ritz above the largest locked λ that
+    /// was not locked (an estimate of the next eigenvalue; None if there is none).
+    pub next: Option<f64>,
 }
 
 /// Fresh deflated rounds allowed in a row that lock nothing before an exact-count run
@@ -515,15 +523,22 @@ fn run_shape(n: usize, count: usize, block: usize) -> (usize, usize) {
     (b, m_max)
 }
 
-/// Values (f64) one [`lanczos_run`] for `count` pairs holds besides its factor:
-/// n·(count + 2m + 3b + 8) + (m + b)² (basis, Ritz vectors, blocks, residual checks and
-/// the projected matrix; see [`smallest_eigenpairs`]).
+/// Values (f64) one [`lanczos_run`] for `count` pairs holds besides its factor (basis,
+/// Ritz vectors, blocks, residual checks and the projected matrix; see
+/// [`smallest_eigenpairs`]): below [`RITZ_IN_PLACE_MIN_N`] rows n·(count + 2m + 3b + 8) +
+/// (m + b)² (an n × m buffer of Ritz vectors); from it n·(count + m + 3b + 10) + (m + b)²
+/// (the Ritz vectors written over the basis, [`ritz_in_place`]).
 pub(super) fn run_memory(n: usize, count: usize, block: usize) -> usize {
     if n < 2 * count + 4 {
         return 0;
     }
     let (b, m_max) = run_shape(n, count, block);
-    n * (count + 2 * m_max + 3 * b + 8) + (m_max + b) * (m_max + b)
+    let columns = if n >= RITZ_IN_PLACE_MIN_N {
+        count + m_max + 3 * b + 10
+    } else {
+        count + 2 * m_max + 3 * b + 8
+    };
+    n * columns + (m_max + b) * (m_max + b)
 }
 
 /// The most block steps one [`lanczos_run`] for `count` pairs can take (see
@@ -573,7 +588,14 @@ pub(crate) fn lanczos_run(
     let mut v = vec![0.0f64; n * cap];
     let mut h = vec![0.0f64; ld * ld];
     let mut wbuf = vec![0.0f64; n * b];
-    let mut xbuf = vec![0.0f64; n * m_max];
+    // From RITZ_IN_PLACE_MIN_N rows the kept Ritz vectors are written over the basis
+    // itself: no buffer for them.
+    let in_place = n >= RITZ_IN_PLACE_MIN_N;
+    let mut xbuf = vec![0.0f64; if in_place { 0 } else { n * m_max }];
+    // One column for the early test's products and one that breaks cycles when the
+    // in-place Ritz vectors move to their columns.
+    let mut column = vec![0.0f64; n];
+    let mut spare = vec![0.0f64; if in_place { n } else { 0 }];
     let mut pending = vec![0.0f64; n * b];
     let mut rblk = vec![0.0f64; b * b];
     let mut ortho = Ortho::new(n, cap, b, seed);
@@ -653,7 +675,7 @@ pub(crate) fn lanczos_run(
                     (&h, ld, ma, b),
                     &v[(nl + ma) * n..(nl + ma + b) * n],
                     k - nl,
-                    (&mut wbuf, &mut xbuf[..n]),
+                    (&mut wbuf, &mut column),
                 )?
             {
                 early.taken = true;
@@ -713,11 +735,21 @@ pub(crate) fn lanczos_run(
         for (c, &i) in order[..keep].iter().enumerate() {
             ysel[c * ma..(c + 1) * ma].copy_from_slice(&evd.vectors[i * ma..(i + 1) * ma]);
         }
-        // The candidates first; the other kept vectors only if the iteration goes on.
+        // Below RITZ_IN_PLACE_MIN_N rows the candidates first, into a buffer, and the other
+        // kept vectors only if the iteration goes on; from it all kept vectors at once,
+        // over the active basis (its first `keep` columns).
         let nc = ncand.min(keep);
-        ritz_vectors(&v[nl * n..(nl + ma) * n], n, ma, &ysel, 0..nc, &mut xbuf);
+        if in_place {
+            ritz_in_place(&mut v, n, nl, ma, &ysel, 0..keep, nl);
+        } else {
+            ritz_vectors(&v[nl * n..(nl + ma) * n], n, ma, &ysel, 0..nc, &mut xbuf);
+        }
         lap_time(&mut clock, &mut phases.ritz_vectors);
-        let x = &mut xbuf[..n * keep];
+        let x: &[f64] = if in_place {
+            &v[nl * n..(nl + keep) * n]
+        } else {
+            &xbuf[..n * nc]
+        };
 
         // Explicit residual test of the candidates.
         let mut fresh: Vec<(usize, LockedPair)> = Vec::new();
@@ -871,12 +903,12 @@ pub(crate) fn lanczos_run(
             });
         }
         cycle += 1;
-        if !done && !new_round {
+        let goes_on = !done && !new_round;
+        if goes_on && !in_place {
             clock = Instant::now();
             ritz_vectors(&v[nl * n..(nl + ma) * n], n, ma, &ysel, nc..keep, &mut xbuf);
             lap_time(&mut clock, &mut phases.ritz_vectors);
         }
-        let x = &xbuf[..n * keep];
 
         // Rewrite the basis: locked (old compacted, then new), kept Ritz vectors, pending.
         pending.copy_from_slice(&v[(nl + ma) * n..(nl + ma + b) * n]);
@@ -891,23 +923,71 @@ pub(crate) fn lanczos_run(
                 col += 1;
             }
         }
-        for (src, p) in &members {
-            if let Source::New(j) = *src {
-                v[col * n..(col + 1) * n].copy_from_slice(&x[j * n..(j + 1) * n]);
-                locked.push(*p);
-                col += 1;
+        let nl_new = col
+            + members
+                .iter()
+                .filter(|(src, _)| matches!(src, Source::New(_)))
+                .count();
+        // Kept active: the first `keep` Ritz vectors that were not locked, in order.
+        let is_fresh: Vec<bool> = {
+            let mut f = vec![false; keep];
+            for &(j, _) in &fresh {
+                f[j] = true;
+            }
+            f
+        };
+        let kept: Vec<usize> = (0..keep).filter(|&j| !is_fresh[j]).collect();
+        if in_place {
+            // Ritz vector j is column nl + j: the new locked pairs and (if the iteration
+            // goes on) the kept vectors move to their columns.
+            let mut moves: Vec<(usize, usize)> = Vec::with_capacity(keep);
+            for (src, p) in &members {
+                if let Source::New(j) = *src {
+                    moves.push((nl + j, col));
+                    locked.push(*p);
+                    col += 1;
+                }
+            }
+            if goes_on {
+                moves.extend(kept.iter().enumerate().map(|(c, &j)| (nl + j, nl_new + c)));
+            }
+            move_columns(&mut v, n, &moves, &mut spare);
+        } else {
+            let x = &xbuf[..n * keep];
+            for (src, p) in &members {
+                if let Source::New(j) = *src {
+                    v[col * n..(col + 1) * n].copy_from_slice(&x[j * n..(j + 1) * n]);
+                    locked.push(*p);
+                    col += 1;
+                }
             }
         }
-        let nl_new = col;
+        debug_assert_eq!(col, nl_new);
 
         if done {
             v.truncate(nl_new * n);
+            let top = locked
+                .iter()
+                .map(|p| p.lambda)
+                .fold(f64::NEG_INFINITY, f64::max);
+            let mut taken = vec![false; ma];
+            for (src, _) in &members {
+                if let Source::New(j) = *src {
+                    taken[j] = true;
+                }
+            }
+            let next = (0..ma)
+                .filter(|&j| !taken[j] && theta[j] > 0.0)
+                .map(|j| shift + 1.0 / theta[j])
+                .filter(|&l| l > top)
+                .reduce(f64::min);
             return Ok(Run {
                 locked,
                 x: v,
                 iterations,
                 applications,
                 phases,
+                next,
             });
         }
         h.fill(0.0);
@@ -921,20 +1001,14 @@ pub(crate) fn lanczos_run(
             continue;
         }
 
-        // Thick restart: the first `keep` Ritz vectors that were not locked stay active,
-        // H = diag(θ) plus the pending block's coupling S = R_last · Y_last.
-        let is_fresh: Vec<bool> = {
-            let mut f = vec![false; keep];
-            for &(j, _) in &fresh {
-                f[j] = true;
-            }
-            f
-        };
-        let kept: Vec<usize> = (0..keep).filter(|&j| !is_fresh[j]).collect();
+        // Thick restart: the kept Ritz vectors stay active, H = diag(θ) plus the pending
+        // block's coupling S = R_last · Y_last.
         let nk = kept.len();
-        for (c, &j) in kept.iter().enumerate() {
-            let dst = (nl_new + c) * n;
-            v[dst..dst + n].copy_from_slice(&x[j * n..(j + 1) * n]);
+        if !in_place {
+            for (c, &j) in kept.iter().enumerate() {
+                let dst = (nl_new + c) * n;
+                v[dst..dst + n].copy_from_slice(&xbuf[j * n..(j + 1) * n]);
+            }
         }
         let pdst = (nl_new + nk) * n;
         v[pdst..pdst + b * n].copy_from_slice(&pending);
@@ -1225,10 +1299,146 @@ fn ritz_vectors(
     );
 }
 
+/// From this many rows on, a restart writes the kept Ritz vectors over the basis
+/// ([`ritz_in_place`], then [`move_columns`]) instead of into an n × m_max buffer; all of
+/// them at once, so the last cycle also computes the kept vectors it does not need. Below
+/// it (the per-shape path of a build on the 5k–7k humans) every bit stays as it was.
+pub const RITZ_IN_PLACE_MIN_N: usize = 16_384;
+/// Rows of the basis per block of [`ritz_in_place`].
+const RITZ_ROWS: usize = 128;
+
+/// Columns `cols` of X = V·Y written over `v` itself: V is the n×ma block of columns
+/// `src..src + ma` of `v` (column-major, n rows), Y ma×· column-major, and X's columns
+/// go to columns `dst..` of `v`. Each block of [`RITZ_ROWS`] rows of V is multiplied into
+/// a small buffer and copied back to the same rows: a row of X depends only on the same
+/// row of V, so the destination may overlap V. Two fixed row halves under `rayon::join`
+/// (as [`matmul_row_halves`]), so the bits do not depend on the thread count.
+fn ritz_in_place(
+    v: &mut [f64],
+    n: usize,
+    src: usize,
+    ma: usize,
+    y: &[f64],
+    cols: std::ops::Range<usize>,
+    dst: usize,
+) {
+    let c = cols.len();
+    if c == 0 {
+        return;
+    }
+    let lo = src.min(dst);
+    let hi = (src + ma).max(dst + c);
+    let all = MatMut::from_column_major_slice_mut(&mut v[lo * n..hi * n], n, hi - lo);
+    let ym = MatRef::from_column_major_slice(&y[cols.start * ma..cols.end * ma], ma, c);
+    let run = |mut part: MatMut<'_, f64>| {
+        let rows = part.nrows();
+        let mut tmp = vec![0.0f64; RITZ_ROWS.min(rows) * c];
+        let mut r0 = 0;
+        while r0 < rows {
+            let len = RITZ_ROWS.min(rows - r0);
+            let chunk = part.as_mut().subrows_mut(r0, len);
+            let mut t = MatMut::from_column_major_slice_mut(&mut tmp[..len * c], len, c);
+            faer::linalg::matmul::matmul(
+                t.as_mut(),
+                Accum::Replace,
+                chunk.as_ref().subcols(src - lo, ma),
+                ym,
+                1.0,
+                Par::Seq,
+            );
+            chunk.subcols_mut(dst - lo, c).copy_from(t.as_ref());
+            r0 += len;
+        }
+    };
+    let (top, bot) = all.split_at_row_mut(n / 2);
+    rayon::join(|| run(top), || run(bot));
+}
+
+/// Moves columns of `v` (n rows each): column `dst` gets what column `src` held, for every
+/// (src, dst) of `moves` (distinct sources, distinct destinations), as if every source
+/// were read first; other columns keep their values, except sources that are no
+/// destination, which become unspecified. A move runs once no pending move reads its
+/// destination; a cycle of moves parks one source in `spare` (n values).
+fn move_columns(v: &mut [f64], n: usize, moves: &[(usize, usize)], spare: &mut [f64]) {
+    const NONE: usize = usize::MAX;
+    let cols = moves.iter().map(|&(s, d)| s.max(d) + 1).max().unwrap_or(0);
+    // reader[c]: the pending move that reads column c.
+    let mut reader = vec![NONE; cols];
+    // A pending move's source column, or None once done or parked.
+    let mut src: Vec<Option<usize>> = moves.iter().map(|&(s, d)| (s != d).then_some(s)).collect();
+    let mut parked: Option<usize> = None;
+    let mut left = 0usize;
+    for (i, s) in src.iter().enumerate() {
+        if let Some(s) = *s {
+            reader[s] = i;
+            left += 1;
+        }
+    }
+    while left > 0 {
+        let mut progressed = false;
+        for (i, &(_, d)) in moves.iter().enumerate() {
+            if (src[i].is_none() && parked != Some(i)) || reader[d] != NONE {
+                continue;
+            }
+            match src[i].take() {
+                Some(s) => {
+                    v.copy_within(s * n..(s + 1) * n, d * n);
+                    reader[s] = NONE;
+                }
+                None => {
+                    v[d * n..(d + 1) * n].copy_from_slice(&spare[..n]);
+                    parked = None;
+                }
+            }
+            left -= 1;
+            progressed = true;
+        }
+        if !progressed {
+            // Only cycles are left: park one source and unwind its cycle.
+            debug_assert!(parked.is_none());
+            let i = (0..moves.len())
+                .find(|&i| src[i].is_some())
+                .expect("a pending move");
+            let s = src[i].take().expect("pending");
+            spare[..n].copy_from_slice(&v[s * n..(s + 1) * n]);
+            reader[s] = NONE;
+            parked = Some(i);
+        }
+    }
+}
+
+/// [`move_columns`] (tests).
+#[cfg(test)]
+pub(crate) fn move_columns_for_tests(
+    v: &mut [f64],
+    n: usize,
+    moves: &[(usize, usize)],
+    spare: &mut [f64],
+) {
+    move_columns(v, n, moves, spare);
+}
+
+/// [`ritz_in_place`] of the first `c` columns of Y (tests).
+#[cfg(test)]
+pub(crate) fn ritz_in_place_for_tests(
+    v: &mut [f64],
+    n: usize,
+    src: usize,
+    ma: usize,
+    y: &[f64],
+    c: usize,
+    dst: usize,
+) {
+    ritz_in_place(v, n, src, ma, y, 0..c, dst);
+}
+
 /// Sorts the locked pairs by λ (ascending; ties by basis order), keeps the first k and maps
-/// them back to φ = B^{-1/2} x.
+/// them back to φ = B^{-1/2} x. From [`RITZ_IN_PLACE_MIN_N`] rows in place: the basis `v`
+/// becomes the result (its columns moved into order and scaled, the same divisions), so
+/// the n·k result is not allocated beside the basis, at the end of the run where the
+/// process peaks; the vector keeps the basis' allocation while the result lives.
 fn finish(
-    v: &[f64],
+    mut v: Vec<f64>,
     n: usize,
     k: usize,
     locked: &[LockedPair],
@@ -1244,17 +1454,32 @@ fn finish(
     });
     idx.truncate(k);
     let mut values = Vec::with_capacity(idx.len());
-    let mut vectors = Vec::with_capacity(idx.len() * n);
     for &i in &idx {
         values.push(locked[i].lambda);
         stats.max_residual = stats.max_residual.max(locked[i].residual);
-        vectors.extend(
-            v[i * n..(i + 1) * n]
-                .iter()
-                .zip(sqrt_mass)
-                .map(|(x, w)| x / w),
-        );
     }
+    let vectors = if n >= RITZ_IN_PLACE_MIN_N {
+        let moves: Vec<(usize, usize)> = idx.iter().enumerate().map(|(c, &i)| (i, c)).collect();
+        move_columns(&mut v, n, &moves, &mut vec![0.0; n]);
+        v.truncate(idx.len() * n);
+        for col in v.chunks_exact_mut(n) {
+            for (x, w) in col.iter_mut().zip(sqrt_mass) {
+                *x /= w;
+            }
+        }
+        v
+    } else {
+        let mut vectors = Vec::with_capacity(idx.len() * n);
+        for &i in &idx {
+            vectors.extend(
+                v[i * n..(i + 1) * n]
+                    .iter()
+                    .zip(sqrt_mass)
+                    .map(|(x, w)| x / w),
+            );
+        }
+        vectors
+    };
     Eigenpairs {
         values,
         n,

@@ -1329,8 +1329,13 @@ fn memory_check_refuses_or_falls_back_to_one_shift() {
     let (n, entries, k) = (1_000_000usize, 80_000_000usize, 100usize);
     let one = eigen::memory_estimate(n, entries, k, 1);
     let three = eigen::memory_estimate(n, entries, k, 3);
-    // The one-shift bound: factor, two solve workspaces, basis of 2.5k and more, result.
-    assert!(one >= 8 * (entries + n * (k + 2 * 250)) as u64, "{one}");
+    // The one-shift bound: factor, two solve workspaces, basis of 2.5k and more (the Ritz
+    // vectors are written over it), result.
+    assert!(one >= 8 * (entries + n * (k + 250) + n * k) as u64, "{one}");
+    // Below RITZ_IN_PLACE_MIN_N rows all kept Ritz vectors have a buffer of their own.
+    let small = lanczos::RITZ_IN_PLACE_MIN_N - 1;
+    let below = eigen::memory_estimate(small, 80 * small, k, 1);
+    assert!(below >= 8 * (80 * small + small * (k + 2 * 250) + small * k) as u64);
     assert!(three > one, "slices hold several factors: {three} vs {one}");
     assert!(eigen::memory_estimate(2 * n, entries, k, 1) > one);
     assert_eq!(eigen::fit_memory(n, entries, k, 3, None), Ok(3));
@@ -1416,4 +1421,131 @@ fn small_meshes_keep_full_cycles_bit_for_bit() {
     assert_eq!(auto.stats.phases.early_exits, 0);
     assert_eq!(auto.values, full.values);
     assert_eq!(auto.vectors, full.vectors);
+}
+
+// ------------------------------------------------- large-mesh path: Ritz, proof ------
+
+#[test]
+fn ritz_vectors_in_place_match_the_buffered_product() {
+    // X = V·Y written over the basis (destination below, on and above V's own columns)
+    // equals the product into a separate buffer, to rounding, and the columns outside the
+    // destination are left as they were.
+    let (n, ma, c) = (1000usize, 37usize, 23usize);
+    let fill = |i: usize| ((i * 7919 + 13) % 1009) as f64 / 1009.0 - 0.5;
+    let y: Vec<f64> = (0..ma * c).map(|i| fill(3 * i + 1)).collect();
+    for (src, dst) in [(10usize, 4usize), (10, 10), (10, 30), (5, 0)] {
+        let cols = src.max(dst) + ma.max(c) + 2;
+        let mut v: Vec<f64> = (0..n * cols).map(fill).collect();
+        let before = v.clone();
+        let mut want = vec![0.0; n * c];
+        faer::linalg::matmul::matmul(
+            faer::MatMut::from_column_major_slice_mut(&mut want, n, c),
+            faer::Accum::Replace,
+            faer::MatRef::from_column_major_slice(&before[src * n..(src + ma) * n], n, ma),
+            faer::MatRef::from_column_major_slice(&y, ma, c),
+            1.0,
+            faer::Par::Seq,
+        );
+        lanczos::ritz_in_place_for_tests(&mut v, n, src, ma, &y, c, dst);
+        for j in 0..cols {
+            let got = &v[j * n..(j + 1) * n];
+            if (dst..dst + c).contains(&j) {
+                let w = &want[(j - dst) * n..(j - dst + 1) * n];
+                assert!(
+                    got.iter().zip(w).all(|(p, q)| (p - q).abs() <= 1e-13),
+                    "column {j} (src {src}, dst {dst})"
+                );
+            } else if !(src..src + ma).contains(&j) {
+                assert_eq!(got, &before[j * n..(j + 1) * n], "column {j} untouched");
+            }
+        }
+    }
+}
+
+#[test]
+fn column_moves_match_reading_every_source_first() {
+    // Chains, cycles, moves up and down and fixed points, as the restart's in-place Ritz
+    // vectors need: every destination gets its source's old values, other columns stay.
+    use rand::{Rng, SeedableRng};
+    let n = 5usize;
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+    let mut below = |m: usize| (rng.next_u64() % m as u64) as usize;
+    for trial in 0..300 {
+        let cols = 2 + trial % 40;
+        let count = below(cols + 1);
+        let mut srcs: Vec<usize> = (0..cols).collect();
+        let mut dsts: Vec<usize> = (0..cols).collect();
+        for i in (1..cols).rev() {
+            srcs.swap(i, below(i + 1));
+            dsts.swap(i, below(i + 1));
+        }
+        let moves: Vec<(usize, usize)> = srcs[..count]
+            .iter()
+            .copied()
+            .zip(dsts[..count].iter().copied())
+            .collect();
+        let before: Vec<f64> = (0..n * cols).map(|i| i as f64).collect();
+        let mut v = before.clone();
+        let mut spare = vec![0.0; n];
+        lanczos::move_columns_for_tests(&mut v, n, &moves, &mut spare);
+        for c in 0..cols {
+            let got = &v[c * n..(c + 1) * n];
+            if let Some(&(s, _)) = moves.iter().find(|m| m.1 == c) {
+                assert_eq!(got, &before[s * n..(s + 1) * n], "trial {trial}: {moves:?}");
+            } else if !moves.iter().any(|m| m.0 == c) {
+                assert_eq!(
+                    got,
+                    &before[c * n..(c + 1) * n],
+                    "trial {trial}: column {c}"
+                );
+            }
+        }
+    }
+}
+
+/// The eigenvalues of `lap` by the dense path and a shared analysis for counts.
+fn proof_fixture(mesh: &Mesh, k: usize) -> (Laplacian, Vec<f64>) {
+    let lap = cotangent_laplacian(mesh).unwrap();
+    let values = dense_eigenpairs(&lap, k).unwrap().values;
+    (lap, values)
+}
+
+#[test]
+fn one_shift_proof_accepts_complete_results_and_catches_a_missed_eigenvalue() {
+    // No ties: the k smallest pass with or without an estimate of the next eigenvalue;
+    // dropping any one of them (the next one takes its place) fails.
+    let (lap, values) = proof_fixture(&bumpy_sphere(3), 31);
+    let an = lanczos::Analysis::new(&lap).unwrap();
+    let k = 30;
+    eigen::prove_one_shift(&an, &values[..k], Some(values[k])).unwrap();
+    eigen::prove_one_shift(&an, &values[..k], None).unwrap();
+    for missing in [0usize, 1, 17, k - 1] {
+        let mut v: Vec<f64> = values[..=k].to_vec();
+        v.remove(missing);
+        let err = eigen::prove_one_shift(&an, &v, None).unwrap_err();
+        assert!(
+            matches!(err, SpectralError::InertiaMismatch { .. }),
+            "missing λ{missing}: {err:?}"
+        );
+    }
+}
+
+#[test]
+fn one_shift_proof_accepts_a_multiplicity_cut_by_k() {
+    // The unit sphere's l = 7 group holds λ49..λ63 (split by the icosahedral symmetry into
+    // exactly repeated sub-groups): k = 50 takes one copy of λ49's, which is a complete
+    // result (the count above λ_k is more than 50, the count below its group 49);
+    // without a copy of the l = 6 group it is not.
+    let (lap, values) = proof_fixture(&icosphere(3), 64);
+    let an = lanczos::Analysis::new(&lap).unwrap();
+    assert!(values[50] - values[49] < 1e-9 * values[49], "{values:?}");
+    assert!(values[48] < 0.9 * values[49]);
+    eigen::prove_one_shift(&an, &values[..50], Some(values[50])).unwrap();
+    eigen::prove_one_shift(&an, &values[..50], None).unwrap();
+    let mut v: Vec<f64> = values[..51].to_vec();
+    v.remove(40);
+    assert!(matches!(
+        eigen::prove_one_shift(&an, &v, None),
+        Err(SpectralError::InertiaMismatch { .. })
+    ));
 }
