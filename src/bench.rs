@@ -192,6 +192,10 @@ pub fn bench_shape(path: &Path, opts: &BenchOptions) -> Result<ShapeTiming, Stri
     let pairs = spectral::smallest_eigenpairs(&lap, &params).map_err(|e| format!("{at}: {e}"))?;
     // The store keeps f32 vectors and descriptors read them widened back (engine::queries).
     let vectors: Vec<f64> = pairs.vectors.iter().map(|&v| v as f32 as f64).collect();
+    // As in the engine, the f64 vectors are not kept past their f32 copy (from 16k
+    // vertices they hold the eigensolver's basis allocation).
+    let mut pairs = pairs;
+    pairs.vectors = Vec::new();
     let eigen = t.elapsed().as_secs_f64();
     let eigen_cpu = c0.and_then(|c0| Some(process_cpu_seconds()? - c0));
 

@@ -1434,9 +1434,9 @@ pub(crate) fn ritz_in_place_for_tests(
 
 /// Sorts the locked pairs by λ (ascending; ties by basis order), keeps the first k and maps
 /// them back to φ = B^{-1/2} x. From [`RITZ_IN_PLACE_MIN_N`] rows in place: the basis `v`
-/// becomes the result (its columns moved into order and scaled, the same divisions), so
-/// the n·k result is not allocated beside the basis, at the end of the run where the
-/// process peaks; the vector keeps the basis' allocation while the result lives.
+/// becomes the result (its columns moved into order and scaled, the same divisions), so the
+/// n·k result is never allocated beside the basis; the vector keeps the basis' allocation
+/// (and its resident pages) while it lives.
 fn finish(
     mut v: Vec<f64>,
     n: usize,
@@ -1467,6 +1467,9 @@ fn finish(
                 *x /= w;
             }
         }
+        // Not shrunk: a shrink copies (mimalloc), and the basis plus a copy of the result
+        // is the process's peak. Callers that keep the result long copy what they need
+        // (the engine's f32 StoredEigen) and drop it.
         v
     } else {
         let mut vectors = Vec::with_capacity(idx.len() * n);
