@@ -254,34 +254,25 @@ pub fn load_thumbnail(
 
 fn laplacian_key_of(db: &dyn Db, settings: Settings, shape: ShapeInput, mesh: Key) -> Key {
     let cloud = settings.cloud(db);
-    if shape.cloud(db) && cloud.operator == CloudOperator::Cells {
-        return Key::derive(
-            "laplacian",
-            version::LAPLACIAN,
-            &(
-                "cloud-stars",
-                "sheet",
-                cloud.neighbors,
-                spectral::NORMAL_NEIGHBOURS,
-                ("cells", crate::cloud::cells::CELL_RADIUS),
-            ),
-            &[mesh],
+    if shape.cloud(db) && cloud.operator != CloudOperator::Reference {
+        // "sheet": stars on each point's own sheet, neighbours at their 3D distances;
+        // then the neighbours of their normals.
+        let stars = (
+            "cloud-stars",
+            "sheet",
+            cloud.neighbors,
+            spectral::NORMAL_NEIGHBOURS,
         );
-    }
-    if shape.cloud(db) && cloud.operator == CloudOperator::Stars {
-        return Key::derive(
-            "laplacian",
-            version::LAPLACIAN,
-            // "sheet": stars on each point's own sheet, neighbours at their 3D distances;
-            // then the neighbours of their normals.
-            &(
-                "cloud-stars",
-                "sheet",
-                cloud.neighbors,
-                spectral::NORMAL_NEIGHBOURS,
+        return match cloud.operator {
+            // The stars' weights, the mass from tangent-plane cells of this radius.
+            CloudOperator::Cells => Key::derive(
+                "laplacian",
+                version::LAPLACIAN,
+                &(stars, ("cells", crate::cloud::cells::CELL_RADIUS)),
+                &[mesh],
             ),
-            &[mesh],
-        );
+            _ => Key::derive("laplacian", version::LAPLACIAN, &stars, &[mesh]),
+        };
     }
     let c = settings.laplacian(db);
     match c.kind {

@@ -13,7 +13,9 @@
 //! second cycle of a k = 100 run then takes ~12 block steps instead of 20. From
 //! [`RITZ_IN_PLACE_MIN_N`] rows the kept Ritz vectors are written over the basis.
 use super::factor::{ShiftInvert, ShiftedPattern};
-use super::problem::{effective_shift, EigenParams, EigenPhases, EigenStats, Eigenpairs, SymCsc};
+use super::problem::{
+    effective_shift, unscaled_columns, EigenParams, EigenPhases, EigenStats, Eigenpairs, SymCsc,
+};
 use super::{dense, Laplacian, SpectralError};
 use crate::linalg::matmul_row_halves;
 use faer::sparse::linalg::cholesky::SymbolicCholesky;
@@ -1472,16 +1474,7 @@ fn finish(
         // (the engine's f32 StoredEigen) and drop it.
         v
     } else {
-        let mut vectors = Vec::with_capacity(idx.len() * n);
-        for &i in &idx {
-            vectors.extend(
-                v[i * n..(i + 1) * n]
-                    .iter()
-                    .zip(sqrt_mass)
-                    .map(|(x, w)| x / w),
-            );
-        }
-        vectors
+        unscaled_columns(&v, n, &idx, sqrt_mass)
     };
     Eigenpairs {
         values,

@@ -341,6 +341,21 @@ pub(crate) fn scaled_residual(
     r2.sqrt() / ((lambda.abs() + norm_a) * b2.sqrt())
 }
 
+/// Eigenvectors φ = x / √B from working-coordinate columns: columns `cols` of `x` (n rows
+/// each, column-major), in that order, each divided entrywise by `sqrt_mass`.
+pub(crate) fn unscaled_columns(x: &[f64], n: usize, cols: &[usize], sqrt_mass: &[f64]) -> Vec<f64> {
+    let mut vectors = Vec::with_capacity(cols.len() * n);
+    for &j in cols {
+        vectors.extend(
+            x[j * n..(j + 1) * n]
+                .iter()
+                .zip(sqrt_mass)
+                .map(|(x, w)| x / w),
+        );
+    }
+    vectors
+}
+
 /// Rayleigh quotient φᵀAφ / φᵀBφ given `a_phi` = Aφ.
 pub(crate) fn rayleigh_quotient(a_phi: &[f64], mass: &[f64], phi: &[f64]) -> f64 {
     let mut num = 0.0;

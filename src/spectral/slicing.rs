@@ -25,7 +25,7 @@ use super::factor::ShiftInvert;
 use super::lanczos::{lanczos_run, Analysis, Run, Target, SEED};
 use super::problem::{
     check_laplacian, check_null_space, effective_shift, rayleigh_quotient, scaled_residual,
-    EigenParams, EigenPhases, EigenStats, Eigenpairs, SymCsc,
+    unscaled_columns, EigenParams, EigenPhases, EigenStats, Eigenpairs, SymCsc,
 };
 use super::{dense, Laplacian, SpectralError};
 use faer::{Accum, MatMut, MatRef, Par};
@@ -231,15 +231,7 @@ pub(crate) fn sliced_on(
     order.sort_by(|&i, &j| pairs[i].0.total_cmp(&pairs[j].0).then(i.cmp(&j)));
     let pairs: Vec<(f64, f64)> = order.iter().map(|&j| pairs[j]).collect();
 
-    let mut vectors = Vec::with_capacity(n * pairs.len());
-    for &j in &order {
-        vectors.extend(
-            x[j * n..(j + 1) * n]
-                .iter()
-                .zip(sqrt_mass)
-                .map(|(x, w)| x / w),
-        );
-    }
+    let vectors = unscaled_columns(&x, n, &order, sqrt_mass);
     Ok(Eigenpairs {
         values: pairs.iter().map(|p| p.0).collect(),
         n,

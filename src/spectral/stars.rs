@@ -29,10 +29,19 @@ use sprs::TriMat;
 /// unit-sphere cloud comes out 5% low). The weights are non-negative, so A is positive
 /// semi-definite by construction.
 pub fn star_laplacian(points: &[[f64; 3]], neighbours: usize) -> Result<Laplacian, SpectralError> {
+    let (_, _, stars) = stars_of(points, neighbours)?;
+    star_laplacian_on(points, &stars)
+}
+
+/// The neighbours, normals and stars of [`star_laplacian`].
+fn stars_of(
+    points: &[[f64; 3]],
+    neighbours: usize,
+) -> Result<(cloud::Neighbourhoods, Vec<[f64; 3]>, cloud::Stars), SpectralError> {
     let nb = cloud::k_nearest(points, neighbours)?;
     let normals = star_normals(points, &nb);
     let stars = cloud::delaunay::delaunay_stars(points, &nb, &normals);
-    star_laplacian_on(points, &stars)
+    Ok((nb, normals, stars))
 }
 
 /// [`star_laplacian`]'s stiffness with each point's mass the area of its restricted Voronoi
@@ -52,9 +61,7 @@ pub fn star_laplacian_cells(
     points: &[[f64; 3]],
     neighbours: usize,
 ) -> Result<Laplacian, SpectralError> {
-    let nb = cloud::k_nearest(points, neighbours)?;
-    let normals = star_normals(points, &nb);
-    let stars = cloud::delaunay::delaunay_stars(points, &nb, &normals);
+    let (nb, normals, stars) = stars_of(points, neighbours)?;
     let mut lap = star_laplacian_on(points, &stars)?;
     lap.mass = cloud::cells::cell_areas(points, &nb, &normals);
     // The stars' checks (no surface, a point in no star) hold; a cell is positive unless
@@ -192,6 +199,18 @@ mod tests {
         smallest_eigenpairs(lap, &p).unwrap().values
     }
 
+    /// λ0 = 0, λ1..λ3 within `tol1` of 2 and λ4..λ8 within `tol2` of 6 (the unit sphere).
+    fn assert_sphere_spectrum(l: &[f64], tol1: f64, tol2: f64) {
+        assert!(l[0].abs() < 1e-8, "{l:?}");
+        for (i, &x) in l.iter().enumerate().skip(1) {
+            let (want, tol) = if i <= 3 { (2.0, tol1) } else { (6.0, tol2) };
+            assert!(
+                (x / want - 1.0).abs() < tol,
+                "λ{i} = {x}, want {want}: {l:?}"
+            );
+        }
+    }
+
     fn dense(lap: &Laplacian) -> Vec<Vec<f64>> {
         let n = lap.n();
         let mut a = vec![vec![0.0; n]; n];
@@ -214,15 +233,7 @@ mod tests {
             (area / (4.0 * std::f64::consts::PI) - 1.0).abs() < 0.01,
             "{area}"
         );
-        let l = eigenvalues(&lap, 9);
-        assert!(l[0].abs() < 1e-8, "{l:?}");
-        for (i, &x) in l.iter().enumerate().skip(1) {
-            let (want, tol) = if i <= 3 { (2.0, 0.015) } else { (6.0, 0.025) };
-            assert!(
-                (x / want - 1.0).abs() < tol,
-                "λ{i} = {x}, want {want}: {l:?}"
-            );
-        }
+        assert_sphere_spectrum(&eigenvalues(&lap, 9), 0.015, 0.025);
         let r = eigenvalues(&point_cloud_laplacian(&pts, 30, 1e-5).unwrap(), 4);
         assert!(
             r[1] < 2.0 * 0.97,
@@ -245,14 +256,7 @@ mod tests {
             .iter()
             .map(|x| x * area / sphere)
             .collect();
-        assert!(l[0].abs() < 1e-8, "{l:?}");
-        for (i, &x) in l.iter().enumerate().skip(1) {
-            let (want, tol) = if i <= 3 { (2.0, 0.01) } else { (6.0, 0.015) };
-            assert!(
-                (x / want - 1.0).abs() < tol,
-                "λ{i} = {x}, want {want}: {l:?}"
-            );
-        }
+        assert_sphere_spectrum(&l, 0.01, 0.015);
         let stars = star_laplacian(&pts, 30).unwrap();
         assert_eq!(stars.stiffness, lap.stiffness);
         assert!(stars.mass != lap.mass);
