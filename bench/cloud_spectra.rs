@@ -2,8 +2,8 @@
 //! sample an area-uniform cloud, run the point-cloud stage variants and compare λ1..λ30
 //! (after normalising to unit area; `EIGS=100` for λ1..λ99) with the mesh's (mesh stage +
 //! robust Laplacian). Columns: the reference operator on the raw cloud; the star operator
-//! on the raw cloud; the cleaning without and with (the default) its denoise pass, then the
-//! star operator.
+//! on the raw cloud; the cleaning without its denoise pass and with the default
+//! `denoise = "auto"`, then the star operator.
 //!
 //!     cargo run --release --example cloud_spectra -- DIR [N] [POINTS] [--noisy] [--k K]
 //!     cargo run --release --example cloud_spectra -- --sphere POINTS
@@ -18,7 +18,7 @@
 //! mass below. `ORACLE_MASS=1`: the raw-cloud star column with each
 //! point's mass replaced by the area of the source mesh nearest to it (Monte Carlo, 2·10⁶
 //! samples), which no cloud can have: what the stiffness alone is worth.
-use csd::cloud::{self, CleanParams};
+use csd::cloud::{self, CleanParams, Denoise};
 use csd::engine::config::MeshCfg;
 use csd::engine::queries::prepare_mesh;
 use csd::mesh;
@@ -223,7 +223,7 @@ fn main() {
             .and_then(|l| spectrum(&l));
         let t_stars = t.elapsed().as_secs_f64();
         errs.push(stars.map_or(f64::NAN, |l| rel_err(&l, &want)));
-        for denoise in [0, 1] {
+        for denoise in [Denoise::Passes(0), Denoise::Auto] {
             let fit: usize = std::env::var("FIT").map_or(nk, |v| v.parse().unwrap());
             let params = CleanParams {
                 neighbours: fit,
@@ -242,13 +242,13 @@ fn main() {
                     .iter()
                     .sum();
                 eprintln!(
-                    "  denoise {denoise}: {rep} ({} left) area / mesh's {:.4} signed {}",
+                    "  denoise {denoise:?}: {rep} ({} left) area / mesh's {:.4} signed {}",
                     c.len(),
                     a / ma,
                     signed(l, &want),
                 );
             }
-            if denoise == 1 {
+            if denoise == Denoise::Auto {
                 if let Ok(l) = &e {
                     signs.push(l.iter().zip(&want).map(|(a, b)| a / b - 1.0).collect());
                 }
@@ -257,7 +257,7 @@ fn main() {
         }
         eprintln!(
             "{}: reference {:.4} ({t_ref:.2} s)  stars {:.4} ({t_stars:.2} s)  \
-             cleaned, denoise 0: {:.4}  denoise 1: {:.4}",
+             cleaned, denoise 0: {:.4}  denoise auto (default): {:.4}",
             f.file_name().unwrap().to_string_lossy(),
             errs[0],
             errs[1],

@@ -49,7 +49,7 @@ fn median(mut v: Vec<f64>) -> f64 {
 fn main() {
     let files: Vec<String> = std::env::args().skip(1).collect();
     let names = [
-        "clean (denoise 1)",
+        "clean (denoise auto)",
         "  kNN (30)",
         "  normals",
         "  Delaunay stars",
@@ -65,7 +65,7 @@ fn main() {
         let params = CleanParams {
             neighbours: 30,
             largest_cluster: true,
-            denoise: 1,
+            denoise: cloud::Denoise::Auto,
         };
         let s = Clock::now();
         let (c, _) = cloud::clean_cloud(&raw.vertices, &params).unwrap();

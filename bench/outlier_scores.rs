@@ -114,7 +114,7 @@ pub fn survivors(clean: &[[f64; 3]], pts: &[[f64; 3]]) {
     let params = cloud::CleanParams {
         neighbours: 30,
         largest_cluster: true,
-        denoise: 0,
+        denoise: cloud::Denoise::Passes(0),
     };
     let (c, rep) = cloud::clean_cloud(pts, &params).unwrap();
     {

@@ -3,6 +3,7 @@
 //! `bench/clouds.rs` writes them: .xyz, binary .ply and binary .pcd in turn), built with the
 //! default settings, clean and as a scanner would deliver them (Gaussian noise of 0.2% of the
 //! bounding-box diagonal and 1% outliers in the grown box, `procedural::scan::scan_noise`).
+//! Also the meshes' own vertices as clouds (uneven, as a cloud exported from a mesh is).
 //! Skipped, with the reason, when the data is absent.
 mod common;
 use common::*;
@@ -37,8 +38,19 @@ struct Figures {
     nn: f64,
 }
 
-/// Writes the subset (noisy or not) and builds it with the defaults.
-fn build_subset(src: &std::path::Path, noisy: bool) -> Figures {
+/// What each cloud of the subset is.
+#[derive(Clone, Copy, PartialEq)]
+enum Kind {
+    /// Area-uniform samples.
+    Clean,
+    /// The same with noise and outliers.
+    Noisy,
+    /// The mesh's own vertices: uneven, dense on the face and hands.
+    Vertices,
+}
+
+/// Writes the subset and builds it with the defaults.
+fn build_subset(src: &std::path::Path, kind: Kind) -> Figures {
     let labels = mesh::parse_cla(&std::fs::read_to_string(src.join("humans.cla")).unwrap())
         .expect("humans.cla");
     let dir = tempfile::tempdir().unwrap();
@@ -60,10 +72,11 @@ fn build_subset(src: &std::path::Path, noisy: bool) -> Figures {
         for &id in &ids {
             writeln!(cla, "{id}").unwrap();
             let m = mesh::read_mesh(&src.join(format!("{id:04}.obj"))).unwrap();
-            let mut vertices = sample_surface(&m, points_of(id), id);
-            if noisy {
-                vertices = scan_noise(&vertices, 0.002, 0.01, id);
-            }
+            let vertices = match kind {
+                Kind::Clean => sample_surface(&m, points_of(id), id),
+                Kind::Noisy => scan_noise(&sample_surface(&m, points_of(id), id), 0.002, 0.01, id),
+                Kind::Vertices => m.vertices,
+            };
             let cloud = Mesh {
                 vertices,
                 faces: Vec::new(),
@@ -115,7 +128,11 @@ fn build_subset(src: &std::path::Path, noisy: bool) -> Figures {
         "humans as {} clouds ({n} shapes, {} classes): CSD+LMNN accuracy {acc:.3} ± {acc_std:.3}, \
          Euclidean kNN accuracy {euclid:.3}, no-learning NN {nn:.3}; clouds written in \
          {written_s:.1} s, build {build_s:.1} s wall",
-        if noisy { "noisy" } else { "clean" },
+        match kind {
+            Kind::Clean => "clean",
+            Kind::Noisy => "noisy",
+            Kind::Vertices => "vertex",
+        },
         CLASSES.len()
     );
     Figures { acc, euclid, nn }
@@ -127,9 +144,10 @@ fn humans_as_clouds_build_with_the_defaults() {
         println!("skipped: ../shared/data/humans is not present beside the repository");
         return;
     };
-    let Figures { acc, euclid, nn } = build_subset(&src, false);
-    // Measured with the star operator: CSD+LMNN 0.940 ± 0.037, Euclidean 0.950, NN 0.950
-    // (Sharp & Crane's operator: 0.970 ± 0.024, 0.930, 0.975 with these seeds; with the
+    let Figures { acc, euclid, nn } = build_subset(&src, Kind::Clean);
+    // Measured with the star operator and `denoise = "auto"` (which leaves these clean
+    // clouds in place): CSD+LMNN 0.960 ± 0.020, Euclidean 0.960, NN 0.975; with one
+    // projection pass (the default before "auto") 0.940 ± 0.037, 0.950, 0.950 (Sharp & Crane's operator: 0.970 ± 0.024, 0.930, 0.975 with these seeds; with the
     // sampling seeds moved by 1000, 2000, 3000: CSD+LMNN 0.94–0.97, Euclidean 0.89–0.91,
     // NN 0.925 each time). 20 test shapes per split (100 in all over
     // the 5 splits), 40 queries for NN: one shape is 0.01 of the accuracy, 0.025 of NN.
@@ -148,11 +166,28 @@ fn noisy_humans_clouds_with_outliers_build_with_the_defaults() {
         println!("skipped: ../shared/data/humans is not present beside the repository");
         return;
     };
-    let Figures { acc, euclid, nn } = build_subset(&src, true);
+    let Figures { acc, euclid, nn } = build_subset(&src, Kind::Noisy);
     assert!(acc >= NOISY_ACC, "CSD+LMNN accuracy {acc}");
     assert!(nn >= NOISY_NN, "no-learning NN {nn}");
     assert!(
         acc + 0.05 >= euclid,
         "LMNN {acc} far below Euclidean kNN {euclid}"
     );
+}
+
+/// A mesh's own vertices as a cloud, as a cloud exported from a mesh dataset is: clean but
+/// uneven, where a projection onto fitted quadrics would distort the surface, so
+/// `denoise = "auto"` must leave them in place.
+#[test]
+fn humans_vertices_as_clouds_build_with_the_defaults() {
+    let Some(src) = shared_humans() else {
+        println!("skipped: ../shared/data/humans is not present beside the repository");
+        return;
+    };
+    let Figures { acc, euclid, nn } = build_subset(&src, Kind::Vertices);
+    // Measured: CSD+LMNN 1.000 ± 0.000, Euclidean kNN 0.980, NN 1.000; with the projection
+    // kept (`denoise = 1`, the default before "auto") 0.990 ± 0.020, 0.910 and 0.925.
+    assert!(acc >= 0.95, "CSD+LMNN accuracy {acc}");
+    assert!(nn >= 0.95, "no-learning NN {nn}");
+    assert!(euclid >= 0.95, "Euclidean kNN accuracy {euclid}");
 }

@@ -104,7 +104,15 @@ fn clouds_and_mixed_folders_build_with_the_defaults() {
         if noisy {
             // 1% outliers: every noisy cloud drops some as isolated clusters.
             assert!(notes.contains("outlier cluster"), "{name}: {notes}");
+            // `denoise = "auto"` finds the noise in every one and keeps its projection.
+            assert_eq!(notes.matches("noise found").count(), 18, "{notes}");
+            assert!(!notes.contains("no noise found"), "{notes}");
         }
+        // Every cloud's log says what the noise check measured and decided.
+        assert_eq!(
+            notes.matches("neighbouring corrections correlate").count(),
+            clouds
+        );
         // Bodies of 3 classes: far above chance (1/3) without learning.
         let nn = s["baseline"]["nn"].as_f64().unwrap();
         assert!(
@@ -351,7 +359,7 @@ fn out_of_range_cloud_settings_are_refused_naming_the_key() {
         ),
         (
             "cloud.denoise=11",
-            "cloud.denoise must be in 0..=10 passes, got 11",
+            "cloud.denoise must be \"auto\" or 0..=10 passes, got 11",
         ),
         (
             "cloud.max_points=30",

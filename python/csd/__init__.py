@@ -129,16 +129,17 @@ def prepare_mesh(
 def prepare_points(
     P,
     neighbors: int = 30,
-    denoise: int = 1,
+    denoise: Union[int, str] = "auto",
     components: str = "largest",
     *,
     max_points: int = 2_000_000,
 ) -> Tuple[np.ndarray, list]:
     """The pipeline's point-cloud stage on the points ``P`` ``(n, 3)``, with the
     ``[cloud]`` keys and defaults of a pipeline: duplicates merged, outlier clusters dropped
-    (``components="largest"``; ``"all"`` keeps every point), ``denoise`` passes of the
-    quadric projection onto the surface fitted to each point's ``neighbors`` nearest points;
-    a cloud of more than ``max_points`` points is refused.
+    (``components="largest"``; ``"all"`` keeps every point), the quadric projection onto
+    the surface fitted to each point's ``neighbors`` nearest points (``denoise="auto"``: one
+    pass where the cloud is noisy; a number: that many passes, 0 none); a cloud of more
+    than ``max_points`` points is refused.
 
     Returns ``(P, notes)``: the cleaned points, exactly what a build stores for a cloud file
     with these settings (its Laplacian is ``laplacian(P, neighbors=neighbors)``), and notes
@@ -149,7 +150,7 @@ def prepare_points(
     return _csd.prepare_points(
         P,
         _count("neighbors", neighbors, 0),
-        _count("denoise", denoise, 0),
+        denoise if isinstance(denoise, str) else str(_count("denoise", denoise, 0)),
         components,
         _count("max_points", max_points, 0),
     )

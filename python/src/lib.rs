@@ -204,7 +204,7 @@ fn prepare_mesh<'py>(
 /// the argument, `neighbors`, not the key, `cloud.neighbors`).
 fn cloud_cfg(
     neighbors: usize,
-    denoise: usize,
+    denoise: &str,
     components: &str,
     max_points: usize,
 ) -> PyResult<CloudCfg> {
@@ -213,7 +213,9 @@ fn cloud_cfg(
     let cfg = CloudCfg {
         neighbors,
         components: components_of(components)?,
-        denoise,
+        denoise: denoise
+            .parse()
+            .map_err(|e: String| value_error(format!("denoise {e}")))?,
         max_points,
         ..CloudCfg::default()
     };
@@ -236,7 +238,7 @@ fn prepare_points<'py>(
     py: Python<'py>,
     p: PyReadonlyArray2<'py, f64>,
     neighbors: usize,
-    denoise: usize,
+    denoise: &str,
     components: &str,
     max_points: usize,
 ) -> PyResult<(Bound<'py, PyArray2<f64>>, Vec<String>)> {
@@ -292,7 +294,7 @@ type CscParts<'py> = (
 /// the section.
 fn cloud_operator(neighbors: usize, operator: &str) -> PyResult<CloudCfg> {
     let d = CloudCfg::default();
-    let mut cfg = cloud_cfg(neighbors, d.denoise, "largest", d.max_points)?;
+    let mut cfg = cloud_cfg(neighbors, &d.denoise.to_string(), "largest", d.max_points)?;
     cfg.operator = match operator {
         "stars" => CloudOperator::Stars,
         "reference" => CloudOperator::Reference,
@@ -878,7 +880,7 @@ fn _csd(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("DEFAULT_MOLLIFY", csd::spectral::DEFAULT_MOLLIFY_FACTOR)?;
     let cloud = CloudCfg::default();
     m.add("DEFAULT_NEIGHBORS", cloud.neighbors)?;
-    m.add("DEFAULT_DENOISE", cloud.denoise)?;
+    m.add("DEFAULT_DENOISE", cloud.denoise.to_string())?;
     m.add("DEFAULT_MAX_POINTS", cloud.max_points)?;
     Ok(())
 }

@@ -152,7 +152,7 @@ def test_bad_point_clouds():
         csd.prepare_points(P, neighbors=200)
     with pytest.raises(ValueError, match=r"neighbors must be in 3\.\.=128, got 2"):
         csd.laplacian(P, neighbors=2)
-    with pytest.raises(ValueError, match=r"denoise must be in 0\.\.=10"):
+    with pytest.raises(ValueError, match=r'denoise must be "auto" or 0\.\.=10'):
         csd.prepare_points(P, denoise=11)
     with pytest.raises(ValueError, match='components must be "largest" or "all"'):
         csd.prepare_points(P, components="some")

@@ -215,9 +215,10 @@ pub struct SpectrumArgs {
     #[arg(long, default_value_t = crate::cloud::DEFAULT_NEIGHBOURS as u32,
           value_parser = clap::value_parser!(u32).range(3..=128))]
     pub neighbors: u32,
-    /// Point clouds: passes of the noise projection (`cloud.denoise`; 0: none).
-    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(0..=10))]
-    pub denoise: u32,
+    /// Point clouds: the noise projection (`cloud.denoise`): "auto" (one pass where the
+    /// cloud is noisy) or 0..=10 passes.
+    #[arg(long, default_value = "auto", value_parser = denoise_of)]
+    pub denoise: crate::engine::config::DenoiseCfg,
     /// Point clouds: the operator (`cloud.operator`): each point's Delaunay star, the stars
     /// with tangent-plane Voronoi cells as mass (spectra closest to the surface's), or Sharp &
     /// Crane's as robust-laplacian 1.1 builds it.
@@ -455,7 +456,7 @@ fn spectrum(a: SpectrumArgs) -> anyhow::Result<()> {
     let cloud_cfg = crate::engine::config::CloudCfg {
         neighbors: a.neighbors as usize,
         components: components_of(&a.components),
-        denoise: a.denoise as usize,
+        denoise: a.denoise,
         operator: match a.cloud_operator.as_str() {
             "reference" => crate::engine::config::CloudOperator::Reference,
             "cells" => crate::engine::config::CloudOperator::Cells,
@@ -505,6 +506,17 @@ fn spectrum(a: SpectrumArgs) -> anyhow::Result<()> {
 }
 
 /// `--components` (clap has checked it is `largest` or `all`).
+/// `--denoise`: what `cloud.denoise` takes.
+fn denoise_of(s: &str) -> Result<crate::engine::config::DenoiseCfg, String> {
+    let d: crate::engine::config::DenoiseCfg = s.parse()?;
+    match d {
+        crate::engine::config::DenoiseCfg::Passes(11..) => {
+            Err(format!("must be \"auto\" or 0..=10 passes, got {s}"))
+        }
+        d => Ok(d),
+    }
+}
+
 fn components_of(flag: &str) -> crate::engine::config::ComponentsCfg {
     use crate::engine::config::ComponentsCfg;
     if flag == "all" {

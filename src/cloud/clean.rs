@@ -22,6 +22,27 @@ pub const LINK_FACTOR: f64 = 3.0;
 /// nearest exceeds this fraction of its mean distance to them.
 pub const OFF_SURFACE_RATIO: f64 = 0.75;
 
+/// A projection whose corrections of neighbouring points correlate less than this is
+/// taken to be averaging noise away ([`Denoise::Auto`], [`coherence`]). Measured on the
+/// humans as clouds of 4,000–9,000 points (300 each): clean area-uniform clouds 0.17–0.33,
+/// the meshes' own vertices (dense on face and hands) 0.18–0.42, with Gaussian noise of
+/// 0.2% of the diagonal and 1% outliers −0.08–0.02; 0.1% noise about −0.05, 0.05% noise
+/// 0.08–0.16 (where the projection changes little either way).
+pub const NOISE_COHERENCE_MAX: f64 = 0.1;
+/// The neighbours of a point whose corrections [`coherence`] compares with its own.
+pub const COHERENCE_NEIGHBOURS: usize = 3;
+
+/// Step 3 of [`clean_cloud`]: whether the points are projected onto their fitted surface.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Denoise {
+    /// One pass where the cloud is noisy: the pass is computed and kept only when its
+    /// corrections of neighbouring points are unalike ([`coherence`] below
+    /// [`NOISE_COHERENCE_MAX`]).
+    Auto,
+    /// This many passes, noisy or not (0: none).
+    Passes(usize),
+}
+
 /// Settings of [`clean_cloud`] (the pipeline's `[cloud]` section).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct CleanParams {
@@ -29,12 +50,12 @@ pub struct CleanParams {
     pub neighbours: usize,
     /// Keep only the largest linked cluster (`cloud.components = "largest"`).
     pub largest_cluster: bool,
-    /// Passes of the surface projection (0: none).
-    pub denoise: usize,
+    /// The surface projection.
+    pub denoise: Denoise,
 }
 
 /// What [`clean_cloud`] changed.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct CleanReport {
     pub points_in: usize,
     pub merged: usize,
@@ -42,11 +63,23 @@ pub struct CleanReport {
     pub dropped_points: usize,
     /// Points dropped by the off-surface rule.
     pub off_surface: usize,
+    /// With [`Denoise::Auto`]: the first pass's [`coherence`] and whether it was kept.
+    pub noise: Option<NoiseCheck>,
+}
+
+/// What [`Denoise::Auto`] measured and decided.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct NoiseCheck {
+    pub coherence: f64,
+    pub projected: bool,
 }
 
 impl CleanReport {
     pub fn is_empty(&self) -> bool {
-        self.merged == 0 && self.dropped_clusters == 0 && self.off_surface == 0
+        self.merged == 0
+            && self.dropped_clusters == 0
+            && self.off_surface == 0
+            && self.noise.is_none()
     }
 }
 
@@ -67,6 +100,19 @@ impl fmt::Display for CleanReport {
                 "dropped {} isolated point(s) off the surface",
                 self.off_surface
             ));
+        }
+        if let Some(c) = self.noise {
+            parts.push(if c.projected {
+                format!(
+                    "noise found (neighbouring corrections correlate {:.2} < {NOISE_COHERENCE_MAX}): projected once",
+                    c.coherence
+                )
+            } else {
+                format!(
+                    "no noise found (neighbouring corrections correlate {:.2} ≥ {NOISE_COHERENCE_MAX}): points left in place",
+                    c.coherence
+                )
+            });
         }
         f.write_str(&parts.join(", "))
     }
@@ -92,13 +138,20 @@ impl fmt::Display for CleanReport {
 ///    above it) while a point on the surface, noisy or at a fold, passes (measured on the
 ///    humans sampled at 5,000 points with 0.2% noise: at most 3 of 5,000 surface points
 ///    above the ratio, against a median of 0.16).
-/// 3. **Noise** (`denoise` passes). Each point moves to the weighted least-squares quadric
+/// 3. **Noise** (`denoise`). Each point moves to the weighted least-squares quadric
 ///    height field h(u, v) = a + bu + cv + du² + euv + fv² fitted to its `neighbours`
 ///    nearest in the frame of their principal plane (weights (1 − r²/R²)², R just beyond
 ///    the farthest neighbour), at its own (u, v): noise across the surface is averaged
 ///    away while curvature is kept (a plane fit would flatten it). A move is capped at R;
 ///    an ill-conditioned fit uses the plane instead. All points move at once (from the
 ///    previous pass's positions), so the result does not depend on the order.
+///    [`Denoise::Auto`] keeps one pass only when the cloud is noisy. On a clean surface the
+///    quadric misses what it cannot bend to (a finger, a heel, a dense patch next to a
+///    sparse one), and its corrections there are alike from point to point: keeping them
+///    would distort the surface (on the humans' own vertices as clouds the pass moves points
+///    a median 0.09 spacings, 0.5 at the 90th percentile, and costs 0.11 of no-learning NN).
+///    Noise makes neighbouring corrections unalike, so their [`coherence`] tells the cases
+///    apart where the size of the moves cannot (noisy clouds: a median 0.20 spacings).
 pub fn clean_cloud(
     points: &[[f64; 3]],
     params: &CleanParams,
@@ -154,12 +207,28 @@ pub fn clean_cloud(
         }
     }
     let mut nb = (all.k == params.neighbours).then_some(all);
-    for _ in 0..params.denoise {
+    let passes = match params.denoise {
+        Denoise::Auto => 1,
+        Denoise::Passes(p) => p,
+    };
+    for _ in 0..passes {
         let nb = match nb.take() {
             Some(nb) => nb,
             None => k_nearest(&pts, params.neighbours)?,
         };
-        pts = project(&pts, &nb);
+        let moved = project(&pts, &nb);
+        if params.denoise == Denoise::Auto {
+            let coherence = coherence(&pts, &moved, &nb);
+            let projected = coherence < NOISE_COHERENCE_MAX;
+            report.noise = Some(NoiseCheck {
+                coherence,
+                projected,
+            });
+            if !projected {
+                break;
+            }
+        }
+        pts = moved;
     }
     Ok((pts, report))
 }
@@ -247,6 +316,37 @@ pub fn off_surface(points: &[[f64; 3]], nb: &Neighbourhoods) -> Vec<usize> {
         })
         .collect();
     (0..points.len()).filter(|&i| flags[i]).collect()
+}
+
+/// How alike a projection's corrections of neighbouring points are: with dᵢ = moved[i] −
+/// points[i] and C = [`COHERENCE_NEIGHBOURS`],
+/// ρ = Σᵢ Σⱼ dᵢ·dⱼ / (C Σᵢ |dᵢ|²) over each point's C nearest neighbours j.
+/// Corrections that follow a smooth misfit give ρ well above 0 (about 0.25 on clean
+/// bodies); independent noise gives ρ near 0 (slightly below: a point's noise enters its
+/// neighbours' fits with the opposite sign). 0 when nothing moved.
+pub fn coherence(points: &[[f64; 3]], moved: &[[f64; 3]], nb: &Neighbourhoods) -> f64 {
+    let c = COHERENCE_NEIGHBOURS.min(nb.k);
+    let d: Vec<[f64; 3]> = points.iter().zip(moved).map(|(p, q)| sub(*q, *p)).collect();
+    // Per-point terms summed in index order: the same value on any number of threads.
+    let terms: Vec<(f64, f64)> = (0..points.len())
+        .into_par_iter()
+        .with_min_len(1024)
+        .map(|i| {
+            let near: f64 = nb.of(i)[..c]
+                .iter()
+                .map(|&j| dot(d[i], d[j as usize]))
+                .sum();
+            (near, c as f64 * dot(d[i], d[i]))
+        })
+        .collect();
+    let (num, den) = terms
+        .iter()
+        .fold((0.0, 0.0), |(a, b), (x, y)| (a + x, b + y));
+    if den > 0.0 {
+        num / den
+    } else {
+        0.0
+    }
 }
 
 /// One pass of step 3 of [`clean_cloud`].
@@ -356,7 +456,7 @@ mod tests {
         CleanParams {
             neighbours: 30,
             largest_cluster: true,
-            denoise,
+            denoise: Denoise::Passes(denoise),
         }
     }
 
@@ -438,6 +538,41 @@ mod tests {
         let (c, r) = clean_cloud(&cube, &params(0)).unwrap();
         assert_eq!(c.len() + r.merged, cube.len(), "{r}");
         assert_eq!(r.off_surface + r.dropped_points, 0, "{r}");
+    }
+
+    /// A clean body: the quadric's corrections follow its misfit and are alike from point to
+    /// point, so "auto" leaves the points where they are; with noise they are unalike and
+    /// "auto" is exactly one pass. (The demo body is a mesh of 2,336 vertices, faceted at
+    /// the scale of a cloud of 4,000 points sampled from it; 2,000 see its smooth shape.)
+    #[test]
+    fn auto_denoise_projects_noisy_clouds_only() {
+        use crate::procedural::demo::{generate_shape, DemoSpec};
+        let body = generate_shape(&DemoSpec::default(), 1, 0);
+        let clean = sample_surface(&body, 2000, 3);
+        let diag = crate::cloud::diagonal(&clean);
+        let noisy = scan_noise(&clean, 0.002, 0.0, 4);
+        let auto = CleanParams {
+            denoise: Denoise::Auto,
+            ..params(0)
+        };
+        let (c, r) = clean_cloud(&clean, &auto).unwrap();
+        let check = r.noise.unwrap();
+        assert!(!check.projected && check.coherence > 0.15, "{r}");
+        assert_eq!(c, clean_cloud(&clean, &params(0)).unwrap().0);
+        let (c1, _) = clean_cloud(&clean, &params(1)).unwrap();
+        let moved = c
+            .iter()
+            .zip(&c1)
+            .filter(|(a, b)| norm(sub(**a, **b)) > 1e-6 * diag);
+        assert!(
+            moved.count() > 1000,
+            "one pass would have moved the clean points"
+        );
+        let (n, r) = clean_cloud(&noisy, &auto).unwrap();
+        let check = r.noise.unwrap();
+        assert!(check.projected && check.coherence < 0.05, "{r}");
+        assert_eq!(n, clean_cloud(&noisy, &params(1)).unwrap().0);
+        assert!(r.to_string().contains("noise found"), "{r}");
     }
 
     /// One projection pass halves the noise on a sphere without shrinking it, and moving

@@ -17,7 +17,7 @@ pub mod local;
 pub mod surface;
 mod svd;
 
-pub use clean::{clean_cloud, CleanParams, CleanReport};
+pub use clean::{clean_cloud, CleanParams, CleanReport, Denoise};
 pub use knn::{k_nearest, Neighbourhoods};
 pub use local::{local_stars, normals, Stars};
 pub use surface::union_mesh;

@@ -255,6 +255,58 @@ pub enum CloudOperator {
     Reference,
 }
 
+/// `cloud.denoise`: `"auto"` or a number of passes. A number serialises as before the
+/// choice existed, so the cleaned clouds of `denoise = 1` keep their keys.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum DenoiseCfg {
+    Passes(usize),
+    Mode(DenoiseMode),
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum DenoiseMode {
+    /// One pass, kept only where the cloud is noisy (`cloud::Denoise::Auto`).
+    Auto,
+}
+
+impl Default for DenoiseCfg {
+    fn default() -> Self {
+        DenoiseCfg::Mode(DenoiseMode::Auto)
+    }
+}
+
+impl DenoiseCfg {
+    pub fn params(self) -> crate::cloud::Denoise {
+        match self {
+            DenoiseCfg::Passes(p) => crate::cloud::Denoise::Passes(p),
+            DenoiseCfg::Mode(DenoiseMode::Auto) => crate::cloud::Denoise::Auto,
+        }
+    }
+}
+
+impl std::str::FromStr for DenoiseCfg {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        if s == "auto" {
+            return Ok(DenoiseCfg::Mode(DenoiseMode::Auto));
+        }
+        s.parse()
+            .map(DenoiseCfg::Passes)
+            .map_err(|_| format!("expected \"auto\" or a number of passes, got {s:?}"))
+    }
+}
+
+impl std::fmt::Display for DenoiseCfg {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            DenoiseCfg::Passes(p) => write!(f, "{p}"),
+            DenoiseCfg::Mode(DenoiseMode::Auto) => f.write_str("auto"),
+        }
+    }
+}
+
 /// The `[cloud]` section: the point-cloud stage, for dataset files with vertices and no
 /// faces (`cloud::clean_cloud`, then the operator `cloud.operator` names).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -265,8 +317,9 @@ pub struct CloudCfg {
     pub neighbors: usize,
     /// Keep the largest linked cluster (outliers and floating clusters dropped) or all points.
     pub components: ComponentsCfg,
-    /// Passes of the quadric projection that averages noise away (0: none).
-    pub denoise: usize,
+    /// The quadric projection that averages noise away: `"auto"` (one pass where the cloud
+    /// is noisy) or a number of passes (0: none).
+    pub denoise: DenoiseCfg,
     /// A cloud with more points is refused (one line naming the file) before the stage
     /// allocates anything beyond the parsed points.
     pub max_points: usize,
@@ -276,7 +329,7 @@ pub struct CloudCfg {
 
 impl CloudCfg {
     /// What the cleaned cloud depends on: every field but `operator`.
-    pub fn clean_key(&self) -> (usize, ComponentsCfg, usize, usize) {
+    pub fn clean_key(&self) -> (usize, ComponentsCfg, DenoiseCfg, usize) {
         (
             self.neighbors,
             self.components,
@@ -301,10 +354,10 @@ impl CloudCfg {
                 format!("must be in 3..=128, got {}", self.neighbors),
             ));
         }
-        if self.denoise > 10 {
+        if let DenoiseCfg::Passes(p @ 11..) = self.denoise {
             return Some((
                 "cloud.denoise",
-                format!("must be in 0..=10 passes, got {}", self.denoise),
+                format!("must be \"auto\" or 0..=10 passes, got {p}"),
             ));
         }
         if self.max_points <= self.neighbors {
@@ -325,7 +378,7 @@ impl Default for CloudCfg {
         CloudCfg {
             neighbors: crate::cloud::DEFAULT_NEIGHBOURS,
             components: ComponentsCfg::default(),
-            denoise: 1,
+            denoise: DenoiseCfg::default(),
             max_points: DEFAULT_MAX_POINTS,
             operator: CloudOperator::default(),
         }

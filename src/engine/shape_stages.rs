@@ -153,8 +153,8 @@ pub fn prepare_mesh(
 
 /// The point-cloud stage's work on a parsed cloud (also what `csd spectrum` runs): the size
 /// check (`cloud.max_points`), then `cloud::clean_cloud` (duplicates merged, outlier
-/// clusters dropped with `cloud.components = "largest"`, `cloud.denoise` passes of the
-/// surface projection), each change one note. The result is a mesh without faces: the
+/// clusters dropped with `cloud.components = "largest"`, the surface projection as
+/// `cloud.denoise` says), each change one note. The result is a mesh without faces: the
 /// cleaned points, whose operator the Laplacian stage builds.
 pub fn prepare_cloud(
     raw: Mesh,
@@ -177,7 +177,7 @@ pub fn prepare_cloud(
     let params = crate::cloud::CleanParams {
         neighbours: cfg.neighbors,
         largest_cluster: cfg.components == ComponentsCfg::Largest,
-        denoise: cfg.denoise,
+        denoise: cfg.denoise.params(),
     };
     let (points, report) = crate::cloud::clean_cloud(&raw.vertices, &params)
         .map_err(|e| StageError::new(at, "mesh", e))?;
