@@ -91,6 +91,18 @@ def test_the_cloud_defaults_are_the_pipelines():
     assert inspect.signature(csd.prepare_points).parameters["components"].default == "largest"
 
 
+def test_denoise_auto_keeps_the_projection_of_a_noisy_cloud_only():
+    rng = np.random.default_rng(9)
+    P = sphere_cloud(3000, seed=4)
+    noisy = P + rng.normal(scale=0.01, size=P.shape)
+    Q_auto, notes = csd.prepare_points(noisy)
+    assert "noise found" in " ".join(notes) and "no noise found" not in " ".join(notes), notes
+    np.testing.assert_array_equal(Q_auto, csd.prepare_points(noisy, denoise=1)[0])
+    assert abs(np.linalg.norm(Q_auto, axis=1) - 1).std() < 0.5 * abs(np.linalg.norm(noisy, axis=1) - 1).std()
+    with pytest.raises(ValueError, match='denoise expected "auto" or a number of passes, got "some"'):
+        csd.prepare_points(noisy, denoise="some")
+
+
 def test_prepare_points_drops_a_far_outlier_and_merges_a_duplicate():
     P = sphere_cloud(2000, seed=2)
     X = np.vstack([P[:500], [[40.0, -30.0, 25.0]], P[500:], P[7:8]])
