@@ -247,7 +247,7 @@ pub enum CloudOperator {
     Stars,
     /// The stars' stiffness, each point's mass its restricted Voronoi cell on its tangent
     /// plane (`spectral::star_laplacian_cells`): spectra closer to the surface's (λ1..λ30
-    /// of the humans as clouds 1.3% off the meshes', against 2.6%), builds that classify
+    /// of the humans as clouds 1.3% off the meshes', against 1.6%), builds that classify
     /// them less well.
     Cells,
     /// Sharp & Crane's operator exactly as robust-laplacian 1.1 builds it

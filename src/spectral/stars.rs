@@ -49,14 +49,14 @@ fn stars_of(
 ///
 /// The stars' mass comes out short where a body is a few spacings thick: the stars of such
 /// points lose triangles to the other side. On the humans as clouds of 5,000 points it sums
-/// to 0.967 of the meshes' areas, a tenth of the points 10–45% short, and λ1..λ30 are 2.6%
-/// (median) off the meshes' after the default cleaning, λ3 25% high at 4,000 points; with
-/// the cells 1.3%, at most 5% on any of λ1..λ12, and half the spread across shapes. Yet
-/// the builds on those clouds classify worse with the cells (no-learning NN 0.90 → 0.86,
-/// CSD + LMNN 0.987 → 0.983; noisy clouds 0.84 → 0.82 and 0.984 → 0.968): the short
+/// to 0.967 of the meshes' areas, a tenth of the points 10–45% short, and λ1..λ30 are 1.6%
+/// (median) off the meshes' after the default cleaning (2.6% with a denoise pass), λ3 25%
+/// high at 4,000 points; with the cells 1.3%, at most 5% on any of λ1..λ12. Yet the
+/// builds on those clouds classify no better with the cells (CSD + LMNN 0.988 → 0.982,
+/// no-learning NN 0.880 → 0.883; noisy clouds 0.984 → 0.968 and 0.84 → 0.82): the short
 /// mass weighs down the thin parts (hands, feet), whose eigenfunctions a cloud this
 /// sparse resolves worst. So the stars' mass stays the default, and this operator is for
-/// spectra (bench/README.md, "Stop 27").
+/// spectra (bench/README.md, "Stop 27" and "Stop 28").
 pub fn star_laplacian_cells(
     points: &[[f64; 3]],
     neighbours: usize,
