@@ -108,10 +108,12 @@ fn clouds_and_mixed_folders_build_with_the_defaults() {
             assert_eq!(notes.matches("noise found").count(), 18, "{notes}");
             assert!(!notes.contains("no noise found"), "{notes}");
         }
-        // Every cloud's log says what the noise check measured and decided.
+        // Every cloud's log says what the noise check measured and decided (the mixed
+        // folder's clouds are the first folder's, reused from the cache: no new notes).
+        let computed = if name == "mixed" { 0 } else { clouds };
         assert_eq!(
             notes.matches("neighbouring corrections correlate").count(),
-            clouds
+            computed
         );
         // Bodies of 3 classes: far above chance (1/3) without learning.
         let nn = s["baseline"]["nn"].as_f64().unwrap();
