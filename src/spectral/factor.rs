@@ -171,6 +171,9 @@ pub(crate) struct ShiftInvert<'s> {
     pub sqrt_mass: Vec<f64>,
     /// The block solve's workspaces ([`RowMajorSolve`]), one per column half.
     rows: [RowMajorSolve; 2],
+    /// The two-thread split of a supernodal factor's tree ([`tree_split`]), from
+    /// [`PAR_SOLVE_MIN_N`] rows.
+    split: Option<TreeSplit>,
 }
 
 /// From this many rows on, a block solve of at least [`PAR_SOLVE_MIN_C`] columns runs as
@@ -282,6 +285,10 @@ impl<'s> ShiftInvert<'s> {
             x: vec![0.0; n * ncols.max(1)],
         };
         let rows = [half.clone(), half];
+        let split = match symbolic.raw() {
+            SymbolicCholeskyRaw::Supernodal(s) if n >= PAR_SOLVE_MIN_N => tree_split(s),
+            _ => None,
+        };
         Ok(ShiftInvert {
             symbolic,
             values,
@@ -289,6 +296,7 @@ impl<'s> ShiftInvert<'s> {
             shift,
             sqrt_mass,
             rows,
+            split,
         })
     }
 
@@ -307,19 +315,23 @@ impl<'s> ShiftInvert<'s> {
                 s,
                 values: &self.values,
                 unit,
+                split: self.split.as_ref(),
+                avx2: has_avx2(),
             }),
         };
         let [r0, r1] = &mut self.rows;
-        if c >= PAR_SOLVE_MIN_C && n >= PAR_SOLVE_MIN_N {
+        // A tree split runs its two threads inside the solve, on all c columns.
+        let halves = self.split.is_none();
+        if halves && c >= PAR_SOLVE_MIN_C && n >= PAR_SOLVE_MIN_N {
             let h = c / 2;
             let (src0, src1) = src[..n * c].split_at(n * h);
             let (dst0, dst1) = dst[..n * c].split_at_mut(n * h);
             rayon::join(
-                || r0.solve(&l, src0, dst0, h),
-                || r1.solve(&l, src1, dst1, c - h),
+                || r0.solve(&l, src0, dst0, h, &mut []),
+                || r1.solve(&l, src1, dst1, c - h, &mut []),
             );
         } else {
-            r0.solve(&l, src, dst, c);
+            r0.solve(&l, src, dst, c, &mut r1.x);
         }
     }
 }
@@ -337,6 +349,9 @@ struct Supernodes<'a> {
     s: &'a SymbolicSupernodalCholesky<usize>,
     values: &'a [f64],
     unit: bool,
+    split: Option<&'a TreeSplit>,
+    /// The CPU has AVX2.
+    avx2: bool,
 }
 
 /// A simplicial factor: L column by column with the diagonal first (LLᵀ), or unit L with
@@ -350,15 +365,18 @@ struct Lower<'a> {
 
 impl RowMajorSolve {
     /// dst = C src for c columns: the widths the kernels are unrolled for, else one by one.
-    fn solve(&mut self, l: &Factor, src: &[f64], dst: &mut [f64], c: usize) {
+    /// `spare` (n·c values, or empty without a tree split) holds the second thread's
+    /// updates to the shared ancestors of a [`TreeSplit`].
+    fn solve(&mut self, l: &Factor, src: &[f64], dst: &mut [f64], c: usize, spare: &mut [f64]) {
         let n = self.fwd.len();
         match c {
-            8 => self.apply::<8>(l, src, dst),
-            4 => self.apply::<4>(l, src, dst),
-            2 => self.apply::<2>(l, src, dst),
+            8 => self.apply::<8, 4>(l, src, dst, spare),
+            4 => self.apply::<4, 8>(l, src, dst, spare),
+            2 => self.apply::<2, 8>(l, src, dst, spare),
             _ => {
                 for j in 0..c {
-                    self.apply::<1>(l, &src[j * n..(j + 1) * n], &mut dst[j * n..(j + 1) * n]);
+                    let (s, d) = (&src[j * n..(j + 1) * n], &mut dst[j * n..(j + 1) * n]);
+                    self.apply::<1, 8>(l, s, d, spare);
                 }
             }
         }
@@ -366,8 +384,15 @@ impl RowMajorSolve {
 
     /// dst = B^{1/2} K⁻¹ B^{1/2} src for C columns (column-major n×C), K = P Lᵀ… as factorised:
     /// x = P B^{1/2} src; L y = x; (D y for LDLᵀ); Lᵀ z = y; dst = B^{1/2} Pᵀ z.
-    fn apply<const C: usize>(&mut self, l: &Factor, src: &[f64], dst: &mut [f64]) {
+    fn apply<const C: usize, const T: usize>(
+        &mut self,
+        l: &Factor,
+        src: &[f64],
+        dst: &mut [f64],
+        spare: &mut [f64],
+    ) {
         let n = self.fwd.len();
+        let (spare, _) = spare.as_chunks_mut::<C>();
         let (x, _) = self.x[..n * C].as_chunks_mut::<C>();
         for ((xi, &r), &w) in x.iter_mut().zip(&self.fwd).zip(&self.sqrt_mass) {
             for (t, v) in xi.iter_mut().enumerate() {
@@ -376,7 +401,7 @@ impl RowMajorSolve {
         }
         match l {
             Factor::Simplicial(l) => simplicial_solve(l, x),
-            Factor::Supernodal(l) => supernodal_solve(l, x),
+            Factor::Supernodal(l) => supernodal_solve::<C, T>(l, x, spare),
         }
         for ((xi, &r), &w) in x.iter().zip(&self.fwd).zip(&self.sqrt_mass) {
             for (t, &v) in xi.iter().enumerate() {
@@ -430,79 +455,471 @@ fn simplicial_solve<const C: usize>(l: &Lower, x: &mut [[f64; C]]) {
 }
 
 /// The same for a supernodal factor: column j of supernode [b, e) has the rows b + j + 1..e
-/// (contiguous) and then the supernode's pattern below them. The same loops as the
-/// simplicial solve, with row indices stored once per supernode: faer's own supernodal
-/// solve, dense kernels on every (mostly tiny) supernode, was 1.7–1.9× slower.
-fn supernodal_solve<const C: usize>(l: &Supernodes, x: &mut [[f64; C]]) {
+/// (contiguous) and then the supernode's pattern below them, all columns one dense
+/// column-major block. The diagonal triangle is solved row by row as in the simplicial
+/// solve; the rectangle below it as small dense products on register tiles of T rows
+/// (forward) or T columns (backward) by C, so each pattern row of x is read and written
+/// once per supernode instead of once per nonzero. With a [`TreeSplit`] its two halves of
+/// the elimination tree run on two threads, each reading its part of L once for all C
+/// columns (column halves would each read all of L). `spare` (n rows, or empty without
+/// a split) collects the second half's updates to the shared ancestors.
+fn supernodal_solve<const C: usize, const T: usize>(
+    l: &Supernodes,
+    x: &mut [[f64; C]],
+    spare: &mut [[f64; C]],
+) {
+    let nsn = l.s.supernode_begin().len();
+    let px = x.as_mut_ptr();
+    let Some(split) = l.split else {
+        let rows = Rows {
+            x: px,
+            top: px,
+            top_row: None,
+        };
+        // SAFETY: one thread, all rows of x.
+        unsafe {
+            forward_steps::<C, T>(l, 0..nsn, &rows);
+            backward_steps::<C, T>(l, (0..nsn).rev(), &rows);
+        }
+        return;
+    };
+    let (begin, end) = (l.s.supernode_begin(), l.s.supernode_end());
+    for &sn in &split.top {
+        spare[begin[sn]..end[sn]].fill([0.0; C]);
+    }
+    let ps = spare.as_mut_ptr();
+    let first = Rows {
+        x: px,
+        top: px,
+        top_row: None,
+    };
+    let second = Rows {
+        x: px,
+        top: ps,
+        top_row: Some(&split.top_row),
+    };
+    let [h0, h1] = &split.halves;
+    // SAFETY: the halves are unions of whole subtrees, so each writes only its own
+    // supernodes' rows and those of their common ancestors (`split.top`), which the second
+    // half redirects to `spare`; the backward halves read the ancestors' rows, final by
+    // then, and write only their own.
+    unsafe {
+        rayon::join(
+            || forward_steps::<C, T>(l, h0.iter().copied(), &first),
+            || forward_steps::<C, T>(l, h1.iter().copied(), &second),
+        );
+    }
+    for &sn in &split.top {
+        for (xr, sr) in x[begin[sn]..end[sn]]
+            .iter_mut()
+            .zip(&spare[begin[sn]..end[sn]])
+        {
+            for t in 0..C {
+                xr[t] += sr[t];
+            }
+        }
+    }
+    let px = x.as_mut_ptr();
+    let all = Rows {
+        x: px,
+        top: px,
+        top_row: None,
+    };
+    // SAFETY: as above.
+    unsafe {
+        forward_steps::<C, T>(l, split.top.iter().copied(), &all);
+        backward_steps::<C, T>(l, split.top.iter().rev().copied(), &all);
+        rayon::join(
+            || backward_steps::<C, T>(l, h0.iter().rev().copied(), &all),
+            || backward_steps::<C, T>(l, h1.iter().rev().copied(), &all),
+        );
+    }
+}
+
+/// Where the steps of one thread read and write x: rows of x at `x`; a forward step's
+/// updates to the rows flagged in `top_row` go to the same rows at `top` instead.
+struct Rows<'a, const C: usize> {
+    x: *mut [f64; C],
+    top: *mut [f64; C],
+    top_row: Option<&'a [bool]>,
+}
+
+// SAFETY: the pointers are only dereferenced under the contract of `forward_steps`.
+unsafe impl<const C: usize> Sync for Rows<'_, C> {}
+
+/// Forward steps of the supernodes `order` (each after its descendants), with AVX2 where
+/// the CPU has it (mul and add stay separate operations, so the bits do not depend on it).
+///
+/// # Safety
+/// `rows` covers every row of the factor, and no other thread touches the rows of these
+/// supernodes or the rows they update (their ancestors' rows) at the same time.
+unsafe fn forward_steps<const C: usize, const T: usize>(
+    l: &Supernodes,
+    order: impl Iterator<Item = usize>,
+    rows: &Rows<C>,
+) {
+    #[cfg(target_arch = "x86_64")]
+    if l.avx2 {
+        // SAFETY: the CPU has AVX2 (`Supernodes::avx2` is set only when detected).
+        return unsafe { forward_steps_avx2::<C, T>(l, order, rows) };
+    }
+    unsafe { forward_steps_impl::<C, T>(l, order, rows) }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn forward_steps_avx2<const C: usize, const T: usize>(
+    l: &Supernodes,
+    order: impl Iterator<Item = usize>,
+    rows: &Rows<C>,
+) {
+    unsafe { forward_steps_impl::<C, T>(l, order, rows) }
+}
+
+#[inline(always)]
+unsafe fn forward_steps_impl<const C: usize, const T: usize>(
+    l: &Supernodes,
+    order: impl Iterator<Item = usize>,
+    rows: &Rows<C>,
+) {
     let s = l.s;
     let ptr = s.col_ptr_for_val();
     let (begin, end) = (s.supernode_begin(), s.supernode_end());
-    let nsn = begin.len();
-    let block = |sn: usize| {
+    for sn in order {
+        let vals = &l.values[ptr[sn]..ptr[sn + 1]];
         let (b, w) = (begin[sn], end[sn] - begin[sn]);
-        let pattern = s.supernode(sn).pattern();
-        (
-            b,
-            w,
-            w + pattern.len(),
-            pattern,
-            &l.values[ptr[sn]..ptr[sn + 1]],
-        )
+        unsafe { supernode_forward::<C, T>(vals, b, w, s.supernode(sn).pattern(), l.unit, rows) };
+    }
+}
+
+/// Backward steps of the supernodes `order` (each after its ancestors; AVX2 as
+/// [`forward_steps`]).
+///
+/// # Safety
+/// As [`forward_steps`], except that other threads may read the ancestors' rows.
+unsafe fn backward_steps<const C: usize, const T: usize>(
+    l: &Supernodes,
+    order: impl Iterator<Item = usize>,
+    rows: &Rows<C>,
+) {
+    #[cfg(target_arch = "x86_64")]
+    if l.avx2 {
+        // SAFETY: as in `forward_steps`.
+        return unsafe { backward_steps_avx2::<C, T>(l, order, rows) };
+    }
+    unsafe { backward_steps_impl::<C, T>(l, order, rows) }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn backward_steps_avx2<const C: usize, const T: usize>(
+    l: &Supernodes,
+    order: impl Iterator<Item = usize>,
+    rows: &Rows<C>,
+) {
+    unsafe { backward_steps_impl::<C, T>(l, order, rows) }
+}
+
+#[inline(always)]
+unsafe fn backward_steps_impl<const C: usize, const T: usize>(
+    l: &Supernodes,
+    order: impl Iterator<Item = usize>,
+    rows: &Rows<C>,
+) {
+    let s = l.s;
+    let ptr = s.col_ptr_for_val();
+    let (begin, end) = (s.supernode_begin(), s.supernode_end());
+    for sn in order {
+        let vals = &l.values[ptr[sn]..ptr[sn + 1]];
+        let (b, w) = (begin[sn], end[sn] - begin[sn]);
+        unsafe { supernode_backward::<C, T>(vals, b, w, s.supernode(sn).pattern(), l.unit, rows) };
+    }
+}
+
+/// Forward step of one supernode: x[b..b+w] ← L₁₁⁻¹ x[b..b+w], then
+/// x[pattern] −= L₂₁ · x[b..b+w] (T pattern rows at a time).
+///
+/// # Safety
+/// As [`forward_steps`] for this supernode.
+#[inline(always)]
+unsafe fn supernode_forward<const C: usize, const T: usize>(
+    vals: &[f64],
+    b: usize,
+    w: usize,
+    pattern: &[usize],
+    unit: bool,
+    rows: &Rows<C>,
+) {
+    let nrows = w + pattern.len();
+    // SAFETY: the supernode's own rows, which only this step touches; pattern rows lie
+    // below them.
+    let xs = unsafe { std::slice::from_raw_parts_mut(rows.x.add(b), w) };
+    for j in 0..w {
+        let col = &vals[j * nrows..j * nrows + w];
+        let mut xj = xs[j];
+        if !unit {
+            let d = 1.0 / col[j];
+            xj.iter_mut().for_each(|v| *v *= d);
+            xs[j] = xj;
+        }
+        for (xr, &lv) in xs[j + 1..].iter_mut().zip(&col[j + 1..w]) {
+            for t in 0..C {
+                xr[t] -= lv * xj[t];
+            }
+        }
+    }
+    let xs: &[[f64; C]] = xs;
+    let target = |row: usize| -> &mut [f64; C] {
+        let p = match rows.top_row {
+            Some(flag) if flag[row] => rows.top,
+            _ => rows.x,
+        };
+        // SAFETY: an ancestor's row, which no other thread touches now.
+        unsafe { &mut *p.add(row) }
     };
+    let p = pattern.len();
+    let mut r = 0;
+    while r + T <= p {
+        let acc = tile_rows::<C, T>(vals, nrows, w + r, xs);
+        for (i, a) in acc.iter().enumerate() {
+            let xr = target(pattern[r + i]);
+            for t in 0..C {
+                xr[t] -= a[t];
+            }
+        }
+        r += T;
+    }
+    for (i, &row) in pattern.iter().enumerate().skip(r) {
+        let a = tile_rows::<C, 1>(vals, nrows, w + i, xs)[0];
+        let xr = target(row);
+        for t in 0..C {
+            xr[t] -= a[t];
+        }
+    }
+}
+
+/// Σ_j L[off + i, j] · xs[j] for the T rows off.. of a supernode's column-major block
+/// (`nrows` rows a column), as T × C register accumulators.
+#[inline(always)]
+fn tile_rows<const C: usize, const T: usize>(
+    vals: &[f64],
+    nrows: usize,
+    off: usize,
+    xs: &[[f64; C]],
+) -> [[f64; C]; T] {
+    let mut acc = [[0.0f64; C]; T];
+    for (j, xj) in xs.iter().enumerate() {
+        let lc: &[f64; T] = vals[j * nrows + off..][..T].try_into().expect("T rows");
+        for i in 0..T {
+            for t in 0..C {
+                acc[i][t] += lc[i] * xj[t];
+            }
+        }
+    }
+    acc
+}
+
+/// Σ_r L[w + r, j0 + q] · x[pattern[r]] for the T columns j0.. of a supernode's block.
+#[inline(always)]
+fn tile_cols<'a, const C: usize, const T: usize>(
+    vals: &[f64],
+    nrows: usize,
+    w: usize,
+    j0: usize,
+    pattern: &[usize],
+    row: impl Fn(usize) -> &'a [f64; C],
+) -> [[f64; C]; T] {
+    let mut acc = [[0.0f64; C]; T];
+    let p = pattern.len();
+    let cols: [&[f64]; T] = std::array::from_fn(|q| &vals[(j0 + q) * nrows + w..][..p]);
+    for (rr, &r) in pattern.iter().enumerate() {
+        let xr = row(r);
+        for q in 0..T {
+            let lv = cols[q][rr];
+            for t in 0..C {
+                acc[q][t] += lv * xr[t];
+            }
+        }
+    }
+    acc
+}
+
+/// Backward step of one supernode: x[b..b+w] ← L₁₁⁻ᵀ (D⁻¹ x[b..b+w] − L₂₁ᵀ x[pattern])
+/// (D only for a unit L), T columns of L₂₁ at a time.
+///
+/// # Safety
+/// As [`backward_steps`] for this supernode.
+#[inline(always)]
+unsafe fn supernode_backward<const C: usize, const T: usize>(
+    vals: &[f64],
+    b: usize,
+    w: usize,
+    pattern: &[usize],
+    unit: bool,
+    rows: &Rows<C>,
+) {
+    let nrows = w + pattern.len();
+    // SAFETY: the supernode's own rows, which only this step touches.
+    let xs = unsafe { std::slice::from_raw_parts_mut(rows.x.add(b), w) };
+    if unit {
+        for (j, xj) in xs.iter_mut().enumerate() {
+            let d = 1.0 / vals[j * nrows + j];
+            xj.iter_mut().for_each(|v| *v *= d);
+        }
+    }
+    let px = rows.x as *const [f64; C];
+    // SAFETY: ancestors' rows, final and only read while this step runs.
+    let row = |r: usize| -> &[f64; C] { unsafe { &*px.add(r) } };
+    if !pattern.is_empty() {
+        let mut j = 0;
+        while j + T <= w {
+            let acc = tile_cols::<C, T>(vals, nrows, w, j, pattern, row);
+            for (q, a) in acc.iter().enumerate() {
+                for t in 0..C {
+                    xs[j + q][t] -= a[t];
+                }
+            }
+            j += T;
+        }
+        for q in j..w {
+            let a = tile_cols::<C, 1>(vals, nrows, w, q, pattern, row)[0];
+            for t in 0..C {
+                xs[q][t] -= a[t];
+            }
+        }
+    }
+    for j in (0..w).rev() {
+        let col = &vals[j * nrows..j * nrows + w];
+        let mut acc = xs[j];
+        for (xr, &lv) in xs[j + 1..].iter().zip(&col[j + 1..w]) {
+            for t in 0..C {
+                acc[t] -= lv * xr[t];
+            }
+        }
+        if !unit {
+            let d = 1.0 / col[j];
+            acc.iter_mut().for_each(|v| *v *= d);
+        }
+        xs[j] = acc;
+    }
+}
+
+/// A split of a supernodal elimination tree for a two-thread solve: two sets of whole
+/// subtrees, so neither half touches the other's rows, and the supernodes above them
+/// (their common ancestors, the top separators of a nested dissection), solved on one
+/// thread after the halves (forward) or before them (backward).
+pub(crate) struct TreeSplit {
+    /// Each half's supernodes, ascending (children before parents).
+    halves: [Vec<usize>; 2],
+    /// The common ancestors, ascending.
+    top: Vec<usize>,
+    /// Per row: whether it is a column of a `top` supernode.
+    top_row: Vec<bool>,
+}
+
+/// Most of the factor's values the heavier half of a [`TreeSplit`] may hold.
+const SPLIT_MAX_SHARE: f64 = 0.6;
+/// Most of the factor's values the common ancestors of a [`TreeSplit`] may hold.
+const SPLIT_MAX_TOP: f64 = 0.25;
+
+/// The [`TreeSplit`] of a supernodal factor (supernode s's parent is the supernode of its
+/// first pattern row): from the roots down, the heaviest hanging subtree moves its root
+/// to the ancestors while it outweighs all the others together; the hanging subtrees
+/// then go, heaviest first, to the lighter half. None where the heavier half would hold
+/// more than [`SPLIT_MAX_SHARE`] of the factor or the ancestors more than
+/// [`SPLIT_MAX_TOP`].
+pub(crate) fn tree_split(s: &SymbolicSupernodalCholesky<usize>) -> Option<TreeSplit> {
+    let (begin, end) = (s.supernode_begin(), s.supernode_end());
+    let nsn = begin.len();
+    let n = *end.last()?;
+    let ptr = s.col_ptr_for_val();
+    let mut col_sn = vec![0usize; n];
     for sn in 0..nsn {
-        let (b, w, nrows, pattern, vals) = block(sn);
-        for j in 0..w {
-            let col = &vals[j * nrows..(j + 1) * nrows];
-            let mut xj = x[b + j];
-            if !l.unit {
-                let d = 1.0 / col[j];
-                xj.iter_mut().for_each(|v| *v *= d);
-                x[b + j] = xj;
-            }
-            for (xr, &lv) in x[b + j + 1..b + w].iter_mut().zip(&col[j + 1..w]) {
-                for t in 0..C {
-                    xr[t] -= lv * xj[t];
+        col_sn[begin[sn]..end[sn]].fill(sn);
+    }
+    let mut parent = vec![usize::MAX; nsn];
+    let mut work: Vec<f64> = (0..nsn).map(|sn| (ptr[sn + 1] - ptr[sn]) as f64).collect();
+    let mut children: Vec<Vec<usize>> = vec![Vec::new(); nsn];
+    let mut hanging = Vec::new();
+    for sn in 0..nsn {
+        match s.supernode(sn).pattern().first() {
+            Some(&r) => {
+                let p = col_sn[r];
+                if p <= sn {
+                    return None;
                 }
+                parent[sn] = p;
+                work[p] += work[sn];
+                children[p].push(sn);
             }
-            for (&row, &lv) in pattern.iter().zip(&col[w..]) {
-                let xr = &mut x[row];
-                for t in 0..C {
-                    xr[t] -= lv * xj[t];
-                }
-            }
+            None => hanging.push(sn),
         }
     }
-    if l.unit {
-        for sn in 0..nsn {
-            let (b, w, nrows, _, vals) = block(sn);
-            for j in 0..w {
-                let d = 1.0 / vals[j * nrows + j];
-                x[b + j].iter_mut().for_each(|v| *v *= d);
-            }
+    let total: f64 = hanging.iter().map(|&r| work[r]).sum();
+    let mut top_work = 0.0;
+    let mut is_top = vec![false; nsn];
+    loop {
+        let sum: f64 = hanging.iter().map(|&r| work[r]).sum();
+        let (i, &heavy) = hanging
+            .iter()
+            .enumerate()
+            .max_by(|a, b| work[*a.1].total_cmp(&work[*b.1]).then(b.0.cmp(&a.0)))?;
+        if work[heavy] <= 0.5 * sum || children[heavy].is_empty() {
+            break;
         }
+        hanging.swap_remove(i);
+        is_top[heavy] = true;
+        let own = work[heavy] - children[heavy].iter().map(|&c| work[c]).sum::<f64>();
+        top_work += own;
+        if top_work > SPLIT_MAX_TOP * total {
+            return None;
+        }
+        hanging.extend_from_slice(&children[heavy]);
     }
+    hanging.sort_by(|&a, &b| work[b].total_cmp(&work[a]).then(a.cmp(&b)));
+    let mut label = vec![u8::MAX; nsn];
+    let mut load = [0.0f64; 2];
+    for &r in &hanging {
+        let h = usize::from(load[1] < load[0]);
+        load[h] += work[r];
+        label[r] = h as u8;
+    }
+    if load[0].max(load[1]) > SPLIT_MAX_SHARE * total {
+        return None;
+    }
+    // Parents come after children: label whole subtrees from the top down.
     for sn in (0..nsn).rev() {
-        let (b, w, nrows, pattern, vals) = block(sn);
-        for j in (0..w).rev() {
-            let col = &vals[j * nrows..(j + 1) * nrows];
-            let mut acc = x[b + j];
-            for (xr, &lv) in x[b + j + 1..b + w].iter().zip(&col[j + 1..w]) {
-                for t in 0..C {
-                    acc[t] -= lv * xr[t];
-                }
-            }
-            for (&row, &lv) in pattern.iter().zip(&col[w..]) {
-                let xr = &x[row];
-                for t in 0..C {
-                    acc[t] -= lv * xr[t];
-                }
-            }
-            if !l.unit {
-                let d = 1.0 / col[j];
-                acc.iter_mut().for_each(|v| *v *= d);
-            }
-            x[b + j] = acc;
+        if label[sn] == u8::MAX && !is_top[sn] {
+            label[sn] = label[parent[sn]];
         }
+    }
+    let mut halves = [Vec::new(), Vec::new()];
+    let mut top = Vec::new();
+    let mut top_row = vec![false; n];
+    for sn in 0..nsn {
+        if is_top[sn] {
+            top.push(sn);
+            top_row[begin[sn]..end[sn]].fill(true);
+        } else {
+            halves[usize::from(label[sn])].push(sn);
+        }
+    }
+    Some(TreeSplit {
+        halves,
+        top,
+        top_row,
+    })
+}
+
+/// Whether the CPU has AVX2 (detected once by std).
+fn has_avx2() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::arch::is_x86_feature_detected!("avx2")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
     }
 }
 
