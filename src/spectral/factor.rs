@@ -7,8 +7,11 @@
 //! chooses above. faer's block solves walk the right-hand sides a column at a time
 //! (simplicial) or run dense kernels on every, mostly tiny, supernode; csd's own solve on
 //! a row-major copy of the block ([`RowMajorSolve`]) updates all c columns per nonzero of
-//! L, for both kinds: 392 block-8 solves of a 5k human take 14 ms instead of 25. Large
-//! blocks are solved as two column halves in parallel ([`PAR_SOLVE_MIN_N`]).
+//! L (simplicial) or per register tile of a supernode's dense block (supernodal, with AVX2
+//! where the CPU has it): 392 block-8 solves of a 5k human take 14 ms instead of 25. From
+//! [`PAR_SOLVE_MIN_N`] rows a supernodal solve runs the two halves of its elimination tree
+//! on two threads ([`tree_split`]); a simplicial one (or a tree without a balanced split)
+//! two column halves.
 use super::ordering::nested_dissection;
 use super::problem::SymCsc;
 use super::SpectralError;
@@ -176,11 +179,13 @@ pub(crate) struct ShiftInvert<'s> {
     split: Option<TreeSplit>,
 }
 
-/// From this many rows on, a block solve of at least [`PAR_SOLVE_MIN_C`] columns runs as
-/// two fixed column halves under `rayon::join` (two threads where the pool has them).
-/// Each column's arithmetic is the same whichever half or width it is solved in, so the
-/// split leaves every bit of the result as it was; below the threshold (the 5k–7k humans
-/// of a build, which run in parallel across shapes anyway) nothing changes at all.
+/// From this many rows on, a block solve runs on two threads (where the pool has them):
+/// a supernodal factor with a [`TreeSplit`] as its two tree halves under `rayon::join`
+/// (any width; the split is fixed, so the bits do not depend on the threads), otherwise a
+/// block of at least [`PAR_SOLVE_MIN_C`] columns as two fixed column halves. Each column's
+/// arithmetic is the same whichever half or width it is solved in; below the threshold
+/// (the 5k–7k humans of a build, which run in parallel across shapes anyway) nothing
+/// changes at all.
 pub(crate) const PAR_SOLVE_MIN_N: usize = 16_384;
 /// Narrowest block split in halves: each half reads the whole factor, so halves of
 /// fewer than 4 columns cost more memory traffic than the second thread saves (the
@@ -298,6 +303,19 @@ impl<'s> ShiftInvert<'s> {
             rows,
             split,
         })
+    }
+
+    /// The same operator solved on one thread (tests compare it with the tree split).
+    #[cfg(test)]
+    pub(crate) fn without_split(mut self) -> Self {
+        self.split = None;
+        self
+    }
+
+    /// Whether the solves run on a [`TreeSplit`].
+    #[cfg(test)]
+    pub(crate) fn has_split(&self) -> bool {
+        self.split.is_some()
     }
 
     /// dst = C src for an n×c column-major block (c ≤ the width given at construction).
@@ -810,9 +828,9 @@ unsafe fn supernode_backward<const C: usize, const T: usize>(
 /// thread after the halves (forward) or before them (backward).
 pub(crate) struct TreeSplit {
     /// Each half's supernodes, ascending (children before parents).
-    halves: [Vec<usize>; 2],
+    pub halves: [Vec<usize>; 2],
     /// The common ancestors, ascending.
-    top: Vec<usize>,
+    pub top: Vec<usize>,
     /// Per row: whether it is a column of a `top` supernode.
     top_row: Vec<bool>,
 }

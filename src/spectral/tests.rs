@@ -1269,6 +1269,96 @@ proptest::proptest! {
 }
 
 #[test]
+fn tree_split_halves_are_whole_subtrees_and_solve_as_one_thread() {
+    // The two-thread split of a supernodal factor's elimination tree: every supernode in
+    // exactly one half or among the shared ancestors, each half's parents in the same half
+    // or among the ancestors, the ancestors' parents ancestors; and its block solves (LLᵀ
+    // and LDLᵀ, 8 and 3 columns) agree with the one-thread solve to rounding.
+    use faer::sparse::linalg::cholesky::SymbolicCholeskyRaw;
+    use faer::sparse::linalg::SupernodalThreshold;
+    let lap = cotangent_laplacian(&bumpy_sphere(6)).unwrap();
+    let n = lap.n();
+    assert!(n >= factor::PAR_SOLVE_MIN_N);
+    let a = problem::SymCsc::new(&lap);
+    let pattern = factor::ShiftedPattern::new(&a, &lap.mass);
+    let mut sym = pattern.symbolic().unwrap();
+    if !matches!(sym.raw(), SymbolicCholeskyRaw::Supernodal(_)) {
+        sym = pattern
+            .symbolic_with(SupernodalThreshold::FORCE_SUPERNODAL)
+            .unwrap();
+    }
+    let SymbolicCholeskyRaw::Supernodal(s) = sym.raw() else {
+        panic!("a supernodal factor");
+    };
+    let split = factor::tree_split(s).expect("a balanced split of a sphere's tree");
+    let nsn = s.supernode_begin().len();
+    let mut col_sn = vec![0usize; n];
+    for sn in 0..nsn {
+        col_sn[s.supernode_begin()[sn]..s.supernode_end()[sn]].fill(sn);
+    }
+    let parent = |sn: usize| s.supernode(sn).pattern().first().map(|&r| col_sn[r]);
+    let mut owner = vec![usize::MAX; nsn];
+    for (h, list) in split.halves.iter().enumerate() {
+        assert!(!list.is_empty(), "half {h} is empty");
+        assert!(list.windows(2).all(|p| p[0] < p[1]));
+        for &sn in list {
+            assert_eq!(owner[sn], usize::MAX);
+            owner[sn] = h;
+        }
+    }
+    for &sn in &split.top {
+        assert_eq!(owner[sn], usize::MAX);
+        owner[sn] = 2;
+    }
+    for sn in 0..nsn {
+        assert_ne!(owner[sn], usize::MAX, "supernode {sn} in no part");
+        if let Some(p) = parent(sn) {
+            assert!(
+                owner[p] == 2 || (owner[p] == owner[sn] && owner[sn] < 2),
+                "supernode {sn} (part {}) has its parent {p} in part {}",
+                owner[sn],
+                owner[p]
+            );
+        }
+    }
+    let src: Vec<f64> = (0..n * 8)
+        .map(|i| ((i * 7919) % 1013) as f64 / 1013.0 - 0.5)
+        .collect();
+    let diff = |x: &[f64], y: &[f64]| {
+        let scale = y.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        x.iter()
+            .zip(y)
+            .fold(0.0f64, |m, (p, q)| m.max((p - q).abs()))
+            / scale
+    };
+    for c in [8usize, 3] {
+        let (mut p, mut q) = (vec![0.0; n * c], vec![0.0; n * c]);
+        let mut two = factor::ShiftInvert::llt(&sym, &pattern, -0.1, c).unwrap();
+        assert!(two.has_split());
+        two.apply(&src, &mut p, c);
+        let mut one = factor::ShiftInvert::llt(&sym, &pattern, -0.1, c)
+            .unwrap()
+            .without_split();
+        one.apply(&src, &mut q, c);
+        let d = diff(&p, &q);
+        assert!(
+            d <= 1e-12,
+            "LLᵀ tree-split solve differs by {d:e} for {c} columns"
+        );
+        let (mut two, _) = factor::ShiftInvert::ldlt(&sym, &pattern, 30.0, c).unwrap();
+        two.apply(&src, &mut p, c);
+        let (one, _) = factor::ShiftInvert::ldlt(&sym, &pattern, 30.0, c).unwrap();
+        one.without_split().apply(&src, &mut q, c);
+        // Indefinite K: rounding differences grow with its condition number.
+        let d = diff(&p, &q);
+        assert!(
+            d <= 1e-9,
+            "LDLᵀ tree-split solve differs by {d:e} for {c} columns"
+        );
+    }
+}
+
+#[test]
 fn block_solves_split_in_halves_keep_every_bit() {
     // Above PAR_SOLVE_MIN_N a block is solved as two column halves (4 + 4, 6 + 6): each
     // column must come out exactly as when solved alone, for both factor kinds.
