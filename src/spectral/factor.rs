@@ -799,10 +799,10 @@ unsafe fn supernode_backward<const C: usize, const T: usize>(
             }
             j += T;
         }
-        for q in j..w {
+        for (q, xq) in xs.iter_mut().enumerate().skip(j) {
             let a = tile_cols::<C, 1>(vals, nrows, w, q, pattern, row)[0];
             for t in 0..C {
-                xs[q][t] -= a[t];
+                xq[t] -= a[t];
             }
         }
     }
