@@ -509,12 +509,7 @@ fn spectrum(a: SpectrumArgs) -> anyhow::Result<()> {
 /// `--denoise`: what `cloud.denoise` takes.
 fn denoise_of(s: &str) -> Result<crate::engine::config::DenoiseCfg, String> {
     let d: crate::engine::config::DenoiseCfg = s.parse()?;
-    match d {
-        crate::engine::config::DenoiseCfg::Passes(11..) => {
-            Err(format!("must be \"auto\" or 0..=10 passes, got {s}"))
-        }
-        d => Ok(d),
-    }
+    d.problem().map_or(Ok(d), Err)
 }
 
 fn components_of(flag: &str) -> crate::engine::config::ComponentsCfg {

@@ -278,6 +278,16 @@ impl Default for DenoiseCfg {
 }
 
 impl DenoiseCfg {
+    /// What is wrong with the value, if anything (`CloudCfg::problem` and `--denoise`).
+    pub fn problem(self) -> Option<String> {
+        match self {
+            DenoiseCfg::Passes(p @ 11..) => {
+                Some(format!("must be \"auto\" or 0..=10 passes, got {p}"))
+            }
+            _ => None,
+        }
+    }
+
     pub fn params(self) -> crate::cloud::Denoise {
         match self {
             DenoiseCfg::Passes(p) => crate::cloud::Denoise::Passes(p),
@@ -354,11 +364,8 @@ impl CloudCfg {
                 format!("must be in 3..=128, got {}", self.neighbors),
             ));
         }
-        if let DenoiseCfg::Passes(p @ 11..) = self.denoise {
-            return Some((
-                "cloud.denoise",
-                format!("must be \"auto\" or 0..=10 passes, got {p}"),
-            ));
+        if let Some(what) = self.denoise.problem() {
+            return Some(("cloud.denoise", what));
         }
         if self.max_points <= self.neighbors {
             return Some((

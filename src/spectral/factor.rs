@@ -576,38 +576,7 @@ unsafe fn forward_steps<const C: usize, const T: usize>(
     order: impl Iterator<Item = usize>,
     rows: &Rows<C>,
 ) {
-    #[cfg(target_arch = "x86_64")]
-    if l.avx2 {
-        // SAFETY: the CPU has AVX2 (`Supernodes::avx2` is set only when detected).
-        return unsafe { forward_steps_avx2::<C, T>(l, order, rows) };
-    }
-    unsafe { forward_steps_impl::<C, T>(l, order, rows) }
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-unsafe fn forward_steps_avx2<const C: usize, const T: usize>(
-    l: &Supernodes,
-    order: impl Iterator<Item = usize>,
-    rows: &Rows<C>,
-) {
-    unsafe { forward_steps_impl::<C, T>(l, order, rows) }
-}
-
-#[inline(always)]
-unsafe fn forward_steps_impl<const C: usize, const T: usize>(
-    l: &Supernodes,
-    order: impl Iterator<Item = usize>,
-    rows: &Rows<C>,
-) {
-    let s = l.s;
-    let ptr = s.col_ptr_for_val();
-    let (begin, end) = (s.supernode_begin(), s.supernode_end());
-    for sn in order {
-        let vals = &l.values[ptr[sn]..ptr[sn + 1]];
-        let (b, w) = (begin[sn], end[sn] - begin[sn]);
-        unsafe { supernode_forward::<C, T>(vals, b, w, s.supernode(sn).pattern(), l.unit, rows) };
-    }
+    unsafe { steps::<true, C, T>(l, order, rows) }
 }
 
 /// Backward steps of the supernodes `order` (each after its ancestors; AVX2 as
@@ -620,26 +589,38 @@ unsafe fn backward_steps<const C: usize, const T: usize>(
     order: impl Iterator<Item = usize>,
     rows: &Rows<C>,
 ) {
-    #[cfg(target_arch = "x86_64")]
-    if l.avx2 {
-        // SAFETY: as in `forward_steps`.
-        return unsafe { backward_steps_avx2::<C, T>(l, order, rows) };
-    }
-    unsafe { backward_steps_impl::<C, T>(l, order, rows) }
+    unsafe { steps::<false, C, T>(l, order, rows) }
 }
 
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-unsafe fn backward_steps_avx2<const C: usize, const T: usize>(
+/// [`forward_steps`] or [`backward_steps`], compiled for AVX2 where the CPU has it.
+///
+/// # Safety
+/// As the one `FORWARD` names.
+unsafe fn steps<const FORWARD: bool, const C: usize, const T: usize>(
     l: &Supernodes,
     order: impl Iterator<Item = usize>,
     rows: &Rows<C>,
 ) {
-    unsafe { backward_steps_impl::<C, T>(l, order, rows) }
+    #[cfg(target_arch = "x86_64")]
+    if l.avx2 {
+        // SAFETY: the CPU has AVX2 (`Supernodes::avx2` is set only when detected).
+        return unsafe { steps_avx2::<FORWARD, C, T>(l, order, rows) };
+    }
+    unsafe { steps_impl::<FORWARD, C, T>(l, order, rows) }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn steps_avx2<const FORWARD: bool, const C: usize, const T: usize>(
+    l: &Supernodes,
+    order: impl Iterator<Item = usize>,
+    rows: &Rows<C>,
+) {
+    unsafe { steps_impl::<FORWARD, C, T>(l, order, rows) }
 }
 
 #[inline(always)]
-unsafe fn backward_steps_impl<const C: usize, const T: usize>(
+unsafe fn steps_impl<const FORWARD: bool, const C: usize, const T: usize>(
     l: &Supernodes,
     order: impl Iterator<Item = usize>,
     rows: &Rows<C>,
@@ -650,7 +631,12 @@ unsafe fn backward_steps_impl<const C: usize, const T: usize>(
     for sn in order {
         let vals = &l.values[ptr[sn]..ptr[sn + 1]];
         let (b, w) = (begin[sn], end[sn] - begin[sn]);
-        unsafe { supernode_backward::<C, T>(vals, b, w, s.supernode(sn).pattern(), l.unit, rows) };
+        let pattern = s.supernode(sn).pattern();
+        if FORWARD {
+            unsafe { supernode_forward::<C, T>(vals, b, w, pattern, l.unit, rows) };
+        } else {
+            unsafe { supernode_backward::<C, T>(vals, b, w, pattern, l.unit, rows) };
+        }
     }
 }
 
