@@ -333,9 +333,7 @@ fn hull_star(points: &[[f64; 3]], i: usize, of: &[u32], n: [f64; 3]) -> Option<V
         .windows(2)
         .map(|p| [i, q[p[0]].index, q[p[1]].index])
         .collect();
-    if let Some(m) = (0..out.len()).min_by_key(|&s| out[s][1]) {
-        out.rotate_left(m);
-    }
+    super::local::start_at_lowest(&mut out);
     Some(out)
 }
 
@@ -376,9 +374,7 @@ fn spade_star(points: &[[f64; 3]], i: usize, of: &[u32], n: [f64; 3]) -> Vec<[u3
         }
     }
     // Out-edges come in rotation order; start at a fixed place so the star is reproducible.
-    if let Some(m) = (0..out.len()).min_by_key(|&s| out[s][1]) {
-        out.rotate_left(m);
-    }
+    super::local::start_at_lowest(&mut out);
     out
 }
 

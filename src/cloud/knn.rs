@@ -41,7 +41,13 @@ pub fn k_nearest(points: &[[f64; 3]], k: usize) -> Result<Neighbourhoods, CloudE
     let mut dist = vec![0.0f64; n * k];
     // Queries in Morton order: neighbouring queries walk the same tree nodes (about 1.5×
     // faster than file order on a shuffled scan).
-    fill_rows(points, k, &morton_order(points), &mut index, &mut dist)?;
+    fill_rows(
+        points,
+        k,
+        &super::order::morton_order(points),
+        &mut index,
+        &mut dist,
+    )?;
     Ok(Neighbourhoods { k, index, dist })
 }
 
@@ -129,40 +135,6 @@ pub fn restrict(
         fill_rows(kept, k, &lost, &mut index, &mut dist)?;
     }
     Ok(Neighbourhoods { k, index, dist })
-}
-
-/// The points' indices sorted by the Morton code of their position in the bounding box
-/// (21 bits per axis; ties by index).
-fn morton_order(points: &[[f64; 3]]) -> Vec<usize> {
-    let (lo, hi) = super::bounding_box(points);
-    let scale: Vec<f64> = (0..3)
-        .map(|d| {
-            let e = hi[d] - lo[d];
-            if e > 0.0 {
-                ((1u64 << 21) - 1) as f64 / e
-            } else {
-                0.0
-            }
-        })
-        .collect();
-    let spread = |mut x: u64| {
-        x &= 0x1f_ffff;
-        x = (x | x << 32) & 0x1f_0000_0000_ffff;
-        x = (x | x << 16) & 0x1f_0000_ff00_00ff;
-        x = (x | x << 8) & 0x100f_00f0_0f00_f00f;
-        x = (x | x << 4) & 0x10c3_0c30_c30c_30c3;
-        (x | x << 2) & 0x1249_2492_4924_9249
-    };
-    let mut keyed: Vec<(u64, usize)> = points
-        .iter()
-        .enumerate()
-        .map(|(i, p)| {
-            let q = |d: usize| ((p[d] - lo[d]) * scale[d]) as u64;
-            (spread(q(0)) | spread(q(1)) << 1 | spread(q(2)) << 2, i)
-        })
-        .collect();
-    keyed.sort_unstable();
-    keyed.into_iter().map(|(_, i)| i).collect()
 }
 
 #[cfg(test)]

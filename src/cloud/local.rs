@@ -150,6 +150,32 @@ impl Stars {
         }
         Stars { offsets, tris }
     }
+
+    /// These Delaunay stars, computed on the points in `order`'s working order, in the
+    /// caller's order and indices, each in [`start_at_lowest`]'s form: the stars the same
+    /// computation gives in the caller's order.
+    pub fn relabelled(&self, order: &super::order::SpatialOrder) -> Stars {
+        let mut offsets = Vec::with_capacity(self.offsets.len());
+        offsets.push(0);
+        let mut tris = Vec::with_capacity(self.tris.len());
+        for &l in &order.inv {
+            let to = |v: u32| order.perm[v as usize];
+            let start = tris.len();
+            tris.extend(self.of(l as usize).iter().map(|t| t.map(to)));
+            start_at_lowest(&mut tris[start..]);
+            offsets.push(tris.len());
+        }
+        Stars { offsets, tris }
+    }
+}
+
+/// Rotates a Delaunay star (its triangles (i, a, b) in turn around i) to start at the
+/// triangle of lowest second corner: one fixed form of the star, which fixes the order in
+/// which its triangles add to the mass.
+pub fn start_at_lowest(star: &mut [[u32; 3]]) {
+    if let Some(m) = (0..star.len()).min_by_key(|&s| star[s][1]) {
+        star.rotate_left(m);
+    }
 }
 
 /// The star of every point (Sharp & Crane §5.7, as robust-laplacian 1.1 builds it): the

@@ -8,12 +8,14 @@
 //!   Sharp & Crane 2020 §5.7, as robust-laplacian 1.1 sweeps it;
 //! - [`cells`]: each point's restricted Voronoi cell on its tangent plane (its mass);
 //! - [`clean`]: duplicate points merged, outlier clusters dropped, noise projected away;
+//! - [`order`]: a Z-order of the points, in which the stages above work (memory locality);
 //! - [`surface`]: the union of the stars (the reference operator's triangles).
 pub mod cells;
 pub mod clean;
 pub mod delaunay;
 pub mod knn;
 pub mod local;
+pub mod order;
 pub mod surface;
 mod svd;
 

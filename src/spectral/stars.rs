@@ -29,19 +29,35 @@ use sprs::TriMat;
 /// unit-sphere cloud comes out 5% low). The weights are non-negative, so A is positive
 /// semi-definite by construction.
 pub fn star_laplacian(points: &[[f64; 3]], neighbours: usize) -> Result<Laplacian, SpectralError> {
-    let (_, _, stars) = stars_of(points, neighbours)?;
-    star_laplacian_on(points, &stars)
+    star_laplacian_on(points, &stars_of(points, neighbours)?.stars)
 }
 
-/// The neighbours, normals and stars of [`star_laplacian`].
-fn stars_of(
-    points: &[[f64; 3]],
-    neighbours: usize,
-) -> Result<(cloud::Neighbourhoods, Vec<[f64; 3]>, cloud::Stars), SpectralError> {
-    let nb = cloud::k_nearest(points, neighbours)?;
-    let normals = star_normals(points, &nb);
-    let stars = cloud::delaunay::delaunay_stars(points, &nb, &normals);
-    Ok((nb, normals, stars))
+/// What [`star_laplacian`] computes from the points: the neighbours, normals and stars, in
+/// the points' spatial order (`cloud::order`, for memory locality) with that order's
+/// copy of the points; `stars` in the caller's order and indices.
+struct StarParts {
+    order: cloud::order::SpatialOrder,
+    local: Vec<[f64; 3]>,
+    nb: cloud::Neighbourhoods,
+    normals: Vec<[f64; 3]>,
+    stars: cloud::Stars,
+}
+
+fn stars_of(points: &[[f64; 3]], neighbours: usize) -> Result<StarParts, SpectralError> {
+    // Before the reordering, so that an error names the caller's point.
+    cloud::check_finite(points)?;
+    let order = cloud::order::SpatialOrder::of(points);
+    let local = order.gather(points);
+    let nb = cloud::k_nearest(&local, neighbours)?;
+    let normals = star_normals(&local, &nb);
+    let stars = cloud::delaunay::delaunay_stars(&local, &nb, &normals).relabelled(&order);
+    Ok(StarParts {
+        order,
+        local,
+        nb,
+        normals,
+        stars,
+    })
 }
 
 /// [`star_laplacian`]'s stiffness with each point's mass the area of its restricted Voronoi
@@ -61,9 +77,10 @@ pub fn star_laplacian_cells(
     points: &[[f64; 3]],
     neighbours: usize,
 ) -> Result<Laplacian, SpectralError> {
-    let (nb, normals, stars) = stars_of(points, neighbours)?;
-    let mut lap = star_laplacian_on(points, &stars)?;
-    lap.mass = cloud::cells::cell_areas(points, &nb, &normals);
+    let parts = stars_of(points, neighbours)?;
+    let mut lap = star_laplacian_on(points, &parts.stars)?;
+    let cells = cloud::cells::cell_areas(&parts.local, &parts.nb, &parts.normals);
+    lap.mass = parts.order.scatter(&cells);
     // The stars' checks (no surface, a point in no star) hold; a cell is positive unless
     // its point coincides with a neighbour, which the cleaning merges.
     if let Some(vertex) = lap.mass.iter().position(|m| !(m.is_finite() && *m > 0.0)) {
@@ -218,6 +235,22 @@ mod tests {
             a[r][c] += *v;
         }
         a
+    }
+
+    /// The operator is computed in the points' spatial order and mapped back: it is, bit for
+    /// bit, the operator of the same steps in the caller's order (and the cells' mass too).
+    #[test]
+    fn the_spatial_order_leaves_every_bit_of_the_operator() {
+        let pts = sphere_cloud(3000, 7);
+        let nb = cloud::k_nearest(&pts, 30).unwrap();
+        let normals = star_normals(&pts, &nb);
+        let stars = cloud::delaunay::delaunay_stars(&pts, &nb, &normals);
+        let want = star_laplacian_on(&pts, &stars).unwrap();
+        let got = star_laplacian(&pts, 30).unwrap();
+        assert_eq!(got.stiffness, want.stiffness);
+        assert_eq!(got.mass, want.mass);
+        let cells = star_laplacian_cells(&pts, 30).unwrap();
+        assert_eq!(cells.mass, cloud::cells::cell_areas(&pts, &nb, &normals));
     }
 
     /// The unit sphere's l(l + 1) with multiplicity 2l + 1, from 4,000 random points: within
