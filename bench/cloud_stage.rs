@@ -70,14 +70,16 @@ fn main() {
         let s = Clock::now();
         let (c, _) = cloud::clean_cloud(&raw.vertices, &params).unwrap();
         t[0].push(s.elapsed().as_secs_f64());
+        // The operator's parts as it runs them: on the points in Z-order.
+        let z = cloud::order::SpatialOrder::of(&c).gather(&c);
         let s = Clock::now();
-        let nb = cloud::k_nearest(&c, 30).unwrap();
+        let nb = cloud::k_nearest(&z, 30).unwrap();
         t[1].push(s.elapsed().as_secs_f64());
         let s = Clock::now();
-        let normals = csd::spectral::star_normals(&c, &nb);
+        let normals = csd::spectral::star_normals(&z, &nb);
         t[2].push(s.elapsed().as_secs_f64());
         let s = Clock::now();
-        let stars = cloud::delaunay::delaunay_stars(&c, &nb, &normals);
+        let stars = cloud::delaunay::delaunay_stars(&z, &nb, &normals);
         t[3].push(s.elapsed().as_secs_f64());
         std::hint::black_box(&stars);
         let s = Clock::now();

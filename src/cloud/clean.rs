@@ -2,6 +2,7 @@
 //! dropped, noise projected onto a fitted surface.
 use super::knn::{k_nearest, restrict, Neighbourhoods};
 use super::local::{pca_normal_of, pca_plane, tangent_basis};
+use super::order::SpatialOrder;
 use super::{check_finite, diagonal, CloudError};
 use crate::disjoint_sets::DisjointSets;
 use crate::vec3::{dot, sub};
@@ -167,28 +168,39 @@ pub fn clean_cloud(
     if points.len() < needed {
         return Err(too_few(merge_duplicates(points).len()));
     }
+    // The work runs on the points in Z-order (`super::order`, memory locality); `ids`
+    // holds each working point's index in `points`, which decides wherever the order does
+    // (which copy a duplicate merges into, a tie between clusters, the order of sums), so
+    // the result is the one the same steps give in the caller's order.
+    let order = SpatialOrder::of(points);
+    let mut pts = order.gather(points);
+    let mut ids = order.perm;
+    let retain = |pts: &mut Vec<[f64; 3]>, ids: &mut Vec<u32>, keep: &[usize]| {
+        *pts = keep.iter().map(|&i| pts[i]).collect();
+        *ids = keep.iter().map(|&i| ids[i]).collect();
+    };
     // One neighbour query serves the merge (the rows' prefixes within the tolerance), the
     // cluster rule and the off-surface rule (prefixes again) and the first projection
     // pass; where points go, only the rows that held one are queried again.
-    let mut all = k_nearest(points, k)?;
-    let keep = merge_keep(points, &all);
-    let mut pts: Vec<[f64; 3]> = keep.iter().map(|&i| points[i]).collect();
-    report.merged = points.len() - pts.len();
-    if pts.len() < needed {
-        return Err(too_few(pts.len()));
+    let mut all = k_nearest(&pts, k)?;
+    let keep = merge_keep(&pts, &all, &ids);
+    report.merged = pts.len() - keep.len();
+    if keep.len() < needed {
+        return Err(too_few(keep.len()));
     }
     if report.merged > 0 {
+        retain(&mut pts, &mut ids, &keep);
         all = restrict(&all, &keep, &pts)?;
     }
     if params.largest_cluster {
-        let (keep, clusters) = largest_cluster(&all);
+        let (keep, clusters) = largest_cluster_in(&all, &ids);
         if clusters > 1 {
             report.dropped_clusters = clusters - 1;
             report.dropped_points = pts.len() - keep.len();
-            pts = keep.iter().map(|&i| pts[i]).collect();
-            if pts.len() < needed {
-                return Err(too_few(pts.len()));
+            if keep.len() < needed {
+                return Err(too_few(keep.len()));
             }
+            retain(&mut pts, &mut ids, &keep);
             all = restrict(&all, &keep, &pts)?;
         }
         let off = off_surface(&pts, &all);
@@ -199,10 +211,10 @@ pub fn clean_cloud(
                 drop[i] = true;
             }
             let keep: Vec<usize> = (0..pts.len()).filter(|&i| !drop[i]).collect();
-            pts = keep.iter().map(|&i| pts[i]).collect();
-            if pts.len() < needed {
-                return Err(too_few(pts.len()));
+            if keep.len() < needed {
+                return Err(too_few(keep.len()));
             }
+            retain(&mut pts, &mut ids, &keep);
             all = restrict(&all, &keep, &pts)?;
         }
     }
@@ -218,7 +230,7 @@ pub fn clean_cloud(
         };
         let moved = project(&pts, &nb);
         if params.denoise == Denoise::Auto {
-            let coherence = coherence(&pts, &moved, &nb);
+            let coherence = coherence_in(&pts, &moved, &nb, &by_id(&ids));
             let projected = coherence < NOISE_COHERENCE_MAX;
             report.noise = Some(NoiseCheck {
                 coherence,
@@ -230,7 +242,14 @@ pub fn clean_cloud(
         }
         pts = moved;
     }
-    Ok((pts, report))
+    Ok((by_id(&ids).into_iter().map(|i| pts[i]).collect(), report))
+}
+
+/// The working indices in the order of `ids` (the caller's order).
+fn by_id(ids: &[u32]) -> Vec<usize> {
+    let mut order: Vec<usize> = (0..ids.len()).collect();
+    order.sort_unstable_by_key(|&i| ids[i]);
+    order
 }
 
 /// Step 1 of [`clean_cloud`].
@@ -239,24 +258,27 @@ pub fn merge_duplicates(points: &[[f64; 3]]) -> Vec<[f64; 3]> {
     let Ok(nb) = k_nearest(points, k) else {
         return points.to_vec();
     };
-    merge_keep(points, &nb)
+    let ids: Vec<u32> = (0..points.len() as u32).collect();
+    merge_keep(points, &nb, &ids)
         .into_iter()
         .map(|i| points[i])
         .collect()
 }
 
-/// The points that stay after step 1 (ascending), given each point's nearest neighbours:
-/// a point within the tolerance of an earlier one merges into it.
-fn merge_keep(points: &[[f64; 3]], nb: &Neighbourhoods) -> Vec<usize> {
+/// The points that stay after step 1 (ascending), given each point's nearest neighbours
+/// and its place `ids` in the caller's order: a point within the tolerance of an earlier
+/// one (in that order) merges into it.
+fn merge_keep(points: &[[f64; 3]], nb: &Neighbourhoods, ids: &[u32]) -> Vec<usize> {
     let n = points.len();
     let tol = MERGE_TOL_REL * diagonal(points);
     let mut rep: Vec<u32> = (0..n as u32).collect();
-    for i in 0..n {
+    // In the caller's order, so that a point's earlier copies have their representative.
+    for i in by_id(ids) {
         for (&j, &d) in nb.of(i).iter().zip(nb.dist_of(i)) {
             if d > tol {
                 break;
             }
-            if (j as usize) < i {
+            if ids[j as usize] < ids[i] {
                 rep[i] = rep[j as usize];
                 break;
             }
@@ -266,8 +288,15 @@ fn merge_keep(points: &[[f64; 3]], nb: &Neighbourhoods) -> Vec<usize> {
 }
 
 /// Step 2 of [`clean_cloud`]: the indices of the largest linked cluster, ascending, and the
-/// number of clusters.
+/// number of clusters (of equal sizes, the one holding the lowest index).
 pub fn largest_cluster(nb: &Neighbourhoods) -> (Vec<usize>, usize) {
+    let ids: Vec<u32> = (0..nb.len() as u32).collect();
+    largest_cluster_in(nb, &ids)
+}
+
+/// [`largest_cluster`] of points whose places in the caller's order are `ids`: of clusters
+/// of equal size, the one holding the point first in that order.
+fn largest_cluster_in(nb: &Neighbourhoods, ids: &[u32]) -> (Vec<usize>, usize) {
     let n = nb.len();
     let rank = SPACING_RANK.min(nb.k) - 1;
     let s: Vec<f64> = (0..n).map(|i| nb.dist_of(i)[rank]).collect();
@@ -286,15 +315,15 @@ pub fn largest_cluster(nb: &Neighbourhoods) -> (Vec<usize>, usize) {
         size[sets.find(i)] += 1;
     }
     let clusters = size.iter().filter(|&&c| c > 0).count();
-    // The largest; ties go to the root found first (the lowest first index).
-    let mut best = 0;
-    for i in 0..n {
+    // The largest; ties go to the root found first in the caller's order.
+    let order = by_id(ids);
+    let mut best = sets.find(order[0]);
+    for i in order {
         let r = sets.find(i);
         if size[r] > size[best] {
             best = r;
         }
     }
-    let best = sets.find(best);
     let keep = (0..n).filter(|&i| sets.find(i) == best).collect();
     (keep, clusters)
 }
@@ -325,9 +354,20 @@ pub fn off_surface(points: &[[f64; 3]], nb: &Neighbourhoods) -> Vec<usize> {
 /// bodies); independent noise gives ρ near 0 (slightly below: a point's noise enters its
 /// neighbours' fits with the opposite sign). 0 when nothing moved.
 pub fn coherence(points: &[[f64; 3]], moved: &[[f64; 3]], nb: &Neighbourhoods) -> f64 {
+    let order: Vec<usize> = (0..points.len()).collect();
+    coherence_in(points, moved, nb, &order)
+}
+
+/// [`coherence`] with the per-point terms summed in `order`.
+fn coherence_in(
+    points: &[[f64; 3]],
+    moved: &[[f64; 3]],
+    nb: &Neighbourhoods,
+    order: &[usize],
+) -> f64 {
     let c = COHERENCE_NEIGHBOURS.min(nb.k);
     let d: Vec<[f64; 3]> = points.iter().zip(moved).map(|(p, q)| sub(*q, *p)).collect();
-    // Per-point terms summed in index order: the same value on any number of threads.
+    // Per-point terms summed in a fixed order: the same value on any number of threads.
     let terms: Vec<(f64, f64)> = (0..points.len())
         .into_par_iter()
         .with_min_len(1024)
@@ -339,8 +379,9 @@ pub fn coherence(points: &[[f64; 3]], moved: &[[f64; 3]], nb: &Neighbourhoods) -
             (near, c as f64 * dot(d[i], d[i]))
         })
         .collect();
-    let (num, den) = terms
+    let (num, den) = order
         .iter()
+        .map(|&i| terms[i])
         .fold((0.0, 0.0), |(a, b), (x, y)| (a + x, b + y));
     if den > 0.0 {
         num / den
@@ -468,6 +509,39 @@ mod tests {
         let (c, r) = clean_cloud(&p, &params(0)).unwrap();
         assert_eq!(r.merged, 2);
         assert!(c == sphere(500, 1));
+    }
+
+    /// The cleaning works in Z-order, but "first" is the caller's order: a near copy that
+    /// comes later in the file and earlier in Z-order merges into the first copy, which
+    /// keeps its position.
+    #[test]
+    fn a_near_copy_merges_into_the_copy_first_in_the_file() {
+        let p = sphere(500, 1);
+        let tol = MERGE_TOL_REL * diagonal(&p);
+        for dx in [0.8 * tol, -0.8 * tol] {
+            let mut q = p.clone();
+            q.push([p[7][0] + dx, p[7][1], p[7][2]]);
+            let (c, r) = clean_cloud(&q, &params(0)).unwrap();
+            assert_eq!(r.merged, 1);
+            assert!(c == p, "dx = {dx}");
+        }
+    }
+
+    /// Of two clusters of equal size, the one holding the file's first point stays,
+    /// wherever the two lie in Z-order.
+    #[test]
+    fn equal_clusters_keep_the_one_first_in_the_file() {
+        let a = sheet(12, 0.0, 4);
+        let b: Vec<[f64; 3]> = a
+            .iter()
+            .map(|p| [p[0] - 100.0, p[1] - 100.0, p[2]])
+            .collect();
+        for (first, second) in [(&a, &b), (&b, &a)] {
+            let p: Vec<[f64; 3]> = first.iter().chain(second.iter()).copied().collect();
+            let (c, r) = clean_cloud(&p, &params(0)).unwrap();
+            assert_eq!(r.dropped_clusters, 1, "{r}");
+            assert!(c == *first);
+        }
     }
 
     /// A far cluster and a chain of ever sparser points stepping off a plane both go; the
