@@ -87,6 +87,68 @@ pub fn smallest_eigenpairs(
     if n < 200 || n <= 2 * params.k + 32 {
         return dense::dense_eigenpairs(lap, params.k);
     }
+    if n >= PREORDER_MIN_N {
+        return preordered(lap, params);
+    }
+    in_given_order(lap, params)
+}
+
+/// From this many rows on, the problem is solved in a breadth-first order of its graph.
+///
+/// Every product of the solver walks the rows in storage order and reads each row's
+/// neighbours. In the order a file gives (a sampler's random cloud, a subdivided mesh whose
+/// new vertices come after all old ones) half or more of the nonzeros lie over 4,096 rows
+/// from the diagonal, so from ~10⁵ rows those reads miss the cache; in breadth-first order
+/// none does. On a shuffled cloud of 10⁶ points the factorisation (ordering, symbolic and
+/// numeric, and the inertia proof) went from 15.8 to 7.5 s, the solves from 12.3 to 9.7 s,
+/// the residuals from 2.9 to 0.7 s; on a subdivided 164k-vertex mesh, 3% less time and 10%
+/// less memory (a smaller factor: the fill-reducing ordering breaks its ties otherwise).
+pub const PREORDER_MIN_N: usize = super::lanczos::EARLY_EXIT_MIN_N;
+
+/// [`smallest_eigenpairs`] on A and B permuted to a breadth-first order of A's graph
+/// ([`super::ordering::breadth_first_order`]), the eigenvectors permuted back. Holds a
+/// second copy of the Laplacian while it runs.
+fn preordered(lap: &Laplacian, params: &EigenParams) -> Result<Eigenpairs, SpectralError> {
+    let t0 = std::time::Instant::now();
+    let n = lap.n();
+    let a = &lap.stiffness;
+    let order = super::ordering::breadth_first_order(n, &a.proper_indptr(), a.indices());
+    let mut at = vec![0usize; n];
+    for (l, &g) in order.iter().enumerate() {
+        at[g] = l;
+    }
+    let mut colptr = Vec::with_capacity(n + 1);
+    colptr.push(0);
+    let mut rows = Vec::with_capacity(a.nnz());
+    let mut vals = Vec::with_capacity(a.nnz());
+    let mut col: Vec<(usize, f64)> = Vec::new();
+    for &g in &order {
+        let c = a.outer_view(g).expect("a column of A");
+        col.clear();
+        col.extend(c.iter().map(|(r, &v)| (at[r], v)));
+        col.sort_unstable_by_key(|e| e.0);
+        rows.extend(col.iter().map(|e| e.0));
+        vals.extend(col.iter().map(|e| e.1));
+        colptr.push(rows.len());
+    }
+    let permuted = Laplacian {
+        stiffness: sprs::CsMat::new_csc((n, n), colptr, rows, vals),
+        mass: order.iter().map(|&g| lap.mass[g]).collect(),
+    };
+    let seconds = t0.elapsed().as_secs_f64();
+    let mut pairs = in_given_order(&permuted, params)?;
+    drop(permuted);
+    for v in pairs.vectors.chunks_exact_mut(n) {
+        let p: Vec<f64> = at.iter().map(|&l| v[l]).collect();
+        v.copy_from_slice(&p);
+    }
+    pairs.stats.factor_seconds += seconds;
+    Ok(pairs)
+}
+
+/// [`smallest_eigenpairs`] past its checks, in the order A and B are given.
+fn in_given_order(lap: &Laplacian, params: &EigenParams) -> Result<Eigenpairs, SpectralError> {
+    let n = lap.n();
     let an = Analysis::new(lap)?;
     let entries = an.symbolic.len_val();
     let mut slices = match params.slices {

@@ -135,9 +135,115 @@ pub(crate) fn nested_dissection(n: usize, colptr: &[usize], rowidx: &[usize]) ->
     perm
 }
 
+/// A breadth-first order of the graph of `a` (symmetric pattern, CSC with both triangles):
+/// each connected component from a pseudo-peripheral vertex (the last one reached by a BFS
+/// from its first vertex), neighbours in index order (Cuthill–McKee without the degree
+/// sort). `order[l]` is the vertex placed at l. Graph neighbours end up near each other, so
+/// a matrix stored in this order is read with locality whatever order its rows came in.
+pub(crate) fn breadth_first_order(n: usize, colptr: &[usize], rowidx: &[usize]) -> Vec<usize> {
+    let mut order = Vec::with_capacity(n);
+    let mut seen = vec![false; n];
+    let mut probe = vec![false; n];
+    let bfs = |start: usize, mark: &mut [bool], out: &mut Vec<usize>| {
+        let first = out.len();
+        mark[start] = true;
+        out.push(start);
+        let mut head = first;
+        while head < out.len() {
+            let v = out[head];
+            head += 1;
+            for &w in &rowidx[colptr[v]..colptr[v + 1]] {
+                if !mark[w] {
+                    mark[w] = true;
+                    out.push(w);
+                }
+            }
+        }
+    };
+    let mut scratch = Vec::new();
+    for s in 0..n {
+        if seen[s] {
+            continue;
+        }
+        scratch.clear();
+        bfs(s, &mut probe, &mut scratch);
+        let far = *scratch.last().expect("the start is reached");
+        bfs(far, &mut seen, &mut order);
+    }
+    order
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A shuffled 60 × 50 grid (4-neighbours) and a separate triangle: every vertex once,
+    /// each component contiguous, and every edge within two grid rows of the diagonal
+    /// (a breadth-first order of a grid runs along its anti-diagonals).
+    #[test]
+    fn breadth_first_order_is_local_whatever_the_given_order() {
+        let (w, h) = (60usize, 50usize);
+        let n = w * h + 3;
+        let mut shuffle: Vec<usize> = (0..n).collect();
+        let mut s = 99u64;
+        for i in (1..n).rev() {
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            shuffle.swap(i, (s >> 33) as usize % (i + 1));
+        }
+        let mut edges = Vec::new();
+        for y in 0..h {
+            for x in 0..w {
+                let v = y * w + x;
+                if x + 1 < w {
+                    edges.push((v, v + 1));
+                }
+                if y + 1 < h {
+                    edges.push((v, v + w));
+                }
+            }
+        }
+        let t = w * h;
+        edges.extend([(t, t + 1), (t + 1, t + 2), (t, t + 2)]);
+        let edges: Vec<(usize, usize)> = edges
+            .iter()
+            .map(|&(a, b)| (shuffle[a], shuffle[b]))
+            .collect();
+        // Both triangles of the symmetric pattern, with the diagonal, column by column.
+        let mut cols = vec![vec![]; n];
+        for (v, col) in cols.iter_mut().enumerate() {
+            col.push(v);
+        }
+        for &(a, b) in &edges {
+            cols[a].push(b);
+            cols[b].push(a);
+        }
+        let mut colptr = vec![0];
+        let mut rowidx = Vec::new();
+        for mut c in cols {
+            c.sort_unstable();
+            rowidx.extend(c);
+            colptr.push(rowidx.len());
+        }
+        let order = breadth_first_order(n, &colptr, &rowidx);
+        let mut at = vec![usize::MAX; n];
+        for (l, &v) in order.iter().enumerate() {
+            assert_eq!(at[v], usize::MAX, "vertex {v} twice");
+            at[v] = l;
+        }
+        let worst = edges
+            .iter()
+            .map(|&(a, b)| at[a].abs_diff(at[b]))
+            .max()
+            .unwrap();
+        assert!(worst <= 2 * w.max(h), "an edge spans {worst} places");
+        let given = edges
+            .iter()
+            .filter(|&&(a, b)| a.abs_diff(b) > 2 * w)
+            .count();
+        assert!(given > edges.len() / 2, "the shuffle left the grid local");
+    }
 
     #[test]
     fn orders_every_vertex_once_and_separates_a_grid() {

@@ -1414,6 +1414,45 @@ fn large_mesh_path_recovers_the_sphere_spectrum() {
     }
 }
 
+/// From 16k rows the solver works in a breadth-first order of the graph and maps the
+/// vectors back: on a shuffled sphere the pairs are those of the caller's order (residuals
+/// and B-orthonormality checked against the shuffled operator) and of the unshuffled one.
+#[test]
+fn large_problems_solved_in_breadth_first_order_come_back_in_the_callers() {
+    let sphere = icosphere(6);
+    let n = sphere.vertices.len();
+    assert!(n >= eigen::PREORDER_MIN_N);
+    let perm: Vec<usize> = (0..n).map(|i| (i * 7919 + 11) % n).collect();
+    let mut vertices = vec![[0.0; 3]; n];
+    for (i, &p) in perm.iter().enumerate() {
+        vertices[p] = sphere.vertices[i];
+    }
+    let shuffled = Mesh {
+        vertices,
+        faces: sphere
+            .faces
+            .iter()
+            .map(|f| f.map(|i| perm[i as usize] as u32))
+            .collect(),
+    };
+    let params = EigenParams::new(16);
+    let lap = cotangent_laplacian(&shuffled).unwrap();
+    let e = smallest_eigenpairs(&lap, &params).unwrap();
+    check_pairs(&lap, &e, params.tol);
+    // l(l + 1) with multiplicity 2l + 1 for l = 0..=3.
+    let want = (0..4usize).flat_map(|l| std::iter::repeat_n((l * (l + 1)) as f64, 2 * l + 1));
+    for (j, (v, w)) in e.values.iter().zip(want).enumerate() {
+        assert!(
+            (v - w).abs() < 0.01 * w.max(1e-6) + 1e-8,
+            "λ{j} = {v}, want {w}"
+        );
+    }
+    let base = smallest_eigenpairs(&cotangent_laplacian(&sphere).unwrap(), &params).unwrap();
+    for (p, q) in e.values.iter().zip(&base.values) {
+        assert!(rel_close(*p, *q, 1e-9, 1.0), "shuffled {p} vs given {q}");
+    }
+}
+
 #[test]
 fn memory_check_refuses_or_falls_back_to_one_shift() {
     let (n, entries, k) = (1_000_000usize, 80_000_000usize, 100usize);
