@@ -143,6 +143,90 @@ fn gemm(
     );
 }
 
+/// From this many rows the block is orthonormalised within itself by CholQR2 (a Gram
+/// product, an 8×8 Cholesky and W ← W·R⁻¹, twice: ~4 passes over the block) instead of
+/// modified Gram–Schmidt twice (~c² passes). Below it every bit stays as before.
+pub const CHOLQR_MIN_N: usize = 16_384;
+/// CholQR is taken only when every column keeps at least this fraction of its norm inside
+/// the block (r_jj ≥ ratio·‖w_j‖): the threshold at which the MGS path adds a pass against
+/// q, whose components grow by 1/ratio under the normalisation.
+const CHOLQR_MIN_RATIO: f64 = 0.5;
+
+/// g (c×c, column-major) = WᵀW for the n×c block `w`, as two fixed row halves added in
+/// that order (the same bits on one thread or two); `tmp` holds 2·c·c values.
+fn gram(w: &[f64], n: usize, c: usize, g: &mut [f64], tmp: &mut [f64]) {
+    let half = n / 2;
+    let (top, bot) = MatRef::from_column_major_slice(&w[..n * c], n, c).split_at_row(half);
+    let (t1, t2) = tmp[..2 * c * c].split_at_mut(c * c);
+    rayon::join(
+        || gemm(t1, c, c, Accum::Replace, top.transpose(), top, 1.0),
+        || gemm(t2, c, c, Accum::Replace, bot.transpose(), bot, 1.0),
+    );
+    for ((x, a), b) in g[..c * c].iter_mut().zip(t1.iter()).zip(t2.iter()) {
+        *x = *a + *b;
+    }
+}
+
+/// Upper-triangular Cholesky factor of the c×c Gram matrix g = RᵀR (upper triangle read),
+/// into `r` (column-major, zero below the diagonal): r_jj = √(g_jj − Σ_{i<j} r_ij²),
+/// r_jk = (g_jk − Σ_{i<j} r_ij r_ik) / r_jj. False when a pivot is not positive.
+fn cholesky_upper(g: &[f64], c: usize, r: &mut [f64]) -> bool {
+    r[..c * c].fill(0.0);
+    for j in 0..c {
+        let d = g[j + j * c] - (0..j).map(|i| r[i + j * c] * r[i + j * c]).sum::<f64>();
+        if !(d > 0.0 && d.is_finite()) {
+            return false;
+        }
+        let rjj = d.sqrt();
+        r[j + j * c] = rjj;
+        for k in j + 1..c {
+            let s = g[j + k * c] - (0..j).map(|i| r[i + j * c] * r[i + k * c]).sum::<f64>();
+            r[j + k * c] = s / rjj;
+        }
+    }
+    true
+}
+
+/// The inverse of the upper-triangular c×c `r` (non-zero diagonal) into `inv`, by
+/// back substitution: inv_jj = 1/r_jj, inv_ik = −(Σ_{i<l≤k} r_il inv_lk) / r_ii.
+fn invert_upper(r: &[f64], c: usize, inv: &mut [f64]) {
+    inv[..c * c].fill(0.0);
+    for k in 0..c {
+        inv[k + k * c] = 1.0 / r[k + k * c];
+        for i in (0..k).rev() {
+            let s: f64 = (i + 1..=k).map(|l| r[i + l * c] * inv[l + k * c]).sum();
+            inv[i + k * c] = -s / r[i + i * c];
+        }
+    }
+}
+
+/// Rows per tile of [`times_upper`]: the tile's copy (TILE×c) stays in L1.
+const TILE: usize = 256;
+
+/// w ← w·u in place for the n×c block `w` and a c×c matrix `u`, one pass over w: each
+/// row tile is copied aside and multiplied back. Two fixed row halves that rayon may run
+/// on two threads; each row's arithmetic does not depend on the thread count.
+fn times_upper(w: &mut [f64], n: usize, c: usize, u: &[f64]) {
+    let u = MatRef::from_column_major_slice(&u[..c * c], c, c);
+    let half = n / 2;
+    let (top, bot) =
+        MatMut::from_column_major_slice_mut(&mut w[..n * c], n, c).split_at_row_mut(half);
+    let seq = |mut w: MatMut<'_, f64>| {
+        let mut buf = faer::Mat::<f64>::zeros(TILE, c);
+        let rows = w.nrows();
+        let mut i0 = 0;
+        while i0 < rows {
+            let len = TILE.min(rows - i0);
+            let tile = w.as_mut().subrows_mut(i0, len);
+            let mut copy = buf.as_mut().subrows_mut(0, len);
+            copy.copy_from(tile.as_ref());
+            faer::linalg::matmul::matmul(tile, Accum::Replace, copy.as_ref(), u, 1.0, Par::Seq);
+            i0 += len;
+        }
+    };
+    rayon::join(|| seq(top), || seq(bot));
+}
+
 /// Block orthonormalisation with its workspace and the random stream for replacements.
 struct Ortho {
     n: usize,
@@ -157,7 +241,8 @@ impl Ortho {
         Ortho {
             n,
             coef: vec![0.0; max_q * max_c],
-            tmp: vec![0.0; 2 * max_q * max_c],
+            // Room for the q products' two halves and the Gram matrices' (2·c·c).
+            tmp: vec![0.0; 2 * max_q.max(max_c) * max_c],
             scratch: vec![0.0; max_q],
             rng: ChaCha8Rng::seed_from_u64(seed),
         }
@@ -186,6 +271,45 @@ impl Ortho {
                 }
             }
         }
+    }
+
+    /// CholQR2 of the n×c block `w` (already orthogonal to q): R₁ = chol(WᵀW), W₁ = W·R₁⁻¹,
+    /// R₂ = chol(W₁ᵀW₁), W ← W₁·R₂⁻¹, r = R₂·R₁ (so w_in = w_out·r). Declines, leaving `w`
+    /// and `r` as they were, when a Cholesky fails or a column keeps less than
+    /// [`CHOLQR_MIN_RATIO`] of its norm inside the block (then MGS with its extra pass
+    /// against q, or the random replacement, handles it). W₁ is formed in place.
+    fn cholqr2(&mut self, w: &mut [f64], c: usize, r: &mut [f64]) -> bool {
+        let n = self.n;
+        let cc = c * c;
+        let mut g = vec![0.0f64; cc];
+        let mut r1 = vec![0.0f64; cc];
+        let mut r2 = vec![0.0f64; cc];
+        let mut inv = vec![0.0f64; cc];
+        gram(w, n, c, &mut g, &mut self.tmp);
+        if !cholesky_upper(&g, c, &mut r1)
+            || (0..c).any(|j| r1[j + j * c] < CHOLQR_MIN_RATIO * g[j + j * c].sqrt())
+        {
+            return false;
+        }
+        invert_upper(&r1, c, &mut inv);
+        times_upper(w, n, c, &inv);
+        gram(w, n, c, &mut g, &mut self.tmp);
+        if !cholesky_upper(&g, c, &mut r2)
+            || (0..c).any(|j| r2[j + j * c] < CHOLQR_MIN_RATIO * g[j + j * c].sqrt())
+        {
+            // Not reached for a block that passed the first test (κ(W) ≲ 3^c / ratio):
+            // W₁·R₁ restores W to rounding for the MGS path.
+            times_upper(w, n, c, &r1);
+            return false;
+        }
+        invert_upper(&r2, c, &mut inv);
+        times_upper(w, n, c, &inv);
+        for k in 0..c {
+            for i in 0..=k {
+                r[i + k * c] = (i..=k).map(|l| r2[i + l * c] * r1[l + k * c]).sum();
+            }
+        }
+        true
     }
 
     /// Orthonormalises the n×c block `w` against the orthonormal columns `q` (n×m) and
@@ -248,6 +372,9 @@ impl Ortho {
                     &mut self.tmp,
                 );
             }
+        }
+        if n >= CHOLQR_MIN_N && self.cholqr2(w, c, r) {
+            return 0;
         }
         let mut replaced = 0;
         for j in 0..c {
@@ -1407,6 +1534,30 @@ fn move_columns(v: &mut [f64], n: usize, moves: &[(usize, usize)], spare: &mut [
             parked = Some(i);
         }
     }
+}
+
+/// [`Ortho::block`] of the n×c block `w` against the n×m orthonormal `q` (all of q in the
+/// first pass): (coef m×c, r c×c, replaced columns) (tests).
+#[cfg(test)]
+pub(crate) fn ortho_block_for_tests(
+    q: &[f64],
+    m: usize,
+    w: &mut [f64],
+    c: usize,
+    n: usize,
+) -> (Vec<f64>, Vec<f64>, usize) {
+    let mut ortho = Ortho::new(n, m.max(1), c, SEED);
+    let mut r = vec![0.0; c * c];
+    let replaced = ortho.block(q, m, w, c, &mut r, None);
+    (ortho.coef[..m * c].to_vec(), r, replaced)
+}
+
+/// [`Ortho::cholqr2`] of the n×c block `w`: the factor r when taken (tests).
+#[cfg(test)]
+pub(crate) fn cholqr2_for_tests(w: &mut [f64], c: usize, n: usize) -> Option<Vec<f64>> {
+    let mut ortho = Ortho::new(n, 1, c, SEED);
+    let mut r = vec![0.0; c * c];
+    ortho.cholqr2(w, c, &mut r).then_some(r)
 }
 
 /// [`move_columns`] (tests).

@@ -1639,3 +1639,134 @@ fn one_shift_proof_accepts_a_multiplicity_cut_by_k() {
         Err(SpectralError::InertiaMismatch { .. })
     ));
 }
+
+// ------------------------------------------- CholQR2 inside the block --------------
+
+fn random_columns(n: usize, c: usize, seed: u64) -> Vec<f64> {
+    use rand::{Rng, SeedableRng};
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    (0..n * c)
+        .map(|_| (rng.next_u64() >> 11) as f64 / (1u64 << 53) as f64 - 0.5)
+        .collect()
+}
+
+/// max |XᵀY − δ·I| for the n×a and n×b column-major blocks (δ = 1 when `identity`).
+fn max_cross(x: &[f64], a: usize, y: &[f64], b: usize, n: usize, identity: bool) -> f64 {
+    let mut worst = 0.0f64;
+    for i in 0..a {
+        for j in 0..b {
+            let d: f64 = (0..n).map(|t| x[t + i * n] * y[t + j * n]).sum();
+            let e = if identity && i == j { d - 1.0 } else { d };
+            worst = worst.max(e.abs());
+        }
+    }
+    worst
+}
+
+/// max over columns j of ‖w_in_j − (q·coef)_j − (w_out·r)_j‖ / ‖w_in_j‖.
+#[allow(clippy::too_many_arguments)]
+fn reconstruction_error(
+    q: &[f64],
+    m: usize,
+    w_in: &[f64],
+    w_out: &[f64],
+    c: usize,
+    n: usize,
+    coef: &[f64],
+    r: &[f64],
+) -> f64 {
+    let mut worst = 0.0f64;
+    for j in 0..c {
+        let mut err = 0.0f64;
+        let mut size = 0.0f64;
+        for t in 0..n {
+            let mut x = w_in[t + j * n];
+            size += x * x;
+            for i in 0..m {
+                x -= q[t + i * n] * coef[i + j * m];
+            }
+            for i in 0..c {
+                x -= w_out[t + i * n] * r[i + j * c];
+            }
+            err += x * x;
+        }
+        worst = worst.max((err / size).sqrt());
+    }
+    worst
+}
+
+#[test]
+fn cholqr_block_is_orthonormal_and_reconstructs() {
+    let (n, m, c) = (lanczos::CHOLQR_MIN_N + 5, 12usize, 8usize);
+    let mut q = random_columns(n, m, 1);
+    lanczos::ortho_block_for_tests(&[], 0, &mut q, m, n);
+    assert!(max_cross(&q, m, &q, m, n, true) < 1e-14);
+    // Columns of very different sizes with large components along q.
+    let mut w_in = random_columns(n, c, 2);
+    for j in 0..c {
+        let s = 10f64.powi(j as i32 - 4);
+        for t in 0..n {
+            w_in[t + j * n] = s * (w_in[t + j * n] + 3.0 * q[t + (j % m) * n]);
+        }
+    }
+    let mut alone = w_in.clone();
+    let r = lanczos::cholqr2_for_tests(&mut alone, c, n).expect("CholQR2 taken");
+    assert!(max_cross(&alone, c, &alone, c, n, true) < 1e-14);
+    assert!(reconstruction_error(&[], 0, &w_in, &alone, c, n, &[], &r) < 1e-14);
+
+    let mut w = w_in.clone();
+    let (coef, r, replaced) = lanczos::ortho_block_for_tests(&q, m, &mut w, c, n);
+    assert_eq!(replaced, 0);
+    for j in 0..c {
+        assert!(r[j + j * c] > 0.0);
+        assert!(
+            (j + 1..c).all(|i| r[i + j * c] == 0.0),
+            "r upper triangular"
+        );
+    }
+    assert!(max_cross(&q, m, &w, c, n, false) < 1e-14);
+    assert!(max_cross(&w, c, &w, c, n, true) < 1e-14);
+    assert!(reconstruction_error(&q, m, &w_in, &w, c, n, &coef, &r) < 1e-14);
+}
+
+#[test]
+fn cholqr_declines_dependent_or_cancelling_blocks() {
+    let (n, m, c) = (lanczos::CHOLQR_MIN_N + 5, 4usize, 8usize);
+    let mut q = random_columns(n, m, 3);
+    lanczos::ortho_block_for_tests(&[], 0, &mut q, m, n);
+    let base = random_columns(n, c, 4);
+    // Column 5 = column 1 + 2·column 3 (in the span); column 6 keeps 1e-3 of its norm
+    // against column 2 (heavy cancellation, still independent).
+    let mut deficient = base.clone();
+    let mut cancelling = base.clone();
+    for t in 0..n {
+        deficient[t + 5 * n] = base[t + n] + 2.0 * base[t + 3 * n];
+        cancelling[t + 6 * n] = base[t + 2 * n] + 1e-3 * base[t + 6 * n];
+    }
+    for (w_in, dependent) in [(deficient, true), (cancelling, false)] {
+        let mut untouched = w_in.clone();
+        assert!(lanczos::cholqr2_for_tests(&mut untouched, c, n).is_none());
+        assert_eq!(untouched, w_in, "a declined block is left as it was");
+        let mut w = w_in.clone();
+        let (coef, r, replaced) = lanczos::ortho_block_for_tests(&q, m, &mut w, c, n);
+        assert_eq!(replaced, usize::from(dependent));
+        assert_eq!(r[5 + 5 * c] == 0.0, dependent);
+        assert!(max_cross(&q, m, &w, c, n, false) < 1e-14);
+        assert!(max_cross(&w, c, &w, c, n, true) < 1e-14);
+        assert!(reconstruction_error(&q, m, &w_in, &w, c, n, &coef, &r) < 1e-13);
+    }
+}
+
+#[test]
+fn large_mesh_result_does_not_depend_on_the_thread_count() {
+    // Above CHOLQR_MIN_N: the Gram products and triangular updates run as fixed halves.
+    let lap = cotangent_laplacian(&icosphere(6)).unwrap();
+    assert!(lap.n() >= lanczos::CHOLQR_MIN_N);
+    let params = EigenParams::new(30);
+    let run = |threads| on_threads(threads, || smallest_eigenpairs(&lap, &params).unwrap());
+    let (one, two) = (run(1), run(2));
+    assert_eq!(one.stats.slices, 1);
+    assert_eq!(one.values, two.values);
+    assert_eq!(one.vectors, two.vectors);
+    check_pairs(&lap, &one, params.tol);
+}
