@@ -152,18 +152,56 @@ pub const CHOLQR_MIN_N: usize = 16_384;
 /// q, whose components grow by 1/ratio under the normalisation.
 const CHOLQR_MIN_RATIO: f64 = 0.5;
 
-/// g (c×c, column-major) = WᵀW for the n×c block `w`, as two fixed row halves added in
-/// that order (the same bits on one thread or two); `tmp` holds 2·c·c values.
-fn gram(w: &[f64], n: usize, c: usize, g: &mut [f64], tmp: &mut [f64]) {
-    let half = n / 2;
-    let (top, bot) = MatRef::from_column_major_slice(&w[..n * c], n, c).split_at_row(half);
-    let (t1, t2) = tmp[..2 * c * c].split_at_mut(c * c);
-    rayon::join(
-        || gemm(t1, c, c, Accum::Replace, top.transpose(), top, 1.0),
-        || gemm(t2, c, c, Accum::Replace, bot.transpose(), bot, 1.0),
-    );
-    for ((x, a), b) in g[..c * c].iter_mut().zip(t1.iter()).zip(t2.iter()) {
-        *x = *a + *b;
+/// Rows per tile of [`gram`] and [`times_upper`]: a tile of the block (TILE×c) and its
+/// copy stay in L1/L2 while it is worked on.
+const TILE: usize = 256;
+
+/// The n×c column-major block's columns cut at row n/2: (top halves, bottom halves).
+fn halves(w: &[f64], n: usize, c: usize) -> (Vec<&[f64]>, Vec<&[f64]>) {
+    w[..n * c]
+        .chunks_exact(n)
+        .map(|col| col.split_at(n / 2))
+        .unzip()
+}
+
+/// [`halves`] of a mutable block.
+fn halves_mut(w: &mut [f64], n: usize, c: usize) -> (Vec<&mut [f64]>, Vec<&mut [f64]>) {
+    w[..n * c]
+        .chunks_exact_mut(n)
+        .map(|col| col.split_at_mut(n / 2))
+        .unzip()
+}
+
+/// g = Σ over row tiles of tileᵀ·tile for the columns `cols` (equal lengths), each entry
+/// a [`dot`] per tile added in tile order (g c×c column-major, filled symmetric).
+fn gram_rows(cols: &[&[f64]], g: &mut [f64]) {
+    let c = cols.len();
+    let rows = cols.first().map_or(0, |x| x.len());
+    g[..c * c].fill(0.0);
+    for r0 in (0..rows).step_by(TILE) {
+        let r1 = (r0 + TILE).min(rows);
+        for j in 0..c {
+            for i in 0..=j {
+                g[i + j * c] += dot(&cols[i][r0..r1], &cols[j][r0..r1]);
+            }
+        }
+    }
+    for j in 0..c {
+        for i in 0..j {
+            g[j + i * c] = g[i + j * c];
+        }
+    }
+}
+
+/// g (c×c, column-major) = WᵀW for the n×c block `w`: [`gram_rows`] of the two row halves
+/// (rayon may run them on two threads), added in that order: the same bits on one
+/// thread or two.
+fn gram(w: &[f64], n: usize, c: usize, g: &mut [f64]) {
+    let (top, bot) = halves(w, n, c);
+    let mut g2 = vec![0.0f64; c * c];
+    rayon::join(|| gram_rows(&top, g), || gram_rows(&bot, &mut g2));
+    for (x, y) in g[..c * c].iter_mut().zip(&g2) {
+        *x += *y;
     }
 }
 
@@ -200,31 +238,71 @@ fn invert_upper(r: &[f64], c: usize, inv: &mut [f64]) {
     }
 }
 
-/// Rows per tile of [`times_upper`]: the tile's copy (TILE×c) stays in L1.
-const TILE: usize = 256;
-
-/// w ← w·u in place for the n×c block `w` and a c×c matrix `u`, one pass over w: each
-/// row tile is copied aside and multiplied back. Two fixed row halves that rayon may run
-/// on two threads; each row's arithmetic does not depend on the thread count.
-fn times_upper(w: &mut [f64], n: usize, c: usize, u: &[f64]) {
-    let u = MatRef::from_column_major_slice(&u[..c * c], c, c);
-    let half = n / 2;
-    let (top, bot) =
-        MatMut::from_column_major_slice_mut(&mut w[..n * c], n, c).split_at_row_mut(half);
-    let seq = |mut w: MatMut<'_, f64>| {
-        let mut buf = faer::Mat::<f64>::zeros(TILE, c);
-        let rows = w.nrows();
-        let mut i0 = 0;
-        while i0 < rows {
-            let len = TILE.min(rows - i0);
-            let tile = w.as_mut().subrows_mut(i0, len);
-            let mut copy = buf.as_mut().subrows_mut(0, len);
-            copy.copy_from(tile.as_ref());
-            faer::linalg::matmul::matmul(tile, Accum::Replace, copy.as_ref(), u, 1.0, Par::Seq);
-            i0 += len;
+/// cols ← cols·u in place (u c×c upper triangular, column-major), tile by tile: each
+/// row tile is copied aside and x_j = Σ_{l≤j} u_lj·copy_l formed in l order. With `g`,
+/// also g = Σ over tiles of the new tileᵀ·tile, as in [`gram_rows`].
+fn times_upper_rows(cols: &mut [&mut [f64]], u: &[f64], mut g: Option<&mut [f64]>) {
+    let c = cols.len();
+    let rows = cols.first().map_or(0, |x| x.len());
+    let mut copy = vec![0.0f64; TILE * c];
+    if let Some(g) = g.as_deref_mut() {
+        g[..c * c].fill(0.0);
+    }
+    for r0 in (0..rows).step_by(TILE) {
+        let len = TILE.min(rows - r0);
+        for (l, col) in cols.iter().enumerate() {
+            copy[l * TILE..l * TILE + len].copy_from_slice(&col[r0..r0 + len]);
         }
-    };
-    rayon::join(|| seq(top), || seq(bot));
+        for (j, col) in cols.iter_mut().enumerate() {
+            let x = &mut col[r0..r0 + len];
+            x.fill(0.0);
+            for l in 0..=j {
+                let ulj = u[l + j * c];
+                for (xi, yi) in x.iter_mut().zip(&copy[l * TILE..l * TILE + len]) {
+                    *xi += ulj * yi;
+                }
+            }
+        }
+        if let Some(g) = g.as_deref_mut() {
+            for j in 0..c {
+                for i in 0..=j {
+                    g[i + j * c] += dot(&cols[i][r0..r0 + len], &cols[j][r0..r0 + len]);
+                }
+            }
+        }
+    }
+    if let Some(g) = g {
+        for j in 0..c {
+            for i in 0..j {
+                g[j + i * c] = g[i + j * c];
+            }
+        }
+    }
+}
+
+/// w ← w·u in place for the n×c block `w` (u c×c upper triangular), one pass over w; with
+/// `g`, also g = wᵀw of the result from the tiles while they are in cache. The two row
+/// halves as in [`gram`]: the same bits on one thread or two.
+fn times_upper(w: &mut [f64], n: usize, c: usize, u: &[f64], g: Option<&mut [f64]>) {
+    let (mut top, mut bot) = halves_mut(w, n, c);
+    match g {
+        Some(g) => {
+            let mut g2 = vec![0.0f64; c * c];
+            rayon::join(
+                || times_upper_rows(&mut top, u, Some(&mut *g)),
+                || times_upper_rows(&mut bot, u, Some(&mut g2)),
+            );
+            for (x, y) in g[..c * c].iter_mut().zip(&g2) {
+                *x += *y;
+            }
+        }
+        None => {
+            rayon::join(
+                || times_upper_rows(&mut top, u, None),
+                || times_upper_rows(&mut bot, u, None),
+            );
+        }
+    }
 }
 
 /// Block orthonormalisation with its workspace and the random stream for replacements.
@@ -273,37 +351,36 @@ impl Ortho {
         }
     }
 
-    /// CholQR2 of the n×c block `w` (already orthogonal to q): R₁ = chol(WᵀW), W₁ = W·R₁⁻¹,
+    /// CholQR2 of the n×c block `w` (already orthogonal to q) with its Gram matrix `g` = WᵀW:
+    /// R₁ = chol(g), W₁ = W·R₁⁻¹,
     /// R₂ = chol(W₁ᵀW₁), W ← W₁·R₂⁻¹, r = R₂·R₁ (so w_in = w_out·r). Declines, leaving `w`
     /// and `r` as they were, when a Cholesky fails or a column keeps less than
     /// [`CHOLQR_MIN_RATIO`] of its norm inside the block (then MGS with its extra pass
     /// against q, or the random replacement, handles it). W₁ is formed in place.
-    fn cholqr2(&mut self, w: &mut [f64], c: usize, r: &mut [f64]) -> bool {
+    fn cholqr2(&mut self, w: &mut [f64], c: usize, g: &[f64], r: &mut [f64]) -> bool {
         let n = self.n;
         let cc = c * c;
-        let mut g = vec![0.0f64; cc];
+        let mut g2 = vec![0.0f64; cc];
         let mut r1 = vec![0.0f64; cc];
         let mut r2 = vec![0.0f64; cc];
         let mut inv = vec![0.0f64; cc];
-        gram(w, n, c, &mut g, &mut self.tmp);
-        if !cholesky_upper(&g, c, &mut r1)
+        if !cholesky_upper(g, c, &mut r1)
             || (0..c).any(|j| r1[j + j * c] < CHOLQR_MIN_RATIO * g[j + j * c].sqrt())
         {
             return false;
         }
         invert_upper(&r1, c, &mut inv);
-        times_upper(w, n, c, &inv);
-        gram(w, n, c, &mut g, &mut self.tmp);
-        if !cholesky_upper(&g, c, &mut r2)
-            || (0..c).any(|j| r2[j + j * c] < CHOLQR_MIN_RATIO * g[j + j * c].sqrt())
+        times_upper(w, n, c, &inv, Some(&mut g2));
+        if !cholesky_upper(&g2, c, &mut r2)
+            || (0..c).any(|j| r2[j + j * c] < CHOLQR_MIN_RATIO * g2[j + j * c].sqrt())
         {
             // Not reached for a block that passed the first test (κ(W) ≲ 3^c / ratio):
             // W₁·R₁ restores W to rounding for the MGS path.
-            times_upper(w, n, c, &r1);
+            times_upper(w, n, c, &r1, None);
             return false;
         }
         invert_upper(&r2, c, &mut inv);
-        times_upper(w, n, c, &inv);
+        times_upper(w, n, c, &inv, None);
         for k in 0..c {
             for i in 0..=k {
                 r[i + k * c] = (i..=k).map(|l| r2[i + l * c] * r1[l + k * c]).sum();
@@ -358,9 +435,21 @@ impl Ortho {
         }
         let after1: Vec<f64> = (0..c).map(|j| norm(&w[j * n..(j + 1) * n])).collect();
         project_out(q, m, w, c, n, &mut self.coef, m, &mut self.tmp);
+        // From CHOLQR_MIN_N rows the norms come from the Gram matrix CholQR starts from.
+        let big = n >= CHOLQR_MIN_N;
+        let mut g = vec![0.0f64; c * c];
+        if big {
+            gram(w, n, c, &mut g);
+        }
+        let mut third = false;
         for j in 0..c {
-            let nj = norm(&w[j * n..(j + 1) * n]);
+            let nj = if big {
+                g[j + j * c].sqrt()
+            } else {
+                norm(&w[j * n..(j + 1) * n])
+            };
             if nj < 0.5 * after1[j] && nj > DROP_TOL * orig[j] {
+                third = true;
                 project_out(
                     q,
                     m,
@@ -373,7 +462,10 @@ impl Ortho {
                 );
             }
         }
-        if n >= CHOLQR_MIN_N && self.cholqr2(w, c, r) {
+        if big && third {
+            gram(w, n, c, &mut g);
+        }
+        if big && self.cholqr2(w, c, &g, r) {
             return 0;
         }
         let mut replaced = 0;
@@ -1557,7 +1649,9 @@ pub(crate) fn ortho_block_for_tests(
 pub(crate) fn cholqr2_for_tests(w: &mut [f64], c: usize, n: usize) -> Option<Vec<f64>> {
     let mut ortho = Ortho::new(n, 1, c, SEED);
     let mut r = vec![0.0; c * c];
-    ortho.cholqr2(w, c, &mut r).then_some(r)
+    let mut g = vec![0.0; c * c];
+    gram(w, n, c, &mut g);
+    ortho.cholqr2(w, c, &g, &mut r).then_some(r)
 }
 
 /// [`move_columns`] (tests).
