@@ -143,168 +143,6 @@ fn gemm(
     );
 }
 
-/// From this many rows the block is orthonormalised within itself by CholQR2 (a Gram
-/// product, an 8×8 Cholesky and W ← W·R⁻¹, twice: ~4 passes over the block) instead of
-/// modified Gram–Schmidt twice (~c² passes). Below it every bit stays as before.
-pub const CHOLQR_MIN_N: usize = 16_384;
-/// CholQR is taken only when every column keeps at least this fraction of its norm inside
-/// the block (r_jj ≥ ratio·‖w_j‖): the threshold at which the MGS path adds a pass against
-/// q, whose components grow by 1/ratio under the normalisation.
-const CHOLQR_MIN_RATIO: f64 = 0.5;
-
-/// Rows per tile of [`gram`] and [`times_upper`]: a tile of the block (TILE×c) and its
-/// copy stay in L1/L2 while it is worked on.
-const TILE: usize = 256;
-
-/// The n×c column-major block's columns cut at row n/2: (top halves, bottom halves).
-fn halves(w: &[f64], n: usize, c: usize) -> (Vec<&[f64]>, Vec<&[f64]>) {
-    w[..n * c]
-        .chunks_exact(n)
-        .map(|col| col.split_at(n / 2))
-        .unzip()
-}
-
-/// [`halves`] of a mutable block.
-fn halves_mut(w: &mut [f64], n: usize, c: usize) -> (Vec<&mut [f64]>, Vec<&mut [f64]>) {
-    w[..n * c]
-        .chunks_exact_mut(n)
-        .map(|col| col.split_at_mut(n / 2))
-        .unzip()
-}
-
-/// g = Σ over row tiles of tileᵀ·tile for the columns `cols` (equal lengths), each entry
-/// a [`dot`] per tile added in tile order (g c×c column-major, filled symmetric).
-fn gram_rows(cols: &[&[f64]], g: &mut [f64]) {
-    let c = cols.len();
-    let rows = cols.first().map_or(0, |x| x.len());
-    g[..c * c].fill(0.0);
-    for r0 in (0..rows).step_by(TILE) {
-        let r1 = (r0 + TILE).min(rows);
-        for j in 0..c {
-            for i in 0..=j {
-                g[i + j * c] += dot(&cols[i][r0..r1], &cols[j][r0..r1]);
-            }
-        }
-    }
-    for j in 0..c {
-        for i in 0..j {
-            g[j + i * c] = g[i + j * c];
-        }
-    }
-}
-
-/// g (c×c, column-major) = WᵀW for the n×c block `w`: [`gram_rows`] of the two row halves
-/// (rayon may run them on two threads), added in that order: the same bits on one
-/// thread or two.
-fn gram(w: &[f64], n: usize, c: usize, g: &mut [f64]) {
-    let (top, bot) = halves(w, n, c);
-    let mut g2 = vec![0.0f64; c * c];
-    rayon::join(|| gram_rows(&top, g), || gram_rows(&bot, &mut g2));
-    for (x, y) in g[..c * c].iter_mut().zip(&g2) {
-        *x += *y;
-    }
-}
-
-/// Upper-triangular Cholesky factor of the c×c Gram matrix g = RᵀR (upper triangle read),
-/// into `r` (column-major, zero below the diagonal): r_jj = √(g_jj − Σ_{i<j} r_ij²),
-/// r_jk = (g_jk − Σ_{i<j} r_ij r_ik) / r_jj. False when a pivot is not positive.
-fn cholesky_upper(g: &[f64], c: usize, r: &mut [f64]) -> bool {
-    r[..c * c].fill(0.0);
-    for j in 0..c {
-        let d = g[j + j * c] - (0..j).map(|i| r[i + j * c] * r[i + j * c]).sum::<f64>();
-        if !(d > 0.0 && d.is_finite()) {
-            return false;
-        }
-        let rjj = d.sqrt();
-        r[j + j * c] = rjj;
-        for k in j + 1..c {
-            let s = g[j + k * c] - (0..j).map(|i| r[i + j * c] * r[i + k * c]).sum::<f64>();
-            r[j + k * c] = s / rjj;
-        }
-    }
-    true
-}
-
-/// The inverse of the upper-triangular c×c `r` (non-zero diagonal) into `inv`, by
-/// back substitution: inv_jj = 1/r_jj, inv_ik = −(Σ_{i<l≤k} r_il inv_lk) / r_ii.
-fn invert_upper(r: &[f64], c: usize, inv: &mut [f64]) {
-    inv[..c * c].fill(0.0);
-    for k in 0..c {
-        inv[k + k * c] = 1.0 / r[k + k * c];
-        for i in (0..k).rev() {
-            let s: f64 = (i + 1..=k).map(|l| r[i + l * c] * inv[l + k * c]).sum();
-            inv[i + k * c] = -s / r[i + i * c];
-        }
-    }
-}
-
-/// cols ← cols·u in place (u c×c upper triangular, column-major), tile by tile: each
-/// row tile is copied aside and x_j = Σ_{l≤j} u_lj·copy_l formed in l order. With `g`,
-/// also g = Σ over tiles of the new tileᵀ·tile, as in [`gram_rows`].
-fn times_upper_rows(cols: &mut [&mut [f64]], u: &[f64], mut g: Option<&mut [f64]>) {
-    let c = cols.len();
-    let rows = cols.first().map_or(0, |x| x.len());
-    let mut copy = vec![0.0f64; TILE * c];
-    if let Some(g) = g.as_deref_mut() {
-        g[..c * c].fill(0.0);
-    }
-    for r0 in (0..rows).step_by(TILE) {
-        let len = TILE.min(rows - r0);
-        for (l, col) in cols.iter().enumerate() {
-            copy[l * TILE..l * TILE + len].copy_from_slice(&col[r0..r0 + len]);
-        }
-        for (j, col) in cols.iter_mut().enumerate() {
-            let x = &mut col[r0..r0 + len];
-            x.fill(0.0);
-            for l in 0..=j {
-                let ulj = u[l + j * c];
-                for (xi, yi) in x.iter_mut().zip(&copy[l * TILE..l * TILE + len]) {
-                    *xi += ulj * yi;
-                }
-            }
-        }
-        if let Some(g) = g.as_deref_mut() {
-            for j in 0..c {
-                for i in 0..=j {
-                    g[i + j * c] += dot(&cols[i][r0..r0 + len], &cols[j][r0..r0 + len]);
-                }
-            }
-        }
-    }
-    if let Some(g) = g {
-        for j in 0..c {
-            for i in 0..j {
-                g[j + i * c] = g[i + j * c];
-            }
-        }
-    }
-}
-
-/// w ← w·u in place for the n×c block `w` (u c×c upper triangular), one pass over w; with
-/// `g`, also g = wᵀw of the result from the tiles while they are in cache. The two row
-/// halves as in [`gram`]: the same bits on one thread or two.
-fn times_upper(w: &mut [f64], n: usize, c: usize, u: &[f64], g: Option<&mut [f64]>) {
-    let (mut top, mut bot) = halves_mut(w, n, c);
-    match g {
-        Some(g) => {
-            let mut g2 = vec![0.0f64; c * c];
-            rayon::join(
-                || times_upper_rows(&mut top, u, Some(&mut *g)),
-                || times_upper_rows(&mut bot, u, Some(&mut g2)),
-            );
-            for (x, y) in g[..c * c].iter_mut().zip(&g2) {
-                *x += *y;
-            }
-        }
-        None => {
-            rayon::join(
-                || times_upper_rows(&mut top, u, None),
-                || times_upper_rows(&mut bot, u, None),
-            );
-        }
-    }
-}
-
 /// Block orthonormalisation with its workspace and the random stream for replacements.
 struct Ortho {
     n: usize,
@@ -319,8 +157,7 @@ impl Ortho {
         Ortho {
             n,
             coef: vec![0.0; max_q * max_c],
-            // Room for the q products' two halves and the Gram matrices' (2·c·c).
-            tmp: vec![0.0; 2 * max_q.max(max_c) * max_c],
+            tmp: vec![0.0; 2 * max_q * max_c],
             scratch: vec![0.0; max_q],
             rng: ChaCha8Rng::seed_from_u64(seed),
         }
@@ -349,44 +186,6 @@ impl Ortho {
                 }
             }
         }
-    }
-
-    /// CholQR2 of the n×c block `w` (already orthogonal to q) with its Gram matrix `g` = WᵀW:
-    /// R₁ = chol(g), W₁ = W·R₁⁻¹,
-    /// R₂ = chol(W₁ᵀW₁), W ← W₁·R₂⁻¹, r = R₂·R₁ (so w_in = w_out·r). Declines, leaving `w`
-    /// and `r` as they were, when a Cholesky fails or a column keeps less than
-    /// [`CHOLQR_MIN_RATIO`] of its norm inside the block (then MGS with its extra pass
-    /// against q, or the random replacement, handles it). W₁ is formed in place.
-    fn cholqr2(&mut self, w: &mut [f64], c: usize, g: &[f64], r: &mut [f64]) -> bool {
-        let n = self.n;
-        let cc = c * c;
-        let mut g2 = vec![0.0f64; cc];
-        let mut r1 = vec![0.0f64; cc];
-        let mut r2 = vec![0.0f64; cc];
-        let mut inv = vec![0.0f64; cc];
-        if !cholesky_upper(g, c, &mut r1)
-            || (0..c).any(|j| r1[j + j * c] < CHOLQR_MIN_RATIO * g[j + j * c].sqrt())
-        {
-            return false;
-        }
-        invert_upper(&r1, c, &mut inv);
-        times_upper(w, n, c, &inv, Some(&mut g2));
-        if !cholesky_upper(&g2, c, &mut r2)
-            || (0..c).any(|j| r2[j + j * c] < CHOLQR_MIN_RATIO * g2[j + j * c].sqrt())
-        {
-            // Not reached for a block that passed the first test (κ(W) ≲ 3^c / ratio):
-            // W₁·R₁ restores W to rounding for the MGS path.
-            times_upper(w, n, c, &r1, None);
-            return false;
-        }
-        invert_upper(&r2, c, &mut inv);
-        times_upper(w, n, c, &inv, None);
-        for k in 0..c {
-            for i in 0..=k {
-                r[i + k * c] = (i..=k).map(|l| r2[i + l * c] * r1[l + k * c]).sum();
-            }
-        }
-        true
     }
 
     /// Orthonormalises the n×c block `w` against the orthonormal columns `q` (n×m) and
@@ -435,21 +234,9 @@ impl Ortho {
         }
         let after1: Vec<f64> = (0..c).map(|j| norm(&w[j * n..(j + 1) * n])).collect();
         project_out(q, m, w, c, n, &mut self.coef, m, &mut self.tmp);
-        // From CHOLQR_MIN_N rows the norms come from the Gram matrix CholQR starts from.
-        let big = n >= CHOLQR_MIN_N;
-        let mut g = vec![0.0f64; c * c];
-        if big {
-            gram(w, n, c, &mut g);
-        }
-        let mut third = false;
         for j in 0..c {
-            let nj = if big {
-                g[j + j * c].sqrt()
-            } else {
-                norm(&w[j * n..(j + 1) * n])
-            };
+            let nj = norm(&w[j * n..(j + 1) * n]);
             if nj < 0.5 * after1[j] && nj > DROP_TOL * orig[j] {
-                third = true;
                 project_out(
                     q,
                     m,
@@ -461,12 +248,6 @@ impl Ortho {
                     &mut self.tmp,
                 );
             }
-        }
-        if big && third {
-            gram(w, n, c, &mut g);
-        }
-        if big && self.cholqr2(w, c, &g, r) {
-            return 0;
         }
         let mut replaced = 0;
         for j in 0..c {
@@ -1626,32 +1407,6 @@ fn move_columns(v: &mut [f64], n: usize, moves: &[(usize, usize)], spare: &mut [
             parked = Some(i);
         }
     }
-}
-
-/// [`Ortho::block`] of the n×c block `w` against the n×m orthonormal `q` (all of q in the
-/// first pass): (coef m×c, r c×c, replaced columns) (tests).
-#[cfg(test)]
-pub(crate) fn ortho_block_for_tests(
-    q: &[f64],
-    m: usize,
-    w: &mut [f64],
-    c: usize,
-    n: usize,
-) -> (Vec<f64>, Vec<f64>, usize) {
-    let mut ortho = Ortho::new(n, m.max(1), c, SEED);
-    let mut r = vec![0.0; c * c];
-    let replaced = ortho.block(q, m, w, c, &mut r, None);
-    (ortho.coef[..m * c].to_vec(), r, replaced)
-}
-
-/// [`Ortho::cholqr2`] of the n×c block `w`: the factor r when taken (tests).
-#[cfg(test)]
-pub(crate) fn cholqr2_for_tests(w: &mut [f64], c: usize, n: usize) -> Option<Vec<f64>> {
-    let mut ortho = Ortho::new(n, 1, c, SEED);
-    let mut r = vec![0.0; c * c];
-    let mut g = vec![0.0; c * c];
-    gram(w, n, c, &mut g);
-    ortho.cholqr2(w, c, &g, &mut r).then_some(r)
 }
 
 /// [`move_columns`] (tests).
