@@ -1678,3 +1678,18 @@ fn one_shift_proof_accepts_a_multiplicity_cut_by_k() {
         Err(SpectralError::InertiaMismatch { .. })
     ));
 }
+
+#[test]
+fn large_mesh_result_does_not_depend_on_the_thread_count() {
+    // Above 16,384 rows (early exit, in-place Ritz vectors, the factor's tree split): the
+    // solves and basis products run as fixed halves that rayon may put on two threads.
+    let lap = cotangent_laplacian(&icosphere(6)).unwrap();
+    assert!(lap.n() >= lanczos::EARLY_EXIT_MIN_N);
+    let params = EigenParams::new(30);
+    let run = |threads| on_threads(threads, || smallest_eigenpairs(&lap, &params).unwrap());
+    let (one, two) = (run(1), run(2));
+    assert_eq!(one.stats.slices, 1);
+    assert_eq!(one.values, two.values);
+    assert_eq!(one.vectors, two.vectors);
+    check_pairs(&lap, &one, params.tol);
+}
