@@ -427,6 +427,24 @@ fn multiplicity_above_block_width_is_found() {
     check_pairs(&lap, &lz, params.tol);
 }
 
+/// `mesh` with vertex i renumbered (i·step + offset) mod n (`step` coprime to n).
+fn renumbered(mesh: &Mesh, step: usize, offset: usize) -> Mesh {
+    let n = mesh.vertices.len();
+    let perm: Vec<usize> = (0..n).map(|i| (i * step + offset) % n).collect();
+    let mut vertices = vec![[0.0; 3]; n];
+    for (i, &p) in perm.iter().enumerate() {
+        vertices[p] = mesh.vertices[i];
+    }
+    Mesh {
+        vertices,
+        faces: mesh
+            .faces
+            .iter()
+            .map(|f| f.map(|i| perm[i as usize] as u32))
+            .collect(),
+    }
+}
+
 #[test]
 fn eigenvalues_invariant_to_rigid_motion_and_reordering() {
     let mesh = bumpy_sphere(3);
@@ -452,20 +470,7 @@ fn eigenvalues_invariant_to_rigid_motion_and_reordering() {
     let moved = translate_mesh(&moved, [10.0, -4.0, 2.5]);
 
     // Vertex permutation i ↦ (i·7 + 3) mod n (7 is coprime to 642).
-    let n = mesh.vertices.len();
-    let perm: Vec<usize> = (0..n).map(|i| (i * 7 + 3) % n).collect();
-    let mut vertices = vec![[0.0; 3]; n];
-    for (i, &p) in perm.iter().enumerate() {
-        vertices[p] = mesh.vertices[i];
-    }
-    let reordered = Mesh {
-        vertices,
-        faces: mesh
-            .faces
-            .iter()
-            .map(|f| f.map(|i| perm[i as usize] as u32))
-            .collect(),
-    };
+    let reordered = renumbered(&mesh, 7, 3);
 
     for other in [moved, reordered] {
         let e = smallest_eigenpairs(&cotangent_laplacian(&other).unwrap(), &params).unwrap();
@@ -948,13 +953,17 @@ fn on_threads<R: Send>(threads: usize, f: impl FnOnce() -> R + Send) -> R {
 fn single_shift_result_does_not_depend_on_the_thread_count() {
     // Solves and basis products run as fixed halves that rayon may put on two threads.
     let lap = cotangent_laplacian(&bumpy_sphere(3)).unwrap();
-    let params = EigenParams::new(60);
-    let run = |threads| on_threads(threads, || smallest_eigenpairs(&lap, &params).unwrap());
+    assert_one_shift_same_on_one_and_two_threads(&lap, &EigenParams::new(60));
+}
+
+/// One shift's pairs on one thread and on two: the same bits, and valid.
+fn assert_one_shift_same_on_one_and_two_threads(lap: &Laplacian, params: &EigenParams) {
+    let run = |threads| on_threads(threads, || smallest_eigenpairs(lap, params).unwrap());
     let (one, two) = (run(1), run(2));
     assert_eq!(one.stats.slices, 1);
     assert_eq!(one.values, two.values);
     assert_eq!(one.vectors, two.vectors);
-    check_pairs(&lap, &one, EigenParams::DEFAULT_TOL);
+    check_pairs(lap, &one, params.tol);
 }
 
 #[test]
@@ -1422,19 +1431,8 @@ fn large_problems_solved_in_breadth_first_order_come_back_in_the_callers() {
     let sphere = icosphere(6);
     let n = sphere.vertices.len();
     assert!(n >= eigen::PREORDER_MIN_N);
-    let perm: Vec<usize> = (0..n).map(|i| (i * 7919 + 11) % n).collect();
-    let mut vertices = vec![[0.0; 3]; n];
-    for (i, &p) in perm.iter().enumerate() {
-        vertices[p] = sphere.vertices[i];
-    }
-    let shuffled = Mesh {
-        vertices,
-        faces: sphere
-            .faces
-            .iter()
-            .map(|f| f.map(|i| perm[i as usize] as u32))
-            .collect(),
-    };
+    // 7919 is prime and does not divide 40,962.
+    let shuffled = renumbered(&sphere, 7919, 11);
     let params = EigenParams::new(16);
     let lap = cotangent_laplacian(&shuffled).unwrap();
     let e = smallest_eigenpairs(&lap, &params).unwrap();
@@ -1685,11 +1683,5 @@ fn large_mesh_result_does_not_depend_on_the_thread_count() {
     // solves and basis products run as fixed halves that rayon may put on two threads.
     let lap = cotangent_laplacian(&icosphere(6)).unwrap();
     assert!(lap.n() >= lanczos::EARLY_EXIT_MIN_N);
-    let params = EigenParams::new(30);
-    let run = |threads| on_threads(threads, || smallest_eigenpairs(&lap, &params).unwrap());
-    let (one, two) = (run(1), run(2));
-    assert_eq!(one.stats.slices, 1);
-    assert_eq!(one.values, two.values);
-    assert_eq!(one.vectors, two.vectors);
-    check_pairs(&lap, &one, params.tol);
+    assert_one_shift_same_on_one_and_two_threads(&lap, &EigenParams::new(30));
 }
