@@ -4,8 +4,8 @@
 //! Clouds are often stored in no spatial order (samplers, merged scans, photogrammetry):
 //! then every neighbour lookup of the cleaning and the star operator is a cache miss, and
 //! from about 10⁵ points these stages run at memory latency. Working on a copy in Z-order
-//! took the stage and its operator from 3.4 to 1.9 s at 100,000 shuffled points and from
-//! 35 to 19 s at 10⁶ (one core; bench/README.md, "Stop 29"). Every per-point result is a
+//! took the stage and its operator from 3.4 to 1.9 s at 100,000 shuffled points (one core)
+//! and from 35 to 22 s of CPU at 10⁶ (bench/README.md, "Stop 29"). Every per-point result is a
 //! function of the point's neighbourhood alone, so the callers map the results back to the
 //! caller's order and get the values they would have got in it.
 

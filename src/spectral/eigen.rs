@@ -101,8 +101,8 @@ pub fn smallest_eigenpairs(
 /// from the diagonal, so from ~10⁵ rows those reads miss the cache; in breadth-first order
 /// none does. On a shuffled cloud of 10⁶ points the factorisation (ordering, symbolic and
 /// numeric, and the inertia proof) went from 15.8 to 7.5 s, the solves from 12.3 to 9.7 s,
-/// the residuals from 2.9 to 0.7 s; on a subdivided 164k-vertex mesh, 3% less time and 10%
-/// less memory (a smaller factor: the fill-reducing ordering breaks its ties otherwise).
+/// the residuals from 2.9 to 0.7 s; on a subdivided 164k-vertex mesh the solver took 3% less
+/// time (one thread).
 pub const PREORDER_MIN_N: usize = super::lanczos::EARLY_EXIT_MIN_N;
 
 /// [`smallest_eigenpairs`] on A and B permuted to a breadth-first order of A's graph
