@@ -151,21 +151,27 @@ impl Stars {
         Stars { offsets, tris }
     }
 
-    /// These Delaunay stars, computed on the points in `order`'s working order, in the
-    /// caller's order and indices, each in [`start_at_lowest`]'s form: the stars the same
-    /// computation gives in the caller's order.
+    /// These stars, computed on the points in `order`'s working order, in the caller's
+    /// order and indices (each star's triangles as they were).
     pub fn relabelled(&self, order: &super::order::SpatialOrder) -> Stars {
         let mut offsets = Vec::with_capacity(self.offsets.len());
         offsets.push(0);
         let mut tris = Vec::with_capacity(self.tris.len());
         for &l in &order.inv {
             let to = |v: u32| order.perm[v as usize];
-            let start = tris.len();
             tris.extend(self.of(l as usize).iter().map(|t| t.map(to)));
-            start_at_lowest(&mut tris[start..]);
             offsets.push(tris.len());
         }
         Stars { offsets, tris }
+    }
+
+    /// Every star in [`start_at_lowest`]'s form (after [`Stars::relabelled`], the form the
+    /// Delaunay stars have when computed in the caller's order).
+    pub fn start_each_at_lowest(mut self) -> Stars {
+        for w in self.offsets.windows(2) {
+            start_at_lowest(&mut self.tris[w[0]..w[1]]);
+        }
+        self
     }
 }
 

@@ -637,11 +637,17 @@ pub fn cloud_cotangent_laplacian(
     Ok(third(super::cotangent_laplacian(&soup)?))
 }
 
-/// The union of the points' stars as a polygon soup.
+/// The union of the points' stars as a polygon soup. The stars are computed on the points
+/// in Z-order (`cloud::order`, memory locality) and mapped back: each is a function of its
+/// point's neighbourhood alone, so the soup is the one of the caller's order.
 fn cloud_soup(points: &[[f64; 3]], neighbours: usize) -> Result<Mesh, SpectralError> {
-    let nb = crate::cloud::k_nearest(points, neighbours)?;
-    let normals = crate::cloud::normals(points, &nb);
-    let stars = crate::cloud::local_stars(points, &nb, &normals);
+    // Before the reordering, so that an error names the caller's point.
+    crate::cloud::check_finite(points)?;
+    let order = crate::cloud::order::SpatialOrder::of(points);
+    let local = order.gather(points);
+    let nb = crate::cloud::k_nearest(&local, neighbours)?;
+    let normals = crate::cloud::normals(&local, &nb);
+    let stars = crate::cloud::local_stars(&local, &nb, &normals).relabelled(&order);
     // A point in no triangle at all is the operator's to report (no mass).
     if stars.tris.is_empty() {
         return Err(crate::cloud::CloudError::NoSurface.into());

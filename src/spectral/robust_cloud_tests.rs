@@ -76,3 +76,23 @@ fn point_cloud_laplacian_matches_robust_laplacian() {
         }
     }
 }
+
+/// The stars are computed in Z-order and mapped back: the operator is, bit for bit, the one
+/// of the same steps in the caller's order (the reference cases' clouds, in file order).
+#[test]
+fn the_spatial_order_leaves_every_bit_of_the_reference_operator() {
+    use crate::cloud;
+    let r: Reference = serde_json::from_str(REFERENCE).expect("reference parses");
+    for case in &r.cases {
+        let p = &case.points;
+        let nb = cloud::k_nearest(p, case.neighbours).unwrap();
+        let stars = cloud::local_stars(p, &nb, &cloud::normals(p, &nb));
+        let soup = cloud::union_mesh(p, &stars);
+        let mut want = super::robust::robust_laplacian(&soup, case.mollify_factor).unwrap();
+        want.stiffness.map_inplace(|&v| v / 3.0);
+        let got = point_cloud_laplacian(p, case.neighbours, case.mollify_factor).unwrap();
+        assert_eq!(got.stiffness, want.stiffness, "{}", case.name);
+        let mass: Vec<f64> = want.mass.iter().map(|m| m / 3.0).collect();
+        assert_eq!(got.mass, mass, "{}", case.name);
+    }
+}

@@ -50,7 +50,9 @@ fn stars_of(points: &[[f64; 3]], neighbours: usize) -> Result<StarParts, Spectra
     let local = order.gather(points);
     let nb = cloud::k_nearest(&local, neighbours)?;
     let normals = star_normals(&local, &nb);
-    let stars = cloud::delaunay::delaunay_stars(&local, &nb, &normals).relabelled(&order);
+    let stars = cloud::delaunay::delaunay_stars(&local, &nb, &normals)
+        .relabelled(&order)
+        .start_each_at_lowest();
     Ok(StarParts {
         order,
         local,
