@@ -223,6 +223,7 @@ pub fn clean_cloud(
         Denoise::Auto => 1,
         Denoise::Passes(p) => p,
     };
+    let caller = by_id(&ids);
     for _ in 0..passes {
         let nb = match nb.take() {
             Some(nb) => nb,
@@ -230,7 +231,7 @@ pub fn clean_cloud(
         };
         let moved = project(&pts, &nb);
         if params.denoise == Denoise::Auto {
-            let coherence = coherence_in(&pts, &moved, &nb, &by_id(&ids));
+            let coherence = coherence_in(&pts, &moved, &nb, &caller);
             let projected = coherence < NOISE_COHERENCE_MAX;
             report.noise = Some(NoiseCheck {
                 coherence,
@@ -242,7 +243,7 @@ pub fn clean_cloud(
         }
         pts = moved;
     }
-    Ok((by_id(&ids).into_iter().map(|i| pts[i]).collect(), report))
+    Ok((caller.into_iter().map(|i| pts[i]).collect(), report))
 }
 
 /// The working indices in the order of `ids` (the caller's order).

@@ -76,6 +76,8 @@ pub fn morton_order(points: &[[f64; 3]]) -> Vec<usize> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use rand::{seq::SliceRandom, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
 
     #[test]
     fn gather_and_scatter_are_inverse_and_the_order_is_spatial() {
@@ -83,13 +85,7 @@ mod tests {
         let mut pts: Vec<[f64; 3]> = (0..512)
             .map(|i| [(i % 8) as f64, (i / 8 % 8) as f64, (i / 64) as f64])
             .collect();
-        let mut s = 12345u64;
-        for i in (1..pts.len()).rev() {
-            s = s
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            pts.swap(i, (s >> 33) as usize % (i + 1));
-        }
+        pts.shuffle(&mut ChaCha8Rng::seed_from_u64(12345));
         let order = SpatialOrder::of(&pts);
         let local = order.gather(&pts);
         assert_eq!(order.scatter(&local), pts);

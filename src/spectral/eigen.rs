@@ -113,31 +113,16 @@ fn preordered(lap: &Laplacian, params: &EigenParams) -> Result<Eigenpairs, Spect
     let n = lap.n();
     let a = &lap.stiffness;
     let order = super::ordering::breadth_first_order(n, &a.proper_indptr(), a.indices());
-    let mut at = vec![0usize; n];
-    for (l, &g) in order.iter().enumerate() {
-        at[g] = l;
-    }
-    let mut colptr = Vec::with_capacity(n + 1);
-    colptr.push(0);
-    let mut rows = Vec::with_capacity(a.nnz());
-    let mut vals = Vec::with_capacity(a.nnz());
-    let mut col: Vec<(usize, f64)> = Vec::new();
-    for &g in &order {
-        let c = a.outer_view(g).expect("a column of A");
-        col.clear();
-        col.extend(c.iter().map(|(r, &v)| (at[r], v)));
-        col.sort_unstable_by_key(|e| e.0);
-        rows.extend(col.iter().map(|e| e.0));
-        vals.extend(col.iter().map(|e| e.1));
-        colptr.push(rows.len());
-    }
+    let mass = order.iter().map(|&g| lap.mass[g]).collect();
+    let perm = sprs::PermOwned::new(order);
     let permuted = Laplacian {
-        stiffness: sprs::CsMat::new_csc((n, n), colptr, rows, vals),
-        mass: order.iter().map(|&g| lap.mass[g]).collect(),
+        stiffness: sprs::transform_mat_papt(a.view(), perm.view()),
+        mass,
     };
     let seconds = t0.elapsed().as_secs_f64();
     let mut pairs = in_given_order(&permuted, params)?;
     drop(permuted);
+    let at = perm.inv_vec();
     for v in pairs.vectors.chunks_exact_mut(n) {
         let p: Vec<f64> = at.iter().map(|&l| v[l]).collect();
         v.copy_from_slice(&p);

@@ -176,6 +176,8 @@ pub(crate) fn breadth_first_order(n: usize, colptr: &[usize], rowidx: &[usize]) 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use rand::{seq::SliceRandom, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
 
     /// A shuffled 60 × 50 grid (4-neighbours) and a separate triangle: every vertex once,
     /// each component contiguous, and every edge within two grid rows of the diagonal
@@ -185,13 +187,7 @@ mod tests {
         let (w, h) = (60usize, 50usize);
         let n = w * h + 3;
         let mut shuffle: Vec<usize> = (0..n).collect();
-        let mut s = 99u64;
-        for i in (1..n).rev() {
-            s = s
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            shuffle.swap(i, (s >> 33) as usize % (i + 1));
-        }
+        shuffle.shuffle(&mut ChaCha8Rng::seed_from_u64(99));
         let mut edges = Vec::new();
         for y in 0..h {
             for x in 0..w {

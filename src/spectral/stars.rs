@@ -29,7 +29,8 @@ use sprs::TriMat;
 /// unit-sphere cloud comes out 5% low). The weights are non-negative, so A is positive
 /// semi-definite by construction.
 pub fn star_laplacian(points: &[[f64; 3]], neighbours: usize) -> Result<Laplacian, SpectralError> {
-    star_laplacian_on(points, &stars_of(points, neighbours)?.stars)
+    let stars = stars_of(points, neighbours)?.stars;
+    star_laplacian_on(points, &stars)
 }
 
 /// What [`star_laplacian`] computes from the points: the neighbours, normals and stars, in
@@ -80,9 +81,10 @@ pub fn star_laplacian_cells(
     neighbours: usize,
 ) -> Result<Laplacian, SpectralError> {
     let parts = stars_of(points, neighbours)?;
-    let mut lap = star_laplacian_on(points, &parts.stars)?;
     let cells = cloud::cells::cell_areas(&parts.local, &parts.nb, &parts.normals);
-    lap.mass = parts.order.scatter(&cells);
+    let cells = parts.order.scatter(&cells);
+    let mut lap = star_laplacian_on(points, &parts.stars)?;
+    lap.mass = cells;
     // The stars' checks (no surface, a point in no star) hold; a cell is positive unless
     // its point coincides with a neighbour, which the cleaning merges.
     if let Some(vertex) = lap.mass.iter().position(|m| !(m.is_finite() && *m > 0.0)) {
