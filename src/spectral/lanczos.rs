@@ -16,6 +16,7 @@ use super::factor::{ShiftInvert, ShiftedPattern};
 use super::problem::{
     effective_shift, unscaled_columns, EigenParams, EigenPhases, EigenStats, Eigenpairs, SymCsc,
 };
+use super::tall;
 use super::{dense, Laplacian, SpectralError};
 use crate::linalg::matmul_row_halves;
 use faer::sparse::linalg::cholesky::SymbolicCholesky;
@@ -109,19 +110,28 @@ fn project_out(
             *a += *b;
         }
     }
-    matmul_row_halves(
-        MatMut::from_column_major_slice_mut(&mut w[..n * c], n, c),
-        Accum::Add,
-        MatRef::from_column_major_slice(&q[..n * m], n, m),
-        MatRef::from_column_major_slice(&tmp[..m * c], m, c),
-        -1.0,
-    );
+    if n >= TALL_UPDATE_MIN_N && c <= tall::MAX_BLOCK {
+        tall::subtract_basis_times(q, m, w, c, n, tmp);
+    } else {
+        matmul_row_halves(
+            MatMut::from_column_major_slice_mut(&mut w[..n * c], n, c),
+            Accum::Add,
+            MatRef::from_column_major_slice(&q[..n * m], n, m),
+            MatRef::from_column_major_slice(&tmp[..m * c], m, c),
+            -1.0,
+        );
+    }
     for j in 0..c {
         for i in 0..m {
             coef[i + j * ld] += tmp[i + j * m];
         }
     }
 }
+
+/// From this many rows on, the update w ← w − Q·(Qᵀw) runs on [`tall`]'s kernel (three
+/// times faer's speed there); below it (the per-shape path of a build on the 5k–7k
+/// humans) on faer's product, every bit as it was.
+pub const TALL_UPDATE_MIN_N: usize = 16_384;
 
 /// out (rows×cols, column-major slice) ← / += alpha·a·b, sequential.
 fn gemm(

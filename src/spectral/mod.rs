@@ -14,6 +14,7 @@ pub(crate) mod problem;
 mod robust;
 pub mod slicing;
 mod stars;
+mod tall;
 
 pub use eigen::{smallest_eigenpairs, EigenParams, EigenPhases, EigenStats, Eigenpairs};
 pub use laplacian::{cotangent_laplacian, Laplacian};
