@@ -100,14 +100,18 @@ fn project_out(
     let half = n / 2;
     let (q_top, q_bot) = MatRef::from_column_major_slice(&q[..n * m], n, m).split_at_row(half);
     {
+        // (Qᵀw)ᵀ = wᵀQ: faer streams Q without packing it this way round.
         let (w_top, w_bot) = MatRef::from_column_major_slice(&w[..n * c], n, c).split_at_row(half);
-        let (t1, t2) = tmp[..2 * m * c].split_at_mut(m * c);
+        let (t, rest) = tmp[..3 * m * c].split_at_mut(m * c);
+        let (t1, t2) = rest.split_at_mut(m * c);
         rayon::join(
-            || gemm(t1, m, c, Accum::Replace, q_top.transpose(), w_top, 1.0),
-            || gemm(t2, m, c, Accum::Replace, q_bot.transpose(), w_bot, 1.0),
+            || gemm(t1, c, m, Accum::Replace, w_top.transpose(), q_top, 1.0),
+            || gemm(t2, c, m, Accum::Replace, w_bot.transpose(), q_bot, 1.0),
         );
-        for (a, b) in t1.iter_mut().zip(t2.iter()) {
-            *a += *b;
+        for i in 0..m {
+            for j in 0..c {
+                t[i + j * m] = t1[j + i * c] + t2[j + i * c];
+            }
         }
     }
     if n >= TALL_UPDATE_MIN_N && c <= tall::MAX_BLOCK {
@@ -167,7 +171,7 @@ impl Ortho {
         Ortho {
             n,
             coef: vec![0.0; max_q * max_c],
-            tmp: vec![0.0; 2 * max_q * max_c],
+            tmp: vec![0.0; 3 * max_q * max_c],
             scratch: vec![0.0; max_q],
             rng: ChaCha8Rng::seed_from_u64(seed),
         }
