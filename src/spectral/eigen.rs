@@ -44,8 +44,8 @@ pub const DEFAULT_BLOCK: usize = 8;
 ///
 /// Bounds, whatever the spectrum (multiplicities in the thousands, clusters wider than the
 /// block, a null space of any size). With r = `params.max_restarts`, b = [`DEFAULT_BLOCK`]
-/// (narrowed only when n is tiny) and m = min(max(⌊2.5k⌋, k + 4b), n − k − b) the active
-/// basis:
+/// (narrowed only when n is tiny) and m = min(max(⌊f·k⌋, k + 4b), n − k − b) the active
+/// basis (f = 2.5 below 16k rows, 1.3 from 16k rows):
 /// - λ = 0 of multiplicity ≥ k (one per connected component of the stiffness graph,
 ///   counted in O(nnz(A)) before any factorisation): [`SpectralError::TooManyComponents`],
 ///   since the k smallest pairs would be an arbitrary basis of the null space.
@@ -61,12 +61,12 @@ pub const DEFAULT_BLOCK: usize = 8;
 ///   the slices' operators). If more than
 ///   2k + 8 eigenvalues ([`slicing::max_sliced_count`]) lie below the top shift, slicing
 ///   stops ([`SpectralError::SliceCountTooLarge`]) and the one shift runs. Otherwise slice
-///   i holds c_i ≤ 2k + 8 eigenvalues (Σ c_i ≤ 2k + 8), with basis m_i = min(max(⌊2.5c_i⌋,
+///   i holds c_i ≤ 2k + 8 eigenvalues (Σ c_i ≤ 2k + 8), with basis m_i = min(max(⌊f·c_i⌋,
 ///   c_i + 16), n − c_i − 4), at most (c_i + 1)·4 rounds and (r + 4(c_i + 1))·⌊m_i/4⌋ block
 ///   steps of width 4; memory 2S factors plus Σ_i n·(c_i + 2m_i + 20) + (m_i + 4)² values.
 ///
 /// Peak memory past the symbolic analysis is [`memory_estimate`] (for k = 100 about
-/// 4.0 kB per vertex from 16k vertices, 6.0 kB below, plus 8 bytes per factor value for
+/// 3.0 kB per vertex from 16k vertices, 6.0 kB below, plus 8 bytes per factor value for
 /// one shift); where it exceeds 1 GiB
 /// and what Linux reports as available ([`fit_memory`]), the sliced path falls back to
 /// one shift, and if that does not fit either the solve stops with
@@ -272,7 +272,7 @@ pub const MEMORY_CHECK_MIN: u64 = 1 << 30;
 /// workspaces of n·b values) and n·(k + 2m + 3b + 8) + (m + b)² values, plus the n·k
 /// result; S slices hold up to 2S − 1 factors at once and their runs' workspaces for
 /// ⌈(2k + 8)/S⌉ pairs each. With k = 100 and a surface mesh's factor (~50–100 values per
-/// vertex) that is ~4.6 kB per vertex for one shift from 16k vertices (6.6 kB below).
+/// vertex) that is ~3.6 kB per vertex for one shift from 16k vertices (6.6 kB below).
 pub fn memory_estimate(n: usize, factor_entries: usize, k: usize, slices: usize) -> u64 {
     let values = if slices <= 1 {
         factor_entries + 2 * n * DEFAULT_BLOCK + run_memory(n, k, DEFAULT_BLOCK) + n * k

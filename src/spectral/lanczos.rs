@@ -34,6 +34,14 @@ fn lap_time(t: &mut Instant, acc: &mut f64) {
 
 /// Active basis size m_max = BASIS_FACTOR · k (at least k + 4 blocks).
 const BASIS_FACTOR: f64 = 2.5;
+/// The same from [`LARGE_BASIS_MIN_N`] rows. There the basis is most of the memory and
+/// its orthogonalisation streams it from DRAM on every block step, so a smaller one that
+/// restarts more often costs no more block steps (44 against 43–44 on 41k–655k-vertex
+/// meshes at k = 100) and less time and memory (`bench/README.md`, stop 30).
+const LARGE_BASIS_FACTOR: f64 = 1.3;
+/// From this many rows on, [`LARGE_BASIS_FACTOR`]; below it (the per-shape path of a
+/// build on the 5k–7k humans) every bit as before.
+pub const LARGE_BASIS_MIN_N: usize = EARLY_EXIT_MIN_N;
 /// At a thick restart, beyond the candidates, this fraction of the remaining room is kept.
 const KEEP_FACTOR: f64 = 0.4;
 
@@ -532,7 +540,12 @@ fn max_request_rounds(k: usize, b: usize) -> usize {
 /// block width `block` on n rows (n ≥ 2·count + 4).
 fn run_shape(n: usize, count: usize, block: usize) -> (usize, usize) {
     let b = block.clamp(1, ((n - 2 * count - 2) / 2).max(1));
-    let m_max = ((BASIS_FACTOR * count as f64) as usize)
+    let factor = if n >= LARGE_BASIS_MIN_N {
+        LARGE_BASIS_FACTOR
+    } else {
+        BASIS_FACTOR
+    };
+    let m_max = ((factor * count as f64) as usize)
         .max(count + 4 * b)
         .min(n - count - b)
         .max(count + b);

@@ -2,7 +2,7 @@
 //! slices [σ_i, σ_{i+1}), each solved by shift-invert Lanczos at a shift inside it
 //! (Cholesky below 0 for the bottom slice, LDLᵀ at the midpoint for the others).
 //!
-//! Why: one shift below the spectrum needs a basis of ~2.5k vectors, and orthogonalising
+//! Why: one shift below the spectrum needs a basis of ~2.5k vectors (1.3k from 16k rows), and orthogonalising
 //! against it costs O(n·k²) per restart cycle. S slices of k/S pairs each need smaller
 //! bases and run in parallel. Each slice pays two factorisations and a Krylov space of
 //! its own, so slicing saves CPU where the factor is small next to k (27% on the 5k

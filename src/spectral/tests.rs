@@ -1456,9 +1456,9 @@ fn memory_check_refuses_or_falls_back_to_one_shift() {
     let (n, entries, k) = (1_000_000usize, 80_000_000usize, 100usize);
     let one = eigen::memory_estimate(n, entries, k, 1);
     let three = eigen::memory_estimate(n, entries, k, 3);
-    // The one-shift bound: factor, two solve workspaces, basis of 2.5k and more (the Ritz
-    // vectors are written over it), result.
-    assert!(one >= 8 * (entries + n * (k + 250) + n * k) as u64, "{one}");
+    // The one-shift bound: factor, two solve workspaces, locked vectors and an active basis
+    // of 1.3k (from 16k rows; the Ritz vectors are written over it), result.
+    assert!(one >= 8 * (entries + n * (k + 130) + n * k) as u64, "{one}");
     // Below RITZ_IN_PLACE_MIN_N rows all kept Ritz vectors have a buffer of their own.
     let small = lanczos::RITZ_IN_PLACE_MIN_N - 1;
     let below = eigen::memory_estimate(small, 80 * small, k, 1);
