@@ -115,16 +115,22 @@ impl<'a> ShiftedPattern<'a> {
         if self.n <= SIMPLICIAL_MAX_N {
             return self.symbolic_with(SupernodalThreshold::FORCE_SIMPLICIAL);
         }
-        let amd = self.symbolic_with(SupernodalThreshold::AUTO)?;
-        let fwd = nested_dissection(self.n, &self.colptr, &self.rowidx);
-        let mut inv = vec![0usize; self.n];
-        for (i, &v) in fwd.iter().enumerate() {
-            inv[v] = i;
-        }
-        let nd = self.symbolic_ordered(
-            SupernodalThreshold::AUTO,
-            SymmetricOrdering::Custom(PermRef::new_checked(&fwd, &inv, self.n)),
-        )?;
+        // The two analyses are independent: one on each of two threads.
+        let (amd, nd) = rayon::join(
+            || self.symbolic_with(SupernodalThreshold::AUTO),
+            || {
+                let fwd = nested_dissection(self.n, &self.colptr, &self.rowidx);
+                let mut inv = vec![0usize; self.n];
+                for (i, &v) in fwd.iter().enumerate() {
+                    inv[v] = i;
+                }
+                self.symbolic_ordered(
+                    SupernodalThreshold::AUTO,
+                    SymmetricOrdering::Custom(PermRef::new_checked(&fwd, &inv, self.n)),
+                )
+            },
+        );
+        let (amd, nd) = (amd?, nd?);
         Ok(if nd.len_val() < amd.len_val() {
             nd
         } else {
