@@ -1,5 +1,5 @@
 //! Sparse factorisations of the shifted operator K = A − σB, all on one symbolic analysis
-//! (AMD ordering, faer's supernodal or simplicial Cholesky, `Par::Seq`): LLᵀ below the
+//! (AMD ordering, faer's supernodal or simplicial Cholesky, two threads from [`PAR_FACTOR_MIN_N`] rows): LLᵀ below the
 //! spectrum, LDLᵀ inside it. The LDLᵀ's pivots give the inertia of K, which by Sylvester's
 //! law of inertia is the number of eigenvalues of A φ = λ B φ below σ.
 //!
@@ -212,6 +212,20 @@ struct RowMajorSolve {
     x: Vec<f64>,
 }
 
+/// From this many rows on, the numeric factorisations run faer's dense supernode kernels
+/// on two threads: the top separators of a surface mesh of 10⁵–10⁶ vertices are dense
+/// blocks of 10³ columns and more. The split is faer's for two threads whatever the pool
+/// holds, so the bits do not depend on the thread count.
+pub const PAR_FACTOR_MIN_N: usize = 16_384;
+
+fn numeric_par(n: usize) -> Par {
+    if n >= PAR_FACTOR_MIN_N {
+        Par::rayon(2)
+    } else {
+        Par::Seq
+    }
+}
+
 fn out_of_memory() -> SpectralError {
     SpectralError::Factorization("out of memory".to_string())
 }
@@ -226,8 +240,9 @@ impl<'s> ShiftInvert<'s> {
     ) -> Result<Self, SpectralError> {
         let kvals = pattern.values(shift);
         let mut values = vec![0.0f64; symbolic.len_val()];
+        let par = numeric_par(pattern.n);
         let mut mem = MemBuffer::try_new(
-            symbolic.factorize_numeric_llt_scratch::<f64>(Par::Seq, Default::default()),
+            symbolic.factorize_numeric_llt_scratch::<f64>(par, Default::default()),
         )
         .map_err(|_| out_of_memory())?;
         symbolic
@@ -236,7 +251,7 @@ impl<'s> ShiftInvert<'s> {
                 SparseColMatRef::new(pattern.structure(), &kvals),
                 Side::Lower,
                 LltRegularization::default(),
-                Par::Seq,
+                par,
                 MemStack::new(&mut mem),
                 Default::default(),
             )
@@ -254,8 +269,9 @@ impl<'s> ShiftInvert<'s> {
     ) -> Result<(Self, usize), SpectralError> {
         let kvals = pattern.values(shift);
         let mut values = vec![0.0f64; symbolic.len_val()];
+        let par = numeric_par(pattern.n);
         let mut mem = MemBuffer::try_new(
-            symbolic.factorize_numeric_ldlt_scratch::<f64>(Par::Seq, Default::default()),
+            symbolic.factorize_numeric_ldlt_scratch::<f64>(par, Default::default()),
         )
         .map_err(|_| out_of_memory())?;
         symbolic
@@ -264,7 +280,7 @@ impl<'s> ShiftInvert<'s> {
                 SparseColMatRef::new(pattern.structure(), &kvals),
                 Side::Lower,
                 LdltRegularization::default(),
-                Par::Seq,
+                par,
                 MemStack::new(&mut mem),
                 Default::default(),
             )
