@@ -1,7 +1,8 @@
 //! Sparse factorisations of the shifted operator K = A − σB, all on one symbolic analysis
-//! (AMD ordering, faer's supernodal or simplicial Cholesky, two threads from [`PAR_FACTOR_MIN_N`] rows): LLᵀ below the
-//! spectrum, LDLᵀ inside it. The LDLᵀ's pivots give the inertia of K, which by Sylvester's
-//! law of inertia is the number of eigenvalues of A φ = λ B φ below σ.
+//! (AMD or nested-dissection ordering, faer's supernodal or simplicial Cholesky, on two
+//! threads from [`PAR_FACTOR_MIN_N`] rows): LLᵀ below the spectrum, LDLᵀ inside it. The
+//! LDLᵀ's pivots give the inertia of K, which by Sylvester's law of inertia is the number
+//! of eigenvalues of A φ = λ B φ below σ.
 //!
 //! The factor is simplicial up to [`SIMPLICIAL_MAX_N`] vertices, as faer's flop ratio
 //! chooses above. faer's block solves walk the right-hand sides a column at a time

@@ -85,7 +85,7 @@ fn norm(a: &[f64]) -> f64 {
 
 /// One classical Gram–Schmidt pass as two matrix products: with Q = `q` (n×m, orthonormal
 /// columns), tmp = Qᵀw, w ← w − Q·tmp, and coef[i + j·ld] += tmp[i, j] (tmp m×c
-/// column-major; `tmp` holds 2·m·c values).
+/// column-major; `tmp` holds 3·m·c values).
 ///
 /// Both products are split at row n/2 into two halves that rayon may run on two threads:
 /// Qᵀw = Q₁ᵀw₁ + Q₂ᵀw₂ (added in that order) and the two row halves of the update. The
@@ -143,7 +143,7 @@ fn project_out(
 /// From this many rows on, the update w ← w − Q·(Qᵀw) runs on [`tall`]'s kernel (three
 /// times faer's speed there); below it (the per-shape path of a build on the 5k–7k
 /// humans) on faer's product, every bit as it was.
-pub const TALL_UPDATE_MIN_N: usize = 16_384;
+pub const TALL_UPDATE_MIN_N: usize = EARLY_EXIT_MIN_N;
 
 /// out (rows×cols, column-major slice) ← / += alpha·a·b, sequential.
 fn gemm(
