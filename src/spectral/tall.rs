@@ -2,10 +2,10 @@
 //! (n × m, column-major) and a thin block w (n × c).
 //!
 //! A general matrix product packs Q, and for c ≤ 8 the packing costs more than the
-//! arithmetic: faer 0.24 moves 2.4–3.3 GB/s of Q through this product on the 2-core VM
-//! (`bench/README.md`, stop 30). Here Q is read once, eight columns at a time over
-//! [`ROWS`] rows, and each 4-row slice of w takes the eight columns' contribution in
-//! one subtraction: 8.6–10 GB/s.
+//! arithmetic: faer 0.24 moves 2.7–3.5 GB/s of Q through this product on the 2-core VM,
+//! one thread (`bench/basis_products.rs`). Here Q is read once, eight columns at a time
+//! over [`ROWS`] rows, and each 4-row slice of w takes the eight columns' contribution in
+//! one subtraction: 6–9 GB/s.
 
 /// Rows per pass over eight columns: eight column segments of 8 KB stream well and the
 /// block's rows (c × 8 KB) stay in L2.
@@ -41,6 +41,19 @@ pub(super) fn subtract_basis_times(
         || subtract_rows(q, n, m, &mut top, 0, t),
         || subtract_rows(q, n, m, &mut bottom, half, t),
     );
+}
+
+/// [`subtract_basis_times`] for `bench/basis_products.rs`.
+#[doc(hidden)]
+pub fn subtract_basis_times_for_bench(
+    q: &[f64],
+    m: usize,
+    w: &mut [f64],
+    c: usize,
+    n: usize,
+    t: &[f64],
+) {
+    subtract_basis_times(q, m, w, c, n, t)
 }
 
 /// [`subtract_basis_times`] on the rows `first..first + w[0].len()`, w given by columns.
