@@ -70,7 +70,7 @@ fn run(n: usize, m: usize, c: usize) {
     line("w − Q·t, faer", s, None);
     let mut w_csd = w.clone();
     let s = best(reps, || {
-        csd::spectral::subtract_basis_times_for_bench(&q, m, &mut w_csd, c, n, &coef)
+        csd::spectral::subtract_basis_times(&q, m, &mut w_csd, c, n, &coef)
     });
     line(
         "w − Q·t, spectral::tall (csd)",

@@ -16,7 +16,7 @@ pub mod slicing;
 mod stars;
 mod tall;
 #[doc(hidden)]
-pub use tall::subtract_basis_times_for_bench;
+pub use tall::subtract_basis_times;
 
 pub use eigen::{smallest_eigenpairs, EigenParams, EigenPhases, EigenStats, Eigenpairs};
 pub use laplacian::{cotangent_laplacian, Laplacian};

@@ -19,15 +19,9 @@ pub(super) const MAX_BLOCK: usize = 16;
 /// column-major), c ≤ [`MAX_BLOCK`]. Rows are split at n/2 into two halves that rayon may
 /// run on two threads; each entry's arithmetic is fixed (w − Σ over eight-column panels,
 /// each panel's sum left to right, no fused multiply-add), so the result is the same on
-/// one thread or two and with or without AVX2.
-pub(super) fn subtract_basis_times(
-    q: &[f64],
-    m: usize,
-    w: &mut [f64],
-    c: usize,
-    n: usize,
-    t: &[f64],
-) {
+/// one thread or two and with or without AVX2. Public for `bench/basis_products.rs`.
+#[doc(hidden)]
+pub fn subtract_basis_times(q: &[f64], m: usize, w: &mut [f64], c: usize, n: usize, t: &[f64]) {
     assert!(c <= MAX_BLOCK && q.len() >= n * m && w.len() >= n * c && t.len() >= m * c);
     let half = n / 2;
     let mut top: Vec<&mut [f64]> = Vec::with_capacity(c);
@@ -41,19 +35,6 @@ pub(super) fn subtract_basis_times(
         || subtract_rows(q, n, m, &mut top, 0, t),
         || subtract_rows(q, n, m, &mut bottom, half, t),
     );
-}
-
-/// [`subtract_basis_times`] for `bench/basis_products.rs`.
-#[doc(hidden)]
-pub fn subtract_basis_times_for_bench(
-    q: &[f64],
-    m: usize,
-    w: &mut [f64],
-    c: usize,
-    n: usize,
-    t: &[f64],
-) {
-    subtract_basis_times(q, m, w, c, n, t)
 }
 
 /// [`subtract_basis_times`] on the rows `first..first + w[0].len()`, w given by columns.
