@@ -8,8 +8,10 @@ what makes fill-reducing orderings work hard: their separators grow like sqrt(n)
 unlike the thin limbs of a body.
 
     python bench/scanlike.py LEVEL OUT.obj [--seed S]
+    python bench/scanlike.py 0 OUT.obj --points N     # any size (needs scipy)
 
-Vertices: 10 * 4**LEVEL + 2 (5: 10k, 6: 41k, 7: 164k, 8: 655k).
+Vertices: 10 * 4**LEVEL + 2 (5: 10k, 6: 41k, 7: 164k, 8: 655k); with --points, N: the
+sphere is then the convex hull of N Fibonacci-spiral points instead of an icosphere.
 """
 import argparse
 
@@ -42,14 +44,31 @@ def icosphere(level):
     return v, f
 
 
+def fibonacci_sphere(n):
+    """The convex hull of n points on a Fibonacci spiral: a sphere of n vertices, any n."""
+    from scipy.spatial import ConvexHull
+
+    i = np.arange(n) + 0.5
+    z = 1.0 - 2.0 * i / n
+    phi = np.pi * (1.0 + 5 ** 0.5) * i
+    r = np.sqrt(1.0 - z * z)
+    v = np.stack([r * np.cos(phi), r * np.sin(phi), z], 1)
+    f = ConvexHull(v).simplices.astype(np.int64)
+    # Outward winding: the hull's facets come in either orientation.
+    n_out = np.einsum("ij,ij->i", np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]]), v[f[:, 0]])
+    f[n_out < 0] = f[n_out < 0][:, [0, 2, 1]]
+    return v, f
+
+
 def main():
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("level", type=int)
     p.add_argument("out")
     p.add_argument("--seed", type=int, default=1)
+    p.add_argument("--points", type=int, default=0, help="vertices (ignores LEVEL)")
     a = p.parse_args()
     rng = np.random.default_rng(a.seed)
-    v, f = icosphere(a.level)
+    v, f = fibonacci_sphere(a.points) if a.points > 0 else icosphere(a.level)
     # Uneven sampling: pull points towards +x (density ~3:1 across the surface).
     v = v + 0.45 * np.array([1.0, 0.3, 0.0]) * (1 - v[:, :1] ** 2)
     v /= np.linalg.norm(v, axis=1, keepdims=True)
