@@ -216,8 +216,9 @@ struct RowMajorSolve {
 /// From this many rows on, the numeric factorisations run faer's dense supernode kernels
 /// on two threads: the top separators of a surface mesh of 10⁵–10⁶ vertices are dense
 /// blocks of 10³ columns and more. The split is faer's for two threads whatever the pool
-/// holds, so the bits do not depend on the thread count.
-pub const PAR_FACTOR_MIN_N: usize = 16_384;
+/// holds, so the bits do not depend on the thread count. The same threshold as the
+/// two-thread solves.
+pub const PAR_FACTOR_MIN_N: usize = PAR_SOLVE_MIN_N;
 
 fn numeric_par(n: usize) -> Par {
     if n >= PAR_FACTOR_MIN_N {

@@ -80,10 +80,17 @@ pub fn star_laplacian_cells(
     points: &[[f64; 3]],
     neighbours: usize,
 ) -> Result<Laplacian, SpectralError> {
-    let parts = stars_of(points, neighbours)?;
-    let cells = cloud::cells::cell_areas(&parts.local, &parts.nb, &parts.normals);
-    let cells = parts.order.scatter(&cells);
-    let mut lap = star_laplacian_on(points, &parts.stars)?;
+    let StarParts {
+        order,
+        local,
+        nb,
+        normals,
+        stars,
+    } = stars_of(points, neighbours)?;
+    let cells = order.scatter(&cloud::cells::cell_areas(&local, &nb, &normals));
+    // As in `star_laplacian`: the neighbourhoods go before the matrix is assembled.
+    drop((order, local, nb, normals));
+    let mut lap = star_laplacian_on(points, &stars)?;
     lap.mass = cells;
     // The stars' checks (no surface, a point in no star) hold; a cell is positive unless
     // its point coincides with a neighbour, which the cleaning merges.
