@@ -55,6 +55,11 @@ pub enum SpectralError {
          (safety cap)"
     )]
     DelaunayFlipLimit { flips: usize, edges: usize },
+    #[error(
+        "the mesh has {faces} triangles, more than the robust Laplacian's {max} (its \
+         tufted cover is numbered in 32 bits): decimate or split the mesh"
+    )]
+    TooManyFaces { faces: usize, max: usize },
     #[error("{0}")]
     Cloud(#[from] crate::cloud::CloudError),
     #[error("malformed laplacian: {0}")]

@@ -92,6 +92,12 @@ pub fn robust_laplacian(mesh: &Mesh, mollify_factor: f64) -> Result<Laplacian, S
         )));
     }
     let nf = mesh.faces.len();
+    if !cover_fits_u32(nf) {
+        return Err(SpectralError::TooManyFaces {
+            faces: nf,
+            max: MAX_COVER_FACES,
+        });
+    }
     let mut faces = Vec::with_capacity(nf);
     let mut referenced = vec![false; n];
     for (face, f) in mesh.faces.iter().enumerate() {
@@ -146,24 +152,44 @@ enum Radial {
 /// 3f + k belongs to cover face f. For front face (v0, v1, v2), halfedge k runs v_k → v_{k+1};
 /// its back-sheet copy 3(F+f) + k runs v_{k+1} → v_k. Edge and face bookkeeping (which
 /// halfedge represents an edge or a face, the order of edges) follows geometry-central's, so
-/// the arithmetic (and the flip order) is the same.
+/// the arithmetic (and the flip order) is the same. Indices are `u32` (half the memory
+/// traffic of the flips' random reads; [`robust_laplacian`] refuses covers they cannot
+/// number).
 struct TuftedCover {
     /// Next halfedge in the same face.
-    next: Vec<usize>,
+    next: Vec<u32>,
     /// Tail vertex.
-    vert: Vec<usize>,
+    vert: Vec<u32>,
     /// The opposite halfedge (always in another sheet or face).
-    twin: Vec<usize>,
+    twin: Vec<u32>,
     /// Edge index.
-    edge: Vec<usize>,
+    edge: Vec<u32>,
     /// Face of each halfedge.
-    face: Vec<usize>,
+    face: Vec<u32>,
     /// Halfedge that starts each face (the order Heron's formula reads the lengths in).
-    face_he: Vec<usize>,
+    face_he: Vec<u32>,
     /// Representative halfedge of each edge.
-    edge_he: Vec<usize>,
+    edge_he: Vec<u32>,
     /// Intrinsic edge lengths.
     len: Vec<f64>,
+    /// Each face's Heron area from its current lengths (`face_area`): a flip changes only
+    /// its own two faces' lengths, so it updates only theirs.
+    area: Vec<f64>,
+}
+
+/// `usize` view of a cover index.
+#[inline]
+fn ix(i: u32) -> usize {
+    i as usize
+}
+
+/// The most input faces whose tufted cover (6 halfedges per face, half as many edges) can
+/// be numbered in `u32`, `u32::MAX` left free as a marker.
+const MAX_COVER_FACES: usize = (u32::MAX as usize - 1) / 6;
+
+/// Whether a mesh of `faces` triangles is within [`MAX_COVER_FACES`].
+fn cover_fits_u32(faces: usize) -> bool {
+    faces <= MAX_COVER_FACES
 }
 
 impl TuftedCover {
@@ -175,15 +201,18 @@ impl TuftedCover {
     ) -> TuftedCover {
         #[cfg(not(test))]
         let _ = radial_order; // only the tests choose another order
+        debug_assert!(cover_fits_u32(faces.len()) && positions.len() < u32::MAX as usize);
         let nf = faces.len();
         let nh = 3 * nf;
+        let tail_of = |h: usize| faces[h / 3][h % 3];
+        let tip_of = |h: usize| faces[h / 3][(h % 3 + 1) % 3];
 
         // Distinct edges, numbered by first occurrence (face order, then corner order); the
         // front halfedges of each edge in increasing halfedge order.
         // Sorted by (a, b, h), with distinct keys (h is), so any method gives this one
         // order: bucketed by a (counting), then each bucket's few entries sorted.
         let nv = positions.len();
-        let mut first = vec![0usize; nv + 1];
+        let mut first = vec![0u32; nv + 1];
         for f in faces {
             for k in 0..3 {
                 first[f[k].min(f[(k + 1) % 3]) + 1] += 1;
@@ -192,63 +221,64 @@ impl TuftedCover {
         for v in 0..nv {
             first[v + 1] += first[v];
         }
-        let mut keyed = vec![(0usize, 0usize, 0usize); nh];
+        let mut keyed = vec![(0u32, 0u32, 0u32); nh];
         {
             let mut fill = first.clone();
             for h in 0..nh {
-                let (a, b) = (faces[h / 3][h % 3], faces[h / 3][(h % 3 + 1) % 3]);
+                let (a, b) = (tail_of(h), tip_of(h));
                 let (lo, hi) = (a.min(b), a.max(b));
-                keyed[fill[lo]] = (lo, hi, h);
+                keyed[ix(fill[lo])] = (lo as u32, hi as u32, h as u32);
                 fill[lo] += 1;
             }
         }
         for v in 0..nv {
-            keyed[first[v]..first[v + 1]].sort_unstable();
+            keyed[ix(first[v])..ix(first[v + 1])].sort_unstable();
         }
         drop(first);
-        let mut groups: Vec<(usize, usize)> = Vec::new(); // (start, end) in `keyed`
+        // Each edge's first entry in `keyed`, at its first halfedge's index.
+        let mut at = vec![u32::MAX; nh];
         let mut s = 0;
         while s < keyed.len() {
             let mut e = s + 1;
             while e < keyed.len() && keyed[e].0 == keyed[s].0 && keyed[e].1 == keyed[s].1 {
                 e += 1;
             }
-            groups.push((s, e));
+            at[ix(keyed[s].2)] = s as u32;
             s = e;
         }
-        // By first halfedge (distinct): placed by that index.
-        {
-            let mut at = vec![usize::MAX; nh];
-            for (g, &(s, _)) in groups.iter().enumerate() {
-                at[keyed[s].2] = g;
-            }
-            let old = std::mem::take(&mut groups);
-            groups = at
-                .into_iter()
-                .filter(|&g| g != usize::MAX)
-                .map(|g| old[g])
-                .collect();
+        // The fronts of edge e: `fronts[front_start[e]..front_start[e + 1]]`, edges in order
+        // of their first halfedge (distinct).
+        let mut front_start: Vec<usize> = Vec::with_capacity(nh / 2 + 2);
+        let mut fronts: Vec<u32> = Vec::with_capacity(nh);
+        front_start.push(0);
+        for &s in at.iter().filter(|&&s| s != u32::MAX) {
+            let (a, b) = (keyed[ix(s)].0, keyed[ix(s)].1);
+            fronts.extend(
+                keyed[ix(s)..]
+                    .iter()
+                    .take_while(|k| k.0 == a && k.1 == b)
+                    .map(|k| k.2),
+            );
+            front_start.push(fronts.len());
         }
-        let n_orig_edges = groups.len();
-        let edge_fronts: Vec<Vec<usize>> = groups
-            .iter()
-            .map(|&(s, e)| keyed[s..e].iter().map(|k| k.2).collect())
-            .collect();
+        drop(at);
         drop(keyed);
-
-        let tail_of = |h: usize| faces[h / 3][h % 3];
-        let tip_of = |h: usize| faces[h / 3][(h % 3 + 1) % 3];
+        let n_orig_edges = front_start.len() - 1;
+        let fronts_of = |e: usize| &fronts[front_start[e]..front_start[e + 1]];
 
         // Lengths from positions, along each edge's first halfedge.
-        let mut len: Vec<f64> = edge_fronts
-            .par_iter()
+        let mut len: Vec<f64> = (0..n_orig_edges)
+            .into_par_iter()
             .with_min_len(PAR_MIN_LEN)
-            .map(|hs| norm(sub(positions[tip_of(hs[0])], positions[tail_of(hs[0])])))
+            .map(|e| {
+                let h = ix(fronts_of(e)[0]);
+                norm(sub(positions[tip_of(h)], positions[tail_of(h)]))
+            })
             .collect();
-        let mut front_edge = vec![0usize; nh];
-        for (e, hs) in edge_fronts.iter().enumerate() {
-            for &h in hs {
-                front_edge[h] = e;
+        let mut front_edge = vec![0u32; nh];
+        for e in 0..n_orig_edges {
+            for &h in fronts_of(e) {
+                front_edge[ix(h)] = e as u32;
             }
         }
 
@@ -259,48 +289,45 @@ impl TuftedCover {
             let mut delta = 0.0f64;
             for h in 0..nh {
                 let base = h - h % 3;
-                let la = len[front_edge[h]];
-                let lb = len[front_edge[base + (h % 3 + 1) % 3]];
-                let lc = len[front_edge[base + (h % 3 + 2) % 3]];
+                let la = len[ix(front_edge[h])];
+                let lb = len[ix(front_edge[base + (h % 3 + 1) % 3])];
+                let lc = len[ix(front_edge[base + (h % 3 + 2) % 3])];
                 delta = delta.max(lc - la - lb + absolute);
             }
             for l in &mut len {
                 *l += delta;
             }
         }
+        drop(front_edge);
 
         // Halfedges of both sheets.
-        let mut next = vec![0usize; 2 * nh];
-        let mut vert = vec![0usize; 2 * nh];
-        let mut face = vec![0usize; 2 * nh];
+        let mut next = vec![0u32; 2 * nh];
+        let mut vert = vec![0u32; 2 * nh];
+        let mut face = vec![0u32; 2 * nh];
         for (t, f) in faces.iter().enumerate() {
             for k in 0..3 {
                 let h = 3 * t + k;
-                next[h] = 3 * t + (k + 1) % 3;
-                vert[h] = f[k];
-                face[h] = t;
+                next[h] = (3 * t + (k + 1) % 3) as u32;
+                vert[h] = f[k] as u32;
+                face[h] = t as u32;
                 let b = nh + h;
-                next[b] = nh + 3 * t + (k + 2) % 3;
-                vert[b] = f[(k + 1) % 3];
-                face[b] = nf + t;
+                next[b] = (nh + 3 * t + (k + 2) % 3) as u32;
+                vert[b] = f[(k + 1) % 3] as u32;
+                face[b] = (nf + t) as u32;
             }
         }
-        let face_he: Vec<usize> = (0..2 * nf).map(|f| 3 * f).collect();
+        let face_he: Vec<u32> = (0..2 * nf).map(|f| (3 * f) as u32).collect();
 
-        // Glue the sheets around every input edge.
-        let mut twin = vec![usize::MAX; 2 * nh];
-        let mut edge = vec![usize::MAX; 2 * nh];
-        let mut edge_he = vec![usize::MAX; n_orig_edges];
-        let mut radial: Vec<(f64, usize)> = Vec::new();
-        let mut cycle: Vec<usize> = Vec::new();
-        for (e, fronts) in edge_fronts.iter().enumerate() {
-            let first = fronts[0];
+        // Each edge's fronts in radial order (decreasing angle), computed per edge on its own
+        // (in parallel): the gluing below reads them in edge order.
+        let radial_of = |e: usize, radial: &mut Vec<(f64, u32)>, out: &mut Vec<u32>| {
+            let fr = fronts_of(e);
+            let first = ix(fr[0]);
+            if fr.len() == 1 {
+                out.push(fr[0]);
+                return;
+            }
             let (t, h) = (tail_of(first), tip_of(first));
-            // A front halfedge runs along the edge's direction iff it starts at its tail; its
-            // back copy runs the other way.
-            let along = |x: usize| if tail_of(x) == t { x } else { x + nh };
-            let against = |x: usize| if tail_of(x) == t { x + nh } else { x };
-
             #[cfg(test)]
             let (t, h) = if radial_order == Radial::IndexFrame {
                 (t.min(h), t.max(h))
@@ -310,41 +337,71 @@ impl TuftedCover {
             let p_tail = positions[t];
             let (bx, by) = tangent_basis(sub(positions[h], p_tail));
             radial.clear();
-            for &x in fronts {
+            for &x in fr {
+                let x = ix(x);
                 let opp = faces[x / 3][(x % 3 + 2) % 3];
                 let u = unit_recip(sub(positions[opp], p_tail));
-                radial.push((dot(by, u).atan2(dot(bx, u)), x));
+                radial.push((dot(by, u).atan2(dot(bx, u)), x as u32));
             }
             // Decreasing angle. Equal angles (copies of one triangle, as in the union of a
             // cloud's local triangulations) keep geometry-central's order: std::sort of so
             // few halfedges is an insertion sort, stable over the sibling cycle (the first
             // occurrence, then the later ones in decreasing order).
-            let tie = |x: usize| if x == first { 0 } else { usize::MAX - x };
+            let tie = |x: u32| if ix(x) == first { 0 } else { u32::MAX - x };
             radial.sort_by(|a, b| b.0.total_cmp(&a.0).then(tie(a.1).cmp(&tie(b.1))));
             #[cfg(test)]
             if radial_order == Radial::Reversed {
                 radial.reverse();
             }
+            out.extend(radial.iter().map(|r| r.1));
+        };
+        let chunks: Vec<Vec<u32>> = (0..n_orig_edges.div_ceil(PAR_MIN_LEN))
+            .into_par_iter()
+            .map(|c| {
+                let edges = c * PAR_MIN_LEN..((c + 1) * PAR_MIN_LEN).min(n_orig_edges);
+                let mut out = Vec::with_capacity(front_start[edges.end] - front_start[edges.start]);
+                let mut radial = Vec::new();
+                for e in edges {
+                    radial_of(e, &mut radial, &mut out);
+                }
+                out
+            })
+            .collect();
+        let sorted: Vec<u32> = chunks.concat();
+
+        // Glue the sheets around every input edge.
+        let mut twin = vec![u32::MAX; 2 * nh];
+        let mut edge = vec![u32::MAX; 2 * nh];
+        let mut edge_he = vec![u32::MAX; n_orig_edges];
+        let mut cycle: Vec<usize> = Vec::new();
+        for e in 0..n_orig_edges {
+            let fr = fronts_of(e);
+            let radial = &sorted[front_start[e]..front_start[e + 1]];
+            let t = tail_of(ix(fr[0]));
+            // A front halfedge runs along the edge's direction iff it starts at its tail; its
+            // back copy runs the other way.
+            let along = |x: usize| if tail_of(x) == t { x } else { x + nh };
+            let against = |x: usize| if tail_of(x) == t { x + nh } else { x };
 
             // geometry-central's sibling cycle of the edge after the faces were doubled
             // (first occurrence, then the later ones in decreasing order, each followed by its
             // back copy); it decides which halfedge keeps representing the input edge.
             cycle.clear();
-            cycle.push(fronts[0]);
-            cycle.push(fronts[0] + nh);
-            for &x in fronts[1..].iter().rev() {
-                cycle.push(x);
-                cycle.push(x + nh);
+            cycle.push(ix(fr[0]));
+            cycle.push(ix(fr[0]) + nh);
+            for &x in fr[1..].iter().rev() {
+                cycle.push(ix(x));
+                cycle.push(ix(x) + nh);
             }
-            let mut rep = fronts[0];
+            let mut rep = ix(fr[0]);
             let k = radial.len();
             for i in 0..k {
-                let a = against(radial[i].1);
-                let b = along(radial[(i + 1) % k].1);
-                twin[a] = b;
-                twin[b] = a;
+                let a = against(ix(radial[i]));
+                let b = along(ix(radial[(i + 1) % k]));
+                twin[a] = b as u32;
+                twin[b] = a as u32;
                 let id = if cycle.len() <= 2 {
-                    edge_he[e] = rep;
+                    edge_he[e] = rep as u32;
                     e
                 } else {
                     // Separate the pair onto a new edge; the input edge keeps the first
@@ -356,15 +413,15 @@ impl TuftedCover {
                         .unwrap_or(rep);
                     cycle.retain(|&c| c != a && c != b);
                     len.push(len[e]);
-                    edge_he.push(a);
+                    edge_he.push(a as u32);
                     len.len() - 1
                 };
-                edge[a] = id;
-                edge[b] = id;
+                edge[a] = id as u32;
+                edge[b] = id as u32;
             }
         }
 
-        TuftedCover {
+        let mut cover = TuftedCover {
             next,
             vert,
             twin,
@@ -373,45 +430,52 @@ impl TuftedCover {
             face_he,
             edge_he,
             len,
-        }
+            area: Vec::new(),
+        };
+        cover.area = (0..2 * nf)
+            .into_par_iter()
+            .with_min_len(PAR_MIN_LEN)
+            .map(|f| cover.face_area(f))
+            .collect();
+        cover
     }
 
     /// Heron's formula for cover face f, lengths read from its starting halfedge on.
-    fn area(&self, f: usize) -> f64 {
-        let h0 = self.face_he[f];
-        let h1 = self.next[h0];
-        let h2 = self.next[h1];
+    fn face_area(&self, f: usize) -> f64 {
+        let h0 = ix(self.face_he[f]);
+        let h1 = ix(self.next[h0]);
+        let h2 = ix(self.next[h1]);
         triangle_area(
-            self.len[self.edge[h0]],
-            self.len[self.edge[h1]],
-            self.len[self.edge[h2]],
+            self.len[ix(self.edge[h0])],
+            self.len[ix(self.edge[h1])],
+            self.len[ix(self.edge[h2])],
         )
     }
 
     /// Half the cotangent of the angle opposite halfedge h in its face.
     fn half_cot(&self, h: usize) -> f64 {
-        let h1 = self.next[h];
-        let h2 = self.next[h1];
-        let lij = self.len[self.edge[h]];
-        let ljk = self.len[self.edge[h1]];
-        let lki = self.len[self.edge[h2]];
-        let cot = (-lij * lij + ljk * ljk + lki * lki) / (4.0 * self.area(self.face[h]));
+        let h1 = ix(self.next[h]);
+        let h2 = ix(self.next[h1]);
+        let lij = self.len[ix(self.edge[h])];
+        let ljk = self.len[ix(self.edge[h1])];
+        let lki = self.len[ix(self.edge[h2])];
+        let cot = (-lij * lij + ljk * ljk + lki * lki) / (4.0 * self.area[ix(self.face[h])]);
         cot / 2.0
     }
 
     /// Length of the other diagonal of the quad around the edge of `ha1`, from a planar
     /// layout of its two triangles.
     fn flipped_length(&self, ha1: usize) -> f64 {
-        let ha2 = self.next[ha1];
-        let ha3 = self.next[ha2];
-        let hb1 = self.twin[ha1];
-        let hb2 = self.next[hb1];
-        let hb3 = self.next[hb2];
-        let l01 = self.len[self.edge[ha2]];
-        let l12 = self.len[self.edge[ha3]];
-        let l23 = self.len[self.edge[hb2]];
-        let l30 = self.len[self.edge[hb3]];
-        let l02 = self.len[self.edge[ha1]];
+        let ha2 = ix(self.next[ha1]);
+        let ha3 = ix(self.next[ha2]);
+        let hb1 = ix(self.twin[ha1]);
+        let hb2 = ix(self.next[hb1]);
+        let hb3 = ix(self.next[hb2]);
+        let l01 = self.len[ix(self.edge[ha2])];
+        let l12 = self.len[ix(self.edge[ha3])];
+        let l23 = self.len[ix(self.edge[hb2])];
+        let l30 = self.len[ix(self.edge[hb3])];
+        let l02 = self.len[ix(self.edge[ha1])];
         let p3 = [0.0, 0.0];
         let p0 = [l30, 0.0];
         let p2 = layout_triangle_vertex(p3, p0, l02, l23);
@@ -422,8 +486,8 @@ impl TuftedCover {
     /// Whether edge e fails the Delaunay test (reads only e's two faces and their edges'
     /// lengths). A NaN weight (a zero-area triangle without mollification) does not fail.
     fn fails_delaunay(&self, e: usize) -> bool {
-        let ha1 = self.edge_he[e];
-        let weight = self.half_cot(ha1) + self.half_cot(self.twin[ha1]);
+        let ha1 = ix(self.edge_he[e]);
+        let weight = self.half_cot(ha1) + self.half_cot(ix(self.twin[ha1]));
         weight < -DELAUNAY_EPS
     }
 
@@ -432,8 +496,8 @@ impl TuftedCover {
         if !self.fails_delaunay(e) {
             return false;
         }
-        let ha1 = self.edge_he[e];
-        let hb1 = self.twin[ha1];
+        let ha1 = ix(self.edge_he[e]);
+        let hb1 = ix(self.twin[ha1]);
         let new_len = self.flipped_length(ha1);
         if !new_len.is_finite() {
             return false;
@@ -442,25 +506,27 @@ impl TuftedCover {
         if self.face[ha1] == self.face[hb1] {
             return false;
         }
-        let ha2 = self.next[ha1];
-        let ha3 = self.next[ha2];
-        let hb2 = self.next[hb1];
-        let hb3 = self.next[hb2];
+        let ha2 = ix(self.next[ha1]);
+        let ha3 = ix(self.next[ha2]);
+        let hb2 = ix(self.next[hb1]);
+        let hb3 = ix(self.next[hb2]);
         let (vc, vd) = (self.vert[ha3], self.vert[hb3]);
-        let (fa, fb) = (self.face[ha1], self.face[hb1]);
-        self.face_he[fa] = ha1;
-        self.face_he[fb] = hb1;
-        self.next[ha1] = hb3;
-        self.next[hb3] = ha2;
-        self.next[ha2] = ha1;
-        self.next[hb1] = ha3;
-        self.next[ha3] = hb2;
-        self.next[hb2] = hb1;
+        let (fa, fb) = (ix(self.face[ha1]), ix(self.face[hb1]));
+        self.face_he[fa] = ha1 as u32;
+        self.face_he[fb] = hb1 as u32;
+        self.next[ha1] = hb3 as u32;
+        self.next[hb3] = ha2 as u32;
+        self.next[ha2] = ha1 as u32;
+        self.next[hb1] = ha3 as u32;
+        self.next[ha3] = hb2 as u32;
+        self.next[hb2] = hb1 as u32;
         self.vert[ha1] = vc;
         self.vert[hb1] = vd;
-        self.face[ha3] = fb;
-        self.face[hb3] = fa;
+        self.face[ha3] = fb as u32;
+        self.face[hb3] = fa as u32;
         self.len[e] = new_len;
+        self.area[fa] = self.face_area(fa);
+        self.area[fb] = self.face_area(fb);
         true
     }
 
@@ -468,7 +534,7 @@ impl TuftedCover {
     /// once more than `cap` flips were needed.
     fn flip_to_delaunay(&mut self, cap: usize) -> Result<usize, SpectralError> {
         let ne = self.len.len();
-        let mut queue: VecDeque<usize> = (0..ne).collect();
+        let mut queue: VecDeque<u32> = (0..ne as u32).collect();
         let mut in_queue = vec![true; ne];
         let mut flips = 0usize;
         // The test of every edge on the cover as built, in parallel: it stays the answer
@@ -481,9 +547,10 @@ impl TuftedCover {
             .collect();
         let mut touched = vec![false; self.face_he.len()];
         while let Some(e) = queue.pop_front() {
+            let e = ix(e);
             in_queue[e] = false;
-            let ha1 = self.edge_he[e];
-            let (fa, fb) = (self.face[ha1], self.face[self.twin[ha1]]);
+            let ha1 = ix(self.edge_he[e]);
+            let (fa, fb) = (ix(self.face[ha1]), ix(self.face[ix(self.twin[ha1])]));
             if !fails[e] && !touched[fa] && !touched[fb] {
                 continue;
             }
@@ -500,15 +567,15 @@ impl TuftedCover {
                     edges: ne,
                 });
             }
-            let he = self.edge_he[e];
-            let hn = self.next[he];
-            let ht = self.twin[he];
-            let htn = self.next[ht];
-            for h in [hn, self.next[hn], htn, self.next[htn]] {
+            let he = ix(self.edge_he[e]);
+            let hn = ix(self.next[he]);
+            let ht = ix(self.twin[he]);
+            let htn = ix(self.next[ht]);
+            for h in [hn, ix(self.next[hn]), htn, ix(self.next[htn])] {
                 let ne = self.edge[h];
-                if !in_queue[ne] {
+                if !in_queue[ix(ne)] {
                     queue.push_back(ne);
-                    in_queue[ne] = true;
+                    in_queue[ix(ne)] = true;
                 }
             }
         }
@@ -518,18 +585,18 @@ impl TuftedCover {
     /// Halved cotangent stiffness and lumped mass of the (flipped) cover.
     fn assemble(&self, n: usize) -> Result<Laplacian, SpectralError> {
         let ne = self.len.len();
-        // Each edge's weight and each face's area are computed on their own (in
-        // parallel); the sums over them run in edge and face order as before.
+        // Each edge's weight is computed on its own (in parallel); the sums over the
+        // weights and the face areas run in edge and face order as before.
         let weights: Vec<Option<(usize, usize, f64)>> = (0..ne)
             .into_par_iter()
             .with_min_len(PAR_MIN_LEN)
             .map(|e| {
-                let he = self.edge_he[e];
-                let tail = self.vert[he];
-                let head = self.vert[self.next[he]];
+                let he = ix(self.edge_he[e]);
+                let tail = ix(self.vert[he]);
+                let head = ix(self.vert[ix(self.next[he])]);
                 // A self-edge adds w to the diagonal twice and −w twice.
                 (tail != head).then(|| {
-                    let weight = self.half_cot(he) + self.half_cot(self.twin[he]);
+                    let weight = self.half_cot(he) + self.half_cot(ix(self.twin[he]));
                     (tail, head, -0.5 * weight)
                 })
             })
@@ -540,19 +607,13 @@ impl TuftedCover {
             triplets.push((tail, head, w));
         }
         drop(weights);
-        let nfc = self.face_he.len();
-        let areas: Vec<f64> = (0..nfc)
-            .into_par_iter()
-            .with_min_len(PAR_MIN_LEN)
-            .map(|f| self.area(f))
-            .collect();
         let mut mass = vec![0.0f64; n];
-        for (f, &a) in areas.iter().enumerate() {
-            let h0 = self.face_he[f];
-            let h1 = self.next[h0];
-            let h2 = self.next[h1];
+        for (f, &a) in self.area.iter().enumerate() {
+            let h0 = ix(self.face_he[f]);
+            let h1 = ix(self.next[h0]);
+            let h2 = ix(self.next[h1]);
             for h in [h0, h1, h2] {
-                mass[self.vert[h]] += a / 3.0;
+                mass[ix(self.vert[h])] += a / 3.0;
             }
         }
         for m in &mut mass {
@@ -933,10 +994,10 @@ mod tests {
             );
             cover.flip_to_delaunay(usize::MAX).unwrap();
             for e in 0..cover.len.len() {
-                let h = cover.edge_he[e];
-                let t = cover.twin[h];
-                assert_eq!(cover.twin[t], h);
-                assert_eq!(cover.edge[t], e);
+                let h = ix(cover.edge_he[e]);
+                let t = ix(cover.twin[h]);
+                assert_eq!(ix(cover.twin[t]), h);
+                assert_eq!(ix(cover.edge[t]), e);
                 if cover.face[h] == cover.face[t] {
                     continue; // cannot be flipped
                 }
