@@ -26,6 +26,38 @@ pub(super) fn valid_face(f: &[u32; 3], n: usize) -> bool {
     f.iter().all(|&k| (k as usize) < n) && f[0] != f[1] && f[1] != f[2] && f[0] != f[2]
 }
 
+/// Whether some undirected edge lies on exactly one valid face (what [`trace_loops`] starts
+/// from): without one there is no loop to trace. Each face's edges are bucketed by their
+/// smaller vertex, a counting pass over `u32`s instead of [`Topology::new`]'s sorts.
+pub(super) fn has_boundary_edge(mesh: &Mesh) -> bool {
+    let n = mesh.vertices.len();
+    let edges = || {
+        mesh.faces
+            .iter()
+            .filter(|f| valid_face(f, n))
+            .flat_map(|f| [(f[0], f[1]), (f[1], f[2]), (f[2], f[0])])
+            .map(|(a, b)| (a.min(b), a.max(b)))
+    };
+    let mut start = vec![0usize; n + 1];
+    for (lo, _) in edges() {
+        start[lo as usize + 1] += 1;
+    }
+    for v in 0..n {
+        start[v + 1] += start[v];
+    }
+    let mut fill = start.clone();
+    let mut his = vec![0u32; start[n]];
+    for (lo, hi) in edges() {
+        his[fill[lo as usize]] = hi;
+        fill[lo as usize] += 1;
+    }
+    (0..n).any(|v| {
+        let run = &mut his[start[v]..start[v + 1]];
+        run.sort_unstable();
+        run.chunk_by(|a, b| a == b).any(|r| r.len() == 1)
+    })
+}
+
 impl Topology {
     pub(super) fn new(mesh: &Mesh) -> Topology {
         let n = mesh.vertices.len();

@@ -114,7 +114,7 @@ use super::repair::{triangle_area, ZERO_AREA_REL};
 use super::Mesh;
 use crate::vec3::{add, cross, dot, norm, scale, sub, unit_or_zero, V3};
 use fairing::fair;
-use loops::{trace_loops, valid_face, Loop, Topology};
+use loops::{has_boundary_edge, trace_loops, valid_face, Loop, Topology};
 use refinement::{faces_surface, fit_surface, Patch};
 pub use report::HoleReport;
 use std::collections::HashMap;
@@ -252,6 +252,11 @@ fn fill_holes_with(
     surface_fit: bool,
 ) -> (Mesh, HoleReport) {
     let max_edges = max_edges.min(MAX_EDGES_LIMIT);
+    // A closed mesh (most scans after repair are not, most registered bodies are) has no
+    // loop: its report is empty, and the topology is not built.
+    if !has_boundary_edge(mesh) {
+        return (mesh.clone(), HoleReport::default());
+    }
     let topo = Topology::new(mesh);
     let (loops, untraced) = trace_loops(mesh, &topo);
     let mut report = HoleReport {

@@ -705,3 +705,47 @@ fn least_cap_is_the_flat_disc() {
     let got = least_cap(&mesh, &lp).unwrap();
     assert!((got - want).abs() < 1e-12, "{got} vs {want}");
 }
+
+/// The closed-mesh shortcut's test agrees with the traced topology: a boundary edge exists
+/// exactly when some half-edge's undirected edge has one face (a lone face, a cut sphere, a
+/// grid, a sphere whose missing face is shared by a non-manifold fin, degenerate faces).
+#[test]
+fn boundary_edge_test_agrees_with_the_topology() {
+    let sphere = icosphere(2);
+    let mut fin = sphere.clone();
+    let f = fin.faces[0];
+    fin.vertices.push([3.0, 0.0, 0.0]);
+    let v = (fin.vertices.len() - 1) as u32;
+    fin.faces.push([f[0], f[1], v]);
+    let mut degenerate = sphere.clone();
+    degenerate.faces.push([0, 0, 1]);
+    degenerate.faces.push([0, 1, 99_999]);
+    let cases = [
+        ("icosphere", sphere.clone(), false),
+        (
+            "icosphere with a degenerate and an out-of-range face",
+            degenerate,
+            false,
+        ),
+        ("icosphere with a fin", fin, true),
+        (
+            "cut icosphere",
+            without_faces(&sphere, |f| f.contains(&0)),
+            true,
+        ),
+        ("grid", grid_square(4, 4), true),
+        (
+            "one face",
+            Mesh {
+                vertices: vec![[0.0; 3], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]],
+                faces: vec![[0, 1, 2]],
+            },
+            true,
+        ),
+    ];
+    for (name, m, want) in cases {
+        let traced = Topology::new(&m).halves.iter().any(|h| h.count == 1);
+        assert_eq!(traced, want, "{name}: topology");
+        assert_eq!(loops::has_boundary_edge(&m), want, "{name}");
+    }
+}
