@@ -122,6 +122,17 @@ pub(super) fn assemble(
     }
     drop(triplets);
     drop(fill);
+    assemble_columns(n, &first, by_col, mass)
+}
+
+/// [`assemble`] from triplets already bucketed by column: `by_col[first[c]..first[c + 1]]`
+/// holds column c's (row, value) pairs in the order their duplicates are summed.
+pub(super) fn assemble_columns(
+    n: usize,
+    first: &[usize],
+    mut by_col: Vec<(usize, f64)>,
+    mass: Vec<f64>,
+) -> Result<Laplacian, SpectralError> {
     let mut indptr = Vec::with_capacity(n + 1);
     let mut indices = Vec::with_capacity(by_col.len() / 2 + n);
     let mut data = Vec::with_capacity(by_col.len() / 2 + n);

@@ -1,7 +1,7 @@
 //! The robust ("tufted") Laplacian of Sharp & Crane, "A Laplacian for Nonmanifold Triangle
 //! Meshes" (SGP 2020), as computed by geometry-central's `buildTuftedLaplacian` and the PyPI
 //! package `robust-laplacian` (`mesh_laplacian(verts, faces, mollify_factor)`).
-use super::laplacian::assemble;
+use super::laplacian::assemble_columns;
 use super::{Laplacian, SpectralError};
 use crate::mesh::Mesh;
 use crate::vec3::{cross, dot, norm, sub, unit_recip};
@@ -587,25 +587,41 @@ impl TuftedCover {
         let ne = self.len.len();
         // Each edge's weight is computed on its own (in parallel); the sums over the
         // weights and the face areas run in edge and face order as before.
-        let weights: Vec<Option<(usize, usize, f64)>> = (0..ne)
+        let weights: Vec<(u32, u32, f64)> = (0..ne)
             .into_par_iter()
             .with_min_len(PAR_MIN_LEN)
             .map(|e| {
                 let he = ix(self.edge_he[e]);
-                let tail = ix(self.vert[he]);
-                let head = ix(self.vert[ix(self.next[he])]);
-                // A self-edge adds w to the diagonal twice and −w twice.
-                (tail != head).then(|| {
-                    let weight = self.half_cot(he) + self.half_cot(ix(self.twin[he]));
-                    (tail, head, -0.5 * weight)
-                })
+                let tail = self.vert[he];
+                let head = self.vert[ix(self.next[he])];
+                // A self-edge adds w to the diagonal twice and −w twice (skipped below).
+                if tail == head {
+                    return (tail, head, 0.0);
+                }
+                let weight = self.half_cot(he) + self.half_cot(ix(self.twin[he]));
+                (tail, head, -0.5 * weight)
             })
             .collect();
-        let mut triplets: Vec<(usize, usize, f64)> = Vec::with_capacity(2 * ne);
-        for &(tail, head, w) in weights.iter().flatten() {
-            triplets.push((head, tail, w));
-            triplets.push((tail, head, w));
+        // Each edge gives (column head, row tail) then (column tail, row head), bucketed by
+        // column in edge order: the order `laplacian::assemble` puts such triplets in.
+        let mut first = vec![0usize; n + 1];
+        for &(tail, head, _) in weights.iter().filter(|w| w.0 != w.1) {
+            first[ix(head) + 1] += 1;
+            first[ix(tail) + 1] += 1;
         }
+        for c in 0..n {
+            first[c + 1] += first[c];
+        }
+        let mut fill = first.clone();
+        let mut by_col = vec![(0usize, 0.0f64); first[n]];
+        for &(tail, head, w) in weights.iter().filter(|w| w.0 != w.1) {
+            let (tail, head) = (ix(tail), ix(head));
+            by_col[fill[head]] = (tail, w);
+            fill[head] += 1;
+            by_col[fill[tail]] = (head, w);
+            fill[tail] += 1;
+        }
+        drop(fill);
         drop(weights);
         let mut mass = vec![0.0f64; n];
         for (f, &a) in self.area.iter().enumerate() {
@@ -622,7 +638,7 @@ impl TuftedCover {
 
         // Duplicates (several cover edges between one vertex pair) are summed in edge order,
         // the same for (i, j) and (j, i), so A is bitwise symmetric.
-        let lap = assemble(n, triplets, mass)?;
+        let lap = assemble_columns(n, &first, by_col, mass)?;
         if let Some(vertex) = lap.mass.iter().position(|&m| m <= 0.0) {
             return Err(SpectralError::ZeroMass { vertex });
         }
