@@ -41,11 +41,35 @@ impl HoleReport {
     }
 }
 
-fn list(v: &[usize]) -> String {
-    v.iter()
-        .map(|x| x.to_string())
-        .collect::<Vec<_>>()
-        .join(", ")
+/// Longest list of edge counts a report spells out; a scan with more holes gets their range
+/// and median, so its build log stays one readable line.
+const LISTED: usize = 8;
+
+/// `12, 6, 31 {unit}`, or past [`LISTED`] counts `5 to 26 {unit}, median 6`.
+fn counts(v: &[usize], unit: &str) -> String {
+    if v.len() > LISTED {
+        let mut s = v.to_vec();
+        s.sort_unstable();
+        return format!(
+            "{} to {} {unit}, median {}",
+            s[0],
+            s[s.len() - 1],
+            s[s.len() / 2]
+        );
+    }
+    let listed: Vec<String> = v.iter().map(|x| x.to_string()).collect();
+    format!("{} {unit}", listed.join(", "))
+}
+
+/// `{what} of {counts} {rest}` (`left 1 boundary of 412 edges open`), or past [`LISTED`]
+/// loops `{what}{many} ({counts})` (`left 12 boundaries open (500 to 900 edges, median
+/// 612)`).
+fn loops_of(what: String, v: &[usize], rest: &str, many: &str) -> String {
+    if v.len() > LISTED {
+        format!("{what}{many} ({})", counts(v, "edges"))
+    } else {
+        format!("{what} of {} {rest}", counts(v, "edges"))
+    }
 }
 
 pub(super) fn plural(n: usize, one: &str, many: &str) -> String {
@@ -54,14 +78,16 @@ pub(super) fn plural(n: usize, one: &str, many: &str) -> String {
 
 impl fmt::Display for HoleReport {
     /// For example `filled 3 holes (8, 12, 31 boundary edges; 57 new faces, 21 new
-    /// vertices), left 1 boundary of 412 edges open`; `no holes` for a closed mesh.
+    /// vertices), left 1 boundary of 412 edges open`; `no holes` for a closed mesh. More
+    /// than eight loops of a kind are given as a range: `filled 920 holes (5 to 26 boundary
+    /// edges, median 6; ...)`.
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         let mut parts = Vec::new();
         if !self.filled.is_empty() {
             parts.push(format!(
-                "filled {} ({} boundary edges; {}, {}; {} on a fitted surface)",
+                "filled {} ({}; {}, {}; {} on a fitted surface)",
                 plural(self.filled.len(), "hole", "holes"),
-                list(&self.filled),
+                counts(&self.filled, "boundary edges"),
                 plural(self.new_faces, "new face", "new faces"),
                 plural(self.new_vertices, "new vertex", "new vertices"),
                 self.on_surface,
@@ -74,25 +100,36 @@ impl fmt::Display for HoleReport {
             ));
         }
         if !self.open.is_empty() {
-            parts.push(format!(
-                "left {} of {} edges open",
-                plural(self.open.len(), "boundary", "boundaries"),
-                list(&self.open)
+            parts.push(loops_of(
+                format!("left {}", plural(self.open.len(), "boundary", "boundaries")),
+                &self.open,
+                "open",
+                " open",
             ));
         }
         if !self.openings.is_empty() {
-            parts.push(format!(
-                "left {} of {} edges open (a cap over {:.0}% of the surface)",
-                plural(self.openings.len(), "opening", "openings"),
-                list(&self.openings),
-                100.0 * super::MAX_CAP_SHARE
+            parts.push(loops_of(
+                format!(
+                    "left {}",
+                    plural(self.openings.len(), "opening", "openings")
+                ),
+                &self.openings,
+                &format!(
+                    "open (a cap over {:.0}% of the surface)",
+                    100.0 * super::MAX_CAP_SHARE
+                ),
+                &format!(
+                    " open, a cap over {:.0}% of the surface each",
+                    100.0 * super::MAX_CAP_SHARE
+                ),
             ));
         }
         if !self.skipped.is_empty() {
-            parts.push(format!(
-                "skipped {} of {} edges (ambiguous or degenerate)",
-                plural(self.skipped.len(), "loop", "loops"),
-                list(&self.skipped)
+            parts.push(loops_of(
+                format!("skipped {}", plural(self.skipped.len(), "loop", "loops")),
+                &self.skipped,
+                "(ambiguous or degenerate)",
+                ", ambiguous or degenerate",
             ));
         }
         if self.untraced_edges > 0 {

@@ -749,3 +749,39 @@ fn boundary_edge_test_agrees_with_the_topology() {
         assert_eq!(loops::has_boundary_edge(&m), want, "{name}");
     }
 }
+
+/// A scan's many holes make one short line: past eight loops of a kind, their range and
+/// median instead of every count.
+#[test]
+fn many_holes_are_reported_as_a_range() {
+    let few = HoleReport {
+        loops: 3,
+        filled: vec![12, 6, 31],
+        new_faces: 57,
+        new_vertices: 21,
+        ..Default::default()
+    };
+    assert_eq!(
+        few.to_string(),
+        "filled 3 holes (12, 6, 31 boundary edges; 57 new faces, 21 new vertices; 0 on a fitted surface)"
+    );
+    let mut filled: Vec<usize> = (0..920).map(|i| 6 + (i * 7) % 5).collect();
+    filled[17] = 26;
+    filled[400] = 5;
+    let many = HoleReport {
+        loops: 921,
+        filled,
+        open: vec![400],
+        skipped: vec![3; 9],
+        new_faces: 7255,
+        new_vertices: 1086,
+        on_surface: 920,
+        ..Default::default()
+    };
+    assert_eq!(
+        many.to_string(),
+        "filled 920 holes (5 to 26 boundary edges, median 8; 7255 new faces, 1086 new \
+         vertices; 920 on a fitted surface), left 1 boundary of 400 edges open, skipped 9 \
+         loops, ambiguous or degenerate (3 to 3 edges, median 3)"
+    );
+}
