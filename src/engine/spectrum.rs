@@ -45,6 +45,9 @@ pub fn spectrum(
         ));
     }
     let lap = laplacian_of(&m, laplacian, cloud_cfg).map_err(|e| e.to_string())?;
+    // The solve is most of the peak memory on a large mesh: the mesh is not needed in it.
+    let faces = m.faces.len();
+    drop(m);
     let params = EigenCfg {
         k,
         shift,
@@ -52,10 +55,10 @@ pub fn spectrum(
         ..EigenCfg::default()
     }
     .params();
-    let pairs = spectral::smallest_eigenpairs(&lap, &params).map_err(|e| e.to_string())?;
+    let pairs = spectral::smallest_eigenpairs_owned(lap, &params).map_err(|e| e.to_string())?;
     Ok(Spectrum {
         vertices: n,
-        faces: m.faces.len(),
+        faces,
         eigenvalues: pairs.values,
         notes,
     })

@@ -6,6 +6,7 @@ pub use super::lanczos::EARLY_EXIT_MIN_N;
 use super::lanczos::{lanczos_on, run_memory, run_step_bound, Analysis};
 use super::problem::{check_laplacian, check_null_space};
 use super::{dense, slicing, Laplacian, SpectralError};
+use std::borrow::Cow;
 
 pub use super::problem::{EigenParams, EigenPhases, EigenStats, Eigenpairs};
 
@@ -56,7 +57,8 @@ pub const DEFAULT_BLOCK: usize = 8;
 ///   one block solve (O(nnz(L)·b)) and one orthogonalisation (O(n·(k + m + b)·b)); a cycle
 ///   adds a dense EVD (O(m³)) and Ritz vectors (O(n·m²)). Memory: the factor plus
 ///   n·(k + 2m + 3b + 8) + (m + b)² values below 16k rows; from 16k rows, where the kept
-///   Ritz vectors are written over the basis, n·(k + m + 3b + 10) + (m + b)².
+///   Ritz vectors are written over the basis and locked and active columns together stay
+///   within t = min(max(⌊1.6k⌋, k + 4b, m), k + m), n·(t + 3b + 10) + (m + b)².
 /// - S slices: at most 4S + 9 numeric factorisations (inertia counts, nudged retries and
 ///   the slices' operators). If more than
 ///   2k + 8 eigenvalues ([`slicing::max_sliced_count`]) lie below the top shift, slicing
@@ -66,7 +68,7 @@ pub const DEFAULT_BLOCK: usize = 8;
 ///   steps of width 4; memory 2S factors plus Σ_i n·(c_i + 2m_i + 20) + (m_i + 4)² values.
 ///
 /// Peak memory past the symbolic analysis is [`memory_estimate`] (for k = 100 about
-/// 3.0 kB per vertex from 16k vertices, 6.0 kB below, plus 8 bytes per factor value for
+/// 2.5 kB per vertex from 16k vertices, 6.0 kB below, plus 8 bytes per factor value for
 /// one shift); where it exceeds 1 GiB
 /// and what Linux reports as available ([`fit_memory`]), the sliced path falls back to
 /// one shift, and if that does not fit either the solve stops with
@@ -81,16 +83,30 @@ pub fn smallest_eigenpairs(
     lap: &Laplacian,
     params: &EigenParams,
 ) -> Result<Eigenpairs, SpectralError> {
-    let n = check_laplacian(lap)?;
+    solve(Cow::Borrowed(lap), params)
+}
+
+/// [`smallest_eigenpairs`] of a Laplacian the caller no longer needs: from
+/// [`PREORDER_MIN_N`] rows it is freed as soon as its breadth-first copy exists, so the
+/// solve holds one copy of A instead of two (60 MB at 537k vertices).
+pub fn smallest_eigenpairs_owned(
+    lap: Laplacian,
+    params: &EigenParams,
+) -> Result<Eigenpairs, SpectralError> {
+    solve(Cow::Owned(lap), params)
+}
+
+fn solve(lap: Cow<'_, Laplacian>, params: &EigenParams) -> Result<Eigenpairs, SpectralError> {
+    let n = check_laplacian(&lap)?;
     params.validate(n)?;
-    check_null_space(lap, params.k)?;
+    check_null_space(&lap, params.k)?;
     if n < 200 || n <= 2 * params.k + 32 {
-        return dense::dense_eigenpairs(lap, params.k);
+        return dense::dense_eigenpairs(&lap, params.k);
     }
     if n >= PREORDER_MIN_N {
         return preordered(lap, params);
     }
-    in_given_order(lap, params)
+    in_given_order(&lap, params)
 }
 
 /// From this many rows on, the problem is solved in a breadth-first order of its graph.
@@ -108,7 +124,7 @@ pub const PREORDER_MIN_N: usize = super::lanczos::EARLY_EXIT_MIN_N;
 /// [`smallest_eigenpairs`] on A and B permuted to a breadth-first order of A's graph
 /// ([`super::ordering::breadth_first_order`]), the eigenvectors permuted back. Holds a
 /// second copy of the Laplacian while it runs.
-fn preordered(lap: &Laplacian, params: &EigenParams) -> Result<Eigenpairs, SpectralError> {
+fn preordered(lap: Cow<'_, Laplacian>, params: &EigenParams) -> Result<Eigenpairs, SpectralError> {
     let t0 = std::time::Instant::now();
     let n = lap.n();
     let a = &lap.stiffness;
@@ -119,6 +135,8 @@ fn preordered(lap: &Laplacian, params: &EigenParams) -> Result<Eigenpairs, Spect
         stiffness: sprs::transform_mat_papt(a.view(), perm.view()),
         mass,
     };
+    // A caller's own copy is freed here ([`smallest_eigenpairs_owned`]).
+    drop(lap);
     let seconds = t0.elapsed().as_secs_f64();
     let mut pairs = in_given_order(&permuted, params)?;
     drop(permuted);
@@ -272,14 +290,15 @@ pub const MEMORY_CHECK_MIN: u64 = 1 << 30;
 /// workspaces of n·b values) and n·(k + 2m + 3b + 8) + (m + b)² values, plus the n·k
 /// result; S slices hold up to 2S − 1 factors at once and their runs' workspaces for
 /// ⌈(2k + 8)/S⌉ pairs each. With k = 100 and a surface mesh's factor (~50–100 values per
-/// vertex) that is ~3.6 kB per vertex for one shift from 16k vertices (6.6 kB below).
+/// vertex) that is ~3.1 kB per vertex for one shift from 16k vertices (6.6 kB below).
 pub fn memory_estimate(n: usize, factor_entries: usize, k: usize, slices: usize) -> u64 {
     let values = if slices <= 1 {
-        factor_entries + 2 * n * DEFAULT_BLOCK + run_memory(n, k, DEFAULT_BLOCK) + n * k
+        factor_entries + 2 * n * DEFAULT_BLOCK + run_memory(n, k, DEFAULT_BLOCK, false) + n * k
     } else {
         let per = slicing::max_sliced_count(k).div_ceil(slices);
         (2 * slices - 1) * factor_entries
-            + slices * (2 * n * slicing::SLICE_BLOCK + run_memory(n, per, slicing::SLICE_BLOCK))
+            + slices
+                * (2 * n * slicing::SLICE_BLOCK + run_memory(n, per, slicing::SLICE_BLOCK, true))
             + n * k
     };
     8 * values as u64

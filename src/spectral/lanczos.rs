@@ -39,8 +39,14 @@ const BASIS_FACTOR: f64 = 2.5;
 /// restarts more often costs no more block steps (44 against 43–44 on 41k–655k-vertex
 /// meshes at k = 100) and less time and memory (`bench/README.md`, stop 30).
 const LARGE_BASIS_FACTOR: f64 = 1.3;
-/// From this many rows on, [`LARGE_BASIS_FACTOR`]; below it (the per-shape path of a
-/// build on the 5k–7k humans) every bit as before.
+/// Locked and active columns together of a one-shift run from [`LARGE_BASIS_MIN_N`] rows,
+/// as a multiple of k ([`total_columns`]). Late in a run most wanted pairs are locked and
+/// the few left need less room: capping the total there (160 columns instead of 240 at
+/// k = 100) takes a few more block steps (49–50 against 43–46 at 41k–537k) in about the
+/// same time, and a third less basis memory (bench/README.md, stop 31).
+const LARGE_TOTAL_FACTOR: f64 = 1.6;
+/// From this many rows on, [`LARGE_BASIS_FACTOR`] and [`LARGE_TOTAL_FACTOR`]; below it
+/// (the per-shape path of a build on the 5k–7k humans) every bit as before.
 pub const LARGE_BASIS_MIN_N: usize = EARLY_EXIT_MIN_N;
 /// At a thick restart, beyond the candidates, this fraction of the remaining room is kept.
 const KEEP_FACTOR: f64 = 0.4;
@@ -552,18 +558,34 @@ fn run_shape(n: usize, count: usize, block: usize) -> (usize, usize) {
     (b, m_max)
 }
 
+/// Locked plus active columns of a [`lanczos_run`] (the pending block comes on top): k +
+/// m_max, or from [`LARGE_BASIS_MIN_N`] rows for a run that is not an exact count
+/// max(⌊[`LARGE_TOTAL_FACTOR`]·k⌋, k + 4b, m_max), capped at k + m_max: there the active
+/// part shrinks as pairs lock, to m_max − (locked beyond the total − m_max).
+fn total_columns(n: usize, count: usize, b: usize, m_max: usize, exact: bool) -> usize {
+    let full = count + m_max;
+    if n < LARGE_BASIS_MIN_N || exact {
+        return full;
+    }
+    ((LARGE_TOTAL_FACTOR * count as f64) as usize)
+        .max(count + 4 * b)
+        .max(m_max)
+        .min(full)
+}
+
 /// Values (f64) one [`lanczos_run`] for `count` pairs holds besides its factor (basis,
 /// Ritz vectors, blocks, residual checks and the projected matrix; see
 /// [`smallest_eigenpairs`]): below [`RITZ_IN_PLACE_MIN_N`] rows n·(count + 2m + 3b + 8) +
-/// (m + b)² (an n × m buffer of Ritz vectors); from it n·(count + m + 3b + 10) + (m + b)²
-/// (the Ritz vectors written over the basis, [`ritz_in_place`]).
-pub(super) fn run_memory(n: usize, count: usize, block: usize) -> usize {
+/// (m + b)² (an n × m buffer of Ritz vectors); from it n·(t + 3b + 10) + (m + b)² with t
+/// the [`total_columns`] (k + m for an exact count; the Ritz vectors written over the
+/// basis, [`ritz_in_place`]).
+pub(super) fn run_memory(n: usize, count: usize, block: usize, exact: bool) -> usize {
     if n < 2 * count + 4 {
         return 0;
     }
     let (b, m_max) = run_shape(n, count, block);
     let columns = if n >= RITZ_IN_PLACE_MIN_N {
-        count + m_max + 3 * b + 10
+        total_columns(n, count, b, m_max, exact) + 3 * b + 10
     } else {
         count + 2 * m_max + 3 * b + 8
     };
@@ -613,7 +635,10 @@ pub(crate) fn lanczos_run(
     }
     let (b, m_max) = run_shape(n, k, block);
     let ld = m_max + b;
-    let cap = k + m_max + b;
+    let total = total_columns(n, k, b, m_max, target.exact);
+    // The active part's limit with nl locked columns: the total stays within `total`.
+    let m_lim = |nl: usize| m_max.min(total - nl);
+    let cap = total + b;
     let mut v = vec![0.0f64; n * cap];
     let mut h = vec![0.0f64; ld * ld];
     let mut wbuf = vec![0.0f64; n * b];
@@ -655,6 +680,7 @@ pub(crate) fn lanczos_run(
         early.new_cycle();
         clock = Instant::now();
         // Expand: apply C to the pending block, orthogonalise, append the next block.
+        let m_max = m_lim(nl);
         while ma + b <= m_max {
             let p0 = (nl + ma) * n;
             op.apply(&v[p0..p0 + b * n], &mut wbuf, b);

@@ -18,7 +18,10 @@ mod tall;
 #[doc(hidden)]
 pub use tall::subtract_basis_times;
 
-pub use eigen::{smallest_eigenpairs, EigenParams, EigenPhases, EigenStats, Eigenpairs};
+pub use eigen::{
+    smallest_eigenpairs, smallest_eigenpairs_owned, EigenParams, EigenPhases, EigenStats,
+    Eigenpairs,
+};
 pub use laplacian::{cotangent_laplacian, Laplacian};
 pub use robust::{
     cloud_cotangent_laplacian, point_cloud_laplacian, robust_laplacian, DEFAULT_MOLLIFY_FACTOR,

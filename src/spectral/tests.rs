@@ -1456,9 +1456,11 @@ fn memory_check_refuses_or_falls_back_to_one_shift() {
     let (n, entries, k) = (1_000_000usize, 80_000_000usize, 100usize);
     let one = eigen::memory_estimate(n, entries, k, 1);
     let three = eigen::memory_estimate(n, entries, k, 3);
-    // The one-shift bound: factor, two solve workspaces, locked vectors and an active basis
-    // of 1.3k (from 16k rows; the Ritz vectors are written over it), result.
-    assert!(one >= 8 * (entries + n * (k + 130) + n * k) as u64, "{one}");
+    // The one-shift bound: factor, two solve workspaces, locked and active columns within
+    // 1.6k from 16k rows (the Ritz vectors are written over them), result; no more than
+    // the same with the 1.3k active basis beside all k locked columns.
+    assert!(one >= 8 * (entries + n * 160 + n * k) as u64, "{one}");
+    assert!(one < 8 * (entries + n * (k + 130) + n * k) as u64, "{one}");
     // Below RITZ_IN_PLACE_MIN_N rows all kept Ritz vectors have a buffer of their own.
     let small = lanczos::RITZ_IN_PLACE_MIN_N - 1;
     let below = eigen::memory_estimate(small, 80 * small, k, 1);
@@ -1675,6 +1677,55 @@ fn one_shift_proof_accepts_a_multiplicity_cut_by_k() {
         eigen::prove_one_shift(&an, &v, None),
         Err(SpectralError::InertiaMismatch { .. })
     ));
+}
+
+/// From 16k rows a one-shift run keeps its locked and active columns within 1.6k, so
+/// late in the run, with most pairs locked, the active part is small: k = 100 on the
+/// 40,962-vertex icosphere still gives 0 and l(l + 1) with multiplicity 2l + 1 for
+/// l = 1..9 (within 1%, the discretisation), every pair verified, in far fewer block steps
+/// than the bound.
+#[test]
+fn large_one_shift_run_with_capped_columns_finds_the_sphere_spectrum() {
+    let lap = cotangent_laplacian(&icosphere(6)).unwrap();
+    assert!(lap.n() >= lanczos::LARGE_BASIS_MIN_N);
+    let params = EigenParams {
+        slices: 1,
+        ..EigenParams::new(100)
+    };
+    let e = smallest_eigenpairs(&lap, &params).unwrap();
+    assert_eq!(e.k(), 100);
+    assert!(e.values[0].abs() < 1e-8, "λ0 = {:e}", e.values[0]);
+    let mut j = 1;
+    for l in 1..=9usize {
+        let exact = (l * (l + 1)) as f64;
+        for _ in 0..2 * l + 1 {
+            let v = e.values[j];
+            assert!(
+                (v - exact).abs() < 0.01 * exact,
+                "λ{j} = {v}, expected ≈ {exact}"
+            );
+            j += 1;
+        }
+    }
+    check_pairs(&lap, &e, params.tol);
+    assert!(
+        e.stats.iterations < 100,
+        "{} block steps",
+        e.stats.iterations
+    );
+}
+
+/// Giving the Laplacian up (it is freed once its breadth-first copy exists) changes no
+/// bit of the result.
+#[test]
+fn an_owned_laplacian_gives_the_borrowed_result() {
+    let lap = cotangent_laplacian(&icosphere(6)).unwrap();
+    assert!(lap.n() >= eigen::PREORDER_MIN_N);
+    let params = EigenParams::new(12);
+    let borrowed = smallest_eigenpairs(&lap, &params).unwrap();
+    let owned = smallest_eigenpairs_owned(lap, &params).unwrap();
+    assert_eq!(borrowed.values, owned.values);
+    assert_eq!(borrowed.vectors, owned.vectors);
 }
 
 #[test]
