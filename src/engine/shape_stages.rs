@@ -399,7 +399,7 @@ pub fn unit_area_eigenpairs(
         stiffness: lap.stiffness.clone(),
         mass: lap.mass.iter().map(|&m| m / area).collect(),
     };
-    Ok((spectral::smallest_eigenpairs(&unit, params)?, area))
+    Ok((spectral::smallest_eigenpairs_owned(unit, params)?, area))
 }
 
 /// The stage name of a point descriptor.
