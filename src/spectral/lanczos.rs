@@ -41,10 +41,11 @@ const BASIS_FACTOR: f64 = 2.5;
 const LARGE_BASIS_FACTOR: f64 = 1.3;
 /// Locked and active columns together of a one-shift run from [`LARGE_BASIS_MIN_N`] rows,
 /// as a multiple of k ([`total_columns`]). Late in a run most wanted pairs are locked and
-/// the few left need less room: capping the total there (160 columns instead of 240 at
-/// k = 100) takes a few more block steps (49–50 against 43–46 at 41k–537k) in about the
-/// same time, and a third less basis memory (bench/README.md, stop 31).
-const LARGE_TOTAL_FACTOR: f64 = 1.6;
+/// the few left need less room: capping the total there (150 columns instead of 240 at
+/// k = 100) takes a few more block steps (49–52 against 43–46 at 41k–164k) in about the
+/// same time, each orthogonalising against fewer columns, and 40% less basis memory
+/// (537k vertices: peak RSS 1.77 → 1.49 GB; 1.4 took 58 steps, bench/README.md, stop 31).
+const LARGE_TOTAL_FACTOR: f64 = 1.5;
 /// From this many rows on, [`LARGE_BASIS_FACTOR`] and [`LARGE_TOTAL_FACTOR`]; below it
 /// (the per-shape path of a build on the 5k–7k humans) every bit as before.
 pub const LARGE_BASIS_MIN_N: usize = EARLY_EXIT_MIN_N;

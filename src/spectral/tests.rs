@@ -1457,9 +1457,9 @@ fn memory_check_refuses_or_falls_back_to_one_shift() {
     let one = eigen::memory_estimate(n, entries, k, 1);
     let three = eigen::memory_estimate(n, entries, k, 3);
     // The one-shift bound: factor, two solve workspaces, locked and active columns within
-    // 1.6k from 16k rows (the Ritz vectors are written over them), result; no more than
+    // 1.5k from 16k rows (the Ritz vectors are written over them), result; no more than
     // the same with the 1.3k active basis beside all k locked columns.
-    assert!(one >= 8 * (entries + n * 160 + n * k) as u64, "{one}");
+    assert!(one >= 8 * (entries + n * 150 + n * k) as u64, "{one}");
     assert!(one < 8 * (entries + n * (k + 130) + n * k) as u64, "{one}");
     // Below RITZ_IN_PLACE_MIN_N rows all kept Ritz vectors have a buffer of their own.
     let small = lanczos::RITZ_IN_PLACE_MIN_N - 1;
@@ -1679,7 +1679,7 @@ fn one_shift_proof_accepts_a_multiplicity_cut_by_k() {
     ));
 }
 
-/// From 16k rows a one-shift run keeps its locked and active columns within 1.6k, so
+/// From 16k rows a one-shift run keeps its locked and active columns within 1.5k, so
 /// late in the run, with most pairs locked, the active part is small: k = 100 on the
 /// 40,962-vertex icosphere still gives 0 and l(l + 1) with multiplicity 2l + 1 for
 /// l = 1..9 (within 1%, the discretisation), every pair verified, in far fewer block steps
