@@ -304,10 +304,15 @@ fn laplacian_rejects_bad_meshes() {
 /// The unit sphere's first 49 eigenvalues: 0, then l(l+1) with multiplicity 2l+1 for
 /// l = 1..6, each within 1% (the icosphere(5) discretisation error).
 fn assert_unit_sphere_pattern(e: &Eigenpairs) {
-    assert_eq!(e.k(), 49);
+    assert_sphere_pattern_to(e, 6);
+}
+
+/// The same for l = 1..`lmax`: (lmax + 1)² eigenvalues.
+fn assert_sphere_pattern_to(e: &Eigenpairs, lmax: usize) {
+    assert_eq!(e.k(), (lmax + 1) * (lmax + 1));
     assert!(e.values[0].abs() < 1e-8, "λ0 = {:e}", e.values[0]);
     let mut j = 1;
-    for l in 1..=6usize {
+    for l in 1..=lmax {
         let exact = (l * (l + 1)) as f64;
         for _ in 0..2 * l + 1 {
             let v = e.values[j];
@@ -1693,20 +1698,7 @@ fn large_one_shift_run_with_capped_columns_finds_the_sphere_spectrum() {
         ..EigenParams::new(100)
     };
     let e = smallest_eigenpairs(&lap, &params).unwrap();
-    assert_eq!(e.k(), 100);
-    assert!(e.values[0].abs() < 1e-8, "λ0 = {:e}", e.values[0]);
-    let mut j = 1;
-    for l in 1..=9usize {
-        let exact = (l * (l + 1)) as f64;
-        for _ in 0..2 * l + 1 {
-            let v = e.values[j];
-            assert!(
-                (v - exact).abs() < 0.01 * exact,
-                "λ{j} = {v}, expected ≈ {exact}"
-            );
-            j += 1;
-        }
-    }
+    assert_sphere_pattern_to(&e, 9);
     check_pairs(&lap, &e, params.tol);
     assert!(
         e.stats.iterations < 100,
