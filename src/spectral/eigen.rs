@@ -57,8 +57,9 @@ pub const DEFAULT_BLOCK: usize = 8;
 ///   one block solve (O(nnz(L)·b)) and one orthogonalisation (O(n·(k + m + b)·b)); a cycle
 ///   adds a dense EVD (O(m³)) and Ritz vectors (O(n·m²)). Memory: the factor plus
 ///   n·(k + 2m + 3b + 8) + (m + b)² values below 16k rows; from 16k rows, where the kept
-///   Ritz vectors are written over the basis and locked and active columns together stay
-///   within t = min(max(⌊1.5k⌋, k + 4b, m), k + m), n·(t + 3b + 10) + (m + b)².
+///   Ritz vectors are written over the basis, n·(t + 3b + 10) + (m + b)² with t = k + m
+///   (from 2¹⁸ rows, where locked and active columns together stay within it,
+///   t = min(max(⌊1.5k⌋, k + 4b, m), k + m)).
 /// - S slices: at most 4S + 9 numeric factorisations (inertia counts, nudged retries and
 ///   the slices' operators). If more than
 ///   2k + 8 eigenvalues ([`slicing::max_sliced_count`]) lie below the top shift, slicing
@@ -68,8 +69,8 @@ pub const DEFAULT_BLOCK: usize = 8;
 ///   steps of width 4; memory 2S factors plus Σ_i n·(c_i + 2m_i + 20) + (m_i + 4)² values.
 ///
 /// Peak memory past the symbolic analysis is [`memory_estimate`] (for k = 100 about
-/// 2.4 kB per vertex from 16k vertices, 6.0 kB below, plus 8 bytes per factor value for
-/// one shift); where it exceeds 1 GiB
+/// 3.0 kB per vertex from 16k vertices, 2.4 kB from 2¹⁸, 6.0 kB below 16k, plus 8 bytes
+/// per factor value for one shift); where it exceeds 1 GiB
 /// and what Linux reports as available ([`fit_memory`]), the sliced path falls back to
 /// one shift, and if that does not fit either the solve stops with
 /// [`SpectralError::OutOfMemory`] before any numeric factorisation.
@@ -123,7 +124,7 @@ pub const PREORDER_MIN_N: usize = super::lanczos::EARLY_EXIT_MIN_N;
 
 /// [`smallest_eigenpairs`] on A and B permuted to a breadth-first order of A's graph
 /// ([`super::ordering::breadth_first_order`]), the eigenvectors permuted back. Holds a
-/// second copy of the Laplacian while it runs.
+/// second copy of the Laplacian while it runs, unless the caller gave its own up.
 fn preordered(lap: Cow<'_, Laplacian>, params: &EigenParams) -> Result<Eigenpairs, SpectralError> {
     let t0 = std::time::Instant::now();
     let n = lap.n();
@@ -290,7 +291,8 @@ pub const MEMORY_CHECK_MIN: u64 = 1 << 30;
 /// workspaces of n·b values) and n·(k + 2m + 3b + 8) + (m + b)² values, plus the n·k
 /// result; S slices hold up to 2S − 1 factors at once and their runs' workspaces for
 /// ⌈(2k + 8)/S⌉ pairs each. With k = 100 and a surface mesh's factor (~50–100 values per
-/// vertex) that is ~3.0 kB per vertex for one shift from 16k vertices (6.6 kB below).
+/// vertex) that is ~3.6 kB per vertex for one shift from 16k vertices, ~3.0 kB from 2¹⁸
+/// (6.6 kB below 16k).
 pub fn memory_estimate(n: usize, factor_entries: usize, k: usize, slices: usize) -> u64 {
     let values = if slices <= 1 {
         factor_entries + 2 * n * DEFAULT_BLOCK + run_memory(n, k, DEFAULT_BLOCK, false) + n * k

@@ -39,15 +39,18 @@ const BASIS_FACTOR: f64 = 2.5;
 /// restarts more often costs no more block steps (44 against 43–44 on 41k–655k-vertex
 /// meshes at k = 100) and less time and memory (`bench/README.md`, stop 30).
 const LARGE_BASIS_FACTOR: f64 = 1.3;
-/// Locked and active columns together of a one-shift run from [`LARGE_BASIS_MIN_N`] rows,
+/// Locked and active columns together of a one-shift run from [`LARGE_TOTAL_MIN_N`] rows,
 /// as a multiple of k ([`total_columns`]). Late in a run most wanted pairs are locked and
-/// the few left need less room: capping the total there (150 columns instead of 240 at
-/// k = 100) takes a few more block steps (49–52 against 43–46 at 41k–164k) in about the
-/// same time, each orthogonalising against fewer columns, and 40% less basis memory
-/// (537k vertices: peak RSS 1.77 → 1.49 GB; 1.4 took 58 steps, bench/README.md, stop 31).
+/// the few left need less room. The basis is most of the memory at scan sizes: 150
+/// columns instead of 240 at k = 100 take 537k vertices from 1.77 to 1.49 GB peak RSS, for
+/// more, shorter cycles (52 block steps against 45, 10–20% more solver time; 1.4 took 58
+/// steps at 164k, 1.8 and 2.0 45 against 43; bench/README.md, stop 31).
 const LARGE_TOTAL_FACTOR: f64 = 1.5;
-/// From this many rows on, [`LARGE_BASIS_FACTOR`] and [`LARGE_TOTAL_FACTOR`]; below it
-/// (the per-shape path of a build on the 5k–7k humans) every bit as before.
+/// From this many rows on, [`LARGE_TOTAL_FACTOR`]: where the uncapped basis would pass
+/// ~0.5 GB (k = 100) memory is the constraint; below it the faster, uncapped run.
+pub const LARGE_TOTAL_MIN_N: usize = 1 << 18;
+/// From this many rows on, [`LARGE_BASIS_FACTOR`]; below it (the per-shape path of a
+/// build on the 5k–7k humans) every bit as before.
 pub const LARGE_BASIS_MIN_N: usize = EARLY_EXIT_MIN_N;
 /// At a thick restart, beyond the candidates, this fraction of the remaining room is kept.
 const KEEP_FACTOR: f64 = 0.4;
@@ -560,12 +563,12 @@ fn run_shape(n: usize, count: usize, block: usize) -> (usize, usize) {
 }
 
 /// Locked plus active columns of a [`lanczos_run`] (the pending block comes on top): k +
-/// m_max, or from [`LARGE_BASIS_MIN_N`] rows for a run that is not an exact count
+/// m_max, or from [`LARGE_TOTAL_MIN_N`] rows for a run that is not an exact count
 /// max(⌊[`LARGE_TOTAL_FACTOR`]·k⌋, k + 4b, m_max), capped at k + m_max: there the active
 /// part shrinks as pairs lock, to m_max − (locked beyond the total − m_max).
 fn total_columns(n: usize, count: usize, b: usize, m_max: usize, exact: bool) -> usize {
     let full = count + m_max;
-    if n < LARGE_BASIS_MIN_N || exact {
+    if n < LARGE_TOTAL_MIN_N || exact {
         return full;
     }
     ((LARGE_TOTAL_FACTOR * count as f64) as usize)

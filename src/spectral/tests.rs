@@ -1684,13 +1684,11 @@ fn one_shift_proof_accepts_a_multiplicity_cut_by_k() {
     ));
 }
 
-/// From 16k rows a one-shift run keeps its locked and active columns within 1.5k, so
-/// late in the run, with most pairs locked, the active part is small: k = 100 on the
-/// 40,962-vertex icosphere still gives 0 and l(l + 1) with multiplicity 2l + 1 for
-/// l = 1..9 (within 1%, the discretisation), every pair verified, in far fewer block steps
-/// than the bound.
+/// k = 100 on the 40,962-vertex icosphere through the large one-shift path (early exit,
+/// in-place Ritz vectors, the 1.3k active basis, the inertia proof): 0 and l(l + 1) with
+/// multiplicity 2l + 1 for l = 1..9 within 1% (the discretisation), every pair verified.
 #[test]
-fn large_one_shift_run_with_capped_columns_finds_the_sphere_spectrum() {
+fn large_one_shift_run_finds_the_sphere_spectrum() {
     let lap = cotangent_laplacian(&icosphere(6)).unwrap();
     assert!(lap.n() >= lanczos::LARGE_BASIS_MIN_N);
     let params = EigenParams {
@@ -1705,6 +1703,35 @@ fn large_one_shift_run_with_capped_columns_finds_the_sphere_spectrum() {
         "{} block steps",
         e.stats.iterations
     );
+}
+
+/// From 2¹⁸ rows a one-shift run keeps its locked and active columns within 1.5k, so
+/// late in the run, with most pairs locked, the active part is small: the 263,169-vertex
+/// unit square still gives the Neumann spectrum π²(i² + j²) for its 20 smallest pairs,
+/// every pair verified.
+#[test]
+fn capped_basis_run_finds_the_square_spectrum() {
+    let lap = cotangent_laplacian(&grid_square(512, 512)).unwrap();
+    assert!(lap.n() >= lanczos::LARGE_TOTAL_MIN_N);
+    let params = EigenParams {
+        slices: 1,
+        ..EigenParams::new(20)
+    };
+    let e = smallest_eigenpairs(&lap, &params).unwrap();
+    let mut exact: Vec<f64> = (0..6)
+        .flat_map(|i| (0..6).map(move |j| PI * PI * (i * i + j * j) as f64))
+        .collect();
+    exact.sort_by(f64::total_cmp);
+    assert!(e.values[0].abs() < 1e-8);
+    for j in 1..20 {
+        assert!(
+            rel_close(e.values[j], exact[j], 1e-3, 0.0),
+            "λ{j} = {} vs {}",
+            e.values[j],
+            exact[j]
+        );
+    }
+    check_pairs(&lap, &e, params.tol);
 }
 
 /// Giving the Laplacian up (it is freed once its breadth-first copy exists) changes no
