@@ -336,16 +336,22 @@ fn unit_sphere_spectrum() {
     assert!(e.stats.iterations > 0 && e.stats.operator_applications >= e.stats.iterations);
 }
 
+/// The Neumann spectrum of the unit square, π²(m² + n²) for m, n < 6, ascending: its 33
+/// values below 36π² (where m or n = 6 would start) are the spectrum's first 33.
+fn unit_square_neumann_eigenvalues() -> Vec<f64> {
+    let mut exact: Vec<f64> = (0..6)
+        .flat_map(|m| (0..6).map(move |n| PI * PI * (m * m + n * n) as f64))
+        .collect();
+    exact.sort_by(f64::total_cmp);
+    exact
+}
+
 #[test]
 fn unit_square_neumann_spectrum() {
     let lap = cotangent_laplacian(&grid_square(60, 60)).unwrap();
     let params = EigenParams::new(12);
     let e = smallest_eigenpairs(&lap, &params).unwrap();
-    // π²(m² + n²), m, n ≥ 0, ascending.
-    let mut exact: Vec<f64> = (0..6)
-        .flat_map(|m| (0..6).map(move |n| PI * PI * (m * m + n * n) as f64))
-        .collect();
-    exact.sort_by(f64::total_cmp);
+    let exact = unit_square_neumann_eigenvalues();
     assert!(e.values[0].abs() < 1e-8);
     for j in 1..12 {
         assert!(
@@ -1718,10 +1724,7 @@ fn capped_basis_run_finds_the_square_spectrum() {
         ..EigenParams::new(20)
     };
     let e = smallest_eigenpairs(&lap, &params).unwrap();
-    let mut exact: Vec<f64> = (0..6)
-        .flat_map(|i| (0..6).map(move |j| PI * PI * (i * i + j * j) as f64))
-        .collect();
-    exact.sort_by(f64::total_cmp);
+    let exact = unit_square_neumann_eigenvalues();
     assert!(e.values[0].abs() < 1e-8);
     for j in 1..20 {
         assert!(
