@@ -683,8 +683,10 @@ pub(crate) fn lanczos_run(
         let nl = locked.len();
         early.new_cycle();
         clock = Instant::now();
-        // Expand: apply C to the pending block, orthogonalise, append the next block.
+        // This cycle's active limit (below m_max once the total binds): the expansion, the
+        // early test and the restart's `keep` below all use it.
         let m_max = m_lim(nl);
+        // Expand: apply C to the pending block, orthogonalise, append the next block.
         while ma + b <= m_max {
             let p0 = (nl + ma) * n;
             op.apply(&v[p0..p0 + b * n], &mut wbuf, b);

@@ -99,40 +99,38 @@ pub fn cotangent_laplacian(mesh: &Mesh) -> Result<Laplacian, SpectralError> {
 /// its column's off-diagonal sum, and checks that every entry and mass is finite.
 pub(super) fn assemble(
     n: usize,
-    mut triplets: Vec<(usize, usize, f64)>,
+    triplets: Vec<(usize, usize, f64)>,
+    mass: Vec<f64>,
+) -> Result<Laplacian, SpectralError> {
+    assemble_from(n, || triplets.iter().copied(), mass)
+}
+
+/// [`assemble`] from a source of triplets read twice (a counting pass, then the fill), so
+/// that a caller with many of them (the robust Laplacian's cover) need not hold them all.
+pub(super) fn assemble_from<I: Iterator<Item = (usize, usize, f64)>>(
+    n: usize,
+    triplets: impl Fn() -> I,
     mass: Vec<f64>,
 ) -> Result<Laplacian, SpectralError> {
     // The triplets in the order of a stable sort by (column, row), duplicates in their
     // given order (the order their sums below run in): bucketed by column (stable), then
     // each column's few entries sorted by row (stable). The same order as one stable sort
     // of all of them, in O(n + T) instead of O(T log T).
-    triplets.retain(|&(c, _, _)| c < n);
+    let triplets = || triplets().filter(|&(c, _, _)| c < n);
     let mut first = vec![0usize; n + 1];
-    for &(c, _, _) in &triplets {
+    for (c, _, _) in triplets() {
         first[c + 1] += 1;
     }
     for c in 0..n {
         first[c + 1] += first[c];
     }
     let mut fill = first.clone();
-    let mut by_col = vec![(0usize, 0.0f64); triplets.len()];
-    for &(c, r, v) in &triplets {
+    let mut by_col = vec![(0usize, 0.0f64); first[n]];
+    for (c, r, v) in triplets() {
         by_col[fill[c]] = (r, v);
         fill[c] += 1;
     }
-    drop(triplets);
     drop(fill);
-    assemble_columns(n, &first, by_col, mass)
-}
-
-/// [`assemble`] from triplets already bucketed by column: `by_col[first[c]..first[c + 1]]`
-/// holds column c's (row, value) pairs in the order their duplicates are summed.
-pub(super) fn assemble_columns(
-    n: usize,
-    first: &[usize],
-    mut by_col: Vec<(usize, f64)>,
-    mass: Vec<f64>,
-) -> Result<Laplacian, SpectralError> {
     let mut indptr = Vec::with_capacity(n + 1);
     let mut indices = Vec::with_capacity(by_col.len() / 2 + n);
     let mut data = Vec::with_capacity(by_col.len() / 2 + n);

@@ -1,7 +1,7 @@
 //! The robust ("tufted") Laplacian of Sharp & Crane, "A Laplacian for Nonmanifold Triangle
 //! Meshes" (SGP 2020), as computed by geometry-central's `buildTuftedLaplacian` and the PyPI
 //! package `robust-laplacian` (`mesh_laplacian(verts, faces, mollify_factor)`).
-use super::laplacian::assemble_columns;
+use super::laplacian::assemble_from;
 use super::{Laplacian, SpectralError};
 use crate::mesh::Mesh;
 use crate::vec3::{cross, dot, norm, sub, unit_recip};
@@ -602,27 +602,16 @@ impl TuftedCover {
                 (tail, head, -0.5 * weight)
             })
             .collect();
-        // Each edge gives (column head, row tail) then (column tail, row head), bucketed by
-        // column in edge order: the order `laplacian::assemble` puts such triplets in.
-        let mut first = vec![0usize; n + 1];
-        for &(tail, head, _) in weights.iter().filter(|w| w.0 != w.1) {
-            first[ix(head) + 1] += 1;
-            first[ix(tail) + 1] += 1;
-        }
-        for c in 0..n {
-            first[c + 1] += first[c];
-        }
-        let mut fill = first.clone();
-        let mut by_col = vec![(0usize, 0.0f64); first[n]];
-        for &(tail, head, w) in weights.iter().filter(|w| w.0 != w.1) {
-            let (tail, head) = (ix(tail), ix(head));
-            by_col[fill[head]] = (tail, w);
-            fill[head] += 1;
-            by_col[fill[tail]] = (head, w);
-            fill[tail] += 1;
-        }
-        drop(fill);
-        drop(weights);
+        // Each edge gives (column head, row tail) then (column tail, row head), in edge order.
+        let triplets = || {
+            weights
+                .iter()
+                .filter(|w| w.0 != w.1)
+                .flat_map(|&(tail, head, w)| {
+                    let (tail, head) = (ix(tail), ix(head));
+                    [(head, tail, w), (tail, head, w)]
+                })
+        };
         let mut mass = vec![0.0f64; n];
         for (f, &a) in self.area.iter().enumerate() {
             let h0 = ix(self.face_he[f]);
@@ -638,7 +627,7 @@ impl TuftedCover {
 
         // Duplicates (several cover edges between one vertex pair) are summed in edge order,
         // the same for (i, j) and (j, i), so A is bitwise symmetric.
-        let lap = assemble_columns(n, &first, by_col, mass)?;
+        let lap = assemble_from(n, triplets, mass)?;
         if let Some(vertex) = lap.mass.iter().position(|&m| m <= 0.0) {
             return Err(SpectralError::ZeroMass { vertex });
         }

@@ -2,13 +2,13 @@
 //! slices [σ_i, σ_{i+1}), each solved by shift-invert Lanczos at a shift inside it
 //! (Cholesky below 0 for the bottom slice, LDLᵀ at the midpoint for the others).
 //!
-//! Why: one shift below the spectrum needs a basis of ~2.5k vectors (1.3k from 16k rows), and orthogonalising
-//! against it costs O(n·k²) per restart cycle. S slices of k/S pairs each need smaller
-//! bases and run in parallel. Each slice pays two factorisations and a Krylov space of
-//! its own, so slicing saves CPU where the factor is small next to k (27% on the 5k
-//! humans at k = 100) and costs CPU where it is large (`eigen::auto_slices` has the
-//! figures); it also gives parallelism inside one mesh, deterministically, and a proof of
-//! completeness where the single shift relies on its cluster test.
+//! Why: one shift below the spectrum needs a basis of ~2.5k vectors (1.3k from 16k rows),
+//! and orthogonalising against it costs O(n·k²) per restart cycle. S slices of k/S pairs
+//! each need smaller bases and run in parallel. Each slice pays two factorisations and a
+//! Krylov space of its own, so slicing saves CPU where the factor is small next to k (27%
+//! on the 5k humans at k = 100) and costs CPU where it is large (`eigen::auto_slices` has
+//! the figures); it also gives parallelism inside one mesh, deterministically, and a proof
+//! of completeness where the single shift relies on its cluster test.
 //!
 //! Proof that nothing is missed: by Sylvester's law of inertia, the LDLᵀ factor of
 //! K = A − σB has as many negative pivots N(σ) as there are eigenvalues below σ. Slice i
