@@ -53,7 +53,7 @@ fn stars_of(pts: &[[f64; 3]], nk: usize) -> Result<Laplacian, String> {
     let nb = cloud::k_nearest(pts, nk).map_err(|e| e.to_string())?;
     let normals = cloud::local::pca_normals_of_nearest(pts, &nb, q.min(nk));
     let stars = cloud::delaunay::delaunay_stars(pts, &nb, &normals);
-    star_laplacian_on(pts, &stars).map_err(|e| e.to_string())
+    star_laplacian_on(pts, &stars, &normals).map_err(|e| e.to_string())
 }
 
 /// Each point's share of the mesh's area: the part of 2·10⁶ area-uniform samples of `m`

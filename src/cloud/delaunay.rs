@@ -158,9 +158,10 @@ pub fn delaunay_star(points: &[[f64; 3]], i: usize, of: &[u32], n: [f64; 3]) -> 
 /// logarithmic map). Plain projection foreshortens neighbours where the surface curves
 /// away, so farther ones than the surface's own ring enter the star (λ1..λ99 of the humans
 /// at 5,000 points: median error 8.2% projected, 7.2% radial). Both star paths use this
-/// one expression, so they see bit-identical coordinates.
+/// one expression, so they see bit-identical coordinates, and the star operator's weights
+/// (`spectral::star_laplacian`) are taken in the same chart.
 #[inline]
-fn project(points: &[[f64; 3]], c: [f64; 3], bx: [f64; 3], by: [f64; 3], j: u32) -> (f64, f64) {
+pub fn project(points: &[[f64; 3]], c: [f64; 3], bx: [f64; 3], by: [f64; 3], j: u32) -> (f64, f64) {
     let v = sub(points[j as usize], c);
     let (x, y) = (dot(bx, v), dot(by, v));
     let r2 = x * x + y * y;

@@ -2,8 +2,10 @@
 //! star in the exact Delaunay triangulation of its neighbours in its tangent plane gives
 //! the cotangent weights of its own spokes, and the two ends of a spoke average them.
 use super::{Laplacian, SpectralError};
+use crate::cloud::delaunay::project;
+use crate::cloud::local::tangent_basis;
 use crate::cloud::{self, CloudError};
-use crate::vec3::{cross, dot, norm, sub};
+use crate::vec3::{cross, norm, sub};
 use rayon::prelude::*;
 use sprs::TriMat;
 
@@ -15,22 +17,28 @@ use sprs::TriMat;
 /// ([`cloud::delaunay::sheet_of`]) placed in i's tangent plane at their 3D distances
 /// ([`cloud::delaunay::delaunay_stars`]):
 ///
-/// - wᵢⱼ = max(0, ½ Σ cot θ) over the triangles of Sᵢ on the spoke ij, θ the 3D angle
-///   opposite the spoke (the cotangent formula, PAPER.md eq. 1, on i's own ring);
+/// - wᵢⱼ = max(0, ½ Σ cot θ) over the triangles of Sᵢ on the spoke ij, θ the angle
+///   opposite the spoke in i's chart, the tangent plane where Sᵢ is Delaunay (the
+///   cotangent formula, PAPER.md eq. 1, on i's own ring). The Delaunay property makes the
+///   sum non-negative on every spoke between two triangles; only a rim spoke of an open
+///   star can be clamped. The 3D angles of the same triangles need the clamp on obtuse
+///   pairs, which removes stiffness (the clamped cotangent Laplacian of the humans' own
+///   meshes loses 0.07 of no-learning NN against their intrinsic Delaunay one), and put
+///   λ1..λ30 of 5,000-point humans 1.62% from the meshes' against 1.44% in the chart;
 /// - Aᵢⱼ = −½ (wᵢⱼ + wⱼᵢ) for i ≠ j, Aᵢᵢ = −Σⱼ Aᵢⱼ;
 /// - Bᵢᵢ = Σ |t| / 9 over the triangles t ∋ i of all stars (each surface triangle is in
 ///   the stars of its three corners, and gives a third of its area to each); see
 ///   [`star_laplacian_cells`] for a mass closer to the surface's.
 ///
-/// On a mesh whose every vertex ring is its neighbours' Delaunay ring this is the
-/// cotangent Laplacian. Unlike Sharp & Crane's operator it takes no intrinsic Delaunay
+/// On a flat cloud this is the cotangent Laplacian of its Delaunay triangulation. Unlike Sharp & Crane's operator it takes no intrinsic Delaunay
 /// flips on the union of stars: on a cloud those flips join triangles of different stars
 /// that overlap, which lowers the Dirichlet energy below the surface's (every λ of a random
 /// unit-sphere cloud comes out 5% low). The weights are non-negative, so A is positive
 /// semi-definite by construction.
 pub fn star_laplacian(points: &[[f64; 3]], neighbours: usize) -> Result<Laplacian, SpectralError> {
-    let stars = stars_of(points, neighbours)?.stars;
-    star_laplacian_on(points, &stars)
+    let parts = stars_of(points, neighbours)?;
+    let normals = parts.order.scatter(&parts.normals);
+    star_laplacian_on(points, &parts.stars, &normals)
 }
 
 /// What [`star_laplacian`] computes from the points: the neighbours, normals and stars, in
@@ -88,9 +96,10 @@ pub fn star_laplacian_cells(
         stars,
     } = stars_of(points, neighbours)?;
     let cells = order.scatter(&cloud::cells::cell_areas(&local, &nb, &normals));
-    // As in `star_laplacian`: the neighbourhoods go before the matrix is assembled.
-    drop((order, local, nb, normals));
-    let mut lap = star_laplacian_on(points, &stars)?;
+    let normals = order.scatter(&normals);
+    // The neighbourhoods go before the matrix is assembled.
+    drop((order, local, nb));
+    let mut lap = star_laplacian_on(points, &stars, &normals)?;
     lap.mass = cells;
     // The stars' checks (no surface, a point in no star) hold; a cell is positive unless
     // its point coincides with a neighbour, which the cleaning merges.
@@ -118,16 +127,17 @@ pub fn star_normals(points: &[[f64; 3]], nb: &cloud::Neighbourhoods) -> Vec<[f64
 }
 
 /// [`star_laplacian`] on given stars: `stars.of(i)` are the triangles (i, a, b) of point
-/// i's star.
+/// i's star, Delaunay in the chart of its normal `normals[i]` ([`cloud::delaunay::project`]).
 pub fn star_laplacian_on(
     points: &[[f64; 3]],
     stars: &cloud::Stars,
+    normals: &[[f64; 3]],
 ) -> Result<Laplacian, SpectralError> {
     let n = points.len();
     let spokes: Vec<Vec<(u32, f64)>> = (0..n)
         .into_par_iter()
         .with_min_len(256)
-        .map(|i| spoke_weights(points, stars.of(i)))
+        .map(|i| spoke_weights(points, stars.of(i), normals[i]))
         .collect();
     let mut mass = vec![0.0; n];
     for t in &stars.tris {
@@ -171,18 +181,24 @@ pub fn star_laplacian_on(
     Ok(Laplacian { stiffness, mass })
 }
 
-/// The clamped cotangent weight of each spoke of one star (i, a, b)…, by neighbour index.
-fn spoke_weights(points: &[[f64; 3]], star: &[[u32; 3]]) -> Vec<(u32, f64)> {
+/// The clamped cotangent weight of each spoke of one star (i, a, b)…, by neighbour index,
+/// from the angles in i's chart (normal `n`).
+fn spoke_weights(points: &[[f64; 3]], star: &[[u32; 3]], n: [f64; 3]) -> Vec<(u32, f64)> {
+    let (bx, by) = tangent_basis(n);
     let mut w: Vec<(u32, f64)> = Vec::with_capacity(2 * star.len());
     for &[i, a, b] in star {
-        let (c, pa, pb) = (points[i as usize], points[a as usize], points[b as usize]);
-        let area2 = norm(cross(sub(pa, c), sub(pb, c)));
+        let c = points[i as usize];
+        let (pa, pb) = (project(points, c, bx, by, a), project(points, c, bx, by, b));
+        let area2 = (pa.0 * pb.1 - pa.1 * pb.0).abs();
         if area2.is_nan() || area2 <= 0.0 {
             continue;
         }
-        // The angle at b is opposite the spoke ia, the angle at a opposite ib.
-        w.push((a, 0.5 * dot(sub(c, pb), sub(pa, pb)) / area2));
-        w.push((b, 0.5 * dot(sub(c, pa), sub(pb, pa)) / area2));
+        // The angle at b is opposite the spoke ia, the angle at a opposite ib; the centre
+        // is the chart's origin.
+        let cot_at =
+            |p: (f64, f64), q: (f64, f64)| (-p.0 * (q.0 - p.0) - p.1 * (q.1 - p.1)) / area2;
+        w.push((a, 0.5 * cot_at(pb, pa)));
+        w.push((b, 0.5 * cot_at(pa, pb)));
     }
     w.sort_by_key(|&(j, _)| j);
     let mut out: Vec<(u32, f64)> = Vec::with_capacity(w.len());
@@ -256,7 +272,7 @@ mod tests {
         let nb = cloud::k_nearest(&pts, 30).unwrap();
         let normals = star_normals(&pts, &nb);
         let stars = cloud::delaunay::delaunay_stars(&pts, &nb, &normals);
-        let want = star_laplacian_on(&pts, &stars).unwrap();
+        let want = star_laplacian_on(&pts, &stars, &normals).unwrap();
         let got = star_laplacian(&pts, 30).unwrap();
         assert_eq!(got.stiffness, want.stiffness);
         assert_eq!(got.mass, want.mass);
@@ -361,6 +377,27 @@ mod tests {
     /// On a flat cloud every interior star is the global Delaunay ring, so the operator is the
     /// planar cotangent Laplacian: it annihilates linear functions away from the boundary,
     /// every weight is non-negative and the rows sum to zero.
+    /// One star triangle (0, a, b) bent out of the tangent plane z = 0: a = (1, 0, h) and
+    /// b = (0, 1, h) lie in the chart at their 3D distance s = √(1 + h²) along the axes, a
+    /// right isosceles triangle with cot 1 at a and b; the 3D triangle is narrower at the
+    /// centre (cos θ = h²/s²) and its base angles' cotangent is tan(θ/2) = 0.817 at h = ½.
+    #[test]
+    fn spoke_weights_come_from_the_chart() {
+        let h = 0.5;
+        let pts = [[0.0, 0.0, 0.0], [1.0, 0.0, h], [0.0, 1.0, h]];
+        let stars = cloud::Stars {
+            offsets: vec![0, 1, 1, 1],
+            tris: vec![[0, 1, 2]],
+        };
+        let lap = star_laplacian_on(&pts, &stars, &[[0.0, 0.0, 1.0]; 3]).unwrap();
+        let a = dense(&lap);
+        // Aᵢⱼ = −½ (wᵢⱼ + wⱼᵢ), wᵢⱼ = ½ cot 45° from point 0's star, none from theirs.
+        for j in [1, 2] {
+            assert!((a[0][j] + 0.25).abs() < 1e-15, "{:?}", a[0]);
+        }
+        assert_eq!(a[1][2], 0.0);
+    }
+
     #[test]
     fn flat_cloud_reproduces_linear_functions() {
         let g = grid_square(24, 24);
@@ -435,9 +472,11 @@ mod tests {
         let all = cloud::Stars::collect(pts.len(), |i| {
             cloud::delaunay::delaunay_star(&pts, i, nb.of(i), normals[i])
         });
-        let unfiltered = across(&star_laplacian_on(&pts, &all).unwrap());
+        let unfiltered = across(&star_laplacian_on(&pts, &all, &normals).unwrap());
         eprintln!("weight across: {sheets:.4} on sheets, {unfiltered:.4} on all neighbours");
-        assert!(sheets < 0.1 * unfiltered, "{sheets} vs {unfiltered}");
+        // 13% with the chart's angles (5% with the triangles' 3D angles, which weaken the
+        // steep triangles that bridge the gap but clamp obtuse pairs on the surface).
+        assert!(sheets < 0.2 * unfiltered, "{sheets} vs {unfiltered}");
     }
 
     /// Near a fold (two planes at a right angle, one point per unit area) a plane through
