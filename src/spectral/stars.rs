@@ -30,15 +30,22 @@ use sprs::TriMat;
 ///   the stars of its three corners, and gives a third of its area to each); see
 ///   [`star_laplacian_cells`] for a mass closer to the surface's.
 ///
-/// On a flat cloud this is the cotangent Laplacian of its Delaunay triangulation. Unlike Sharp & Crane's operator it takes no intrinsic Delaunay
-/// flips on the union of stars: on a cloud those flips join triangles of different stars
-/// that overlap, which lowers the Dirichlet energy below the surface's (every λ of a random
+/// On a flat cloud this is the cotangent Laplacian of its Delaunay triangulation. Unlike
+/// Sharp & Crane's operator it takes no intrinsic Delaunay flips on the union of stars: on
+/// a cloud those flips join triangles of different stars that overlap, which lowers the Dirichlet energy below the surface's (every λ of a random
 /// unit-sphere cloud comes out 5% low). The weights are non-negative, so A is positive
 /// semi-definite by construction.
 pub fn star_laplacian(points: &[[f64; 3]], neighbours: usize) -> Result<Laplacian, SpectralError> {
-    let parts = stars_of(points, neighbours)?;
-    let normals = parts.order.scatter(&parts.normals);
-    star_laplacian_on(points, &parts.stars, &normals)
+    let StarParts {
+        order,
+        normals,
+        stars,
+        ..
+    } = stars_of(points, neighbours)?;
+    // The neighbourhoods and the reordered copy go before the matrix is assembled.
+    let normals = order.scatter(&normals);
+    drop(order);
+    star_laplacian_on(points, &stars, &normals)
 }
 
 /// What [`star_laplacian`] computes from the points: the neighbours, normals and stars, in
@@ -97,7 +104,7 @@ pub fn star_laplacian_cells(
     } = stars_of(points, neighbours)?;
     let cells = order.scatter(&cloud::cells::cell_areas(&local, &nb, &normals));
     let normals = order.scatter(&normals);
-    // The neighbourhoods go before the matrix is assembled.
+    // As in `star_laplacian`: the neighbourhoods go before the matrix is assembled.
     drop((order, local, nb));
     let mut lap = star_laplacian_on(points, &stars, &normals)?;
     lap.mass = cells;
@@ -374,9 +381,6 @@ mod tests {
         }
     }
 
-    /// On a flat cloud every interior star is the global Delaunay ring, so the operator is the
-    /// planar cotangent Laplacian: it annihilates linear functions away from the boundary,
-    /// every weight is non-negative and the rows sum to zero.
     /// One star triangle (0, a, b) bent out of the tangent plane z = 0: a = (1, 0, h) and
     /// b = (0, 1, h) lie in the chart at their 3D distance s = √(1 + h²) along the axes, a
     /// right isosceles triangle with cot 1 at a and b; the 3D triangle is narrower at the
@@ -398,6 +402,9 @@ mod tests {
         assert_eq!(a[1][2], 0.0);
     }
 
+    /// On a flat cloud every interior star is the global Delaunay ring, so the operator is the
+    /// planar cotangent Laplacian: it annihilates linear functions away from the boundary,
+    /// every weight is non-negative and the rows sum to zero.
     #[test]
     fn flat_cloud_reproduces_linear_functions() {
         let g = grid_square(24, 24);
